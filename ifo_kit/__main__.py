@@ -1,0 +1,90 @@
+"""Command line: ``python -m ifo_kit COMMAND ...`` (``--help`` on each command)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+
+
+def _cmd_expert(args) -> int:
+    import torch
+
+    from ifo_kit.experts import install_expert, train_expert
+
+    torch.set_num_threads(args.threads)
+    expert = train_expert(args.env, steps=args.steps, seed=args.seed, out_dir=args.out,
+                          profile=args.profile, eval_episodes=args.eval_episodes,
+                          progress_bar=not args.no_progress)
+    expert.meta["command"] = "python -m ifo_kit " + shlex.join(sys.argv[1:])
+    expert.save(f"{args.out}/expert")
+    if args.install:
+        print("installed to", install_expert(f"{args.out}/expert", args.env))
+    print(json.dumps({k: expert.meta[k] for k in ("env_id", "steps", "return_mean",
+                                                   "return_std") if k in expert.meta}))
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    from ifo_kit import bench
+
+    if args.what == "capture":
+        rows = bench.bench_capture(args.domains, gym_frames=args.gym_frames,
+                                   kit_frames=args.kit_frames)
+        if args.figure:
+            bench.capture_comparison_figure(rows).savefig(args.figure, dpi=120)
+            print("frame comparison written to", args.figure)
+    return 0
+
+
+def _cmd_pipeline(args) -> int:
+    from ifo_kit.pipeline import NOTEBOOKS, run_pipeline
+
+    from ifo_kit.domains import current_profile
+
+    run_pipeline(args.out, args.profile or current_profile(), args.notebooks or NOTEBOOKS)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m ifo_kit", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("expert", help="train a PPO expert on the true reward")
+    p.add_argument("--env", required=True)
+    p.add_argument("--steps", type=int, default=None, help="default: the profile's budget")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--profile", default="full")
+    p.add_argument("--out", required=True, help="run folder (checkpoints, logs, expert)")
+    p.add_argument("--eval-episodes", type=int, default=50)
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    p.add_argument("--install", action="store_true", help="copy into ifo_kit/pretrained")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=_cmd_expert)
+
+    from ifo_kit.domains import PAPER_DOMAINS
+
+    p = sub.add_parser("bench", help="benchmarks: the kit beside its baseline")
+    p.add_argument("what", choices=["capture"])
+    p.add_argument("--domains", nargs="+", default=list(PAPER_DOMAINS))
+    p.add_argument("--gym-frames", type=int, default=60)
+    p.add_argument("--kit-frames", type=int, default=3000)
+    p.add_argument("--figure", default=None, help="PNG of gymnasium's frames beside the kit's")
+    p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("pipeline", help="execute the lesson notebooks headlessly, in order")
+    p.add_argument("--profile", default=None, help="quick (default, or $IFO_PROFILE), full, paper")
+    p.add_argument("--out", default="output", help="folder for executed notebooks and artifacts")
+    p.add_argument("--notebooks", nargs="*", default=None, help="a subset, by file name")
+    p.set_defaults(func=_cmd_pipeline)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

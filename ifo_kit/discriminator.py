@@ -1,0 +1,233 @@
+"""The video discriminator D_phi: a CNN over stacks of four 64x64 grayscale frames.
+
+Sign convention (the paper's, named in the code)
+------------------------------------------------
+``D(x) = sigmoid(logit(x))`` is the probability that stack ``x`` came from the
+**imitator**: expert -> label 0, imitator -> label 1 (``EXPERT_LABEL``, ``IMITATOR_LABEL``).
+The network outputs the logit (``logit_imitator_is_high``); probabilities are never
+formed explicitly, so the loss and the reward stay finite for any logit.
+
+Loss (minimised), the binary cross-entropy of Algorithm 1:
+
+    L(phi) = -( E_imitator[log D(x)] + E_expert[log(1 - D(x))] )
+           = E_imitator[softplus(-logit)] + E_expert[softplus(logit)]
+
+Imitator reward for transition t, always positive:
+
+    r_t = -log D(x_t) = softplus(-logit(x_t))
+
+High reward = "looks like the expert". Because it is positive, an env that ends early pays
+the imitator for surviving whatever it does (see ``methods/proprio.py``).
+
+Options (all off by default, so the default is the paper): spectral normalisation of
+every layer, a gradient penalty, random-shift augmentation, and a replay of older
+imitator stacks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+EXPERT_LABEL = 0.0
+IMITATOR_LABEL = 1.0
+
+
+@dataclass
+class DiscriminatorConfig:
+    """Architecture and training schedule of D.
+
+    Attributes:
+        channels: output channels of the three conv layers (8x8/4, 4x4/2, 3x3/1, as the
+            Nature-DQN encoder).
+        hidden: width of the fully connected layer.
+        learning_rate: Adam step size.
+        batch_size: stacks per class per gradient step (expert and imitator each).
+        steps_per_iteration: gradient steps on D per imitation iteration.
+        spectral_norm: spectral normalisation of every layer (Miyato et al. 2018).
+        gradient_penalty: weight of a penalty (||grad_x logit(x_hat)|| - 1)^2 on random
+            interpolates of expert and imitator stacks (Gulrajani et al. 2017); 0 = off.
+        random_shift: pixels of random-shift augmentation (pad, random crop; Kostrikov et
+            al. 2020) applied to both classes during training; 0 = off.
+        replay_size: imitator stacks kept from earlier iterations; half of each imitator
+            batch is drawn from them; 0 = off (only the latest rollout, as the paper).
+    """
+
+    channels: tuple[int, int, int] = (16, 32, 32)
+    hidden: int = 256
+    learning_rate: float = 3e-4
+    batch_size: int = 64
+    steps_per_iteration: int = 4
+    spectral_norm: bool = False
+    gradient_penalty: float = 0.0
+    random_shift: int = 0
+    replay_size: int = 0
+
+
+class StackDiscriminator(nn.Module):
+    """CNN: (B, 4, 64, 64) uint8 stacks -> (B,) logits, high = imitator."""
+
+    logit_imitator_is_high = True
+
+    def __init__(self, config: DiscriminatorConfig | None = None, frames: int = 4):
+        super().__init__()
+        self.config = config or DiscriminatorConfig()
+        c1, c2, c3 = self.config.channels
+        wrap = nn.utils.parametrizations.spectral_norm if self.config.spectral_norm else (lambda m: m)
+        self.net = nn.Sequential(
+            wrap(nn.Conv2d(frames, c1, 8, stride=4)), nn.LeakyReLU(0.2),  # 64 -> 15
+            wrap(nn.Conv2d(c1, c2, 4, stride=2)), nn.LeakyReLU(0.2),      # 15 -> 6
+            wrap(nn.Conv2d(c2, c3, 3, stride=1)), nn.LeakyReLU(0.2),      # 6 -> 4
+            nn.Flatten(),
+            wrap(nn.Linear(c3 * 4 * 4, self.config.hidden)), nn.LeakyReLU(0.2),
+            wrap(nn.Linear(self.config.hidden, 1)),
+        )
+
+    @staticmethod
+    def to_input(stacks) -> torch.Tensor:
+        """uint8 (B, 4, 64, 64) array or tensor -> float tensor in [0, 1]."""
+        if isinstance(stacks, np.ndarray):
+            stacks = torch.from_numpy(stacks)
+        return stacks.float().div_(255.0) if stacks.dtype == torch.uint8 else stacks.float()
+
+    def forward(self, stacks) -> torch.Tensor:
+        """Logits, shape (B,)."""
+        return self.net(self.to_input(stacks)).squeeze(-1)
+
+    @torch.no_grad()
+    def reward(self, stacks, batch_size: int = 1024) -> np.ndarray:
+        """r = -log D(x) = softplus(-logit), shape (B,), float32, always > 0."""
+        out = [F.softplus(-self(stacks[i:i + batch_size]))
+               for i in range(0, len(stacks), batch_size)]
+        return torch.cat(out).numpy().astype(np.float32)
+
+    @torch.no_grad()
+    def prob_imitator(self, stacks, batch_size: int = 1024) -> np.ndarray:
+        """D(x) = P(imitator | x), shape (B,)."""
+        out = [torch.sigmoid(self(stacks[i:i + batch_size]))
+               for i in range(0, len(stacks), batch_size)]
+        return torch.cat(out).numpy()
+
+
+def discriminator_loss(logits_expert: torch.Tensor, logits_imitator: torch.Tensor) -> torch.Tensor:
+    """-(E_imitator[log D] + E_expert[log(1 - D)]) from logits, numerically safe."""
+    return (F.binary_cross_entropy_with_logits(logits_imitator, torch.full_like(
+                logits_imitator, IMITATOR_LABEL))
+            + F.binary_cross_entropy_with_logits(logits_expert, torch.full_like(
+                logits_expert, EXPERT_LABEL)))
+
+
+def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
+    """Pad by ``pad`` (edge replicate) and crop back at a random offset, per sample."""
+    n, _, h, w = images.shape
+    padded = F.pad(images, (pad, pad, pad, pad), mode="replicate")
+    dx = torch.randint(0, 2 * pad + 1, (n,), generator=generator)
+    dy = torch.randint(0, 2 * pad + 1, (n,), generator=generator)
+    rows = (torch.arange(h)[None, :] + dy[:, None])[:, None, :, None]
+    cols = (torch.arange(w)[None, :] + dx[:, None])[:, None, None, :]
+    batch = torch.arange(n)[:, None, None, None]
+    channel = torch.arange(images.shape[1])[None, :, None, None]
+    return padded[batch, channel, rows, cols]
+
+
+class DiscriminatorTrainer:
+    """Owns D, its optimiser, the optional replay and the training schedule.
+
+    Args:
+        expert_stacks: (N_e, 4, 64, 64) uint8, all stacks of the expert's videos.
+        config: :class:`DiscriminatorConfig`.
+        seed: seeds D's initialisation and the minibatch sampling.
+    """
+
+    def __init__(self, expert_stacks: np.ndarray, config: DiscriminatorConfig | None = None,
+                 seed: int = 0):
+        if expert_stacks.ndim != 4 or expert_stacks.dtype != np.uint8:
+            raise ValueError(f"expert stacks must be (N, 4, H, W) uint8, got "
+                             f"{expert_stacks.shape} {expert_stacks.dtype}")
+        self.config = config or DiscriminatorConfig()
+        torch.manual_seed(seed)
+        self.model = StackDiscriminator(self.config, frames=expert_stacks.shape[1])
+        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=self.config.learning_rate)
+        self.expert_stacks = torch.from_numpy(expert_stacks)
+        self.rng = np.random.default_rng(seed)
+        self.generator = torch.Generator().manual_seed(seed)
+        self.replay: np.ndarray | None = None
+        self._replay_count = 0
+
+    def _augment(self, x: torch.Tensor) -> torch.Tensor:
+        x = StackDiscriminator.to_input(x)
+        if self.config.random_shift:
+            x = random_shift(x, self.config.random_shift, self.generator)
+        return x
+
+    def _imitator_batch(self, imitator: np.ndarray, size: int) -> np.ndarray:
+        if self.replay is None or self._replay_count == 0:
+            return imitator[self.rng.integers(len(imitator), size=size)]
+        half = size // 2
+        fresh = imitator[self.rng.integers(len(imitator), size=size - half)]
+        old = self.replay[self.rng.integers(min(self._replay_count, len(self.replay)), size=half)]
+        return np.concatenate([fresh, old])
+
+    def _remember(self, imitator: np.ndarray) -> None:
+        if not self.config.replay_size:
+            return
+        if self.replay is None:
+            self.replay = np.empty((self.config.replay_size, *imitator.shape[1:]), np.uint8)
+        index = (self._replay_count + np.arange(len(imitator))) % self.config.replay_size
+        self.replay[index] = imitator
+        self._replay_count += len(imitator)
+
+    def update(self, imitator_stacks: np.ndarray, steps: int | None = None) -> dict:
+        """``steps`` gradient steps on the latest imitator stacks against expert stacks.
+
+        Returns:
+            mean ``loss``, ``acc_expert`` (fraction of expert stacks with D < 0.5),
+            ``acc_imitator`` (fraction of imitator stacks with D > 0.5), ``grad_penalty``.
+        Raises:
+            FloatingPointError: if the loss becomes NaN or infinite.
+        """
+        steps = self.config.steps_per_iteration if steps is None else steps
+        b = self.config.batch_size
+        stats = {"loss": 0.0, "acc_expert": 0.0, "acc_imitator": 0.0, "grad_penalty": 0.0}
+        self.model.train()
+        for _ in range(steps):
+            expert = self._augment(self.expert_stacks[
+                torch.from_numpy(self.rng.integers(len(self.expert_stacks), size=b))])
+            imitator = self._augment(torch.from_numpy(self._imitator_batch(imitator_stacks, b)))
+            logits_e, logits_i = self.model(expert), self.model(imitator)
+            loss = discriminator_loss(logits_e, logits_i)
+            penalty = torch.zeros(())
+            if self.config.gradient_penalty:
+                alpha = torch.rand(b, 1, 1, 1, generator=self.generator)
+                mix = (alpha * expert + (1 - alpha) * imitator).requires_grad_(True)
+                grad, = torch.autograd.grad(self.model(mix).sum(), mix, create_graph=True)
+                penalty = ((grad.flatten(1).norm(dim=1) - 1) ** 2).mean()
+                loss = loss + self.config.gradient_penalty * penalty
+            if not torch.isfinite(loss):
+                raise FloatingPointError(f"discriminator loss became {loss.item()}")
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            self.optimizer.step()
+            stats["loss"] += loss.item() / steps
+            stats["acc_expert"] += (logits_e < 0).float().mean().item() / steps
+            stats["acc_imitator"] += (logits_i > 0).float().mean().item() / steps
+            stats["grad_penalty"] += penalty.item() / steps
+        self._remember(imitator_stacks)
+        self.model.eval()
+        return stats
+
+    def state_dict(self) -> dict:
+        return {"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
+                "rng": self.rng.bit_generator.state, "generator": self.generator.get_state(),
+                "replay": self.replay, "replay_count": self._replay_count}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.model.load_state_dict(state["model"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.rng.bit_generator.state = state["rng"]
+        self.generator.set_state(state["generator"])
+        self.replay, self._replay_count = state["replay"], state["replay_count"]

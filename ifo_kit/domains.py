@@ -1,0 +1,167 @@
+"""One table of per-domain settings: camera, expert hyperparameters, budgets per profile.
+
+Every other module reads its per-domain numbers from here, so a new domain is one entry.
+Ids outside the table (any gymnasium MuJoCo id) get :func:`default_spec`.
+
+Profiles
+--------
+``quick``  minutes on a laptop; what the notebooks and CI run.
+``full``   reproduces the shipped experts and the README's results.
+``paper``  the paper's evaluation budget (1000 evaluation episodes).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import Any
+
+PROFILES = ("quick", "full", "paper")
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraSpec:
+    """Where the 64x64 camera looks.
+
+    Attributes:
+        track_body: body id whose subtree centre of mass the camera follows
+            (MuJoCo ``mjCAMERA_TRACKING``); ``None`` for a fixed camera.
+        lookat: fixed look-at point (m), used when ``track_body`` is ``None``.
+        distance: camera distance from the look-at point (m).
+        elevation: degrees; negative looks down.
+        azimuth: degrees; 90 looks along +y, i.e. a side view of motion along x.
+    """
+
+    track_body: int | None = 1
+    lookat: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    distance: float = 2.5
+    elevation: float = -10.0
+    azimuth: float = 90.0
+
+
+@dataclasses.dataclass(frozen=True)
+class DomainSpec:
+    """Settings of one domain.
+
+    Attributes:
+        env_id: gymnasium id.
+        camera: the 64x64 camera.
+        ppo: Stable-Baselines3 PPO keyword arguments (RL-Zoo values carried onto -v5).
+        policy_kwargs: SB3 ``policy_kwargs`` as plain data (``activation`` is a name).
+        expert_steps: env steps of expert training per profile.
+        imitation_steps: env steps of imitation per profile.
+        eval_episodes: evaluation episodes per profile.
+        fixed_horizon_kwargs: ``gym.make`` kwargs that remove early termination
+            (``{}`` where the env has no such option).
+        imitation_ppo: PPO keyword arguments of the imitator that differ from the
+            expert's (``ppo``); e.g. longer rollouts so each discriminator update sees
+            more of the imitator's video.
+    """
+
+    env_id: str
+    camera: CameraSpec = CameraSpec()
+    ppo: dict[str, Any] = dataclasses.field(default_factory=dict)
+    policy_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
+    expert_steps: dict[str, int] = dataclasses.field(
+        default_factory=lambda: {"quick": 50_000, "full": 1_000_000, "paper": 1_000_000})
+    imitation_steps: dict[str, int] = dataclasses.field(
+        default_factory=lambda: {"quick": 60_000, "full": 1_000_000, "paper": 1_000_000})
+    eval_episodes: dict[str, int] = dataclasses.field(
+        default_factory=lambda: {"quick": 20, "full": 100, "paper": 1000})
+    fixed_horizon_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
+    imitation_ppo: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    def steps(self, kind: str, profile: str) -> int:
+        """Env steps for ``kind`` in {"expert", "imitation"} under ``profile``."""
+        table = {"expert": self.expert_steps, "imitation": self.imitation_steps}[kind]
+        return table[check_profile(profile)]
+
+
+_LOCOMOTION_POLICY = {"log_std_init": -2.0, "ortho_init": False, "activation": "relu",
+                      "net_arch": {"pi": [256, 256], "vf": [256, 256]}}
+
+DOMAINS: dict[str, DomainSpec] = {
+    "MountainCarContinuous-v0": DomainSpec(
+        env_id="MountainCarContinuous-v0",
+        camera=CameraSpec(track_body=None),  # drawn by the kit's own 2-D renderer
+        ppo=dict(batch_size=256, n_steps=8, gamma=0.9999, learning_rate=7.77e-05,
+                 ent_coef=0.00429, clip_range=0.1, n_epochs=10, gae_lambda=0.9,
+                 max_grad_norm=5, vf_coef=0.19, use_sde=True),
+        policy_kwargs={"log_std_init": -3.29, "ortho_init": False},
+        expert_steps={"quick": 20_000, "full": 20_000, "paper": 20_000},
+        imitation_steps={"quick": 20_000, "full": 200_000, "paper": 200_000},
+    ),
+    "InvertedPendulum-v5": DomainSpec(
+        env_id="InvertedPendulum-v5",
+        camera=CameraSpec(track_body=None, lookat=(0.0, 0.0, 0.25), distance=1.6,
+                          elevation=0.0),
+        ppo=dict(batch_size=64, n_steps=32, gamma=0.999, learning_rate=2.22425e-4,
+                 ent_coef=1.37976e-07, clip_range=0.4, n_epochs=5, gae_lambda=0.9,
+                 max_grad_norm=0.3, vf_coef=0.19816),
+        expert_steps={"quick": 50_000, "full": 150_000, "paper": 150_000},
+        imitation_steps={"quick": 60_000, "full": 100_000, "paper": 200_000},
+    ),
+    "InvertedDoublePendulum-v5": DomainSpec(
+        env_id="InvertedDoublePendulum-v5",
+        # The gymnasium default view leaves the poles a few pixels tall: look at the
+        # middle of the 1.2 m pole pair from close by instead.
+        camera=CameraSpec(track_body=None, lookat=(0.0, 0.0, 0.55), distance=2.4,
+                          elevation=0.0),
+        ppo=dict(batch_size=512, n_steps=128, gamma=0.98, learning_rate=1.55454e-4,
+                 ent_coef=1.05057e-06, clip_range=0.4, n_epochs=10, gae_lambda=0.8,
+                 max_grad_norm=0.5, vf_coef=0.695929),
+    ),
+    "Hopper-v5": DomainSpec(
+        env_id="Hopper-v5",
+        camera=CameraSpec(track_body=1, distance=2.5, elevation=-10.0),
+        ppo=dict(batch_size=32, n_steps=512, gamma=0.999, learning_rate=9.80828e-05,
+                 ent_coef=0.00229519, clip_range=0.2, n_epochs=5, gae_lambda=0.99,
+                 max_grad_norm=0.7, vf_coef=0.835671),
+        policy_kwargs=_LOCOMOTION_POLICY,
+        fixed_horizon_kwargs={"terminate_when_unhealthy": False},
+    ),
+    "Walker2d-v5": DomainSpec(
+        env_id="Walker2d-v5",
+        camera=CameraSpec(track_body=1, distance=2.5, elevation=-10.0),
+        ppo=dict(batch_size=32, n_steps=512, gamma=0.99, learning_rate=5.05041e-05,
+                 ent_coef=0.000585045, clip_range=0.1, n_epochs=20, gae_lambda=0.95,
+                 max_grad_norm=1, vf_coef=0.871923),
+        fixed_horizon_kwargs={"terminate_when_unhealthy": False},
+    ),
+    "HalfCheetah-v5": DomainSpec(
+        env_id="HalfCheetah-v5",
+        camera=CameraSpec(track_body=1, distance=2.2, elevation=-10.0),
+        ppo=dict(batch_size=64, n_steps=512, gamma=0.98, learning_rate=2.0633e-05,
+                 ent_coef=0.000401762, clip_range=0.1, n_epochs=20, gae_lambda=0.92,
+                 max_grad_norm=0.8, vf_coef=0.58096),
+        policy_kwargs=_LOCOMOTION_POLICY,
+    ),
+}
+
+#: The paper's six domains, in the paper's order.
+PAPER_DOMAINS = tuple(DOMAINS)
+
+
+def check_profile(profile: str) -> str:
+    """Return ``profile`` if known, else raise a ValueError listing the known ones."""
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; choose one of {PROFILES}")
+    return profile
+
+
+def current_profile(default: str = "quick") -> str:
+    """The profile named by ``IFO_PROFILE`` (the one switch that shrinks every budget)."""
+    return check_profile(os.environ.get("IFO_PROFILE", default))
+
+
+def default_spec(env_id: str) -> DomainSpec:
+    """Sensible settings for a gymnasium id outside the table: SB3 PPO defaults, a
+    tracking side camera on body 1, 1M expert steps."""
+    return DomainSpec(env_id=env_id, camera=CameraSpec(track_body=1, distance=3.0))
+
+
+def get_spec(env_id: str) -> DomainSpec:
+    """Settings for ``env_id``: the table's entry, else :func:`default_spec`."""
+    if not isinstance(env_id, str) or not env_id:
+        raise TypeError(f"env_id must be a non-empty gymnasium id string, got {env_id!r}")
+    return DOMAINS.get(env_id) or default_spec(env_id)

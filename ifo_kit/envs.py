@@ -1,0 +1,140 @@
+"""Environments: proprioceptive observations, 64x64 grayscale video, frame stacks.
+
+Frame convention (used everywhere in the kit)
+---------------------------------------------
+An episode of T transitions has T + 1 frames ``o_0 .. o_T``: ``o_0`` is rendered at
+``reset()``, ``o_{t+1}`` right after the t-th ``step()`` and *before* any auto-reset.
+Transition t (state s_t, action a_t) is seen by the discriminator as the stack
+
+    (o_{t-2}, o_{t-1}, o_t, o_{t+1}),   shape (4, 64, 64), uint8,
+
+with indices below 0 clamped to 0: the first transitions repeat ``o_0``
+(t=0 -> (o_0, o_0, o_0, o_1); t=1 -> (o_0, o_0, o_1, o_2)). A stack never spans two
+episodes. :func:`frame_stacks` builds them from a saved episode, :class:`FrameCapture`
+builds the same stacks online, so demos and imitator rollouts agree exactly.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import gymnasium as gym
+import numpy as np
+
+from ifo_kit.domains import get_spec
+from ifo_kit.rendering import FRAME_SIZE, make_frame_renderer
+
+STACK = 4  #: frames per discriminator input
+STACK_OFFSETS = np.array([-2, -1, 0, 1])  #: frame offsets of a stack relative to t
+
+
+class GrayscaleVideo(gym.Wrapper):
+    """``render()`` returns the current state as a (64, 64) uint8 grayscale frame.
+
+    The renderer (and its GL context) is created lazily, at the first ``render()``, so
+    that envs used only for training on proprioception never pay for it.
+    """
+
+    def __init__(self, env: gym.Env, size: int = FRAME_SIZE):
+        super().__init__(env)
+        self.size = size
+        self._renderer = None
+
+    def render(self) -> np.ndarray:
+        if self._renderer is None:
+            camera = get_spec(self.env.spec.id if self.env.spec else "").camera
+            self._renderer = make_frame_renderer(self.env, camera, self.size)
+        return self._renderer.render()
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        super().close()
+
+
+class FrameCapture(gym.Wrapper):
+    """Records one frame per step into ``info``, inside the env, before vectorisation.
+
+    ``reset()`` puts ``o_0`` in ``info["frame"]``; ``step()`` puts ``o_{t+1}`` in
+    ``info["frame"]`` and the transition's stack (o_{t-2}, o_{t-1}, o_t, o_{t+1}) in
+    ``info["frame_stack"]``. Because the frame is taken here, a VecEnv's auto-reset
+    (which happens after this ``step`` returns) can never leak a reset frame into the
+    terminal transition.
+
+    Args:
+        env: an env whose ``render()`` returns (64, 64) uint8 frames (:class:`GrayscaleVideo`).
+    """
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        self._history: deque[np.ndarray] = deque(maxlen=STACK - 1)
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        frame = self.env.render()
+        self._history.clear()
+        self._history.extend([frame] * (STACK - 1))  # clamp-to-o_0 padding
+        info["frame"] = frame
+        return obs, info
+
+    def step(self, action):
+        if not self._history:
+            raise RuntimeError("FrameCapture.step() called before reset()")
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        frame = self.env.render()
+        info["frame"] = frame
+        info["frame_stack"] = np.stack([*self._history, frame])
+        self._history.append(frame)
+        return obs, reward, terminated, truncated, info
+
+
+def make_env(env_id: str, seed: int | None = None, *, capture: bool = False,
+             **gym_kwargs) -> gym.Env:
+    """A gymnasium env over the proprioceptive state with 64x64 grayscale ``render()``.
+
+    Args:
+        env_id: any gymnasium id with a MuJoCo model, or MountainCarContinuous-v0.
+        seed: seeds the first ``reset`` and the action space; ``None`` leaves them unseeded.
+        capture: also record a frame per step into ``info`` (see :class:`FrameCapture`).
+        **gym_kwargs: passed to ``gym.make`` (e.g. ``terminate_when_unhealthy=False``).
+
+    Returns:
+        env with ``observation_space`` = the proprioceptive state (float) and
+        ``render() -> np.ndarray`` of shape (64, 64), dtype uint8.
+    """
+    try:
+        env = gym.make(env_id, **gym_kwargs)
+    except gym.error.Error as exc:
+        raise ValueError(f"cannot make env {env_id!r}: {exc}") from exc
+    except TypeError as exc:
+        raise ValueError(f"bad keyword for {env_id!r}: {exc}") from exc
+    base = env.unwrapped
+    if not (hasattr(base, "model") or hasattr(base, "goal_position")):
+        env.close()
+        raise ValueError(f"{env_id!r} is neither a MuJoCo env nor MountainCar: the kit "
+                         "has no 64x64 renderer for it")
+    env = GrayscaleVideo(env)
+    if capture:
+        env = FrameCapture(env)
+    if seed is not None:
+        env.reset(seed=seed)
+        env.action_space.seed(seed)
+    return env
+
+
+def frame_stacks(frames: np.ndarray) -> np.ndarray:
+    """Stacks of four frames for every transition of one episode.
+
+    Args:
+        frames: (T + 1, H, W) uint8, the frames o_0 .. o_T of one episode.
+
+    Returns:
+        (T, 4, H, W) uint8; row t is (o_{t-2}, o_{t-1}, o_t, o_{t+1}), indices clamped at 0.
+    """
+    frames = np.asarray(frames)
+    if frames.ndim != 3 or len(frames) < 2:
+        raise ValueError(f"frames must be (T+1, H, W) with T >= 1, got shape {frames.shape}")
+    transitions = len(frames) - 1
+    index = np.clip(np.arange(transitions)[:, None] + STACK_OFFSETS[None, :], 0, None)
+    return frames[index]

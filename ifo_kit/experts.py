@@ -1,0 +1,253 @@
+"""PPO experts: train with the RL-Zoo hyperparameters, ship, load.
+
+An expert is a Stable-Baselines3 PPO policy plus the VecNormalize observation statistics
+it was trained with, frozen. :class:`Expert` folds the normalisation in, so
+``expert.predict(raw_obs)`` works on plain env observations.
+
+Shipped experts live in ``ifo_kit/pretrained/<env_id>/``:
+``policy.zip`` (SB3 PPO, no optimiser state), ``obs_norm.npz`` (mean, var, clip, epsilon)
+and ``meta.json`` (command, seed, steps, measured return).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ifo_kit.domains import get_spec
+
+PRETRAINED_DIR = Path(__file__).parent / "pretrained"
+
+
+def pretrained_path(env_id: str) -> Path:
+    return PRETRAINED_DIR / env_id
+
+
+def _policy_kwargs(spec) -> dict:
+    import torch.nn as nn
+
+    kwargs = dict(spec.policy_kwargs)
+    if "activation" in kwargs:
+        kwargs["activation_fn"] = {"relu": nn.ReLU, "tanh": nn.Tanh}[kwargs.pop("activation")]
+    if "net_arch" in kwargs and isinstance(kwargs["net_arch"], dict):
+        kwargs["net_arch"] = {k: list(v) for k, v in kwargs["net_arch"].items()}
+    return kwargs
+
+
+@dataclass
+class Expert:
+    """A frozen policy that takes *raw* env observations.
+
+    Attributes:
+        policy: the SB3 ``ActorCriticPolicy`` (no optimiser, no algorithm).
+        obs_mean, obs_var: VecNormalize running statistics, shape (obs_dim,).
+        clip_obs: VecNormalize observation clip.
+        epsilon: VecNormalize epsilon.
+        meta: provenance (command, seed, steps, measured return).
+        zip_data: SB3's saved attributes (spaces, policy class and kwargs), for saving.
+    """
+
+    policy: object
+    obs_mean: np.ndarray
+    obs_var: np.ndarray
+    clip_obs: float = 10.0
+    epsilon: float = 1e-8
+    meta: dict | None = None
+    zip_data: dict | None = None
+
+    @classmethod
+    def from_algorithm(cls, model, obs_rms, clip_obs: float, epsilon: float,
+                       meta: dict | None = None) -> Expert:
+        """Freeze a trained SB3 algorithm and its VecNormalize statistics."""
+        import io
+
+        from stable_baselines3.common.save_util import load_from_zip_file
+
+        buffer = io.BytesIO()
+        model.save(buffer, exclude=["rollout_buffer", "ep_info_buffer", "ep_success_buffer",
+                                    "env", "logger", "_logger"])
+        buffer.seek(0)
+        data, _, _ = load_from_zip_file(buffer, device="cpu", load_data=True)
+        return cls(model.policy, obs_rms.mean.copy(), obs_rms.var.copy(), float(clip_obs),
+                   float(epsilon), meta, data)
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        """VecNormalize's transform: clip((obs - mean) / sqrt(var + eps), +-clip)."""
+        normed = (np.asarray(obs, dtype=np.float64) - self.obs_mean) / np.sqrt(
+            self.obs_var + self.epsilon)
+        return np.clip(normed, -self.clip_obs, self.clip_obs).astype(np.float32)
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True):
+        """Same contract as SB3 ``predict``: returns (action, None)."""
+        return self.policy.predict(self.normalize(obs), deterministic=deterministic)
+
+    def save(self, directory: str | os.PathLike) -> Path:
+        """Write policy.zip (SB3 format, no optimiser), obs_norm.npz, meta.json."""
+        from stable_baselines3.common.save_util import save_to_zip_file
+
+        if self.zip_data is None:
+            raise ValueError("this Expert has no SB3 attributes to save; build it with "
+                             "Expert.from_algorithm or load_expert")
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        tmp = directory / "policy.tmp.zip"
+        save_to_zip_file(tmp, data=self.zip_data, params={"policy": self.policy.state_dict()})
+        os.replace(tmp, directory / "policy.zip")
+        tmp_norm = directory / "obs_norm.tmp.npz"
+        np.savez(tmp_norm, mean=self.obs_mean, var=self.obs_var,
+                 clip_obs=self.clip_obs, epsilon=self.epsilon)
+        os.replace(tmp_norm, directory / "obs_norm.npz")
+        if self.meta is not None:
+            tmp_meta = directory / "meta.tmp.json"
+            tmp_meta.write_text(json.dumps(self.meta, indent=2) + "\n")
+            os.replace(tmp_meta, directory / "meta.json")
+        return directory
+
+
+def _load_policy(zip_path: Path):
+    """Rebuild the SB3 policy from a zip, with or without optimiser state."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    data, params, _ = load_from_zip_file(zip_path, device="cpu")
+    kwargs = dict(data.get("policy_kwargs") or {})
+    if "use_sde" in data:
+        kwargs["use_sde"] = data["use_sde"]
+    policy = data["policy_class"](data["observation_space"], data["action_space"],
+                                  lambda _: 0.0, **kwargs)
+    policy.load_state_dict(params["policy"])
+    policy.set_training_mode(False)
+    return policy, data
+
+
+def load_expert(env_id_or_dir: str | os.PathLike) -> Expert:
+    """Load a shipped expert by env id, or any expert directory written by :meth:`Expert.save`."""
+    path = Path(env_id_or_dir)
+    if not (path / "policy.zip").exists():
+        path = pretrained_path(str(env_id_or_dir))
+    if not (path / "policy.zip").exists():
+        shipped = sorted(p.parent.name for p in PRETRAINED_DIR.glob("*/policy.zip"))
+        raise FileNotFoundError(
+            f"no expert at {env_id_or_dir!r}; shipped experts: {shipped}. Train one with "
+            f"ifo_kit.train_expert({str(env_id_or_dir)!r}) or `python -m ifo_kit expert`.")
+    policy, data = _load_policy(path / "policy.zip")
+    norm = np.load(path / "obs_norm.npz")
+    meta_path = path / "meta.json"
+    meta = json.loads(meta_path.read_text()) if meta_path.exists() else None
+    return Expert(policy, norm["mean"], norm["var"], float(norm["clip_obs"]),
+                  float(norm["epsilon"]), meta, data)
+
+
+def train_expert(env_id: str, steps: int | None = None, seed: int = 0,
+                 out_dir: str | os.PathLike | None = None, profile: str = "full",
+                 checkpoint_every: int = 50_000, progress_bar: bool = True,
+                 eval_episodes: int = 50, verbose: int = 0) -> Expert:
+    """Train a PPO expert on the true reward with the domain table's hyperparameters.
+
+    Observations and rewards are normalised with VecNormalize (as RL-Zoo's
+    ``normalize: true``); the statistics are frozen into the returned :class:`Expert`.
+    A checkpoint (model + VecNormalize) is written to ``out_dir/checkpoints`` every
+    ``checkpoint_every`` steps; rerunning with the same ``out_dir`` resumes from the
+    latest one.
+
+    Args:
+        env_id: gymnasium id.
+        steps: total env steps; ``None`` takes the domain table's budget for ``profile``.
+        seed: seeds PPO, the env and torch.
+        out_dir: where checkpoints, ``progress.csv`` and the final expert go; ``None``
+            keeps everything in memory except nothing is resumable.
+        eval_episodes: deterministic episodes for the return stored in ``meta``.
+
+    Returns:
+        the trained :class:`Expert`, with ``meta["return_mean"]``, ``["return_std"]``.
+    """
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CheckpointCallback
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from ifo_kit.envs import make_env
+    from ifo_kit.evaluation import evaluate
+
+    spec = get_spec(env_id)
+    steps = int(steps if steps is not None else spec.steps("expert", profile))
+    if steps <= 0:
+        raise ValueError(f"steps must be positive, got {steps}")
+    torch.manual_seed(seed)
+    start = time.time()
+
+    def make():
+        return Monitor(make_env(env_id))
+
+    venv = DummyVecEnv([make])
+    venv.seed(seed)
+    ppo_kwargs = dict(spec.ppo)
+    checkpoint_dir = Path(out_dir) / "checkpoints" if out_dir else None
+    latest = _latest_checkpoint(checkpoint_dir) if checkpoint_dir else None
+    if latest is not None:
+        model_path, norm_path = latest
+        venv = VecNormalize.load(str(norm_path), venv)
+        model = PPO.load(model_path, env=venv, device="cpu")
+        print(f"resuming {env_id} from {model_path.name} at {model.num_timesteps} steps")
+    else:
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=ppo_kwargs["gamma"])
+        model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=verbose,
+                    policy_kwargs=_policy_kwargs(spec), **ppo_kwargs)
+    callbacks = []
+    if out_dir:
+        model.set_logger(configure(str(Path(out_dir) / "logs"), ["csv"]))
+        callbacks.append(CheckpointCallback(
+            max(checkpoint_every, 1), str(checkpoint_dir), name_prefix="ppo",
+            save_vecnormalize=True))
+    remaining = steps - model.num_timesteps
+    if remaining > 0:
+        model.learn(remaining, callback=callbacks, progress_bar=progress_bar,
+                    reset_num_timesteps=latest is None)
+    venv.training = False
+    venv.norm_reward = False
+    meta = {"env_id": env_id, "seed": seed, "steps": int(model.num_timesteps),
+            "hyperparameters": ppo_kwargs, "policy_kwargs": spec.policy_kwargs,
+            "train_seconds": round(time.time() - start, 1)}
+    expert = Expert.from_algorithm(model, venv.obs_rms, venv.clip_obs, venv.epsilon, meta)
+    if eval_episodes:
+        result = evaluate(expert, env_id, n_episodes=eval_episodes, seed=10_000 + seed)
+        meta.update(return_mean=result.mean, return_std=result.std,
+                    return_stderr=result.stderr, eval_episodes=result.n_episodes,
+                    eval_seed=10_000 + seed)
+    if out_dir:
+        expert.save(Path(out_dir) / "expert")
+    venv.close()
+    return expert
+
+
+def _latest_checkpoint(directory: Path | None):
+    if directory is None or not directory.exists():
+        return None
+    models = sorted(directory.glob("ppo_*_steps.zip"),
+                    key=lambda p: int(p.stem.split("_")[1]))
+    for model_path in reversed(models):
+        step = model_path.stem.split("_")[1]
+        norm_path = directory / f"ppo_vecnormalize_{step}_steps.pkl"
+        if norm_path.exists():
+            return model_path, norm_path
+    return None
+
+
+def install_expert(expert_dir: str | os.PathLike, env_id: str) -> Path:
+    """Copy a trained expert directory into the package's ``pretrained/`` folder."""
+    target = pretrained_path(env_id)
+    tmp = target.with_name(target.name + ".tmp")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    shutil.copytree(expert_dir, tmp)
+    if target.exists():
+        shutil.rmtree(target)
+    os.replace(tmp, target)
+    return target

@@ -1,0 +1,115 @@
+"""Algorithm 1's loop as a Stable-Baselines3 callback: record video, update D, relabel.
+
+Each PPO iteration:
+
+1. ``_on_step`` (every env step) collects the transition's frame stack
+   ``info["frame_stack"]`` = (o_{t-2}, o_{t-1}, o_t, o_{t+1}) into a rollout-sized array.
+2. ``_on_rollout_end`` (after the rollout, *before* PPO's update) trains D on these
+   imitator stacks against expert stacks, computes ``r_t = -log D(x_t)`` for every
+   transition with the *updated* D, rescales it, writes it into the rollout buffer and
+   recomputes returns and advantages.
+3. PPO updates the policy on the relabelled buffer.
+
+The env hands the learner reward 0 (``rewards.HideTrueReward``), so the buffer holds only
+SB3's time-limit bootstrap ``gamma * V(s_T)`` for truncated episodes; the relabelling adds
+the learned reward to it, which keeps that bootstrap intact.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from ifo_kit.rewards import ReturnScaler
+
+
+class AdversarialRewardCallback(BaseCallback):
+    """Relabels every rollout with a learned reward over frame stacks.
+
+    Args:
+        update_reward: called once per rollout with the imitator stacks,
+            (n_steps * n_envs, 4, 64, 64) uint8; trains the reward model and returns a dict
+            of statistics to log.
+        reward_fn: stacks -> (N,) float32 learned reward (after the update).
+        scale_rewards: divide by a running std of the discounted learned return.
+        on_iteration_end: called after each PPO update with (iteration, callback); the
+            trainer uses it for checkpoints and the learning curve.
+    """
+
+    def __init__(self, update_reward: Callable[[np.ndarray], dict],
+                 reward_fn: Callable[[np.ndarray], np.ndarray], scale_rewards: bool = True,
+                 on_iteration_end: Callable[[int, "AdversarialRewardCallback"], None] | None = None,
+                 verbose: int = 0):
+        super().__init__(verbose)
+        self.update_reward, self.reward_fn = update_reward, reward_fn
+        self.scale_rewards = scale_rewards
+        self.on_iteration_end = on_iteration_end
+        self.iteration = 0
+        self.scaler: ReturnScaler | None = None
+        self._stacks: np.ndarray | None = None
+        self._step = 0
+        self.last_stats: dict = {}
+        self.true_returns: list[float] = []  # true returns of episodes ended this iteration
+        self._learned_return: np.ndarray | None = None
+        self.learned_returns: list[float] = []
+
+    def _on_training_start(self) -> None:
+        buffer = self.model.rollout_buffer
+        if self.scaler is None:
+            self.scaler = ReturnScaler(buffer.n_envs, self.model.gamma)
+        self._learned_return = np.zeros(buffer.n_envs)
+
+    def _on_rollout_start(self) -> None:
+        if self._step and self.on_iteration_end is not None:
+            # Called at the start of every rollout after the first: PPO has just updated.
+            self.on_iteration_end(self.iteration, self)
+        self._step = 0
+        self.true_returns, self.learned_returns = [], []
+
+    def _on_step(self) -> bool:
+        infos = self.locals["infos"]
+        if self._stacks is None:
+            buffer = self.model.rollout_buffer
+            shape = infos[0]["frame_stack"].shape
+            self._stacks = np.empty((buffer.buffer_size, buffer.n_envs, *shape), np.uint8)
+        for env_index, info in enumerate(infos):
+            self._stacks[self._step, env_index] = info["frame_stack"]
+            if "episode" in info:  # Monitor's true return of an episode that just ended
+                self.true_returns.append(float(info["episode"]["r"]))
+        self._step += 1
+        return True
+
+    def _on_rollout_end(self) -> None:
+        buffer = self.model.rollout_buffer
+        stacks = self._stacks[:self._step].reshape(-1, *self._stacks.shape[2:])
+        self.last_stats = self.update_reward(stacks)
+        learned = self.reward_fn(stacks).reshape(self._step, buffer.n_envs)
+        if not np.all(np.isfinite(learned)):
+            raise FloatingPointError("the learned reward contains NaN or inf")
+        for t in range(self._step):  # learned return of each finished episode, for logs
+            starts = buffer.episode_starts[t].astype(bool)
+            if t > 0 or self.iteration > 0:
+                self.learned_returns.extend(self._learned_return[starts].tolist())
+            self._learned_return[starts] = 0.0
+            self._learned_return += learned[t]
+        scaled = self.scaler(learned, buffer.episode_starts) if self.scale_rewards else learned
+        # buffer.rewards holds only gamma * V(terminal) of truncated episodes (the env
+        # reward is hidden, i.e. 0): add the learned reward on top of that bootstrap.
+        buffer.rewards += scaled.astype(np.float32)
+        buffer.compute_returns_and_advantage(last_values=self.locals["values"],
+                                             dones=self.locals["dones"])
+        for key, value in self.last_stats.items():
+            self.logger.record(f"disc/{key}", value)
+        self.logger.record("imitation/learned_reward_mean", float(learned.mean()))
+        if self.learned_returns:
+            self.logger.record("imitation/learned_return_mean", float(np.mean(self.learned_returns)))
+        if self.true_returns:
+            self.logger.record("imitation/true_return_mean", float(np.mean(self.true_returns)))
+        self.iteration += 1
+
+    def _on_training_end(self) -> None:
+        if self._step and self.on_iteration_end is not None:
+            self.on_iteration_end(self.iteration, self)
+            self._step = 0

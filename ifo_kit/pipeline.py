@@ -1,0 +1,71 @@
+"""Execute the lesson notebooks headlessly, in order, as the README's main job.
+
+Each notebook runs in a fresh kernel with ``IFO_PROFILE`` (budgets) and ``IFO_OUTPUT_DIR``
+(where it writes artifacts) set; the executed copy, with outputs, is written to
+``<output>/notebooks/``. The committed notebooks are never modified.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+NOTEBOOK_DIR = Path(__file__).resolve().parent.parent / "notebooks"
+
+#: The lessons, in the order they build on each other.
+NOTEBOOKS = (
+    "01_expert_training.ipynb",
+    "02_video_capture.ipynb",
+)
+
+#: Per-notebook wall-clock limit (s) for one cell on the quick profile.
+CELL_TIMEOUT_S = {"quick": 1800, "full": 24 * 3600, "paper": 72 * 3600}
+
+
+def execute_notebook(name: str, output_dir: str | os.PathLike = "output",
+                     profile: str = "quick", notebook_dir: Path = NOTEBOOK_DIR):
+    """Run one notebook top to bottom; returns the executed ``nbformat`` node.
+
+    Raises ``nbclient.exceptions.CellExecutionError`` (with the failing cell's
+    traceback) if any cell fails, after writing the partial executed copy.
+    """
+    import nbformat
+    from nbclient import NotebookClient
+
+    from ifo_kit.domains import check_profile
+
+    check_profile(profile)
+    output_dir = Path(output_dir).resolve()
+    (output_dir / "notebooks").mkdir(parents=True, exist_ok=True)
+    source = Path(notebook_dir) / name
+    notebook = nbformat.read(source, as_version=4)
+    previous = {k: os.environ.get(k) for k in ("IFO_PROFILE", "IFO_OUTPUT_DIR")}
+    os.environ["IFO_PROFILE"] = profile
+    os.environ["IFO_OUTPUT_DIR"] = str(output_dir)
+    client = NotebookClient(notebook, timeout=CELL_TIMEOUT_S[profile], kernel_name="python3",
+                            resources={"metadata": {"path": str(source.parent)}})
+    try:
+        client.execute()
+    finally:
+        nbformat.write(notebook, output_dir / "notebooks" / name)
+        for key, value in previous.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+    return notebook
+
+
+def run_pipeline(output_dir: str | os.PathLike = "output", profile: str = "quick",
+                 notebooks=NOTEBOOKS) -> list[tuple[str, float]]:
+    """Execute ``notebooks`` in order; stops at the first failure. Returns (name, seconds)."""
+    timings = []
+    for index, name in enumerate(notebooks, 1):
+        print(f"[{index}/{len(notebooks)}] {name} ({profile} profile) ...", flush=True)
+        start = time.time()
+        execute_notebook(name, output_dir, profile)
+        timings.append((name, time.time() - start))
+        print(f"[{index}/{len(notebooks)}] {name} done in {timings[-1][1]:.0f} s", flush=True)
+    print(f"executed notebooks written to {Path(output_dir).resolve() / 'notebooks'}")
+    return timings

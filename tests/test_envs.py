@@ -1,0 +1,113 @@
+import numpy as np
+import pytest
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from ifo_kit import frame_stacks, make_env
+from ifo_kit.domains import PAPER_DOMAINS
+
+
+@pytest.mark.parametrize("env_id", PAPER_DOMAINS)
+def test_frames_are_64x64_uint8_and_deterministic(env_id):
+    env_a, env_b = make_env(env_id, seed=3), make_env(env_id, seed=3)
+    for _ in range(5):
+        action = env_a.action_space.sample()
+        env_a.step(action)
+        env_b.step(action)
+    frame_a, frame_b = env_a.render(), env_b.render()
+    assert frame_a.shape == (64, 64) and frame_a.dtype == np.uint8
+    np.testing.assert_array_equal(frame_a, frame_b)
+    assert frame_a.std() > 5, "the frame should show something, not a flat image"
+    env_a.close()
+    env_b.close()
+
+
+def test_frame_changes_when_the_state_changes():
+    env = make_env("InvertedDoublePendulum-v5", seed=0)
+    first = env.render()
+    for _ in range(15):
+        env.step(np.array([1.0]))
+    assert np.abs(env.render().astype(int) - first).sum() > 500
+
+
+def test_double_pendulum_fills_the_frame():
+    # The gymnasium default view makes the poles a few pixels tall; the kit's must not.
+    env = make_env("InvertedDoublePendulum-v5", seed=0)
+    frame = env.render().astype(int)
+    background = np.median(frame)
+    rows = np.where((np.abs(frame - background) > 20).any(axis=1))[0]
+    assert rows.max() - rows.min() > 30, f"pendulum spans only {rows.max() - rows.min()} rows"
+
+
+def test_floor_pattern_visible_under_tracking_camera():
+    env = make_env("HalfCheetah-v5", seed=0)
+    bottom = env.render()[48:]
+    assert bottom.max() - bottom.min() > 100, "the checker floor should be visible"
+
+
+def test_make_env_on_an_id_outside_the_six():
+    env = make_env("Swimmer-v5", seed=0)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == env.observation_space.shape
+    frame = env.render()
+    assert frame.shape == (64, 64) and frame.dtype == np.uint8
+
+
+def test_make_env_rejects_unknown_ids_and_kwargs():
+    with pytest.raises(ValueError, match="NoSuchEnv"):
+        make_env("NoSuchEnv-v0")
+    with pytest.raises(ValueError, match="no_such_kwarg"):
+        make_env("Hopper-v5", no_such_kwarg=1)
+    with pytest.raises(ValueError, match="renderer"):
+        make_env("CartPole-v1")
+
+
+def test_frame_stacks_padding_and_shape():
+    frames = np.arange(6)[:, None, None] * np.ones((6, 2, 2), dtype=np.uint8)  # o_0..o_5
+    stacks = frame_stacks(frames)
+    assert stacks.shape == (5, 4, 2, 2)
+    firsts = stacks[:, :, 0, 0]
+    np.testing.assert_array_equal(firsts[0], [0, 0, 0, 1])
+    np.testing.assert_array_equal(firsts[1], [0, 0, 1, 2])
+    np.testing.assert_array_equal(firsts[2], [0, 1, 2, 3])
+    np.testing.assert_array_equal(firsts[4], [2, 3, 4, 5])
+    with pytest.raises(ValueError):
+        frame_stacks(frames[:1])
+
+
+def _run_until_terminal(env_id, seed, actions):
+    """Plain env: the frames o_0..o_T of the first episode under ``actions``."""
+    env = make_env(env_id)
+    env.reset(seed=seed)
+    frames = [env.render()]
+    for action in actions:
+        _, _, terminated, truncated, _ = env.step(action)
+        frames.append(env.render())
+        if terminated or truncated:
+            return np.stack(frames)
+    raise AssertionError("episode did not end")
+
+
+def test_no_frame_recorded_after_auto_reset():
+    env_id, seed = "InvertedPendulum-v5", 7
+    actions = [np.array([2.0])] * 200  # pushes the pole over within a few dozen steps
+    reference = _run_until_terminal(env_id, seed, actions)
+    venv = DummyVecEnv([lambda: make_env(env_id, capture=True)])
+    venv.seed(seed)
+    venv.reset()
+    reset_frame = venv.reset_infos[0]["frame"]
+    np.testing.assert_array_equal(reset_frame, reference[0])
+    stacks = []
+    for action in actions:
+        _, _, dones, infos = venv.step(np.array([action]))
+        stacks.append(infos[0]["frame_stack"])
+        if dones[0]:
+            break
+    assert dones[0], "the vectorised episode should end like the plain one"
+    # Every stack, the terminal one included, is built from this episode's own frames.
+    np.testing.assert_array_equal(np.stack(stacks), frame_stacks(reference))
+    # The auto-reset frame is a new episode's o_0, not the terminal frame.
+    new_reset = venv.reset_infos[0]["frame"]
+    assert not np.array_equal(new_reset, reference[-1])
+    _, _, _, infos = venv.step(np.array([actions[0]]))
+    first = infos[0]["frame_stack"]
+    np.testing.assert_array_equal(first[:3], np.stack([new_reset] * 3))
