@@ -47,6 +47,49 @@ def _cmd_pipeline(args) -> int:
     return 0
 
 
+def _cmd_references(args) -> int:
+    from ifo_kit.evaluation import measure_reference, save_reference
+    from ifo_kit.experts import load_expert
+
+    for env_id in args.envs:
+        ref = measure_reference(env_id, load_expert(env_id), args.episodes, seed=args.seed)
+        save_reference(ref)
+        print(f"{env_id:28s} expert {ref.expert_return:9.1f} ± {ref.expert_stderr:6.1f}   "
+              f"random {ref.random_return:9.1f} ± {ref.random_stderr:6.1f}   "
+              f"({ref.n_episodes} episodes each)")
+    return 0
+
+
+def _cmd_train(args) -> int:
+    import torch
+
+    from ifo_kit.demos import load_demos, record_demos
+    from ifo_kit.domains import get_spec
+    from ifo_kit.experts import load_expert
+    from ifo_kit.imitation import train_imitator
+
+    torch.set_num_threads(args.threads)
+    if args.demo_file:
+        demos = load_demos(args.demo_file, env_id=args.env).subset(args.demos)
+    else:  # record from the shipped expert; demo seeds never overlap evaluation seeds
+        demos = record_demos(load_expert(args.env), args.env, args.demos, seed=args.demo_seed)
+    overrides = {}
+    if args.control:
+        overrides["control"] = args.control
+    if args.fixed_horizon:
+        overrides["fixed_horizon"] = True
+    if args.eval_episodes:
+        overrides["eval_episodes"] = args.eval_episodes
+    record = train_imitator(args.env, demos, method=args.method, steps=args.steps,
+                            seed=args.seed, out_dir=args.out, profile=args.profile,
+                            progress_bar=not args.no_progress, **overrides)
+    print(json.dumps({k: record[k] for k in ("env_id", "method", "n_demos", "seed",
+                                             "normalized_score", "normalized_score_stderr",
+                                             "eval_episodes", "env_steps", "wall_seconds")}))
+    print(f"result written to {args.out}/result.json")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m ifo_kit", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -72,6 +115,32 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--kit-frames", type=int, default=3000)
     p.add_argument("--figure", default=None, help="PNG of gymnasium's frames beside the kit's")
     p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("references", help="measure expert and random returns (100 episodes)")
+    p.add_argument("--envs", nargs="+", default=list(PAPER_DOMAINS))
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=_cmd_references)
+
+    from ifo_kit.methods import METHODS
+
+    p = sub.add_parser("train", help="imitate an expert from video")
+    p.add_argument("--env", required=True)
+    p.add_argument("--method", default="proprio", choices=METHODS)
+    p.add_argument("--demos", type=int, default=5, help="number of demonstration videos")
+    p.add_argument("--demo-file", default=None, help="a saved demo file (default: record "
+                   "from the shipped expert)")
+    p.add_argument("--demo-seed", type=int, default=100_000)
+    p.add_argument("--steps", type=int, default=None, help="default: the profile's budget")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--profile", default="quick")
+    p.add_argument("--out", required=True, help="run folder: result.json, logs, checkpoint")
+    p.add_argument("--control", default=None, choices=["random-video", "constant-reward"])
+    p.add_argument("--fixed-horizon", action="store_true")
+    p.add_argument("--eval-episodes", type=int, default=None)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=_cmd_train)
 
     p = sub.add_parser("pipeline", help="execute the lesson notebooks headlessly, in order")
     p.add_argument("--profile", default=None, help="quick (default, or $IFO_PROFILE), full, paper")

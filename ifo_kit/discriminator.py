@@ -61,7 +61,7 @@ class DiscriminatorConfig:
     hidden: int = 256
     learning_rate: float = 3e-4
     batch_size: int = 64
-    steps_per_iteration: int = 4
+    steps_per_iteration: int = 2
     spectral_norm: bool = False
     gradient_penalty: float = 0.0
     random_shift: int = 0

@@ -88,6 +88,7 @@ DOMAINS: dict[str, DomainSpec] = {
                  ent_coef=0.00429, clip_range=0.1, n_epochs=10, gae_lambda=0.9,
                  max_grad_norm=5, vf_coef=0.19, use_sde=True),
         policy_kwargs={"log_std_init": -3.29, "ortho_init": False},
+        imitation_ppo={"n_steps": 512},
         expert_steps={"quick": 20_000, "full": 20_000, "paper": 20_000},
         imitation_steps={"quick": 20_000, "full": 200_000, "paper": 200_000},
     ),
@@ -98,6 +99,9 @@ DOMAINS: dict[str, DomainSpec] = {
         ppo=dict(batch_size=64, n_steps=32, gamma=0.999, learning_rate=2.22425e-4,
                  ent_coef=1.37976e-07, clip_range=0.4, n_epochs=5, gae_lambda=0.9,
                  max_grad_norm=0.3, vf_coef=0.19816),
+        # The expert's 32-step rollouts would retrain D every 32 env steps; 512 keeps the
+        # discriminator's share of the wall time small.
+        imitation_ppo={"n_steps": 512},
         expert_steps={"quick": 50_000, "full": 150_000, "paper": 150_000},
         imitation_steps={"quick": 60_000, "full": 100_000, "paper": 200_000},
     ),
@@ -110,6 +114,7 @@ DOMAINS: dict[str, DomainSpec] = {
         ppo=dict(batch_size=512, n_steps=128, gamma=0.98, learning_rate=1.55454e-4,
                  ent_coef=1.05057e-06, clip_range=0.4, n_epochs=10, gae_lambda=0.8,
                  max_grad_norm=0.5, vf_coef=0.695929),
+        imitation_ppo={"n_steps": 512},
     ),
     "Hopper-v5": DomainSpec(
         env_id="Hopper-v5",

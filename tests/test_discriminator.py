@@ -1,0 +1,88 @@
+import numpy as np
+import pytest
+import torch
+
+from ifo_kit.discriminator import (DiscriminatorConfig, DiscriminatorTrainer,
+                                   StackDiscriminator, discriminator_loss, random_shift)
+
+
+def _stacks(rng, n, level):
+    """Synthetic 'videos': expert stacks bright on the left, imitator stacks on the right."""
+    x = rng.integers(0, 40, size=(n, 4, 64, 64), dtype=np.uint8)
+    if level == "expert":
+        x[:, :, :, :32] += 150
+    else:
+        x[:, :, :, 32:] += 150
+    return x
+
+
+def test_logit_shape_and_reward_sign():
+    model = StackDiscriminator()
+    stacks = np.zeros((5, 4, 64, 64), np.uint8)
+    assert model(stacks).shape == (5,)
+    reward = model.reward(stacks)
+    assert reward.shape == (5,) and reward.dtype == np.float32 and (reward > 0).all()
+
+
+def test_loss_matches_the_papers_formula():
+    logits_e, logits_i = torch.tensor([-1.0, 0.5]), torch.tensor([2.0, -0.3])
+    d_e, d_i = torch.sigmoid(logits_e), torch.sigmoid(logits_i)
+    paper = -(torch.log(d_i).mean() + torch.log(1 - d_e).mean())
+    assert torch.isclose(discriminator_loss(logits_e, logits_i), paper)
+
+
+def test_loss_and_reward_are_finite_for_extreme_logits():
+    huge = torch.tensor([1e4, -1e4])
+    assert torch.isfinite(discriminator_loss(huge, -huge))
+    reward = torch.nn.functional.softplus(-huge)  # the reward's formula on logits
+    assert torch.isfinite(reward).all()
+
+
+@pytest.mark.parametrize("option", [{}, {"spectral_norm": True}, {"gradient_penalty": 1.0},
+                                    {"random_shift": 4}, {"replay_size": 256}])
+def test_training_separates_expert_from_imitator(option):
+    rng = np.random.default_rng(0)
+    expert, imitator = _stacks(rng, 256, "expert"), _stacks(rng, 256, "imitator")
+    trainer = DiscriminatorTrainer(expert, DiscriminatorConfig(**option), seed=0)
+    first = trainer.update(imitator, steps=1)["loss"]
+    for _ in range(15):
+        last = trainer.update(imitator, steps=2)["loss"]
+    assert last < first, (first, last)
+    held_e, held_i = _stacks(rng, 64, "expert"), _stacks(rng, 64, "imitator")
+    # Convention: D = P(imitator): near 0 on expert stacks, near 1 on imitator stacks,
+    # so the reward -log D is higher for expert-like behaviour.
+    assert trainer.model.prob_imitator(held_e).mean() < 0.5 < trainer.model.prob_imitator(held_i).mean()
+    assert trainer.model.reward(held_e).mean() > trainer.model.reward(held_i).mean()
+
+
+def test_training_is_seeded():
+    rng = np.random.default_rng(1)
+    expert, imitator = _stacks(rng, 64, "expert"), _stacks(rng, 64, "imitator")
+    a = DiscriminatorTrainer(expert, seed=3)
+    b = DiscriminatorTrainer(expert, seed=3)
+    a.update(imitator, 3)
+    b.update(imitator, 3)
+    np.testing.assert_array_equal(a.model.reward(imitator), b.model.reward(imitator))
+
+
+def test_nan_in_discriminator_raises():
+    rng = np.random.default_rng(0)
+    trainer = DiscriminatorTrainer(_stacks(rng, 32, "expert"))
+    with torch.no_grad():
+        trainer.model.net[0].weight.fill_(float("nan"))
+    with pytest.raises(FloatingPointError, match="discriminator loss"):
+        trainer.update(_stacks(rng, 32, "imitator"), steps=1)
+
+
+def test_random_shift_moves_content_and_keeps_shape():
+    image = torch.zeros(1, 4, 64, 64)
+    image[:, :, 30:34, 30:34] = 1.0
+    shifted = random_shift(image.repeat(16, 1, 1, 1), 4, torch.Generator().manual_seed(0))
+    assert shifted.shape == (16, 4, 64, 64)
+    assert torch.allclose(shifted.sum(dim=(1, 2, 3)), image.sum())  # the square stays whole
+    assert len({tuple(torch.nonzero(s[0])[0].tolist()) for s in shifted}) > 1
+
+
+def test_rejects_bad_expert_stacks():
+    with pytest.raises(ValueError, match="uint8"):
+        DiscriminatorTrainer(np.zeros((4, 4, 64, 64), np.float32))
