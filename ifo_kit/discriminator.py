@@ -26,6 +26,7 @@ imitator stacks.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,7 +48,11 @@ class DiscriminatorConfig:
         hidden: width of the fully connected layer.
         learning_rate: Adam step size.
         batch_size: stacks per class per gradient step (expert and imitator each).
-        steps_per_iteration: gradient steps on D per imitation iteration.
+        epochs_per_iteration: passes over the latest rollout's imitator stacks per
+            imitation iteration, i.e. ``ceil(epochs * rollout / batch_size)`` gradient
+            steps; the cost per env step is then the same for any rollout length.
+        steps_per_iteration: a fixed number of gradient steps instead (``None`` = use
+            ``epochs_per_iteration``).
         spectral_norm: spectral normalisation of every layer (Miyato et al. 2018).
         gradient_penalty: weight of a penalty (||grad_x logit(x_hat)|| - 1)^2 on random
             interpolates of expert and imitator stacks (Gulrajani et al. 2017); 0 = off.
@@ -61,7 +66,8 @@ class DiscriminatorConfig:
     hidden: int = 256
     learning_rate: float = 3e-4
     batch_size: int = 64
-    steps_per_iteration: int = 2
+    epochs_per_iteration: float = 0.25
+    steps_per_iteration: int | None = None
     spectral_norm: bool = False
     gradient_penalty: float = 0.0
     random_shift: int = 0
@@ -190,8 +196,10 @@ class DiscriminatorTrainer:
         Raises:
             FloatingPointError: if the loss becomes NaN or infinite.
         """
-        steps = self.config.steps_per_iteration if steps is None else steps
         b = self.config.batch_size
+        if steps is None:
+            steps = self.config.steps_per_iteration or max(
+                1, math.ceil(self.config.epochs_per_iteration * len(imitator_stacks) / b))
         stats = {"loss": 0.0, "acc_expert": 0.0, "acc_imitator": 0.0, "grad_penalty": 0.0}
         self.model.train()
         for _ in range(steps):
@@ -231,3 +239,24 @@ class DiscriminatorTrainer:
         self.rng.bit_generator.state = state["rng"]
         self.generator.set_state(state["generator"])
         self.replay, self._replay_count = state["replay"], state["replay_count"]
+
+
+@torch.no_grad()
+def evaluate_discriminator(model: StackDiscriminator, expert_stacks: np.ndarray,
+                           imitator_stacks: np.ndarray) -> dict:
+    """Held-out loss and accuracies: expert counted right when D < 0.5, imitator when D > 0.5."""
+    model.eval()
+    logits_e = torch.cat([model(expert_stacks[i:i + 1024]) for i in range(0, len(expert_stacks), 1024)])
+    logits_i = torch.cat([model(imitator_stacks[i:i + 1024])
+                          for i in range(0, len(imitator_stacks), 1024)])
+    return {"loss": discriminator_loss(logits_e, logits_i).item(),
+            "acc_expert": (logits_e < 0).float().mean().item(),
+            "acc_imitator": (logits_i > 0).float().mean().item()}
+
+
+def saliency(model: StackDiscriminator, stacks: np.ndarray) -> np.ndarray:
+    """|d logit / d pixel|, (B, 4, 64, 64) float32: which pixels move D's verdict most."""
+    model.eval()
+    x = StackDiscriminator.to_input(stacks).requires_grad_(True)
+    model(x).sum().backward()
+    return x.grad.abs().numpy()

@@ -119,10 +119,15 @@ DOMAINS: dict[str, DomainSpec] = {
     "Hopper-v5": DomainSpec(
         env_id="Hopper-v5",
         camera=CameraSpec(track_body=1, distance=2.5, elevation=-10.0),
-        ppo=dict(batch_size=32, n_steps=512, gamma=0.999, learning_rate=9.80828e-05,
-                 ent_coef=0.00229519, clip_range=0.2, n_epochs=5, gae_lambda=0.99,
-                 max_grad_norm=0.7, vf_coef=0.835671),
-        policy_kwargs=_LOCOMOTION_POLICY,
+        # RL-Zoo's Hopper settings (batch 32, n_steps 512, gamma 0.999, lr 9.8e-5, ...),
+        # trained here on Hopper-v5 with seed 0, swung between standing still (return
+        # ~1000) and falling for 700k steps. These are CleanRL's continuous-action
+        # defaults (2048-step rollouts, 10 epochs of 64-sample minibatches, lr 3e-4
+        # annealed to 0), which CleanRL reports at 2383 on Hopper-v4 after 1M steps.
+        ppo=dict(batch_size=64, n_steps=2048, gamma=0.99, learning_rate="lin_3e-4",
+                 ent_coef=0.0, clip_range=0.2, n_epochs=10, gae_lambda=0.95,
+                 max_grad_norm=0.5, vf_coef=0.5),
+        expert_steps={"quick": 50_000, "full": 2_000_000, "paper": 2_000_000},
         fixed_horizon_kwargs={"terminate_when_unhealthy": False},
     ),
     "Walker2d-v5": DomainSpec(

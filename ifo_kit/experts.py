@@ -29,6 +29,19 @@ def pretrained_path(env_id: str) -> Path:
     return PRETRAINED_DIR / env_id
 
 
+def ppo_kwargs(table: dict) -> dict:
+    """The domain table's PPO settings as SB3 arguments: ``"lin_X"`` learning rates
+    (RL-Zoo's notation) become a schedule annealed linearly from X to 0."""
+    kwargs = dict(table)
+    rate = kwargs.get("learning_rate")
+    if isinstance(rate, str):
+        if not rate.startswith("lin_"):
+            raise ValueError(f"learning rate {rate!r}: use a number or 'lin_<number>'")
+        start = float(rate[4:])
+        kwargs["learning_rate"] = lambda progress_remaining: progress_remaining * start
+    return kwargs
+
+
 def _policy_kwargs(spec) -> dict:
     import torch.nn as nn
 
@@ -188,7 +201,7 @@ def train_expert(env_id: str, steps: int | None = None, seed: int = 0,
 
     venv = DummyVecEnv([make])
     venv.seed(seed)
-    ppo_kwargs = dict(spec.ppo)
+    ppo_settings = ppo_kwargs(spec.ppo)
     checkpoint_dir = Path(out_dir) / "checkpoints" if out_dir else None
     latest = _latest_checkpoint(checkpoint_dir) if checkpoint_dir else None
     if latest is not None:
@@ -197,9 +210,9 @@ def train_expert(env_id: str, steps: int | None = None, seed: int = 0,
         model = PPO.load(model_path, env=venv, device="cpu")
         print(f"resuming {env_id} from {model_path.name} at {model.num_timesteps} steps")
     else:
-        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=ppo_kwargs["gamma"])
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=ppo_settings["gamma"])
         model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=verbose,
-                    policy_kwargs=_policy_kwargs(spec), **ppo_kwargs)
+                    policy_kwargs=_policy_kwargs(spec), **ppo_settings)
     callbacks = []
     if out_dir:
         model.set_logger(configure(str(Path(out_dir) / "logs"), ["csv"]))
@@ -213,7 +226,7 @@ def train_expert(env_id: str, steps: int | None = None, seed: int = 0,
     venv.training = False
     venv.norm_reward = False
     meta = {"env_id": env_id, "seed": seed, "steps": int(model.num_timesteps),
-            "hyperparameters": ppo_kwargs, "policy_kwargs": spec.policy_kwargs,
+            "hyperparameters": spec.ppo, "policy_kwargs": spec.policy_kwargs,
             "train_seconds": round(time.time() - start, 1)}
     expert = Expert.from_algorithm(model, venv.obs_rms, venv.clip_obs, venv.epsilon, meta)
     if eval_episodes:

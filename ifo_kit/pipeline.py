@@ -17,6 +17,7 @@ NOTEBOOK_DIR = Path(__file__).resolve().parent.parent / "notebooks"
 NOTEBOOKS = (
     "01_expert_training.ipynb",
     "02_video_capture.ipynb",
+    "03_discriminator.ipynb",
 )
 
 #: Per-notebook wall-clock limit (s) for one cell on the quick profile.

@@ -35,8 +35,10 @@ CHECKPOINT = "checkpoint.pt"
 
 
 def imitation_ppo_kwargs(config: ImitationConfig) -> dict:
+    from ifo_kit.experts import ppo_kwargs
+
     spec = get_spec(config.env_id)
-    return {**spec.ppo, **spec.imitation_ppo, **config.ppo_overrides}
+    return ppo_kwargs({**spec.ppo, **spec.imitation_ppo, **config.ppo_overrides})
 
 
 def build_venv(config: ImitationConfig, seed: int):
