@@ -35,6 +35,13 @@ def _cmd_bench(args) -> int:
         if args.figure:
             bench.capture_comparison_figure(rows).savefig(args.figure, dpi=120)
             print("frame comparison written to", args.figure)
+    elif args.what == "throughput":
+        bench.bench_throughput(args.env or "Hopper-v5", steps=args.steps or 8192,
+                               disc_epochs=args.disc_epochs)
+    elif args.what == "learning":
+        bench.bench_learning(args.env or "InvertedPendulum-v5", seeds=args.seeds,
+                             steps=args.steps or 100_000,
+                             variants=args.variants, out_dir=args.out)
     return 0
 
 
@@ -97,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("expert", help="train a PPO expert on the true reward")
     p.add_argument("--env", required=True)
     p.add_argument("--steps", type=int, default=None, help="default: the profile's budget")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=None, help="default: the shipped expert's")
     p.add_argument("--profile", default="full")
     p.add_argument("--out", required=True, help="run folder (checkpoints, logs, expert)")
     p.add_argument("--eval-episodes", type=int, default=50)
@@ -109,7 +116,17 @@ def build_parser() -> argparse.ArgumentParser:
     from ifo_kit.domains import PAPER_DOMAINS
 
     p = sub.add_parser("bench", help="benchmarks: the kit beside its baseline")
-    p.add_argument("what", choices=["capture"])
+    p.add_argument("what", choices=["capture", "throughput", "learning"])
+    p.add_argument("--env", default=None, help="throughput/learning: the domain "
+                   "(default Hopper-v5 / InvertedPendulum-v5)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="env steps per run (default 8192 / 100000)")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    p.add_argument("--variants", nargs="+", default=["proprio", "random-video",
+                                                      "constant-reward"])
+    p.add_argument("--out", default="runs/bench_learning", help="learning: run folders")
+    p.add_argument("--disc-epochs", type=float, nargs="+", default=[0.25],
+                   help="throughput: discriminator epochs per iteration to compare")
     p.add_argument("--domains", nargs="+", default=list(PAPER_DOMAINS))
     p.add_argument("--gym-frames", type=int, default=60)
     p.add_argument("--kit-frames", type=int, default=3000)

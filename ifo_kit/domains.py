@@ -56,6 +56,7 @@ class DomainSpec:
         imitation_ppo: PPO keyword arguments of the imitator that differ from the
             expert's (``ppo``); e.g. longer rollouts so each discriminator update sees
             more of the imitator's video.
+        expert_seed: the seed of the shipped expert.
     """
 
     env_id: str
@@ -70,6 +71,7 @@ class DomainSpec:
         default_factory=lambda: {"quick": 20, "full": 100, "paper": 1000})
     fixed_horizon_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
     imitation_ppo: dict[str, Any] = dataclasses.field(default_factory=dict)
+    expert_seed: int = 0
 
     def steps(self, kind: str, profile: str) -> int:
         """Env steps for ``kind`` in {"expert", "imitation"} under ``profile``."""
@@ -91,6 +93,7 @@ DOMAINS: dict[str, DomainSpec] = {
         imitation_ppo={"n_steps": 512},
         expert_steps={"quick": 20_000, "full": 20_000, "paper": 20_000},
         imitation_steps={"quick": 20_000, "full": 200_000, "paper": 200_000},
+        expert_seed=1,  # seed 0 never reached the goal in 20k steps (return -0.02)
     ),
     "InvertedPendulum-v5": DomainSpec(
         env_id="InvertedPendulum-v5",

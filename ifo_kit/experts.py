@@ -156,7 +156,7 @@ def load_expert(env_id_or_dir: str | os.PathLike) -> Expert:
                   float(norm["epsilon"]), meta, data)
 
 
-def train_expert(env_id: str, steps: int | None = None, seed: int = 0,
+def train_expert(env_id: str, steps: int | None = None, seed: int | None = None,
                  out_dir: str | os.PathLike | None = None, profile: str = "full",
                  checkpoint_every: int = 50_000, progress_bar: bool = True,
                  eval_episodes: int = 50, verbose: int = 0) -> Expert:
@@ -171,7 +171,8 @@ def train_expert(env_id: str, steps: int | None = None, seed: int = 0,
     Args:
         env_id: gymnasium id.
         steps: total env steps; ``None`` takes the domain table's budget for ``profile``.
-        seed: seeds PPO, the env and torch.
+        seed: seeds PPO, the env and torch; ``None`` = the domain table's ``expert_seed``,
+            which reproduces the shipped expert.
         out_dir: where checkpoints, ``progress.csv`` and the final expert go; ``None``
             keeps everything in memory except nothing is resumable.
         eval_episodes: deterministic episodes for the return stored in ``meta``.
@@ -191,6 +192,7 @@ def train_expert(env_id: str, steps: int | None = None, seed: int = 0,
 
     spec = get_spec(env_id)
     steps = int(steps if steps is not None else spec.steps("expert", profile))
+    seed = spec.expert_seed if seed is None else int(seed)
     if steps <= 0:
         raise ValueError(f"steps must be positive, got {steps}")
     torch.manual_seed(seed)

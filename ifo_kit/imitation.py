@@ -11,7 +11,8 @@ A run folder holds::
 ``result.json`` keys: env_id, method, n_demos, seed, profile, control, fixed_horizon,
 normalized_score, normalized_score_stderr, return_mean, return_stderr, eval_episodes,
 env_steps, iterations, wall_seconds, learning_curve (list of {iteration, env_steps,
-true_return, normalized_return, learned_return}), config.
+true_return, normalized_return, learned_return, loop_seconds, disc_*}), config,
+timings (seconds: learn, curve_eval, disc_update, disc_reward).
 """
 
 from __future__ import annotations
@@ -51,6 +52,9 @@ class ImitationConfig:
         eval_episodes: deterministic evaluation episodes at the end.
         curve_episodes: deterministic episodes per learning-curve point.
         curve_points: about how many learning-curve points per run.
+        stop_at_normalized_return: end training at the first learning-curve point at or
+            above this normalised return (``None`` = run all ``steps``); for measuring
+            steps-to-threshold cheaply.
     """
 
     env_id: str
@@ -65,6 +69,7 @@ class ImitationConfig:
     eval_episodes: int = 20
     curve_episodes: int = 3
     curve_points: int = 20
+    stop_at_normalized_return: float | None = None
 
 
 def _rng_state() -> dict:

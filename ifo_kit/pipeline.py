@@ -18,6 +18,7 @@ NOTEBOOKS = (
     "01_expert_training.ipynb",
     "02_video_capture.ipynb",
     "03_discriminator.ipynb",
+    "04_proprioceptive_ppo.ipynb",
 )
 
 #: Per-notebook wall-clock limit (s) for one cell on the quick profile.

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import time
+
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
@@ -54,6 +56,11 @@ class AdversarialRewardCallback(BaseCallback):
         self.true_returns: list[float] = []  # true returns of episodes ended this iteration
         self._learned_return: np.ndarray | None = None
         self.learned_returns: list[float] = []
+        #: seconds spent training D and computing its reward, summed over the run
+        self.timings = {"disc_update": 0.0, "disc_reward": 0.0}
+        #: set by the trainer to end training at the next env step (early stopping)
+        self.stop = False
+        self._hooked_iteration = -1
 
     def _on_training_start(self) -> None:
         buffer = self.model.rollout_buffer
@@ -61,10 +68,15 @@ class AdversarialRewardCallback(BaseCallback):
             self.scaler = ReturnScaler(buffer.n_envs, self.model.gamma)
         self._learned_return = np.zeros(buffer.n_envs)
 
-    def _on_rollout_start(self) -> None:
-        if self._step and self.on_iteration_end is not None:
-            # Called at the start of every rollout after the first: PPO has just updated.
+    def _iteration_done(self) -> None:
+        if self.on_iteration_end is not None and self._hooked_iteration != self.iteration:
+            self._hooked_iteration = self.iteration
             self.on_iteration_end(self.iteration, self)
+
+    def _on_rollout_start(self) -> None:
+        if self._step:
+            # Called at the start of every rollout after the first: PPO has just updated.
+            self._iteration_done()
         self._step = 0
         self.true_returns, self.learned_returns = [], []
 
@@ -79,13 +91,17 @@ class AdversarialRewardCallback(BaseCallback):
             if "episode" in info:  # Monitor's true return of an episode that just ended
                 self.true_returns.append(float(info["episode"]["r"]))
         self._step += 1
-        return True
+        return not self.stop
 
     def _on_rollout_end(self) -> None:
         buffer = self.model.rollout_buffer
         stacks = self._stacks[:self._step].reshape(-1, *self._stacks.shape[2:])
+        start = time.perf_counter()
         self.last_stats = self.update_reward(stacks)
+        middle = time.perf_counter()
         learned = self.reward_fn(stacks).reshape(self._step, buffer.n_envs)
+        self.timings["disc_update"] += middle - start
+        self.timings["disc_reward"] += time.perf_counter() - middle
         if not np.all(np.isfinite(learned)):
             raise FloatingPointError("the learned reward contains NaN or inf")
         for t in range(self._step):  # learned return of each finished episode, for logs
@@ -110,6 +126,6 @@ class AdversarialRewardCallback(BaseCallback):
         self.iteration += 1
 
     def _on_training_end(self) -> None:
-        if self._step and self.on_iteration_end is not None:
-            self.on_iteration_end(self.iteration, self)
-            self._step = 0
+        if self.iteration:
+            self._iteration_done()
+        self._step = 0

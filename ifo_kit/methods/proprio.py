@@ -110,6 +110,7 @@ def run(config: ImitationConfig, video, out_dir: Path, profile: str = "quick",
                           float(venv.epsilon))
         return Expert.from_algorithm(model, rms, venv.clip_obs, venv.epsilon, meta)
 
+    timings = {"curve_eval": 0.0, "learn": 0.0}
     n_iterations = max(1, config.steps // (ppo_kwargs["n_steps"]))
     curve_every = max(1, n_iterations // max(config.curve_points, 1))
 
@@ -120,6 +121,7 @@ def run(config: ImitationConfig, video, out_dir: Path, profile: str = "quick",
                 f"policy parameters became NaN/inf at iteration {iteration}; the last good "
                 f"checkpoint is kept at {checkpoint_path}")
         if iteration % curve_every == 0 or model.num_timesteps >= config.steps:
+            eval_start = time.perf_counter()
             result = evaluate(policy_snapshot(), config.env_id, config.curve_episodes,
                               seed=500_000 + iteration)
             curve.append({"iteration": iteration, "env_steps": int(model.num_timesteps),
@@ -129,8 +131,14 @@ def run(config: ImitationConfig, video, out_dir: Path, profile: str = "quick",
                           if cb.true_returns else None,
                           "learned_return": float(np.mean(cb.learned_returns))
                           if cb.learned_returns else None,
+                          "loop_seconds": round(prior_seconds + time.time() - start
+                                                - timings["curve_eval"], 2),
                           **{f"disc_{k}": v for k, v in cb.last_stats.items()}})
             model.logger.record("eval/true_return", result.mean)
+            timings["curve_eval"] += time.perf_counter() - eval_start
+            threshold = config.stop_at_normalized_return
+            if threshold is not None and curve[-1]["normalized_return"] >= threshold:
+                cb.stop = True
         _atomic_torch_save({
             "config": _config_dict(config), "iteration": iteration,
             "num_timesteps": int(model.num_timesteps),
@@ -162,8 +170,10 @@ def run(config: ImitationConfig, video, out_dir: Path, profile: str = "quick",
               f"({resume['num_timesteps']} env steps)")
     remaining = config.steps - model.num_timesteps
     if remaining > 0:
+        learn_start = time.perf_counter()
         model.learn(remaining, callback=callback, progress_bar=progress_bar,
                     reset_num_timesteps=resume is None)
+        timings["learn"] = time.perf_counter() - learn_start
     venv.training = False
     final = policy_snapshot({"env_id": config.env_id, "method": config.method,
                              "seed": config.seed, "steps": int(model.num_timesteps)})
@@ -183,6 +193,9 @@ def run(config: ImitationConfig, video, out_dir: Path, profile: str = "quick",
         "iterations": callback.iteration,
         "wall_seconds": round(prior_seconds + time.time() - start, 1),
         "learning_curve": curve, "config": _config_dict(config),
+        # Seconds of this session's model.learn, split: the loop itself (capture, D,
+        # PPO, checkpoints) is learn - curve_eval.
+        "timings": {**timings, **callback.timings},
     }
     _atomic_json(record, out_dir / "result.json")
     venv.close()
