@@ -108,7 +108,7 @@ def _plain_ppo_steps_per_second(env_id: str, steps: int, seed: int) -> float:
     from ifo_kit.envs import make_env
     from ifo_kit.experts import _policy_kwargs
     from ifo_kit.imitation import ImitationConfig
-    from ifo_kit.methods.proprio import imitation_ppo_kwargs
+    from ifo_kit.methods.runner import imitation_ppo_kwargs
 
     kwargs = imitation_ppo_kwargs(ImitationConfig(env_id=env_id))
     venv = DummyVecEnv([lambda: Monitor(make_env(env_id))])

@@ -89,20 +89,47 @@ class FrameCapture(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
+class PixelObservation(gym.Wrapper):
+    """Observation = the latest frame stack (o_{t-2}, o_{t-1}, o_t, o_{t+1}) after a step,
+    (o_0, o_0, o_0, o_0) after a reset: (4, 64, 64) uint8, for policies that see only
+    video (GAIfO, BCO). Wraps a :class:`FrameCapture` env; the proprioceptive state is
+    dropped."""
+
+    def __init__(self, env: FrameCapture):
+        super().__init__(env)
+        self.observation_space = gym.spaces.Box(0, 255, (STACK, FRAME_SIZE, FRAME_SIZE),
+                                                np.uint8)
+
+    def reset(self, **kwargs):
+        _, info = self.env.reset(**kwargs)
+        return np.stack([info["frame"]] * STACK), info
+
+    def step(self, action):
+        _, reward, terminated, truncated, info = self.env.step(action)
+        return info["frame_stack"], reward, terminated, truncated, info
+
+
+OBSERVATIONS = ("state", "pixels")
+
+
 def make_env(env_id: str, seed: int | None = None, *, capture: bool = False,
-             **gym_kwargs) -> gym.Env:
+             observation: str = "state", **gym_kwargs) -> gym.Env:
     """A gymnasium env over the proprioceptive state with 64x64 grayscale ``render()``.
 
     Args:
         env_id: any gymnasium id with a MuJoCo model, or MountainCarContinuous-v0.
         seed: seeds the first ``reset`` and the action space; ``None`` leaves them unseeded.
         capture: also record a frame per step into ``info`` (see :class:`FrameCapture`).
+        observation: "state" (proprioception) or "pixels" (the (4, 64, 64) frame stack,
+            :class:`PixelObservation`; implies ``capture``).
         **gym_kwargs: passed to ``gym.make`` (e.g. ``terminate_when_unhealthy=False``).
 
     Returns:
-        env with ``observation_space`` = the proprioceptive state (float) and
-        ``render() -> np.ndarray`` of shape (64, 64), dtype uint8.
+        env with ``observation_space`` = the proprioceptive state (float) or the frame
+        stack, and ``render() -> np.ndarray`` of shape (64, 64), dtype uint8.
     """
+    if observation not in OBSERVATIONS:
+        raise ValueError(f"observation must be one of {OBSERVATIONS}, got {observation!r}")
     try:
         env = gym.make(env_id, **gym_kwargs)
     except gym.error.Error as exc:
@@ -115,8 +142,10 @@ def make_env(env_id: str, seed: int | None = None, *, capture: bool = False,
         raise ValueError(f"{env_id!r} is neither a MuJoCo env nor MountainCar: the kit "
                          "has no 64x64 renderer for it")
     env = GrayscaleVideo(env)
-    if capture:
+    if capture or observation == "pixels":
         env = FrameCapture(env)
+    if observation == "pixels":
+        env = PixelObservation(env)
     if seed is not None:
         env.reset(seed=seed)
         env.action_space.seed(seed)

@@ -76,7 +76,8 @@ def evaluate(policy, env_id: str, n_episodes: int = 100, seed: int = 0,
 
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
-    env = make_env(env_id, **(env_kwargs or {}))
+    observation = getattr(policy, "observation", "state")  # what the policy reads
+    env = make_env(env_id, observation=observation, **(env_kwargs or {}))
     returns, lengths = [], []
     for episode in range(n_episodes):
         obs, _ = env.reset(seed=seed + episode)

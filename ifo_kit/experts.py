@@ -64,6 +64,8 @@ class Expert:
         epsilon: VecNormalize epsilon.
         meta: provenance (command, seed, steps, measured return).
         zip_data: SB3's saved attributes (spaces, policy class and kwargs), for saving.
+        observation: what the policy reads, "state" or "pixels" (``make_env``'s argument).
+            Pixel policies are not normalised (``obs_mean`` is None).
     """
 
     policy: object
@@ -73,10 +75,11 @@ class Expert:
     epsilon: float = 1e-8
     meta: dict | None = None
     zip_data: dict | None = None
+    observation: str = "state"
 
     @classmethod
     def from_algorithm(cls, model, obs_rms, clip_obs: float, epsilon: float,
-                       meta: dict | None = None) -> Expert:
+                       meta: dict | None = None, observation: str = "state") -> Expert:
         """Freeze a trained SB3 algorithm and its VecNormalize statistics."""
         import io
 
@@ -87,11 +90,16 @@ class Expert:
                                     "env", "logger", "_logger"])
         buffer.seek(0)
         data, _, _ = load_from_zip_file(buffer, device="cpu", load_data=True)
-        return cls(model.policy, obs_rms.mean.copy(), obs_rms.var.copy(), float(clip_obs),
-                   float(epsilon), meta, data)
+        mean = None if obs_rms is None else obs_rms.mean.copy()
+        var = None if obs_rms is None else obs_rms.var.copy()
+        return cls(model.policy, mean, var, float(clip_obs), float(epsilon), meta, data,
+                   observation)
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
-        """VecNormalize's transform: clip((obs - mean) / sqrt(var + eps), +-clip)."""
+        """VecNormalize's transform: clip((obs - mean) / sqrt(var + eps), +-clip);
+        the identity for policies trained without normalisation (pixels)."""
+        if self.obs_mean is None:
+            return obs
         normed = (np.asarray(obs, dtype=np.float64) - self.obs_mean) / np.sqrt(
             self.obs_var + self.epsilon)
         return np.clip(normed, -self.clip_obs, self.clip_obs).astype(np.float32)
@@ -113,8 +121,11 @@ class Expert:
         save_to_zip_file(tmp, data=self.zip_data, params={"policy": self.policy.state_dict()})
         os.replace(tmp, directory / "policy.zip")
         tmp_norm = directory / "obs_norm.tmp.npz"
-        np.savez(tmp_norm, mean=self.obs_mean, var=self.obs_var,
-                 clip_obs=self.clip_obs, epsilon=self.epsilon)
+        normalised = self.obs_mean is not None
+        np.savez(tmp_norm, mean=self.obs_mean if normalised else np.zeros(0),
+                 var=self.obs_var if normalised else np.zeros(0), normalised=normalised,
+                 clip_obs=self.clip_obs, epsilon=self.epsilon,
+                 observation=np.array(self.observation))
         os.replace(tmp_norm, directory / "obs_norm.npz")
         if self.meta is not None:
             tmp_meta = directory / "meta.tmp.json"
@@ -152,8 +163,11 @@ def load_expert(env_id_or_dir: str | os.PathLike) -> Expert:
     norm = np.load(path / "obs_norm.npz")
     meta_path = path / "meta.json"
     meta = json.loads(meta_path.read_text()) if meta_path.exists() else None
-    return Expert(policy, norm["mean"], norm["var"], float(norm["clip_obs"]),
-                  float(norm["epsilon"]), meta, data)
+    normalised = bool(norm["normalised"]) if "normalised" in norm.files else True
+    observation = str(norm["observation"]) if "observation" in norm.files else "state"
+    return Expert(policy, norm["mean"] if normalised else None,
+                  norm["var"] if normalised else None, float(norm["clip_obs"]),
+                  float(norm["epsilon"]), meta, data, observation)
 
 
 def train_expert(env_id: str, steps: int | None = None, seed: int | None = None,

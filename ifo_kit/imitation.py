@@ -38,7 +38,7 @@ class ImitationConfig:
 
     Attributes:
         env_id: domain.
-        method: "proprio" (the paper's method).
+        method: "proprio" (the paper's method) or "gaifo" (CNN policy over video).
         steps: env steps of imitation.
         seed: seeds PPO, D, the envs, torch, numpy and Python's ``random``.
         disc: the discriminator's architecture and schedule.
@@ -138,7 +138,8 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
     Args:
         env_id: the domain.
         demos: a DemoSet (only its video is used), VideoDemos, or a demo file path.
-        method: "proprio": MLP policy over proprioception + CNN video discriminator (the paper).
+        method: "proprio": MLP policy over proprioception + CNN video discriminator (the
+            paper); "gaifo": the same discriminator, CNN policy over the frame stack.
         steps: env steps; ``None`` = the domain table's imitation budget for ``profile``.
         seed: one seed for everything.
         out_dir: run folder; an existing checkpoint there is resumed. ``None`` = a
@@ -172,7 +173,10 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
     video = _video_demos(demos, env_id)
     if out_dir is None:
         out_dir = tempfile.mkdtemp(prefix="ifo-run-")
-    from ifo_kit.methods import proprio
+    import importlib
 
-    return proprio.run(config, video, Path(out_dir), profile=profile,
-                       progress_bar=progress_bar, random_video=_random_policy_video)
+    if config.method not in METHODS:
+        raise ValueError(f"unknown method {config.method!r}; choose one of {METHODS}")
+    module = importlib.import_module(f"ifo_kit.methods.{config.method}")
+    return module.run(config, video, Path(out_dir), profile=profile,
+                      progress_bar=progress_bar, random_video=_random_policy_video)

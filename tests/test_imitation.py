@@ -92,3 +92,18 @@ def test_nan_stops_with_clear_error_and_keeps_last_checkpoint(video, tmp_path, m
 def test_video_only_methods_never_see_privileged_data(video):
     assert isinstance(video, VideoDemos)
     assert not hasattr(video, "privileged")
+
+
+def test_gaifo_policy_reads_only_pixels(video, tmp_path):
+    from ifo_kit import load_expert
+
+    record = train_imitator(ENV, video, method="gaifo", steps=512, seed=0, out_dir=tmp_path,
+                            **TINY)
+    assert record["method"] == "gaifo" and record["env_steps"] == 512
+    policy = load_expert(tmp_path / "policy")
+    assert policy.observation == "pixels" and policy.obs_mean is None
+    assert policy.policy.observation_space.shape == (4, 64, 64)
+    env = make_env(ENV, observation="pixels", seed=0)
+    obs, _ = env.reset(seed=0)
+    action, _ = policy.predict(obs)
+    assert action.shape == (1,)
