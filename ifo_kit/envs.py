@@ -57,8 +57,8 @@ class FrameCapture(gym.Wrapper):
     """Records one frame per step into ``info``, inside the env, before vectorisation.
 
     ``reset()`` puts ``o_0`` in ``info["frame"]``; ``step()`` puts ``o_{t+1}`` in
-    ``info["frame"]`` and the transition's stack (o_{t-2}, o_{t-1}, o_t, o_{t+1}) in
-    ``info["frame_stack"]``. Because the frame is taken here, a VecEnv's auto-reset
+    ``info["frame"]``, its index t+1 in ``info["frame_index"]``, and the transition's
+    stack (o_{t-2}, o_{t-1}, o_t, o_{t+1}) in ``info["frame_stack"]``. Because the frame is taken here, a VecEnv's auto-reset
     (which happens after this ``step`` returns) can never leak a reset frame into the
     terminal transition.
 
@@ -75,7 +75,9 @@ class FrameCapture(gym.Wrapper):
         frame = self.env.render()
         self._history.clear()
         self._history.extend([frame] * (STACK - 1))  # clamp-to-o_0 padding
+        self._t = 0
         info["frame"] = frame
+        info["frame_index"] = 0
         return obs, info
 
     def step(self, action):
@@ -83,7 +85,9 @@ class FrameCapture(gym.Wrapper):
             raise RuntimeError("FrameCapture.step() called before reset()")
         obs, reward, terminated, truncated, info = self.env.step(action)
         frame = self.env.render()
+        self._t += 1
         info["frame"] = frame
+        info["frame_index"] = self._t  # frame o_{t+1} is the episode's frame number t+1
         info["frame_stack"] = np.stack([*self._history, frame])
         self._history.append(frame)
         return obs, reward, terminated, truncated, info

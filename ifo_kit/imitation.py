@@ -52,6 +52,8 @@ class ImitationConfig:
         eval_episodes: deterministic evaluation episodes at the end.
         curve_episodes: deterministic episodes per learning-curve point.
         curve_points: about how many learning-curve points per run.
+        method_options: settings of one method only (e.g. TCN's embedding steps, BCO's
+            alpha); each method documents its own keys.
         stop_at_normalized_return: end training at the first learning-curve point at or
             above this normalised return (``None`` = run all ``steps``); for measuring
             steps-to-threshold cheaply.
@@ -70,6 +72,7 @@ class ImitationConfig:
     curve_episodes: int = 3
     curve_points: int = 20
     stop_at_normalized_return: float | None = None
+    method_options: dict = field(default_factory=dict)
 
 
 def _rng_state() -> dict:
@@ -99,6 +102,11 @@ def _atomic_json(obj, path: Path) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(json.dumps(obj, indent=2) + "\n")
     os.replace(tmp, path)
+
+
+def _config_dict_of(config: ImitationConfig) -> dict:
+    """The config as plain JSON data."""
+    return json.loads(json.dumps(asdict(config), default=str))
 
 
 def _video_demos(demos, env_id: str):

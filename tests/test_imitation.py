@@ -107,3 +107,27 @@ def test_gaifo_policy_reads_only_pixels(video, tmp_path):
     obs, _ = env.reset(seed=0)
     action, _ = policy.predict(obs)
     assert action.shape == (1,)
+
+
+def test_tcn_runs_end_to_end_with_a_nonpositive_reward(video, tmp_path):
+    record = train_imitator(ENV, video, method="tcn", steps=512, seed=0, out_dir=tmp_path,
+                            method_options={"tcn_steps": 20, "negative_gap": 2}, **TINY)
+    assert record["method"] == "tcn" and record["env_steps"] == 512
+    assert all(p["learned_return"] is None or p["learned_return"] <= 0
+               for p in record["learning_curve"])
+
+
+def test_bco_runs_end_to_end(video, tmp_path):
+    record = train_imitator(ENV, video, method="bco", steps=600, seed=0, out_dir=tmp_path,
+                            method_options={"alpha": 0.5, "iterations": 1, "epochs": 2},
+                            eval_episodes=3, curve_episodes=1, progress_bar=False)
+    assert record["method"] == "bco" and record["iterations"] == 2
+    assert record["env_steps"] == 600  # 400 exploration + 0.5 * 400 after the demos
+    assert len(record["learning_curve"]) == 2
+    from ifo_kit.methods.bco import load_bco_policy
+
+    policy = load_bco_policy(tmp_path)
+    env = make_env(ENV, observation="pixels", seed=0)
+    obs, _ = env.reset(seed=0)
+    action, _ = policy.predict(obs)
+    assert action.shape == (1,) and -3 <= action[0] <= 3

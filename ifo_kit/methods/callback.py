@@ -32,16 +32,18 @@ class AdversarialRewardCallback(BaseCallback):
 
     Args:
         update_reward: called once per rollout with the imitator stacks,
-            (n_steps * n_envs, 4, 64, 64) uint8; trains the reward model and returns a dict
-            of statistics to log.
-        reward_fn: stacks -> (N,) float32 learned reward (after the update).
+            (n_steps * n_envs, 4, 64, 64) uint8, and each stack's frame index t+1 in its
+            episode, (n_steps * n_envs,) int; trains the reward model and returns a dict of
+            statistics to log.
+        reward_fn: (stacks, frame_indices) -> (N,) float32 learned reward (after the update).
         scale_rewards: divide by a running std of the discounted learned return.
         on_iteration_end: called after each PPO update with (iteration, callback); the
             trainer uses it for checkpoints and the learning curve.
     """
 
-    def __init__(self, update_reward: Callable[[np.ndarray], dict],
-                 reward_fn: Callable[[np.ndarray], np.ndarray], scale_rewards: bool = True,
+    def __init__(self, update_reward: Callable[[np.ndarray, np.ndarray], dict],
+                 reward_fn: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                 scale_rewards: bool = True,
                  on_iteration_end: Callable[[int, "AdversarialRewardCallback"], None] | None = None,
                  verbose: int = 0):
         super().__init__(verbose)
@@ -86,8 +88,10 @@ class AdversarialRewardCallback(BaseCallback):
             buffer = self.model.rollout_buffer
             shape = infos[0]["frame_stack"].shape
             self._stacks = np.empty((buffer.buffer_size, buffer.n_envs, *shape), np.uint8)
+            self._indices = np.empty((buffer.buffer_size, buffer.n_envs), np.int64)
         for env_index, info in enumerate(infos):
             self._stacks[self._step, env_index] = info["frame_stack"]
+            self._indices[self._step, env_index] = info["frame_index"]
             if "episode" in info:  # Monitor's true return of an episode that just ended
                 self.true_returns.append(float(info["episode"]["r"]))
         self._step += 1
@@ -96,10 +100,11 @@ class AdversarialRewardCallback(BaseCallback):
     def _on_rollout_end(self) -> None:
         buffer = self.model.rollout_buffer
         stacks = self._stacks[:self._step].reshape(-1, *self._stacks.shape[2:])
+        indices = self._indices[:self._step].reshape(-1)
         start = time.perf_counter()
-        self.last_stats = self.update_reward(stacks)
+        self.last_stats = self.update_reward(stacks, indices)
         middle = time.perf_counter()
-        learned = self.reward_fn(stacks).reshape(self._step, buffer.n_envs)
+        learned = self.reward_fn(stacks, indices).reshape(self._step, buffer.n_envs)
         self.timings["disc_update"] += middle - start
         self.timings["disc_reward"] += time.perf_counter() - middle
         if not np.all(np.isfinite(learned)):

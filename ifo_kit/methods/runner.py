@@ -31,6 +31,41 @@ def imitation_ppo_kwargs(config: ImitationConfig) -> dict:
     return ppo_kwargs({**spec.ppo, **spec.imitation_ppo, **config.ppo_overrides})
 
 
+class DiscriminatorReward:
+    """The paper's reward model: retrain D on every rollout, reward -log D."""
+
+    def __init__(self, trainer: DiscriminatorTrainer):
+        self.trainer = trainer
+
+    def update(self, stacks, indices) -> dict:
+        return self.trainer.update(stacks)
+
+    def reward(self, stacks, indices):
+        return self.trainer.model.reward(stacks)
+
+    def state_dict(self) -> dict:
+        return self.trainer.state_dict()
+
+    def load_state_dict(self, state: dict) -> None:
+        self.trainer.load_state_dict(state)
+
+
+class ConstantReward:
+    """Survival-bias control: reward 1 for every transition, nothing learned."""
+
+    def update(self, stacks, indices) -> dict:
+        return {}
+
+    def reward(self, stacks, indices):
+        return np.ones(len(stacks), np.float32)
+
+    def state_dict(self) -> dict:
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        pass
+
+
 def build_venv(config: ImitationConfig, seed: int, observation: str = "state"):
     """DummyVecEnv(Monitor(FrameCapture(env))) -> HideTrueReward -> VecNormalize.
 
@@ -56,7 +91,7 @@ def build_venv(config: ImitationConfig, seed: int, observation: str = "state"):
 
 def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str = "quick",
                     progress_bar: bool = True, random_video=None,
-                    observation: str = "state") -> dict:
+                    observation: str = "state", reward_model=None) -> dict:
     """Train, checkpointing every iteration; resume if ``out_dir`` has a checkpoint.
 
     Args:
@@ -66,6 +101,9 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
         random_video: (env_id, n_episodes, seed) -> VideoDemos of a random policy, for
             ``config.control == "random-video"``.
         observation: what the policy reads: "state" (MLP) or "pixels" (CNN).
+        reward_model: ``None`` = the video discriminator; else a factory
+            (reference VideoDemos, config) -> object with ``update(stacks, indices)``,
+            ``reward(stacks, indices)``, ``state_dict()``, ``load_state_dict()``.
     """
     from stable_baselines3 import PPO
     from stable_baselines3.common.logger import configure
@@ -88,17 +126,13 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
     reference = video
     if config.control == "random-video":
         reference = random_video(config.env_id, video.n_episodes, config.seed)
-    trainer = DiscriminatorTrainer(reference.stacks(), config.disc, seed=config.seed)
-
-    if config.control == "constant-reward":
-        def update_reward(stacks):
-            return {}
-
-        def reward_fn(stacks):
-            return np.ones(len(stacks), np.float32)
+    if reward_model is None:  # the paper's discriminator
+        reward_model = DiscriminatorReward(DiscriminatorTrainer(
+            reference.stacks(), config.disc, seed=config.seed))
     else:
-        update_reward = trainer.update
-        reward_fn = trainer.model.reward
+        reward_model = reward_model(reference, config)
+    if config.control == "constant-reward":
+        reward_model = ConstantReward()
 
     iteration_offset = resume["iteration"] if resume else 0
     venv = build_venv(config, config.seed + 1000 * iteration_offset, observation)
@@ -156,12 +190,13 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
             "num_timesteps": int(model.num_timesteps),
             "policy": model.policy.state_dict(),
             "policy_optimizer": model.policy.optimizer.state_dict(),
-            "obs_rms": getattr(venv, "obs_rms", None), "discriminator": trainer.state_dict(),
+            "obs_rms": getattr(venv, "obs_rms", None), "reward_model": reward_model.state_dict(),
             "scaler": cb.scaler.state_dict(), "curve": curve, "rng": _rng_state(),
             "wall_seconds": prior_seconds + time.time() - start,
         }, checkpoint_path)
 
-    callback = AdversarialRewardCallback(update_reward, reward_fn, config.scale_rewards,
+    callback = AdversarialRewardCallback(reward_model.update, reward_model.reward,
+                                         config.scale_rewards,
                                          on_iteration_end)
     prior_seconds = 0.0
     if resume is not None:
@@ -169,7 +204,7 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
         model.policy.optimizer.load_state_dict(resume["policy_optimizer"])
         if resume["obs_rms"] is not None:
             venv.obs_rms = resume["obs_rms"]
-        trainer.load_state_dict(resume["discriminator"])
+        reward_model.load_state_dict(resume["reward_model"])
         from ifo_kit.rewards import ReturnScaler
 
         callback.scaler = ReturnScaler(venv.num_envs, model.gamma)
@@ -191,7 +226,7 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
     final = policy_snapshot({"env_id": config.env_id, "method": config.method,
                              "seed": config.seed, "steps": int(model.num_timesteps)})
     final.save(out_dir / "policy")
-    torch.save(trainer.model.state_dict(), out_dir / "discriminator.pt")
+    torch.save(reward_model.state_dict(), out_dir / "reward_model.pt")
     evaluation = evaluate(final, config.env_id, config.eval_episodes, seed=900_000)
     scores = np.asarray(_safe_score(config.env_id, evaluation.returns))
     record = {
@@ -216,7 +251,9 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
 
 
 def _config_dict(config: ImitationConfig) -> dict:
-    return json.loads(json.dumps(asdict(config), default=str))
+    from ifo_kit.imitation import _config_dict_of
+
+    return _config_dict_of(config)
 
 
 def _safe_score(env_id: str, returns):
