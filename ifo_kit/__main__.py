@@ -94,6 +94,24 @@ def _cmd_train(args) -> int:
                                              "normalized_score", "normalized_score_stderr",
                                              "eval_episodes", "env_steps", "wall_seconds")}))
     print(f"result written to {args.out}/result.json")
+    if args.results:
+        from ifo_kit.results import append_record
+
+        append_record(record, args.results, steps_budget=record["config"]["steps"])
+        print(f"row appended to {args.results}")
+    return 0
+
+
+def _cmd_compare(args) -> int:
+    from ifo_kit.compare import run_grid
+
+    rows = run_grid(args.domains, args.methods, args.demos, args.seeds, args.steps,
+                    args.results, args.runs, args.profile)
+    failed = [r for r in rows if r["status"] == "failed"]
+    print(f"{len(rows)} rows appended to {args.results}; {len(failed)} failed")
+    for r in failed:
+        print(f"  failed: {r['env_id']} {r['method']} demos={r['n_demos']} seed={r['seed']}: "
+              f"{r['error']}")
     return 0
 
 
@@ -156,8 +174,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fixed-horizon", action="store_true")
     p.add_argument("--eval-episodes", type=int, default=None)
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--results", default=None, help="append the record to this results table")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("compare", help="run a (domain, method, demos, seed) grid into a table")
+    p.add_argument("--domains", nargs="+", default=["InvertedPendulum-v5"])
+    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    p.add_argument("--demos", type=int, nargs="+", default=[1, 5])
+    p.add_argument("--seeds", type=int, nargs="+", default=[0])
+    p.add_argument("--steps", type=int, default=None, help="default: the profile's budget")
+    p.add_argument("--profile", default="quick")
+    p.add_argument("--results", required=True, help="the results table (CSV) to append to")
+    p.add_argument("--runs", default="runs/compare", help="folder of the run folders")
+    p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser("pipeline", help="execute the lesson notebooks headlessly, in order")
     p.add_argument("--profile", default=None, help="quick (default, or $IFO_PROFILE), full, paper")

@@ -1,0 +1,122 @@
+"""Every run is data: one tidy table of result records, appended atomically.
+
+A row is one run: (env_id, method, n_demos, seed, steps budget) plus its outcome. The
+table is CSV so runs made anywhere can be concatenated; ``learning_curve`` is a JSON
+list of ``[iteration, env_steps, normalized_return]``. Appends take an exclusive
+``fcntl`` lock on a side file and rewrite the table through a temporary file and a
+rename, so concurrent writers (two sweep workers) never interleave or truncate rows.
+
+The kit's own measured comparison ships as ``ifo_kit/results/comparison.csv``.
+"""
+
+from __future__ import annotations
+
+import csv
+import fcntl
+import io
+import json
+import os
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+SHIPPED_TABLE = Path(__file__).parent / "results" / "comparison.csv"
+
+COLUMNS = ("env_id", "method", "n_demos", "seed", "steps", "profile", "control",
+           "fixed_horizon", "status", "normalized_score", "normalized_score_stderr",
+           "return_mean", "return_stderr", "eval_episodes", "env_steps", "wall_seconds",
+           "learning_curve", "error", "finished_at")
+
+
+def record_to_row(record: dict, steps_budget: int | None = None, status: str = "ok",
+                  error: str = "") -> dict:
+    """A ``result.json`` record -> one table row (curve compressed to 3 numbers a point)."""
+    curve = [[p["iteration"], p["env_steps"], p["normalized_return"]]
+             for p in record.get("learning_curve", [])]
+    row = {key: record.get(key, "") for key in COLUMNS}
+    row.update(steps=steps_budget if steps_budget is not None else record.get("env_steps", ""),
+               control=record.get("control") or "", status=status, error=error,
+               learning_curve=json.dumps(curve),
+               finished_at=time.strftime("%Y-%m-%dT%H:%M:%S"))
+    return row
+
+
+@contextmanager
+def _locked(path: Path):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.with_name(path.name + ".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def append_rows(rows: list[dict], path: str | os.PathLike) -> None:
+    """Append rows to the table at ``path`` (created with a header if missing)."""
+    path = Path(path)
+    with _locked(path):
+        existing = path.read_text() if path.exists() else ""
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=COLUMNS, extrasaction="ignore")
+        if not existing:
+            writer.writeheader()
+        writer.writerows(rows)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        with open(tmp, "w") as handle:
+            handle.write(existing + buffer.getvalue())
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+
+
+def append_record(record: dict, path: str | os.PathLike, steps_budget: int | None = None) -> None:
+    append_rows([record_to_row(record, steps_budget)], path)
+
+
+def load_results(*paths):
+    """One DataFrame from one or more tables (``SHIPPED_TABLE`` if none given)."""
+    import pandas as pd
+
+    paths = paths or (SHIPPED_TABLE,)
+    frames = [pd.read_csv(p, keep_default_na=False, na_values=[""]) for p in paths
+              if Path(p).exists()]
+    if not frames:
+        return pd.DataFrame(columns=COLUMNS)
+    table = pd.concat(frames, ignore_index=True)
+    table["control"] = table["control"].fillna("")
+    return table
+
+
+def curve_of(row) -> list[tuple[int, int, float]]:
+    return [tuple(point) for point in json.loads(row["learning_curve"] or "[]")]
+
+
+def iqm(values) -> float:
+    """Interquartile mean: the mean of the middle 50% (Agarwal et al. 2021)."""
+    import numpy as np
+
+    values = np.sort(np.asarray(values, dtype=float))
+    n = len(values)
+    if n == 0:
+        return float("nan")
+    lo, hi = int(np.floor(0.25 * n)), int(np.ceil(0.75 * n))
+    return float(values[lo:hi].mean()) if hi > lo else float(values.mean())
+
+
+def bootstrap_ci(values, statistic=iqm, n_resamples: int = 2000, confidence: float = 0.95,
+                 seed: int = 0, strata=None) -> tuple[float, float]:
+    """Percentile bootstrap confidence interval of ``statistic``; with ``strata`` (one
+    label per value, e.g. the domain) each resample draws within every stratum."""
+    import numpy as np
+
+    values = np.asarray(values, dtype=float)
+    rng = np.random.default_rng(seed)
+    groups = [np.arange(len(values))] if strata is None else [
+        np.flatnonzero(np.asarray(strata) == s) for s in dict.fromkeys(strata)]
+    stats = []
+    for _ in range(n_resamples):
+        index = np.concatenate([rng.choice(g, size=len(g)) for g in groups])
+        stats.append(statistic(values[index]))
+    alpha = (1 - confidence) / 2
+    return float(np.quantile(stats, alpha)), float(np.quantile(stats, 1 - alpha))
