@@ -19,6 +19,7 @@ NOTEBOOKS = (
     "02_video_capture.ipynb",
     "03_discriminator.ipynb",
     "04_proprioceptive_ppo.ipynb",
+    "05_baseline_comparison.ipynb",
 )
 
 #: Per-notebook wall-clock limit (s) for one cell on the quick profile.

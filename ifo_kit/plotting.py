@@ -71,3 +71,102 @@ def learning_curve(x, ys: dict, xlabel: str, ylabel: str, title: str | None = No
     ax.grid(alpha=0.3)
     ax.legend()
     return ax
+
+
+METHOD_LABELS = {"proprio": "proprio (paper)", "gaifo": "GAIfO", "bco": "BCO", "tcn": "TCN"}
+
+
+def _ok(table):
+    table = table[table["status"] == "ok"]
+    return table[table["control"].fillna("") == ""]
+
+
+def plot_score_by_demos(table, methods=("proprio", "gaifo", "bco", "tcn")):
+    """The paper's performance figure: normalised score by number of demonstration videos,
+    one panel per domain, bars = mean over seeds, error bars = standard error over seeds
+    (over evaluation episodes when there is one seed)."""
+    import matplotlib.pyplot as plt
+
+    table = _ok(table)
+    domains = list(dict.fromkeys(table["env_id"]))
+    fig, axes = plt.subplots(1, max(len(domains), 1), figsize=(4.2 * max(len(domains), 1), 3.4),
+                             squeeze=False)
+    for ax, env_id in zip(axes[0], domains):
+        rows = table[table["env_id"] == env_id]
+        counts = sorted(rows["n_demos"].unique())
+        present = [m for m in methods if m in set(rows["method"])]
+        width = 0.8 / max(len(present), 1)
+        for k, method in enumerate(present):
+            means, errors = [], []
+            for n in counts:
+                cell = rows[(rows["method"] == method) & (rows["n_demos"] == n)]
+                scores = cell["normalized_score"].to_numpy(dtype=float)
+                means.append(scores.mean() if len(scores) else np.nan)
+                if len(scores) > 1:
+                    errors.append(scores.std(ddof=1) / np.sqrt(len(scores)))
+                else:
+                    errors.append(cell["normalized_score_stderr"].to_numpy(dtype=float).mean()
+                                  if len(cell) else np.nan)
+            x = np.arange(len(counts)) + (k - (len(present) - 1) / 2) * width
+            ax.bar(x, means, width, yerr=errors, capsize=2, label=METHOD_LABELS.get(method, method))
+        ax.set_xticks(np.arange(len(counts)), [str(n) for n in counts])
+        ax.set(title=env_id, xlabel="demonstration videos", ylabel="normalised score")
+        ax.axhline(1.0, ls="--", c="gray", lw=0.8)
+    axes[0][0].legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_learning_speed(table, env_id: str = "InvertedPendulum-v5",
+                        methods=("proprio", "gaifo"), x: str = "iteration"):
+    """The paper's learning-speed figure: normalised return against iterations, mean and
+    standard error over seeds (and demo counts) per method."""
+    import matplotlib.pyplot as plt
+
+    from ifo_kit.results import curve_of
+
+    table = _ok(table)
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    column = {"iteration": 0, "env_steps": 1}[x]
+    for method in methods:
+        rows = table[(table["env_id"] == env_id) & (table["method"] == method)]
+        curves = [np.array(curve_of(row)) for _, row in rows.iterrows()]
+        curves = [c for c in curves if len(c)]
+        if not curves:
+            continue
+        grid = np.unique(np.concatenate([c[:, column] for c in curves]))
+        values = np.stack([np.interp(grid, c[:, column], c[:, 2]) for c in curves])
+        mean = values.mean(0)
+        err = values.std(0, ddof=1) / np.sqrt(len(values)) if len(values) > 1 else 0 * mean
+        ax.plot(grid, mean, label=f"{METHOD_LABELS.get(method, method)} ({len(values)} runs)")
+        ax.fill_between(grid, mean - err, mean + err, alpha=0.25)
+    ax.set(xlabel=x.replace("_", " "), ylabel="normalised return", title=env_id)
+    ax.axhline(1.0, ls="--", c="gray", lw=0.8)
+    ax.legend(fontsize=8)
+    return fig
+
+
+def plot_aggregate(table, methods=("proprio", "gaifo", "bco", "tcn"), n_resamples=2000):
+    """Interquartile mean of normalised scores over all (domain, demos, seed) runs per
+    method, with 95% stratified-bootstrap confidence intervals (strata = domains)."""
+    import matplotlib.pyplot as plt
+
+    from ifo_kit.results import bootstrap_ci, iqm
+
+    table = _ok(table)
+    present = [m for m in methods if m in set(table["method"])]
+    stats = []
+    for method in present:
+        rows = table[table["method"] == method]
+        scores = rows["normalized_score"].to_numpy(dtype=float)
+        lo, hi = bootstrap_ci(scores, n_resamples=n_resamples, strata=list(rows["env_id"]))
+        stats.append((method, iqm(scores), lo, hi, len(scores)))
+    fig, ax = plt.subplots(figsize=(6, 0.6 + 0.5 * len(stats)))
+    for k, (method, centre, lo, hi, n) in enumerate(stats):
+        ax.errorbar(centre, k, xerr=[[centre - lo], [hi - centre]], fmt="o", capsize=4)
+        ax.text(hi + 0.02, k, f"n={n}", va="center", fontsize=8)
+    ax.set_yticks(range(len(stats)), [METHOD_LABELS.get(s[0], s[0]) for s in stats])
+    ax.set(xlabel="IQM of normalised score (95% bootstrap CI)")
+    ax.axvline(1.0, ls="--", c="gray", lw=0.8)
+    fig.tight_layout()
+    return fig, stats

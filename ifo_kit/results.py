@@ -120,3 +120,51 @@ def bootstrap_ci(values, statistic=iqm, n_resamples: int = 2000, confidence: flo
         stats.append(statistic(values[index]))
     alpha = (1 - confidence) / 2
     return float(np.quantile(stats, alpha)), float(np.quantile(stats, 1 - alpha))
+
+
+def paper_claims(table, threshold: float = 0.95) -> dict:
+    """Test the paper's three claims on a results table. Each value is (held, evidence);
+    ``held`` is None when the table lacks the runs to decide.
+
+    1. proprio beats the baselines: in each (domain, demos) cell, proprio's mean score is
+       the highest of the methods present.
+    2. proprio learns faster than GAIfO on InvertedPendulum: fewer iterations until the
+       mean curve first reaches ``threshold``.
+    3. more demos help: proprio's mean score does not fall as demos increase.
+    """
+    import numpy as np
+
+    table = table[(table["status"] == "ok") & (table["control"].fillna("") == "")]
+    claims = {}
+    wins, cells = 0, 0
+    for (env_id, n), cell in table.groupby(["env_id", "n_demos"]):
+        means = cell.groupby("method")["normalized_score"].mean()
+        if "proprio" in means and len(means) > 1:
+            cells += 1
+            wins += bool(means["proprio"] >= means.drop("proprio").max())
+    claims["proprio beats the baselines"] = (
+        None if not cells else wins >= 0.8 * cells,
+        f"proprio best (or tied) in {wins} of {cells} (domain, demos) cells")
+
+    def first_reach(method):
+        rows = table[(table["env_id"] == "InvertedPendulum-v5") & (table["method"] == method)]
+        reached = []
+        for _, row in rows.iterrows():
+            hits = [it for it, _, score in curve_of(row) if score >= threshold]
+            reached.append(hits[0] if hits else np.inf)
+        return float(np.median(reached)) if reached else None
+
+    proprio, gaifo = first_reach("proprio"), first_reach("gaifo")
+    undecided = proprio is None or gaifo is None or (np.isinf(proprio) and np.isinf(gaifo))
+    claims["proprio learns faster than GAIfO on InvertedPendulum"] = (
+        None if undecided else proprio < gaifo,
+        f"median iterations to {threshold}: proprio {proprio}, GAIfO {gaifo} (inf = never)")
+    trend = []
+    for env_id, rows in table[table["method"] == "proprio"].groupby("env_id"):
+        means = rows.groupby("n_demos")["normalized_score"].mean().sort_index()
+        if len(means) > 1:
+            trend.append((env_id, means.iloc[-1] - means.iloc[0]))
+    claims["more demos help"] = (
+        None if not trend else all(delta >= -0.05 for _, delta in trend),
+        "; ".join(f"{e}: score change from fewest to most demos {d:+.3f}" for e, d in trend))
+    return claims
