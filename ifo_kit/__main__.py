@@ -115,6 +115,18 @@ def _cmd_compare(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    from ifo_kit.sweep import parse_seeds, sweep
+
+    summary = sweep(args.domains, args.methods, args.demos, parse_seeds(args.seeds),
+                    args.steps, args.results, args.runs, args.profile, args.address,
+                    args.cpus_per_run, args.max_retries)
+    print(f"sweep: {summary['total']} cells, {summary['skipped']} already done, "
+          f"{summary['ok']} ok, {summary['failed']} failed, {summary['seconds']} s; "
+          f"table: {args.results}")
+    return 0 if summary["failed"] == 0 else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m ifo_kit", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -188,6 +200,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", required=True, help="the results table (CSV) to append to")
     p.add_argument("--runs", default="runs/compare", help="folder of the run folders")
     p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser("sweep", help="the grid as Ray tasks, locally or on a cluster")
+    p.add_argument("--domains", nargs="+", default=list(PAPER_DOMAINS))
+    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    p.add_argument("--demos", type=int, nargs="+", default=[1, 5, 10])
+    p.add_argument("--seeds", nargs="+", default=["0-9"], help="e.g. 0-9 or 0 3 7")
+    p.add_argument("--steps", type=int, default=None, help="default: the profile's budget")
+    p.add_argument("--profile", default="full")
+    p.add_argument("--results", default="runs/sweep/results.csv")
+    p.add_argument("--runs", default="runs/sweep")
+    p.add_argument("--address", default=None, help="Ray cluster (default: $RAY_ADDRESS, "
+                   "else an embedded local Ray)")
+    p.add_argument("--cpus-per-run", type=float, default=1)
+    p.add_argument("--max-retries", type=int, default=2)
+    p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("pipeline", help="execute the lesson notebooks headlessly, in order")
     p.add_argument("--profile", default=None, help="quick (default, or $IFO_PROFILE), full, paper")

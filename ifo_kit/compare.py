@@ -20,52 +20,75 @@ def cell_dir(runs_dir, env_id: str, method: str, n_demos: int, seed: int, steps:
     return Path(runs_dir) / env_id / f"{method}_demos{n_demos}_seed{seed}_steps{steps}"
 
 
-def run_grid(domains, methods, demo_counts, seeds, steps: int | None, table: str,
-             runs_dir: str = "runs/compare", profile: str = "quick",
-             method_options: dict | None = None, progress: bool = True) -> list[dict]:
-    """Run every cell of the grid; returns the rows appended to ``table``."""
+def run_cell(env_id: str, method: str, n_demos: int, seed: int, steps: int, runs_dir,
+             profile: str = "quick", method_options: dict | None = None,
+             progress: bool = False) -> dict:
+    """One cell: record demos from the shipped expert, train, return the record. A
+    finished cell (``result.json`` present) is read back, not rerun."""
     import torch
-    from tqdm.auto import tqdm
 
     from ifo_kit.demos import record_demos
-    from ifo_kit.domains import get_spec
     from ifo_kit.experts import load_expert
     from ifo_kit.imitation import train_imitator
 
     torch.set_num_threads(1)
-    existing = load_results(table) if Path(table).exists() else None
-    cells = [(d, m, n, s) for d in domains for m in methods for n in demo_counts for s in seeds]
-    rows, demos = [], {}
-    for env_id, method, n_demos, seed in tqdm(cells, desc="grid", disable=not progress):
-        budget = steps or get_spec(env_id).steps("imitation", profile)
-        run_dir = cell_dir(runs_dir, env_id, method, n_demos, seed, budget)
-        result_path = run_dir / "result.json"
-        if result_path.exists():
-            record = json.loads(result_path.read_text())
-            if existing is not None and ((existing["env_id"] == env_id)
-                                         & (existing["method"] == method)
-                                         & (existing["n_demos"] == n_demos)
-                                         & (existing["seed"] == seed)
-                                         & (existing["steps"] == budget)).any():
-                continue
+    run_dir = cell_dir(runs_dir, env_id, method, n_demos, seed, steps)
+    result_path = run_dir / "result.json"
+    if result_path.exists():
+        return json.loads(result_path.read_text())
+    demos = record_demos(load_expert(env_id), env_id, n_demos, seed=100_000, progress=False)
+    return train_imitator(env_id, demos, method=method, steps=steps, seed=seed,
+                          out_dir=run_dir, profile=profile, progress_bar=progress,
+                          method_options=method_options or {})
+
+
+def grid_cells(domains, methods, demo_counts, seeds, steps, profile):
+    """[(env_id, method, n_demos, seed, steps budget)] in a fixed order."""
+    from ifo_kit.domains import get_spec
+
+    return [(d, m, n, s, steps or get_spec(d).steps("imitation", profile))
+            for d in domains for m in methods for n in demo_counts for s in seeds]
+
+
+def finished_cells(table) -> set:
+    """Cells with a valid ("ok") row in the table."""
+    if not Path(table).exists():
+        return set()
+    rows = load_results(table)
+    rows = rows[rows["status"] == "ok"]
+    return {(r.env_id, r.method, int(r.n_demos), int(r.seed), int(r.steps))
+            for r in rows.itertuples()}
+
+
+def failed_row(cell, profile: str, error: BaseException) -> dict:
+    env_id, method, n_demos, seed, steps = cell
+    return record_to_row({"env_id": env_id, "method": method, "n_demos": n_demos,
+                          "seed": seed, "profile": profile}, steps, status="failed",
+                         error=f"{type(error).__name__}: {error}")
+
+
+def run_grid(domains, methods, demo_counts, seeds, steps: int | None, table: str,
+             runs_dir: str = "runs/compare", profile: str = "quick",
+             method_options: dict | None = None, progress: bool = True) -> list[dict]:
+    """Run every cell of the grid in this process; returns the rows appended to ``table``."""
+    from tqdm.auto import tqdm
+
+    done = finished_cells(table)
+    rows = []
+    for cell in tqdm(grid_cells(domains, methods, demo_counts, seeds, steps, profile),
+                     desc="grid", disable=not progress):
+        if cell in done:
+            continue
+        env_id, method, n_demos, seed, budget = cell
+        try:
+            record = run_cell(env_id, method, n_demos, seed, budget, runs_dir, profile,
+                              (method_options or {}).get(method, {}))
             row = record_to_row(record, budget)
-        else:
-            try:
-                if env_id not in demos:
-                    demos[env_id] = record_demos(load_expert(env_id), env_id,
-                                                 max(demo_counts), seed=100_000,
-                                                 progress=False)
-                record = train_imitator(env_id, demos[env_id].subset(n_demos), method=method,
-                                        steps=budget, seed=seed, out_dir=run_dir,
-                                        profile=profile, progress_bar=False,
-                                        method_options=(method_options or {}).get(method, {}))
-                row = record_to_row(record, budget)
-            except Exception as exc:  # recorded, and the grid goes on
-                row = record_to_row({"env_id": env_id, "method": method, "n_demos": n_demos,
-                                     "seed": seed, "profile": profile}, budget,
-                                    status="failed", error=f"{type(exc).__name__}: {exc}")
-                (run_dir).mkdir(parents=True, exist_ok=True)
-                (run_dir / "error.txt").write_text(traceback.format_exc())
+        except Exception as exc:  # recorded, and the grid goes on
+            row = failed_row(cell, profile, exc)
+            run_dir = cell_dir(runs_dir, env_id, method, n_demos, seed, budget)
+            run_dir.mkdir(parents=True, exist_ok=True)
+            (run_dir / "error.txt").write_text(traceback.format_exc())
         append_rows([row], table)
         rows.append(row)
     return rows

@@ -1,0 +1,95 @@
+"""The experiment grid on Ray: one task per (domain, method, demos, seed) cell.
+
+``python -m ifo_kit sweep`` starts an embedded local Ray (``ray.init()``) by default, or
+joins a cluster given ``--address`` (or ``RAY_ADDRESS``). Each task declares the CPUs it
+needs (``--cpus-per-run``, default 1), so a 2-core machine runs two cells at once.
+
+Nothing is lost when a run or a worker dies:
+
+* a cell with an "ok" row in the results table is skipped, so an interrupted sweep rerun
+  picks up where it stopped;
+* a failing task is retried up to ``max_retries`` times by Ray (exceptions and worker
+  deaths alike), then recorded with ``status="failed"`` and its error, and the sweep goes
+  on;
+* rows are appended by the driver as tasks finish, through ``results.append_rows``
+  (locked, atomic), so the table is never half-written and two writers never interleave.
+
+Workers return their record to the driver, so on a cluster the table lives with the
+driver; each worker's run folder (checkpoints, logs) stays under ``runs_dir`` on its node.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+from ifo_kit.compare import failed_row, finished_cells, grid_cells, run_cell
+from ifo_kit.results import append_rows, record_to_row
+
+
+def parse_seeds(specs) -> list[int]:
+    """["0-2", "7"] -> [0, 1, 2, 7]."""
+    seeds = []
+    for spec in specs:
+        for part in str(spec).split(","):
+            if "-" in part:
+                lo, hi = part.split("-")
+                seeds.extend(range(int(lo), int(hi) + 1))
+            elif part:
+                seeds.append(int(part))
+    return seeds
+
+
+def sweep(domains, methods, demo_counts, seeds, steps: int | None, table: str,
+          runs_dir: str = "runs/sweep", profile: str = "quick", address: str | None = None,
+          cpus_per_run: float = 1, max_retries: int = 2, progress: bool = True,
+          num_cpus: int | None = None) -> dict:
+    """Run the grid as Ray tasks; returns a summary {total, skipped, ok, failed, seconds}."""
+    import ray
+    from tqdm.auto import tqdm
+
+    start = time.time()
+    cells = grid_cells(domains, methods, demo_counts, seeds, steps, profile)
+    done = finished_cells(table)
+    todo = [c for c in cells if c not in done]
+    summary = {"total": len(cells), "skipped": len(cells) - len(todo), "ok": 0, "failed": 0}
+    if not todo:
+        summary["seconds"] = round(time.time() - start, 1)
+        return summary
+    address = address or os.environ.get("RAY_ADDRESS")
+    started_here = not ray.is_initialized()
+    if started_here:
+        ray.init(address=address, num_cpus=None if address else num_cpus,
+                 include_dashboard=False, log_to_driver=False,
+                 runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
+    task = ray.remote(run_cell).options(num_cpus=cpus_per_run, max_retries=max_retries,
+                                        retry_exceptions=True)
+    pending = {task.remote(*cell[:4], cell[4], os.path.abspath(runs_dir), profile): cell
+               for cell in todo}
+    bar = tqdm(total=len(todo), desc="sweep", disable=not progress)
+    try:
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            cell = pending.pop(ready[0])
+            try:
+                row = record_to_row(ray.get(ready[0]), cell[4])
+                summary["ok"] += 1
+            except Exception as exc:  # retries exhausted: record it and go on
+                row = failed_row(cell, profile, exc)
+                summary["failed"] += 1
+            append_rows([row], table)
+            bar.update(1)
+            bar.set_postfix(done=summary["ok"], running=min(len(pending), _slots(cpus_per_run)),
+                            failed=summary["failed"])
+    finally:
+        bar.close()
+        if started_here:
+            ray.shutdown()
+    summary["seconds"] = round(time.time() - start, 1)
+    return summary
+
+
+def _slots(cpus_per_run: float) -> int:
+    import ray
+
+    return max(1, int(ray.cluster_resources().get("CPU", 1) // cpus_per_run))
