@@ -130,7 +130,8 @@ DOMAINS: dict[str, DomainSpec] = {
         ppo=dict(batch_size=64, n_steps=2048, gamma=0.99, learning_rate="lin_3e-4",
                  ent_coef=0.0, clip_range=0.2, n_epochs=10, gae_lambda=0.95,
                  max_grad_norm=0.5, vf_coef=0.5),
-        expert_steps={"quick": 50_000, "full": 2_000_000, "paper": 2_000_000},
+        # Stopped at 1.2M steps, its checkpoint at that step is the shipped expert.
+        expert_steps={"quick": 50_000, "full": 1_200_000, "paper": 1_200_000},
         fixed_horizon_kwargs={"terminate_when_unhealthy": False},
     ),
     "Walker2d-v5": DomainSpec(
