@@ -8,7 +8,19 @@ import numpy as np
 
 from ifo_kit.domains import PAPER_DOMAINS
 
+def _frames_per_second(env, n_frames: int) -> float:
+    """Step with random actions and render after every step; frames (steps) per second."""
+    start = time.perf_counter()
+    for _ in range(n_frames):
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            env.reset()
+        env.render()
+    return n_frames / (time.perf_counter() - start)
+
+
 def _gym_capture(env_id: str, n_frames: int, seed: int = 0):
+    """gymnasium's own ``render()``: the baseline."""
     import gymnasium as gym
 
     from ifo_kit.rendering import rgb_to_gray
@@ -20,15 +32,9 @@ def _gym_capture(env_id: str, n_frames: int, seed: int = 0):
     env.reset(seed=seed)
     env.action_space.seed(seed)
     frame = rgb_to_gray(env.render())  # the reset state; context creation is not timed
-    start = time.perf_counter()
-    for _ in range(n_frames):
-        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
-        if terminated or truncated:
-            env.reset()
-        env.render()
-    elapsed = time.perf_counter() - start
+    fps = _frames_per_second(env, n_frames)
     env.close()
-    return n_frames / elapsed, frame
+    return fps, frame
 
 
 def _kit_capture(env_id: str, n_frames: int, seed: int = 0):
@@ -36,15 +42,9 @@ def _kit_capture(env_id: str, n_frames: int, seed: int = 0):
 
     env = make_env(env_id, seed=seed)
     frame = env.render()  # the reset state, as for gymnasium above
-    start = time.perf_counter()
-    for _ in range(n_frames):
-        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
-        if terminated or truncated:
-            env.reset()
-        env.render()
-    elapsed = time.perf_counter() - start
+    fps = _frames_per_second(env, n_frames)
     env.close()
-    return n_frames / elapsed, frame
+    return fps, frame
 
 
 def bench_capture(domains=PAPER_DOMAINS, gym_frames: int = 60, kit_frames: int = 3000,
