@@ -131,3 +131,9 @@ def test_bco_runs_end_to_end(video, tmp_path):
     obs, _ = env.reset(seed=0)
     action, _ = policy.predict(obs)
     assert action.shape == (1,) and -3 <= action[0] <= 3
+
+
+def test_resuming_someone_elses_run_is_refused(video, tmp_path):
+    train_imitator(ENV, video, steps=512, seed=0, out_dir=tmp_path, **TINY)
+    with pytest.raises(ValueError, match="seed=0"):
+        train_imitator(ENV, video, steps=1024, seed=1, out_dir=tmp_path, **TINY)

@@ -116,6 +116,13 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
     start = time.time()
     checkpoint_path = out_dir / CHECKPOINT
     resume = torch.load(checkpoint_path, weights_only=False) if checkpoint_path.exists() else None
+    if resume is not None:
+        saved = resume["config"]
+        for key in ("env_id", "method", "seed", "control", "fixed_horizon"):
+            if saved[key] != _config_dict(config)[key]:
+                raise ValueError(f"{checkpoint_path} belongs to a run with {key}="
+                                 f"{saved[key]!r}, not {_config_dict(config)[key]!r}: use "
+                                 "another out_dir")
     if resume is not None and resume["config"]["steps"] > config.steps:
         raise ValueError(f"{checkpoint_path} is of a run of {resume['config']['steps']} steps; "
                          f"asked for {config.steps}")
@@ -126,13 +133,13 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
     reference = video
     if config.control == "random-video":
         reference = random_video(config.env_id, video.n_episodes, config.seed)
-    if reward_model is None:  # the paper's discriminator
+    if config.control == "constant-reward":
+        reward_model = ConstantReward()
+    elif reward_model is None:  # the paper's discriminator
         reward_model = DiscriminatorReward(DiscriminatorTrainer(
             reference.stacks(), config.disc, seed=config.seed))
     else:
         reward_model = reward_model(reference, config)
-    if config.control == "constant-reward":
-        reward_model = ConstantReward()
 
     iteration_offset = resume["iteration"] if resume else 0
     venv = build_venv(config, config.seed + 1000 * iteration_offset, observation)
