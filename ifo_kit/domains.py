@@ -118,6 +118,8 @@ DOMAINS: dict[str, DomainSpec] = {
                  ent_coef=1.05057e-06, clip_range=0.4, n_epochs=10, gae_lambda=0.8,
                  max_grad_norm=0.5, vf_coef=0.695929),
         imitation_ppo={"n_steps": 512},
+        # 1M steps left some episodes falling early (8596 +- 2478); 1.5M is shipped.
+        expert_steps={"quick": 50_000, "full": 1_500_000, "paper": 1_500_000},
     ),
     "Hopper-v5": DomainSpec(
         env_id="Hopper-v5",

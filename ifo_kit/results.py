@@ -74,8 +74,15 @@ def append_record(record: dict, path: str | os.PathLike, steps_budget: int | Non
     append_rows([record_to_row(record, steps_budget)], path)
 
 
-def load_results(*paths):
-    """One DataFrame from one or more tables (``SHIPPED_TABLE`` if none given)."""
+RUN_KEY = ("env_id", "method", "n_demos", "seed", "steps", "control", "fixed_horizon")
+
+
+def load_results(*paths, deduplicate: bool = True):
+    """One DataFrame from one or more tables (``SHIPPED_TABLE`` if none given).
+
+    With ``deduplicate``, a run recorded more than once (same ``RUN_KEY``, e.g. a rerun
+    of a grid cell, or tables merged from two machines) keeps its latest row.
+    """
     import pandas as pd
 
     paths = paths or (SHIPPED_TABLE,)
@@ -85,6 +92,8 @@ def load_results(*paths):
         return pd.DataFrame(columns=COLUMNS)
     table = pd.concat(frames, ignore_index=True)
     table["control"] = table["control"].fillna("")
+    if deduplicate:
+        table = table.drop_duplicates(subset=list(RUN_KEY), keep="last").reset_index(drop=True)
     return table
 
 

@@ -46,3 +46,12 @@ def test_bootstrap_ci_brackets_the_statistic():
     values = np.random.default_rng(0).normal(1.0, 0.1, size=40)
     lo, hi = bootstrap_ci(values, n_resamples=500, strata=["a"] * 20 + ["b"] * 20)
     assert lo < iqm(values) < hi and hi - lo < 0.2
+
+
+def test_a_run_recorded_twice_keeps_its_latest_row(tmp_path):
+    table = tmp_path / "t.csv"
+    append_record(RECORD, table, steps_budget=1000)
+    append_record({**RECORD, "normalized_score": 0.5}, table, steps_budget=1000)
+    assert len(load_results(table, deduplicate=False)) == 2
+    rows = load_results(table)
+    assert len(rows) == 1 and rows.loc[0, "normalized_score"] == 0.5
