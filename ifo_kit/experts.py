@@ -11,6 +11,7 @@ and ``meta.json`` (command, seed, steps, measured return).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -197,12 +198,12 @@ def train_expert(env_id: str, steps: int | None = None, seed: int | None = None,
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CheckpointCallback
-    from stable_baselines3.common.logger import configure
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from ifo_kit.envs import make_env
     from ifo_kit.evaluation import evaluate
+    from ifo_kit.logs import resumable_csv_logger
 
     spec = get_spec(env_id)
     steps = int(steps if steps is not None else spec.steps("expert", profile))
@@ -231,14 +232,15 @@ def train_expert(env_id: str, steps: int | None = None, seed: int | None = None,
                     policy_kwargs=_policy_kwargs(spec), **ppo_settings)
     callbacks = []
     if out_dir:
-        model.set_logger(configure(str(Path(out_dir) / "logs"), ["csv"]))
         callbacks.append(CheckpointCallback(
             max(checkpoint_every, 1), str(checkpoint_dir), name_prefix="ppo",
             save_vecnormalize=True))
     remaining = steps - model.num_timesteps
     if remaining > 0:
-        model.learn(remaining, callback=callbacks, progress_bar=progress_bar,
-                    reset_num_timesteps=latest is None)
+        with (resumable_csv_logger(model, Path(out_dir) / "logs") if out_dir
+              else contextlib.nullcontext()):
+            model.learn(remaining, callback=callbacks, progress_bar=progress_bar,
+                        reset_num_timesteps=latest is None)
     venv.training = False
     venv.norm_reward = False
     meta = {"env_id": env_id, "seed": seed, "steps": int(model.num_timesteps),

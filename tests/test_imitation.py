@@ -74,6 +74,10 @@ def test_killed_run_resumes_from_its_checkpoint(video, tmp_path, capsys):
     assert "resuming" in capsys.readouterr().out
     assert record["env_steps"] == 1024 and record["iterations"] == 4
     assert [p["iteration"] for p in record["learning_curve"]] == [1, 2, 3, 4]
+    import pandas as pd
+
+    log = pd.read_csv(tmp_path / "logs" / "progress.csv")  # rows of both sessions kept
+    assert len(log) == 4 and log["time/total_timesteps"].is_monotonic_increasing
 
 
 def test_nan_stops_with_clear_error_and_keeps_last_checkpoint(video, tmp_path, monkeypatch):

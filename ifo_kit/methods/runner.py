@@ -106,7 +106,7 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
             ``reward(stacks, indices)``, ``state_dict()``, ``load_state_dict()``.
     """
     from stable_baselines3 import PPO
-    from stable_baselines3.common.logger import configure
+    from ifo_kit.logs import resumable_csv_logger
 
     from ifo_kit.evaluation import evaluate, normalized_score
     from ifo_kit.experts import Expert, _policy_kwargs
@@ -150,7 +150,6 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
         policy, policy_kwargs = "CnnPolicy", {}
     model = PPO(policy, venv, seed=config.seed, device="cpu", policy_kwargs=policy_kwargs,
                 **ppo_kwargs)
-    model.set_logger(configure(str(out_dir / "logs"), ["csv", "tensorboard"]))
     curve: list[dict] = []
     callback = None
 
@@ -226,8 +225,9 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
     remaining = config.steps - model.num_timesteps
     if remaining > 0:
         learn_start = time.perf_counter()
-        model.learn(remaining, callback=callback, progress_bar=progress_bar,
-                    reset_num_timesteps=resume is None)
+        with resumable_csv_logger(model, out_dir / "logs", ("csv", "tensorboard")):
+            model.learn(remaining, callback=callback, progress_bar=progress_bar,
+                        reset_num_timesteps=resume is None)
         timings["learn"] = time.perf_counter() - learn_start
     venv.training = False
     final = policy_snapshot({"env_id": config.env_id, "method": config.method,
