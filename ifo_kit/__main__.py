@@ -71,7 +71,6 @@ def _cmd_train(args) -> int:
     import torch
 
     from ifo_kit.demos import load_demos, record_demos
-    from ifo_kit.domains import get_spec
     from ifo_kit.experts import load_expert
     from ifo_kit.imitation import train_imitator
 

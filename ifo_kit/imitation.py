@@ -20,13 +20,12 @@ from __future__ import annotations
 import json
 import os
 import random
-import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ifo_kit.discriminator import DiscriminatorConfig, DiscriminatorTrainer
+from ifo_kit.discriminator import DiscriminatorConfig
 from ifo_kit.domains import get_spec
 
 CONTROLS = (None, "random-video", "constant-reward")

@@ -20,7 +20,6 @@ behavioural cloning, since the policy is never trained on states it drifts into.
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 

@@ -8,9 +8,7 @@ proprioception through an MLP (``proprio``) or the frame stack through a CNN (``
 
 from __future__ import annotations
 
-import json
 import time
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -108,7 +106,7 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
     from stable_baselines3 import PPO
     from ifo_kit.logs import resumable_csv_logger
 
-    from ifo_kit.evaluation import evaluate, normalized_score
+    from ifo_kit.evaluation import evaluate
     from ifo_kit.experts import Expert, _policy_kwargs
     from ifo_kit.methods.callback import AdversarialRewardCallback
 
