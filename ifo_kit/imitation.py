@@ -108,6 +108,36 @@ def _config_dict_of(config: ImitationConfig) -> dict:
     return json.loads(json.dumps(asdict(config), default=str))
 
 
+def safe_score(env_id: str, returns):
+    """Normalised score, or NaN for a domain without reference returns (the raw return is
+    still in the record)."""
+    from ifo_kit.evaluation import normalized_score
+
+    try:
+        return normalized_score(env_id, returns)
+    except KeyError:
+        return np.full(np.shape(returns), np.nan) if np.ndim(returns) else float("nan")
+
+
+def result_record(config: ImitationConfig, n_demos: int, profile: str, evaluation,
+                  env_steps: int, iterations: int, wall_seconds: float,
+                  learning_curve: list, **extra) -> dict:
+    """The ``result.json`` record every method writes (schema in this module's docstring)."""
+    scores = np.asarray(safe_score(config.env_id, evaluation.returns))
+    return {
+        "env_id": config.env_id, "method": config.method, "n_demos": n_demos,
+        "seed": config.seed, "profile": profile, "control": config.control,
+        "fixed_horizon": config.fixed_horizon,
+        "normalized_score": float(scores.mean()),
+        "normalized_score_stderr": float(scores.std(ddof=1) / np.sqrt(len(scores)))
+        if len(scores) > 1 else 0.0,
+        "return_mean": evaluation.mean, "return_stderr": evaluation.stderr,
+        "eval_episodes": evaluation.n_episodes, "env_steps": int(env_steps),
+        "iterations": iterations, "wall_seconds": round(wall_seconds, 1),
+        "learning_curve": learning_curve, "config": _config_dict_of(config), **extra,
+    }
+
+
 def _video_demos(demos, env_id: str):
     """Whatever the caller passed -> the VideoDemos a video-only method may see."""
     from ifo_kit.demos import DemoSet, VideoDemos, load_demos

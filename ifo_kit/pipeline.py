@@ -22,7 +22,7 @@ NOTEBOOKS = (
     "05_baseline_comparison.ipynb",
 )
 
-#: Per-notebook wall-clock limit (s) for one cell on the quick profile.
+#: Wall-clock limit (s) for any one notebook cell, per profile.
 CELL_TIMEOUT_S = {"quick": 1800, "full": 24 * 3600, "paper": 72 * 3600}
 
 

@@ -129,8 +129,7 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
         random_video=None) -> dict:
     from ifo_kit.envs import make_env
     from ifo_kit.evaluation import evaluate
-    from ifo_kit.imitation import _atomic_json, _config_dict_of
-    from ifo_kit.methods.runner import _safe_score
+    from ifo_kit.imitation import _atomic_json, result_record, safe_score
 
     if config.control is not None:
         raise ValueError("BCO has no learned reward, so the survival-bias controls do not "
@@ -165,7 +164,7 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
                           seed=500_000 + iteration)
         curve.append({"iteration": iteration + 1, "env_steps": env_steps,
                       "true_return": result.mean,
-                      "normalized_return": _safe_score(config.env_id, result.mean),
+                      "normalized_return": safe_score(config.env_id, result.mean),
                       "inverse_dynamics_loss": idm_loss[-1], "bc_loss": bc_loss[-1],
                       "loop_seconds": round(time.time() - start, 2)})
     torch.save({"policy": policy_model.state_dict(),
@@ -173,20 +172,8 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
                out_dir / "policy.pt")
     evaluation = evaluate(PixelPolicy(policy_model), config.env_id, config.eval_episodes,
                           seed=900_000)
-    scores = np.asarray(_safe_score(config.env_id, evaluation.returns))
-    record = {
-        "env_id": config.env_id, "method": "bco", "n_demos": video.n_episodes,
-        "seed": config.seed, "profile": profile, "control": None,
-        "fixed_horizon": config.fixed_horizon,
-        "normalized_score": float(scores.mean()),
-        "normalized_score_stderr": float(scores.std(ddof=1) / np.sqrt(len(scores)))
-        if len(scores) > 1 else 0.0,
-        "return_mean": evaluation.mean, "return_stderr": evaluation.stderr,
-        "eval_episodes": evaluation.n_episodes, "env_steps": env_steps,
-        "iterations": options["iterations"] + 1,
-        "wall_seconds": round(time.time() - start, 1), "learning_curve": curve,
-        "config": _config_dict_of(config),
-    }
+    record = result_record(config, video.n_episodes, profile, evaluation, env_steps,
+                           options["iterations"] + 1, time.time() - start, curve)
     _atomic_json(record, out_dir / "result.json")
     return record
 

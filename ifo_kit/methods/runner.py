@@ -17,7 +17,8 @@ import torch
 from ifo_kit.discriminator import DiscriminatorTrainer
 from ifo_kit.domains import get_spec
 from ifo_kit.imitation import (ImitationConfig, _atomic_json, _atomic_torch_save,
-                               _rng_state, _set_rng_state)
+                               _config_dict_of, _rng_state, _set_rng_state, result_record,
+                               safe_score)
 
 CHECKPOINT = "checkpoint.pt"
 
@@ -117,9 +118,9 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
     if resume is not None:
         saved = resume["config"]
         for key in ("env_id", "method", "seed", "control", "fixed_horizon"):
-            if saved[key] != _config_dict(config)[key]:
+            if saved[key] != _config_dict_of(config)[key]:
                 raise ValueError(f"{checkpoint_path} belongs to a run with {key}="
-                                 f"{saved[key]!r}, not {_config_dict(config)[key]!r}: use "
+                                 f"{saved[key]!r}, not {_config_dict_of(config)[key]!r}: use "
                                  "another out_dir")
     if resume is not None and resume["config"]["steps"] > config.steps:
         raise ValueError(f"{checkpoint_path} is of a run of {resume['config']['steps']} steps; "
@@ -176,7 +177,7 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
                               seed=500_000 + iteration)
             curve.append({"iteration": iteration, "env_steps": int(model.num_timesteps),
                           "true_return": result.mean,
-                          "normalized_return": _safe_score(config.env_id, result.mean),
+                          "normalized_return": safe_score(config.env_id, result.mean),
                           "train_true_return": float(np.mean(cb.true_returns))
                           if cb.true_returns else None,
                           "learned_return": float(np.mean(cb.learned_returns))
@@ -190,7 +191,7 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
             if threshold is not None and curve[-1]["normalized_return"] >= threshold:
                 cb.stop = True
         _atomic_torch_save({
-            "config": _config_dict(config), "iteration": iteration,
+            "config": _config_dict_of(config), "iteration": iteration,
             "num_timesteps": int(model.num_timesteps),
             "policy": model.policy.state_dict(),
             "policy_optimizer": model.policy.optimizer.state_dict(),
@@ -233,38 +234,12 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
     final.save(out_dir / "policy")
     torch.save(reward_model.state_dict(), out_dir / "reward_model.pt")
     evaluation = evaluate(final, config.env_id, config.eval_episodes, seed=900_000)
-    scores = np.asarray(_safe_score(config.env_id, evaluation.returns))
-    record = {
-        "env_id": config.env_id, "method": config.method, "n_demos": video.n_episodes,
-        "seed": config.seed, "profile": profile, "control": config.control,
-        "fixed_horizon": config.fixed_horizon,
-        "normalized_score": float(scores.mean()),
-        "normalized_score_stderr": float(scores.std(ddof=1) / np.sqrt(len(scores)))
-        if len(scores) > 1 else 0.0,
-        "return_mean": evaluation.mean, "return_stderr": evaluation.stderr,
-        "eval_episodes": evaluation.n_episodes, "env_steps": int(model.num_timesteps),
-        "iterations": callback.iteration,
-        "wall_seconds": round(prior_seconds + time.time() - start, 1),
-        "learning_curve": curve, "config": _config_dict(config),
+    record = result_record(
+        config, video.n_episodes, profile, evaluation, model.num_timesteps,
+        callback.iteration, prior_seconds + time.time() - start, curve,
         # Seconds of this session's model.learn, split: the loop itself (capture, D,
         # PPO, checkpoints) is learn - curve_eval.
-        "timings": {**timings, **callback.timings},
-    }
+        timings={**timings, **callback.timings})
     _atomic_json(record, out_dir / "result.json")
     venv.close()
     return record
-
-
-def _config_dict(config: ImitationConfig) -> dict:
-    from ifo_kit.imitation import _config_dict_of
-
-    return _config_dict_of(config)
-
-
-def _safe_score(env_id: str, returns):
-    from ifo_kit.evaluation import normalized_score
-
-    try:
-        return normalized_score(env_id, returns)
-    except KeyError:  # a domain without reference returns: report nan, keep the raw return
-        return np.full(np.shape(returns), np.nan) if np.ndim(returns) else float("nan")
