@@ -86,6 +86,10 @@ def _cmd_train(args) -> int:
         overrides["fixed_horizon"] = True
     if args.eval_episodes:
         overrides["eval_episodes"] = args.eval_episodes
+    if args.reward_form != "neg_log_d":
+        from ifo_kit.discriminator import DiscriminatorConfig
+
+        overrides["disc"] = DiscriminatorConfig(reward_form=args.reward_form)
     record = train_imitator(args.env, demos, method=args.method, steps=args.steps,
                             seed=args.seed, out_dir=args.out, profile=args.profile,
                             progress_bar=not args.no_progress, **overrides)
@@ -183,6 +187,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="run folder: result.json, logs, checkpoint")
     p.add_argument("--control", default=None, choices=["random-video", "constant-reward"])
     p.add_argument("--fixed-horizon", action="store_true")
+    p.add_argument("--reward-form", default="neg_log_d", choices=["neg_log_d", "logit"],
+                   help="neg_log_d: r = -log D (the paper's); logit: r = -logit(D), for "
+                   "envs that end at a goal")
     p.add_argument("--eval-episodes", type=int, default=None)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--results", default=None, help="append the record to this results table")

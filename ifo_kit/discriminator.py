@@ -17,7 +17,12 @@ Imitator reward for transition t, always positive:
     r_t = -log D(x_t) = softplus(-logit(x_t))
 
 High reward = "looks like the expert". Because it is positive, an env that ends early pays
-the imitator for surviving whatever it does (see ``methods/proprio.py``).
+the imitator for surviving whatever it does (see ``methods/proprio.py``), and an env that
+ends at a goal (MountainCar) *charges* the imitator for reaching it: every step after the
+goal is positive reward forgone. ``DiscriminatorConfig.reward_form="logit"`` is the
+sign-neutral alternative ``r_t = log(1 - D) - log D = -logit`` (the form AIRL uses),
+negative wherever the imitator looks like itself, so ending an episode is neither paid
+nor charged by the sign of the reward.
 
 Options (all off by default, so the default is the paper): spectral normalisation of
 every layer, a gradient penalty, random-shift augmentation, and a replay of older
@@ -36,6 +41,18 @@ import torch.nn.functional as F
 
 EXPERT_LABEL = 0.0
 IMITATOR_LABEL = 1.0
+
+#: "neg_log_d": r = -log D = softplus(-logit) > 0 (the paper's); "logit": r = -logit
+REWARD_FORMS = ("neg_log_d", "logit")
+
+
+def reward_from_logits(logits: torch.Tensor, form: str = "neg_log_d") -> torch.Tensor:
+    """Imitator reward from D's logits (high logit = imitator), see ``REWARD_FORMS``."""
+    if form == "neg_log_d":
+        return F.softplus(-logits)
+    if form == "logit":
+        return -logits
+    raise ValueError(f"unknown reward form {form!r}; choose one of {REWARD_FORMS}")
 
 
 @dataclass
@@ -60,6 +77,8 @@ class DiscriminatorConfig:
             al. 2020) applied to both classes during training; 0 = off.
         replay_size: imitator stacks kept from earlier iterations; half of each imitator
             batch is drawn from them; 0 = off (only the latest rollout, as the paper).
+        reward_form: "neg_log_d" (the paper's r = -log D, always positive) or "logit"
+            (r = log(1 - D) - log D, either sign; for envs that end at a goal).
     """
 
     channels: tuple[int, int, int] = (16, 32, 32)
@@ -72,6 +91,12 @@ class DiscriminatorConfig:
     gradient_penalty: float = 0.0
     random_shift: int = 0
     replay_size: int = 0
+    reward_form: str = "neg_log_d"
+
+    def __post_init__(self):
+        if self.reward_form not in REWARD_FORMS:
+            raise ValueError(f"unknown reward form {self.reward_form!r}; choose one of "
+                             f"{REWARD_FORMS}")
 
 
 class StackDiscriminator(nn.Module):
@@ -106,8 +131,9 @@ class StackDiscriminator(nn.Module):
 
     @torch.no_grad()
     def reward(self, stacks, batch_size: int = 1024) -> np.ndarray:
-        """r = -log D(x) = softplus(-logit), shape (B,), float32, always > 0."""
-        out = [F.softplus(-self(stacks[i:i + batch_size]))
+        """r = -log D(x) = softplus(-logit), shape (B,), float32, always > 0; or -logit
+        under ``config.reward_form="logit"``."""
+        out = [reward_from_logits(self(stacks[i:i + batch_size]), self.config.reward_form)
                for i in range(0, len(stacks), batch_size)]
         return torch.cat(out).numpy().astype(np.float32)
 

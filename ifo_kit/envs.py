@@ -113,11 +113,38 @@ class PixelObservation(gym.Wrapper):
         return info["frame_stack"], reward, terminated, truncated, info
 
 
+class ProprioTransition(gym.Wrapper):
+    """Puts the proprioceptive transition into ``info``: ``info["state"]`` s_t and
+    ``info["next_state"]`` s_{t+1}, (obs_dim,) float64, and ``info["action"]`` a_t as
+    executed (after the learner's clipping), (act_dim,) float32.
+
+    Privileged data: only the oracle baselines (GAIL, state-only GAIfO) read it. Taken
+    inside the env, so s_{t+1} of a terminal transition is the true last state, never
+    the state a VecEnv's auto-reset puts in its place.
+    """
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._state = np.asarray(obs, dtype=np.float64).copy()
+        return obs, info
+
+    def step(self, action):
+        if not hasattr(self, "_state"):
+            raise RuntimeError("ProprioTransition.step() called before reset()")
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        info["state"] = self._state
+        info["action"] = np.asarray(action, dtype=np.float32).reshape(-1).copy()
+        self._state = np.asarray(obs, dtype=np.float64).copy()
+        info["next_state"] = self._state
+        return obs, reward, terminated, truncated, info
+
+
 OBSERVATIONS = ("state", "pixels")
 
 
 def make_env(env_id: str, seed: int | None = None, *, capture: bool = False,
-             observation: str = "state", **gym_kwargs) -> gym.Env:
+             observation: str = "state", transitions: bool = False,
+             **gym_kwargs) -> gym.Env:
     """A gymnasium env over the proprioceptive state with 64x64 grayscale ``render()``.
 
     Args:
@@ -126,6 +153,8 @@ def make_env(env_id: str, seed: int | None = None, *, capture: bool = False,
         capture: also record a frame per step into ``info`` (see :class:`FrameCapture`).
         observation: "state" (proprioception) or "pixels" (the (4, 64, 64) frame stack,
             :class:`PixelObservation`; implies ``capture``).
+        transitions: also put the proprioceptive (s_t, a_t, s_{t+1}) into ``info``
+            (:class:`ProprioTransition`; privileged, for the oracle baselines).
         **gym_kwargs: passed to ``gym.make`` (e.g. ``terminate_when_unhealthy=False``).
 
     Returns:
@@ -146,6 +175,8 @@ def make_env(env_id: str, seed: int | None = None, *, capture: bool = False,
         raise ValueError(f"{env_id!r} is neither a MuJoCo env nor MountainCar: the kit "
                          "has no 64x64 renderer for it")
     env = GrayscaleVideo(env)
+    if transitions:
+        env = ProprioTransition(env)
     if capture or observation == "pixels":
         env = FrameCapture(env)
     if observation == "pixels":

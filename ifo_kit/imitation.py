@@ -37,7 +37,7 @@ class ImitationConfig:
 
     Attributes:
         env_id: domain.
-        method: "proprio" (the paper's method) or "gaifo" (CNN policy over video).
+        method: one of ``ifo_kit.methods.METHODS``; "proprio" is the paper's method.
         steps: env steps of imitation.
         seed: seeds PPO, D, the envs, torch, numpy and Python's ``random``.
         disc: the discriminator's architecture and schedule.
@@ -154,6 +154,21 @@ def _video_demos(demos, env_id: str):
     return demos
 
 
+def _privileged_demos(demos, env_id: str, method: str):
+    """Whatever the caller passed -> the DemoSet an oracle method reads (states, actions)."""
+    from ifo_kit.demos import DemoSet, load_demos
+
+    if isinstance(demos, (str, os.PathLike)):
+        demos = load_demos(demos, env_id=env_id)
+    if not isinstance(demos, DemoSet):
+        raise TypeError(f"method {method!r} is an oracle that reads the expert's states"
+                        f"{' and actions' if method == 'gail' else ''}: pass a DemoSet or a "
+                        f"demo file path, not {type(demos).__name__}")
+    if demos.env_id != env_id:
+        raise ValueError(f"demos are of {demos.env_id!r}, the run is on {env_id!r}")
+    return demos
+
+
 def _random_policy_video(env_id: str, n_episodes: int, seed: int):
     from ifo_kit.demos import record_demos
     from ifo_kit.envs import make_env
@@ -174,9 +189,12 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
 
     Args:
         env_id: the domain.
-        demos: a DemoSet (only its video is used), VideoDemos, or a demo file path.
+        demos: a DemoSet (video-only methods use only its video), VideoDemos, or a demo
+            file path. The oracle methods need a DemoSet or a path.
         method: "proprio": MLP policy over proprioception + CNN video discriminator (the
-            paper); "gaifo": the same discriminator, CNN policy over the frame stack.
+            paper); "gaifo": the same discriminator, CNN policy over the frame stack;
+            "bco", "tcn": the paper's other baselines; "gail", "gaifo-state": oracle
+            references that read the expert's proprioceptive data (privileged).
         steps: env steps; ``None`` = the domain table's imitation budget for ``profile``.
         seed: one seed for everything.
         out_dir: run folder; an existing checkpoint there is resumed. ``None`` = a
@@ -187,9 +205,10 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
     Returns:
         the ``result.json`` record (also written to ``out_dir``).
     """
+    import importlib
     import tempfile
 
-    from ifo_kit.methods import METHODS
+    from ifo_kit.methods import METHODS, PRIVILEGED_METHODS, module_name
 
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose one of {METHODS}")
@@ -207,13 +226,17 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
         raise ValueError(f"control must be one of {CONTROLS}, got {config.control!r}")
     if config.steps <= 0:
         raise ValueError(f"steps must be positive, got {config.steps}")
-    video = _video_demos(demos, env_id)
-    if out_dir is None:
-        out_dir = tempfile.mkdtemp(prefix="ifo-run-")
-    import importlib
-
     if config.method not in METHODS:
         raise ValueError(f"unknown method {config.method!r}; choose one of {METHODS}")
-    module = importlib.import_module(f"ifo_kit.methods.{config.method}")
+    if config.method in PRIVILEGED_METHODS:
+        if config.control == "random-video":
+            raise ValueError(f"the random-video control compares video; {config.method!r} "
+                             "reads states: use control='constant-reward' or None")
+        video = _privileged_demos(demos, env_id, config.method)
+    else:
+        video = _video_demos(demos, env_id)
+    if out_dir is None:
+        out_dir = tempfile.mkdtemp(prefix="ifo-run-")
+    module = importlib.import_module(module_name(config.method))
     return module.run(config, video, Path(out_dir), profile=profile,
                       progress_bar=progress_bar, random_video=_random_policy_video)

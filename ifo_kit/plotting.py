@@ -73,7 +73,10 @@ def learning_curve(x, ys: dict, xlabel: str, ylabel: str, title: str | None = No
     return ax
 
 
-METHOD_LABELS = {"proprio": "proprio (paper)", "gaifo": "GAIfO", "bco": "BCO", "tcn": "TCN"}
+METHOD_LABELS = {"proprio": "proprio (paper)", "gaifo": "GAIfO", "bco": "BCO", "tcn": "TCN",
+                 "gail": "GAIL (oracle: s, a)", "gaifo-state": "GAIfO-state (oracle: s, s')"}
+#: every method, video-only first; oracle bars are hatched
+ALL_METHODS = ("proprio", "gaifo", "bco", "tcn", "gail", "gaifo-state")
 
 
 def _ok(table):
@@ -81,11 +84,14 @@ def _ok(table):
     return table[table["control"].fillna("") == ""]
 
 
-def plot_score_by_demos(table, methods=("proprio", "gaifo", "bco", "tcn")):
+def plot_score_by_demos(table, methods=ALL_METHODS):
     """The paper's performance figure: normalised score by number of demonstration videos,
     one panel per domain, bars = mean over seeds, error bars = standard error over seeds
-    (over evaluation episodes when there is one seed)."""
+    (over evaluation episodes when there is one seed). Oracle references (privileged
+    data) are hatched."""
     import matplotlib.pyplot as plt
+
+    from ifo_kit.methods import PRIVILEGED_METHODS
 
     table = _ok(table)
     domains = list(dict.fromkeys(table["env_id"]))
@@ -108,7 +114,8 @@ def plot_score_by_demos(table, methods=("proprio", "gaifo", "bco", "tcn")):
                     errors.append(cell["normalized_score_stderr"].to_numpy(dtype=float).mean()
                                   if len(cell) else np.nan)
             x = np.arange(len(counts)) + (k - (len(present) - 1) / 2) * width
-            ax.bar(x, means, width, yerr=errors, capsize=2, label=METHOD_LABELS.get(method, method))
+            ax.bar(x, means, width, yerr=errors, capsize=2, label=METHOD_LABELS.get(method, method),
+                   hatch="//" if method in PRIVILEGED_METHODS else None)
         ax.set_xticks(np.arange(len(counts)), [str(n) for n in counts])
         ax.set(title=env_id, xlabel="demonstration videos", ylabel="normalised score")
         ax.axhline(1.0, ls="--", c="gray", lw=0.8)
@@ -146,7 +153,7 @@ def plot_learning_speed(table, env_id: str = "InvertedPendulum-v5",
     return fig
 
 
-def plot_aggregate(table, methods=("proprio", "gaifo", "bco", "tcn"), n_resamples=2000):
+def plot_aggregate(table, methods=ALL_METHODS, n_resamples=2000):
     """Interquartile mean of normalised scores over all (domain, demos, seed) runs per
     method, with 95% stratified-bootstrap confidence intervals (strata = domains)."""
     import matplotlib.pyplot as plt

@@ -136,17 +136,21 @@ def paper_claims(table, threshold: float = 0.95) -> dict:
     ``held`` is None when the table lacks the runs to decide.
 
     1. proprio beats the baselines: in each (domain, demos) cell, proprio's mean score is
-       the highest of the methods present.
+       the highest of the video-only methods present (the oracles are not baselines of
+       the paper: they read privileged data).
     2. proprio learns faster than GAIfO on InvertedPendulum: fewer iterations until the
        mean curve first reaches ``threshold``.
     3. more demos help: proprio's mean score does not fall as demos increase.
     """
     import numpy as np
 
+    from ifo_kit.methods import VIDEO_METHODS
+
     table = table[(table["status"] == "ok") & (table["control"].fillna("") == "")]
     claims = {}
     wins, cells = 0, 0
-    for (env_id, n), cell in table.groupby(["env_id", "n_demos"]):
+    for (env_id, n), cell in table[table["method"].isin(VIDEO_METHODS)].groupby(
+            ["env_id", "n_demos"]):
         means = cell.groupby("method")["normalized_score"].mean()
         if "proprio" in means and len(means) > 1:
             cells += 1

@@ -86,3 +86,19 @@ def test_random_shift_moves_content_and_keeps_shape():
 def test_rejects_bad_expert_stacks():
     with pytest.raises(ValueError, match="uint8"):
         DiscriminatorTrainer(np.zeros((4, 4, 64, 64), np.float32))
+
+
+def test_reward_forms_follow_their_formulas():
+    from ifo_kit.discriminator import reward_from_logits
+
+    logits = torch.tensor([-3.0, 0.0, 3.0])  # expert-like, undecided, imitator-like
+    d = torch.sigmoid(logits)
+    torch.testing.assert_close(reward_from_logits(logits), -torch.log(d))
+    sign_neutral = reward_from_logits(logits, "logit")
+    torch.testing.assert_close(sign_neutral, torch.log(1 - d) - torch.log(d))
+    assert sign_neutral[0] > 0 > sign_neutral[2]  # either sign, unlike -log D
+    with pytest.raises(ValueError, match="reward form"):
+        DiscriminatorConfig(reward_form="log D")
+    model = StackDiscriminator(DiscriminatorConfig(reward_form="logit"))
+    stacks = np.zeros((3, 4, 64, 64), np.uint8)
+    np.testing.assert_allclose(model.reward(stacks), -model(stacks).detach().numpy(), rtol=1e-6)

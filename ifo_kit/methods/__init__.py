@@ -1,4 +1,13 @@
 """Imitation methods. Each module is one method; ``ifo_kit.imitation.train_imitator``
-dispatches on the method's name."""
+dispatches on the method's name (module ``gaifo_state`` for ``"gaifo-state"``)."""
 
-METHODS = ("proprio", "gaifo", "bco", "tcn")
+#: the paper's method and its baselines: they see the expert's video only
+VIDEO_METHODS = ("proprio", "gaifo", "bco", "tcn")
+#: oracle references: they read the expert's proprioceptive states (and GAIL its actions)
+PRIVILEGED_METHODS = ("gail", "gaifo-state")
+METHODS = VIDEO_METHODS + PRIVILEGED_METHODS
+
+
+def module_name(method: str) -> str:
+    """``"gaifo-state"`` -> ``"ifo_kit.methods.gaifo_state"``."""
+    return f"ifo_kit.methods.{method.replace('-', '_')}"

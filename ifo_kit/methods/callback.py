@@ -2,10 +2,11 @@
 
 Each PPO iteration:
 
-1. ``_on_step`` (every env step) collects the transition's frame stack
-   ``info["frame_stack"]`` = (o_{t-2}, o_{t-1}, o_t, o_{t+1}) into a rollout-sized array.
+1. ``_on_step`` (every env step) collects what the reward model reads from ``info``
+   into rollout-sized arrays: by default the transition's frame stack
+   ``info["frame_stack"]`` = (o_{t-2}, o_{t-1}, o_t, o_{t+1}) and its ``frame_index``.
 2. ``_on_rollout_end`` (after the rollout, *before* PPO's update) trains D on these
-   imitator stacks against expert stacks, computes ``r_t = -log D(x_t)`` for every
+   imitator transitions against the expert's, computes ``r_t = -log D(x_t)`` for every
    transition with the *updated* D, rescales it, writes it into the rollout buffer and
    recomputes returns and advantages.
 3. PPO updates the policy on the relabelled buffer.
@@ -26,33 +27,40 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from ifo_kit.rewards import ReturnScaler
 
+#: what the video reward models read: the frame stack and its frame index t+1
+VIDEO_KEYS = ("frame_stack", "frame_index")
+
 
 class AdversarialRewardCallback(BaseCallback):
     """Relabels every rollout with a learned reward over frame stacks.
 
     Args:
-        update_reward: called once per rollout with the imitator stacks,
-            (n_steps * n_envs, 4, 64, 64) uint8, and each stack's frame index t+1 in its
-            episode, (n_steps * n_envs,) int; trains the reward model and returns a dict of
-            statistics to log.
-        reward_fn: (stacks, frame_indices) -> (N,) float32 learned reward (after the update).
+        update_reward: called once per rollout with the imitator's batch, a dict
+            ``{key: (n_steps * n_envs, ...) array}`` over ``info_keys`` (by default the
+            stacks, (N, 4, 64, 64) uint8, and each stack's frame index t+1 in its
+            episode, (N,) int); trains the reward model and returns a dict of statistics
+            to log.
+        reward_fn: batch -> (N,) float32 learned reward (after the update).
         scale_rewards: divide by a running std of the discounted learned return.
         on_iteration_end: called after each PPO update with (iteration, callback); the
             trainer uses it for checkpoints and the learning curve.
+        info_keys: the ``info`` entries to collect every step.
     """
 
-    def __init__(self, update_reward: Callable[[np.ndarray, np.ndarray], dict],
-                 reward_fn: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    def __init__(self, update_reward: Callable[[dict], dict],
+                 reward_fn: Callable[[dict], np.ndarray],
                  scale_rewards: bool = True,
                  on_iteration_end: Callable[[int, "AdversarialRewardCallback"], None] | None = None,
+                 info_keys: tuple[str, ...] = VIDEO_KEYS,
                  verbose: int = 0):
         super().__init__(verbose)
         self.update_reward, self.reward_fn = update_reward, reward_fn
+        self.info_keys = tuple(info_keys)
         self.scale_rewards = scale_rewards
         self.on_iteration_end = on_iteration_end
         self.iteration = 0
         self.scaler: ReturnScaler | None = None
-        self._stacks: np.ndarray | None = None
+        self._rollout: dict[str, np.ndarray] | None = None
         self._step = 0
         self.last_stats: dict = {}
         self.true_returns: list[float] = []  # true returns of episodes ended this iteration
@@ -84,14 +92,16 @@ class AdversarialRewardCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         infos = self.locals["infos"]
-        if self._stacks is None:
+        if self._rollout is None:
             buffer = self.model.rollout_buffer
-            shape = infos[0]["frame_stack"].shape
-            self._stacks = np.empty((buffer.buffer_size, buffer.n_envs, *shape), np.uint8)
-            self._indices = np.empty((buffer.buffer_size, buffer.n_envs), np.int64)
+            self._rollout = {}
+            for key in self.info_keys:
+                first = np.asarray(infos[0][key])
+                self._rollout[key] = np.empty((buffer.buffer_size, buffer.n_envs,
+                                               *first.shape), first.dtype)
         for env_index, info in enumerate(infos):
-            self._stacks[self._step, env_index] = info["frame_stack"]
-            self._indices[self._step, env_index] = info["frame_index"]
+            for key, array in self._rollout.items():
+                array[self._step, env_index] = info[key]
             if "episode" in info:  # Monitor's true return of an episode that just ended
                 self.true_returns.append(float(info["episode"]["r"]))
         self._step += 1
@@ -99,12 +109,12 @@ class AdversarialRewardCallback(BaseCallback):
 
     def _on_rollout_end(self) -> None:
         buffer = self.model.rollout_buffer
-        stacks = self._stacks[:self._step].reshape(-1, *self._stacks.shape[2:])
-        indices = self._indices[:self._step].reshape(-1)
+        batch = {key: array[:self._step].reshape(-1, *array.shape[2:])
+                 for key, array in self._rollout.items()}
         start = time.perf_counter()
-        self.last_stats = self.update_reward(stacks, indices)
+        self.last_stats = self.update_reward(batch)
         middle = time.perf_counter()
-        learned = self.reward_fn(stacks, indices).reshape(self._step, buffer.n_envs)
+        learned = self.reward_fn(batch).reshape(self._step, buffer.n_envs)
         self.timings["disc_update"] += middle - start
         self.timings["disc_reward"] += time.perf_counter() - middle
         if not np.all(np.isfinite(learned)):

@@ -16,6 +16,7 @@ import torch
 
 from ifo_kit.discriminator import DiscriminatorTrainer
 from ifo_kit.domains import get_spec
+from ifo_kit.methods.callback import VIDEO_KEYS
 from ifo_kit.imitation import (ImitationConfig, _atomic_json, _atomic_torch_save,
                                _config_dict_of, _rng_state, _set_rng_state, result_record,
                                safe_score)
@@ -31,16 +32,24 @@ def imitation_ppo_kwargs(config: ImitationConfig) -> dict:
 
 
 class DiscriminatorReward:
-    """The paper's reward model: retrain D on every rollout, reward -log D."""
+    """The paper's reward model: retrain D on every rollout, reward -log D.
+
+    Every reward model has this shape: ``info_keys`` (what the callback collects from
+    ``info`` each step), ``update(batch) -> stats``, ``reward(batch) -> (N,) float32``,
+    ``state_dict()`` and ``load_state_dict()``; ``batch`` maps each key to an (N, ...)
+    array of the latest rollout.
+    """
+
+    info_keys = VIDEO_KEYS
 
     def __init__(self, trainer: DiscriminatorTrainer):
         self.trainer = trainer
 
-    def update(self, stacks, indices) -> dict:
-        return self.trainer.update(stacks)
+    def update(self, batch) -> dict:
+        return self.trainer.update(batch["frame_stack"])
 
-    def reward(self, stacks, indices):
-        return self.trainer.model.reward(stacks)
+    def reward(self, batch):
+        return self.trainer.model.reward(batch["frame_stack"])
 
     def state_dict(self) -> dict:
         return self.trainer.state_dict()
@@ -52,11 +61,13 @@ class DiscriminatorReward:
 class ConstantReward:
     """Survival-bias control: reward 1 for every transition, nothing learned."""
 
-    def update(self, stacks, indices) -> dict:
+    info_keys = VIDEO_KEYS  # the same env as the method's, renders included
+
+    def update(self, batch) -> dict:
         return {}
 
-    def reward(self, stacks, indices):
-        return np.ones(len(stacks), np.float32)
+    def reward(self, batch):
+        return np.ones(len(batch["frame_index"]), np.float32)
 
     def state_dict(self) -> dict:
         return {}
@@ -65,13 +76,16 @@ class ConstantReward:
         pass
 
 
-def build_venv(config: ImitationConfig, seed: int, observation: str = "state"):
+def build_venv(config: ImitationConfig, seed: int, observation: str = "state",
+               info_keys: tuple[str, ...] = VIDEO_KEYS):
     """DummyVecEnv(Monitor(FrameCapture(env))) -> HideTrueReward -> VecNormalize.
 
     ``observation="state"``: the policy reads proprioception, normalised as for the
     experts. ``"pixels"``: it reads the (4, 64, 64) uint8 frame stack, left as it is
     (SB3's CNN policies scale images to [0, 1] themselves). Rewards are never normalised
-    here; the callback scales the learned reward.
+    here; the callback scales the learned reward. ``info_keys``: what the reward model
+    reads; the env renders only if it reads frames, and records the proprioceptive
+    transition only if it reads ``state`` / ``action`` / ``next_state``.
     """
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -81,8 +95,11 @@ def build_venv(config: ImitationConfig, seed: int, observation: str = "state"):
 
     spec = get_spec(config.env_id)
     env_kwargs = spec.fixed_horizon_kwargs if config.fixed_horizon else {}
-    venv = DummyVecEnv([lambda: Monitor(make_env(config.env_id, capture=True,
-                                                 observation=observation, **env_kwargs))])
+    capture = "frame_stack" in info_keys or observation == "pixels"
+    transitions = bool({"state", "action", "next_state"} & set(info_keys))
+    venv = DummyVecEnv([lambda: Monitor(make_env(
+        config.env_id, capture=capture, observation=observation, transitions=transitions,
+        **env_kwargs))])
     venv.seed(seed)
     return VecNormalize(HideTrueReward(venv), norm_obs=observation == "state",
                         norm_reward=False, gamma=imitation_ppo_kwargs(config)["gamma"])
@@ -95,7 +112,8 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
 
     Args:
         config: the run's settings.
-        video: VideoDemos of the expert (the only expert data used).
+        video: VideoDemos of the expert (the only expert data used), or for the oracle
+            baselines a DemoSet whose privileged states and actions their reward reads.
         out_dir: run folder.
         random_video: (env_id, n_episodes, seed) -> VideoDemos of a random policy, for
             ``config.control == "random-video"``.
@@ -141,7 +159,8 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
         reward_model = reward_model(reference, config)
 
     iteration_offset = resume["iteration"] if resume else 0
-    venv = build_venv(config, config.seed + 1000 * iteration_offset, observation)
+    info_keys = tuple(getattr(reward_model, "info_keys", VIDEO_KEYS))
+    venv = build_venv(config, config.seed + 1000 * iteration_offset, observation, info_keys)
     ppo_kwargs = imitation_ppo_kwargs(config)
     if observation == "state":
         policy, policy_kwargs = "MlpPolicy", _policy_kwargs(spec)
@@ -202,7 +221,7 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
 
     callback = AdversarialRewardCallback(reward_model.update, reward_model.reward,
                                          config.scale_rewards,
-                                         on_iteration_end)
+                                         on_iteration_end, info_keys=info_keys)
     prior_seconds = 0.0
     if resume is not None:
         model.policy.load_state_dict(resume["policy"])

@@ -121,13 +121,14 @@ class TCNReward:
                 self.model(np.concatenate([v, np.repeat(v[-1:], horizon - len(v), 0)]))
                 for v in videos])
 
-    def update(self, stacks, indices) -> dict:
+    def update(self, batch) -> dict:
         return {"tcn_loss": float(np.mean(self.losses[-20:]))}
 
     @torch.no_grad()
-    def reward(self, stacks, indices) -> np.ndarray:
+    def reward(self, batch) -> np.ndarray:
         """(N,) float32 in [-4, 0]: minus the mean squared embedding distance between
         each stack's newest frame and the demos' frames of the same index."""
+        stacks, indices = batch["frame_stack"], batch["frame_index"]
         out = []
         for start in range(0, len(stacks), 1024):
             emb = self.model(stacks[start:start + 1024, -1])

@@ -1,0 +1,13 @@
+"""GAIL, an oracle reference (privileged): D over the expert's proprioceptive
+(state, action) pairs (Ho & Ermon 2016). See ``ifo_kit.methods.oracle``."""
+
+from __future__ import annotations
+
+from functools import partial
+
+from ifo_kit.methods.oracle import TransitionReward
+from ifo_kit.methods.runner import run_adversarial
+
+#: MLP policy over proprioception; D reads (s_t, a_t), never a frame.
+run = partial(run_adversarial, observation="state",
+              reward_model=partial(TransitionReward, kind="gail"))

@@ -1,0 +1,115 @@
+"""The oracle references (GAIL, state-only GAIfO): privileged data plumbing and learning."""
+
+import numpy as np
+import pytest
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from ifo_kit import load_expert, make_env
+from ifo_kit.demos import record_demos
+from ifo_kit.evaluation import RandomPolicy
+from ifo_kit.imitation import ImitationConfig, train_imitator
+from ifo_kit.methods.oracle import TransitionReward, expert_features
+
+ENV = "InvertedPendulum-v5"
+
+
+@pytest.fixture(scope="module")
+def expert_demos():
+    return record_demos(load_expert(ENV), ENV, 3, seed=100_000, progress=False)
+
+
+def _random_batch(n: int, seed: int = 0) -> dict:
+    env = make_env(ENV, seed=seed, transitions=True)
+    policy = RandomPolicy(env.action_space, seed=seed)
+    obs, _ = env.reset(seed=seed)
+    batch = {"state": [], "action": [], "next_state": []}
+    while len(batch["state"]) < n:
+        obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
+        for key in batch:
+            batch[key].append(info[key])
+        if terminated or truncated:
+            obs, _ = env.reset()
+    return {key: np.stack(value) for key, value in batch.items()}
+
+
+def test_transition_info_survives_the_vecenv_auto_reset():
+    venv = DummyVecEnv([lambda: make_env(ENV, transitions=True)])
+    venv.seed(0)
+    obs = venv.reset()
+    for _ in range(500):  # a zero force lets the pole fall within a few dozen steps
+        previous = obs[0].copy()
+        obs, _, dones, infos = venv.step(np.zeros((1, 1)))
+        info = infos[0]
+        np.testing.assert_allclose(info["state"], previous)
+        assert info["action"].shape == (1,) and info["action"].dtype == np.float32
+        if dones[0]:
+            # the true last state, not the first state of the next episode
+            np.testing.assert_allclose(info["next_state"], info["terminal_observation"])
+            assert not np.allclose(info["next_state"], obs[0])
+            break
+        np.testing.assert_allclose(info["next_state"], obs[0])
+    else:
+        pytest.fail("the episode never ended")
+
+
+def test_expert_features_pair_each_state_with_its_action_or_successor(expert_demos):
+    gail = expert_features(expert_demos, "gail")
+    state_only = expert_features(expert_demos, "gaifo-state")
+    n = sum(expert_demos.lengths)
+    assert gail.shape == (n, 4 + 1) and state_only.shape == (n, 4 + 4)
+    states, actions = expert_demos.privileged.states[0], expert_demos.privileged.actions[0]
+    np.testing.assert_allclose(gail[0], np.r_[states[0], actions[0]], rtol=1e-6)
+    np.testing.assert_allclose(state_only[1], np.r_[states[1], states[2]], rtol=1e-6)
+    with pytest.raises(TypeError, match="DemoSet"):
+        expert_features(expert_demos.video_only(), "gail")
+    with pytest.raises(ValueError, match="unknown oracle"):
+        expert_features(expert_demos, "gaifo")
+
+
+@pytest.mark.parametrize("kind", ["gail", "gaifo-state"])
+def test_oracle_discriminator_learns_and_pays_expert_like_transitions_more(expert_demos, kind):
+    config = ImitationConfig(env_id=ENV, seed=0)
+    reward_model = TransitionReward(expert_demos, config, kind)
+    imitator = _random_batch(1024)
+    first = reward_model.update(imitator)["loss"]
+    for _ in range(15):
+        last = reward_model.update(imitator)["loss"]
+    assert last < first
+    expert = expert_features(expert_demos, kind)
+    keys = reward_model.info_keys
+    width = expert_demos.privileged.states[0].shape[1]
+    expert_batch = {keys[0]: expert[:, :width], keys[1]: expert[:, width:]}
+    assert reward_model.reward(expert_batch).mean() > reward_model.reward(imitator).mean()
+    assert (reward_model.reward(imitator) > 0).all()  # -log D is positive
+
+
+def test_oracles_refuse_video_only_demos_and_the_video_control(expert_demos):
+    with pytest.raises(TypeError, match="states and actions"):
+        train_imitator(ENV, expert_demos.video_only(), method="gail", steps=256)
+    with pytest.raises(ValueError, match="random-video"):
+        train_imitator(ENV, expert_demos, method="gaifo-state", steps=256,
+                       control="random-video")
+    config = ImitationConfig(env_id=ENV)
+    config.disc.random_shift = 4
+    with pytest.raises(ValueError, match="video discriminator only"):
+        TransitionReward(expert_demos, config, "gail")
+
+
+def test_gail_writes_the_common_record(expert_demos, tmp_path):
+    record = train_imitator(ENV, expert_demos, method="gail", steps=512, seed=0,
+                            out_dir=tmp_path, ppo_overrides={"n_steps": 256},
+                            eval_episodes=3, curve_episodes=1, progress_bar=False)
+    assert record["method"] == "gail" and record["env_steps"] == 512
+    assert record["n_demos"] == 3 and record["eval_episodes"] == 3
+    assert all(p["learned_return"] is None or p["learned_return"] > 0
+               for p in record["learning_curve"])
+    assert (tmp_path / "result.json").exists() and (tmp_path / "policy").exists()
+
+
+def test_state_only_gaifo_learns_the_pendulum_from_expert_states(expert_demos, tmp_path):
+    record = train_imitator(ENV, expert_demos, method="gaifo-state", steps=20_000, seed=0,
+                            out_dir=tmp_path, eval_episodes=10,
+                            stop_at_normalized_return=0.95, progress_bar=False)
+    curve = [p["normalized_return"] for p in record["learning_curve"]]
+    assert curve[0] < 0.5  # it starts far from the expert ...
+    assert record["normalized_score"] >= 0.9, curve  # ... and gets there
