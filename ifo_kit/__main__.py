@@ -78,8 +78,9 @@ def _cmd_train(args) -> int:
     if args.demo_file:
         demos = load_demos(args.demo_file, env_id=args.env).subset(args.demos)
     else:  # record from the shipped expert; demo seeds never overlap evaluation seeds
-        demos = record_demos(load_expert(args.env), args.env, args.demos, seed=args.demo_seed)
-    overrides = {}
+        demos = record_demos(load_expert(args.env), args.env, args.demos, seed=args.demo_seed,
+                             render_substeps=args.render_substeps)
+    overrides = {"render_substeps": args.render_substeps}
     if args.control:
         overrides["control"] = args.control
     if args.fixed_horizon:
@@ -190,6 +191,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reward-form", default="neg_log_d", choices=["neg_log_d", "logit"],
                    help="neg_log_d: r = -log D (the paper's); logit: r = -logit(D), for "
                    "envs that end at a goal")
+    p.add_argument("--render-substeps", type=int, default=1,
+                   help="frames rendered per control step (must divide the env's "
+                   "frame_skip; HalfCheetah: 1 or 5)")
     p.add_argument("--eval-episodes", type=int, default=None)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--results", default=None, help="append the record to this results table")

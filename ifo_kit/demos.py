@@ -9,8 +9,10 @@ On-disk format, version 1 (``.npz``, a zip of NumPy arrays)
 ------------------------------------------------------------
 ``header``  uint8 bytes of a JSON object: ``format`` = "ifo-kit-demos", ``version`` = 1,
             ``env_id``, ``seed``, ``n_episodes``, ``frame_shape`` = [64, 64],
-            ``lengths`` (T per episode), ``sha256`` of every other array.
-``frames``  (sum(T_i + 1), 64, 64) uint8, the episodes' frames concatenated.
+            ``lengths`` (T per episode), ``sha256`` of every other array, and
+            ``frames_per_step`` (optional, default 1): frames rendered per control step.
+``frames``  (sum(k T_i + 1), 64, 64) uint8, the episodes' frames concatenated
+            (k = ``frames_per_step``).
 ``returns`` (n_episodes,) float64 true returns.
 ``states``  (sum(T_i + 1), obs_dim) float64 privileged proprioceptive states.
 ``actions`` (sum(T_i), act_dim) float32 privileged expert actions.
@@ -60,21 +62,26 @@ class VideoDemos:
 
     Attributes:
         env_id: the domain.
-        videos: per episode, (T + 1, 64, 64) uint8 frames o_0 .. o_T.
+        videos: per episode, (k T + 1, 64, 64) uint8 frames o_0 .. o_{kT}.
+        frames_per_step: k, frames rendered per control step (``envs.RenderSubsteps``).
     """
 
     env_id: str
     videos: list[np.ndarray]
+    frames_per_step: int = 1
 
     @property
     def n_episodes(self) -> int:
         return len(self.videos)
 
     def stacks(self) -> np.ndarray:
-        """All discriminator stacks, (sum T_i, 4, 64, 64) uint8 (see ``envs.frame_stacks``)."""
+        """All discriminator stacks, one per control step, (sum T_i, 4, 64, 64) uint8
+        (see ``envs.frame_stacks``): with k frames per step, the stacks that end at each
+        control step's last frame, as the imitator's ``info["frame_stack"]``."""
         from ifo_kit.envs import frame_stacks
 
-        return np.concatenate([frame_stacks(v) for v in self.videos])
+        k = self.frames_per_step
+        return np.concatenate([frame_stacks(v)[k - 1::k] for v in self.videos])
 
 
 @dataclass
@@ -87,6 +94,7 @@ class DemoSet:
         returns: (n_episodes,) true undiscounted returns.
         privileged: states and actions (see :class:`PrivilegedData`).
         seed: episode i was reset with ``seed + i``.
+        frames_per_step: frames rendered per control step (videos are then k T + 1 long).
     """
 
     env_id: str
@@ -95,6 +103,7 @@ class DemoSet:
     privileged: PrivilegedData
     seed: int = 0
     meta: dict = field(default_factory=dict)
+    frames_per_step: int = 1
 
     @property
     def n_episodes(self) -> int:
@@ -102,10 +111,11 @@ class DemoSet:
 
     @property
     def lengths(self) -> list[int]:
-        return [len(v) - 1 for v in self.videos]
+        """Control steps T per episode."""
+        return [(len(v) - 1) // self.frames_per_step for v in self.videos]
 
     def video_only(self) -> VideoDemos:
-        return VideoDemos(self.env_id, list(self.videos))
+        return VideoDemos(self.env_id, list(self.videos), self.frames_per_step)
 
     def subset(self, n_episodes: int) -> DemoSet:
         """The first ``n_episodes`` episodes."""
@@ -114,7 +124,7 @@ class DemoSet:
         return DemoSet(self.env_id, self.videos[:n_episodes], self.returns[:n_episodes],
                        PrivilegedData(self.privileged.states[:n_episodes],
                                       self.privileged.actions[:n_episodes]),
-                       self.seed, dict(self.meta))
+                       self.seed, dict(self.meta), self.frames_per_step)
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the versioned ``.npz`` format atomically; returns the path written."""
@@ -130,6 +140,7 @@ class DemoSet:
         header = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "env_id": self.env_id,
                   "seed": self.seed, "n_episodes": self.n_episodes,
                   "frame_shape": list(self.videos[0].shape[1:]), "lengths": self.lengths,
+                  "frames_per_step": self.frames_per_step,
                   "meta": self.meta,
                   "sha256": {k: _digest(v) for k, v in arrays.items()}}
         arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
@@ -197,9 +208,10 @@ def load_demos(path: str | os.PathLike, env_id: str | None = None) -> DemoSet:
             fail(f"checksum mismatch in array {name!r} (the file was modified or damaged)")
     lengths = [int(n) for n in header["lengths"]]
     n_episodes = header["n_episodes"]
+    k = int(header.get("frames_per_step", 1))
     frames, states, actions = arrays["frames"], arrays["states"], arrays["actions"]
     expected = {
-        "frames": ((sum(lengths) + n_episodes, *header["frame_shape"]), np.uint8),
+        "frames": ((k * sum(lengths) + n_episodes, *header["frame_shape"]), np.uint8),
         "returns": ((n_episodes,), np.float64),
         "states": ((sum(lengths) + n_episodes,), np.float64),
         "actions": ((sum(lengths),), np.float32),
@@ -212,24 +224,27 @@ def load_demos(path: str | os.PathLike, env_id: str | None = None) -> DemoSet:
             fail(f"array {name!r} has shape {array.shape}, expected {shape}+")
     if len(lengths) != n_episodes or min(lengths, default=1) < 1:
         fail(f"episode lengths {lengths} do not match n_episodes={n_episodes}")
-    frame_bounds = np.cumsum([0] + [n + 1 for n in lengths])
+    frame_bounds = np.cumsum([0] + [k * n + 1 for n in lengths])
+    state_bounds = np.cumsum([0] + [n + 1 for n in lengths])
     action_bounds = np.cumsum([0] + lengths)
     videos = [frames[a:b] for a, b in zip(frame_bounds[:-1], frame_bounds[1:])]
     privileged = PrivilegedData(
-        [states[a:b] for a, b in zip(frame_bounds[:-1], frame_bounds[1:])],
+        [states[a:b] for a, b in zip(state_bounds[:-1], state_bounds[1:])],
         [actions[a:b] for a, b in zip(action_bounds[:-1], action_bounds[1:])])
     return DemoSet(header["env_id"], videos, arrays["returns"], privileged,
-                   int(header.get("seed", 0)), header.get("meta", {}))
+                   int(header.get("seed", 0)), header.get("meta", {}), k)
 
 
 def record_demos(expert, env_id: str, n_episodes: int, seed: int = 0,
-                 deterministic: bool = True, progress: bool = True) -> DemoSet:
+                 deterministic: bool = True, progress: bool = True,
+                 render_substeps: int = 1) -> DemoSet:
     """Run ``expert`` for ``n_episodes`` and record its video, return, states and actions.
 
     Args:
         expert: anything with ``predict(obs, deterministic)`` over raw observations.
         env_id: the domain.
         seed: episode i is reset with ``seed + i``.
+        render_substeps: frames rendered per control step (``make_env``).
 
     Returns:
         a :class:`DemoSet`; frames are those the kit's env renders (``make_env``).
@@ -240,15 +255,18 @@ def record_demos(expert, env_id: str, n_episodes: int, seed: int = 0,
 
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
-    env = make_env(env_id)
+    env = make_env(env_id, render_substeps=render_substeps)
     videos, returns, states, actions = [], [], [], []
     for episode in tqdm(range(n_episodes), desc=f"recording {env_id}", disable=not progress):
         obs, _ = env.reset(seed=seed + episode)
         frames, ep_states, ep_actions, total, done = [env.render()], [obs], [], 0.0, False
         while not done:
             action, _ = expert.predict(obs, deterministic=deterministic)
-            obs, reward, terminated, truncated, _ = env.step(action)
-            frames.append(env.render())
+            obs, reward, terminated, truncated, info = env.step(action)
+            if render_substeps == 1:
+                frames.append(env.render())
+            else:
+                frames.extend(info["frames"])
             ep_states.append(obs)
             ep_actions.append(np.asarray(action, dtype=np.float32).reshape(-1))
             total += float(reward)
@@ -258,4 +276,5 @@ def record_demos(expert, env_id: str, n_episodes: int, seed: int = 0,
         actions.append(np.stack(ep_actions))
         returns.append(total)
     env.close()
-    return DemoSet(env_id, videos, np.asarray(returns), PrivilegedData(states, actions), seed)
+    return DemoSet(env_id, videos, np.asarray(returns), PrivilegedData(states, actions), seed,
+                   frames_per_step=render_substeps)

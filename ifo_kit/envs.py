@@ -93,6 +93,46 @@ class FrameCapture(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
+class RenderSubsteps(gym.Wrapper):
+    """One control step = ``substeps`` steps of an env whose physics step is ``substeps``
+    times shorter, each one rendered: frames closer in time than the control step, the
+    lever the paper proposes for domains that move fast between frames (HalfCheetah).
+
+    Wraps a :class:`FrameCapture` over an env made with ``frame_skip / substeps`` (see
+    ``make_env(render_substeps=...)``). The action is held for the ``substeps`` inner
+    steps, so the dynamics are the original env's. The reward is the mean of the inner
+    rewards, which equals the original env's reward wherever the reward is a rate (the
+    velocity terms and per-step bonuses and costs of gymnasium's MuJoCo envs). The
+    control step ends early at an inner termination or truncation. ``info`` is the last
+    inner step's, so ``info["frame_stack"]`` holds the latest four *inner* frames, plus
+    ``info["frames"]``, (substeps, 64, 64) uint8, this control step's frames. If the
+    episode ends within a control step, its last frame is repeated to fill the step
+    (and the stack and frame index follow), as in a recorded demo.
+    """
+
+    def __init__(self, env: FrameCapture, substeps: int):
+        super().__init__(env)
+        self.substeps = substeps
+
+    def step(self, action):
+        frames, rewards = [], []
+        for _ in range(self.substeps):
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            frames.append(info["frame"])
+            rewards.append(float(reward))
+            if terminated or truncated:
+                break
+        missing = self.substeps - len(frames)
+        if missing:  # pad as a saved demo is padded, so its stacks match these exactly
+            frames += [frames[-1]] * missing
+            padded = np.concatenate([info["frame_stack"], info["frame_stack"][-1:].repeat(
+                missing, axis=0)])
+            info["frame_stack"] = padded[-STACK:]
+            info["frame_index"] += missing
+        info["frames"] = np.stack(frames)
+        return obs, float(np.mean(rewards)), terminated, truncated, info
+
+
 class PixelObservation(gym.Wrapper):
     """Observation = the latest frame stack (o_{t-2}, o_{t-1}, o_t, o_{t+1}) after a step,
     (o_0, o_0, o_0, o_0) after a reset: (4, 64, 64) uint8, for policies that see only
@@ -144,7 +184,7 @@ OBSERVATIONS = ("state", "pixels")
 
 def make_env(env_id: str, seed: int | None = None, *, capture: bool = False,
              observation: str = "state", transitions: bool = False,
-             **gym_kwargs) -> gym.Env:
+             render_substeps: int = 1, **gym_kwargs) -> gym.Env:
     """A gymnasium env over the proprioceptive state with 64x64 grayscale ``render()``.
 
     Args:
@@ -155,6 +195,8 @@ def make_env(env_id: str, seed: int | None = None, *, capture: bool = False,
             :class:`PixelObservation`; implies ``capture``).
         transitions: also put the proprioceptive (s_t, a_t, s_{t+1}) into ``info``
             (:class:`ProprioTransition`; privileged, for the oracle baselines).
+        render_substeps: frames rendered per control step (:class:`RenderSubsteps`;
+            implies ``capture``). Must divide the MuJoCo env's ``frame_skip``.
         **gym_kwargs: passed to ``gym.make`` (e.g. ``terminate_when_unhealthy=False``).
 
     Returns:
@@ -163,6 +205,8 @@ def make_env(env_id: str, seed: int | None = None, *, capture: bool = False,
     """
     if observation not in OBSERVATIONS:
         raise ValueError(f"observation must be one of {OBSERVATIONS}, got {observation!r}")
+    if render_substeps != 1:
+        gym_kwargs = _substep_kwargs(env_id, render_substeps, gym_kwargs)
     try:
         env = gym.make(env_id, **gym_kwargs)
     except gym.error.Error as exc:
@@ -175,16 +219,37 @@ def make_env(env_id: str, seed: int | None = None, *, capture: bool = False,
         raise ValueError(f"{env_id!r} is neither a MuJoCo env nor MountainCar: the kit "
                          "has no 64x64 renderer for it")
     env = GrayscaleVideo(env)
+    if capture or observation == "pixels" or render_substeps != 1:
+        env = FrameCapture(env)
+    if render_substeps != 1:
+        env = RenderSubsteps(env, render_substeps)
     if transitions:
         env = ProprioTransition(env)
-    if capture or observation == "pixels":
-        env = FrameCapture(env)
     if observation == "pixels":
         env = PixelObservation(env)
     if seed is not None:
         env.reset(seed=seed)
         env.action_space.seed(seed)
     return env
+
+
+def _substep_kwargs(env_id: str, substeps: int, gym_kwargs: dict) -> dict:
+    """``gym.make`` kwargs of the inner env of :class:`RenderSubsteps`: a physics step
+    ``substeps`` times shorter, a time limit ``substeps`` times longer."""
+    if not isinstance(substeps, int) or substeps < 1:
+        raise ValueError(f"render_substeps must be a positive int, got {substeps!r}")
+    probe = gym.make(env_id, **gym_kwargs)
+    frame_skip = getattr(probe.unwrapped, "frame_skip", None)
+    limit = probe.spec.max_episode_steps if probe.spec else None
+    probe.close()
+    if frame_skip is None or frame_skip % substeps:
+        divisors = [d for d in range(1, (frame_skip or 1) + 1) if (frame_skip or 1) % d == 0]
+        raise ValueError(f"render_substeps={substeps} must divide {env_id}'s frame_skip "
+                         f"({frame_skip}); possible values: {divisors}")
+    kwargs = dict(gym_kwargs, frame_skip=frame_skip // substeps)
+    if limit is not None:
+        kwargs["max_episode_steps"] = limit * substeps
+    return kwargs
 
 
 def frame_stacks(frames: np.ndarray) -> np.ndarray:

@@ -56,6 +56,9 @@ class ImitationConfig:
         stop_at_normalized_return: end training at the first learning-curve point at or
             above this normalised return (``None`` = run all ``steps``); for measuring
             steps-to-threshold cheaply.
+        render_substeps: frames rendered per control step, so D's four-frame stack spans
+            less motion (``envs.RenderSubsteps``; the paper's proposed lever for
+            HalfCheetah). The demos must be recorded with the same value. 1 = the paper.
     """
 
     env_id: str
@@ -72,6 +75,7 @@ class ImitationConfig:
     curve_points: int = 20
     stop_at_normalized_return: float | None = None
     method_options: dict = field(default_factory=dict)
+    render_substeps: int = 1
 
 
 def _rng_state() -> dict:
@@ -169,14 +173,14 @@ def _privileged_demos(demos, env_id: str, method: str):
     return demos
 
 
-def _random_policy_video(env_id: str, n_episodes: int, seed: int):
+def _random_policy_video(env_id: str, n_episodes: int, seed: int, render_substeps: int = 1):
     from ifo_kit.demos import record_demos
     from ifo_kit.envs import make_env
     from ifo_kit.evaluation import RandomPolicy
 
     env = make_env(env_id)
     demos = record_demos(RandomPolicy(env.action_space, seed=seed), env_id, n_episodes,
-                         seed=seed + 50_000, progress=False)
+                         seed=seed + 50_000, progress=False, render_substeps=render_substeps)
     env.close()
     return demos.video_only()
 
@@ -235,6 +239,13 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
         video = _privileged_demos(demos, env_id, config.method)
     else:
         video = _video_demos(demos, env_id)
+    if video.frames_per_step != config.render_substeps:
+        raise ValueError(f"the demos have {video.frames_per_step} frame(s) per control step, "
+                         f"the run renders {config.render_substeps}: record the demos with "
+                         f"render_substeps={config.render_substeps}")
+    if config.render_substeps != 1 and config.method == "bco":
+        raise ValueError("bco infers actions from consecutive control-step frames; it "
+                         "supports render_substeps=1 only")
     if out_dir is None:
         out_dir = tempfile.mkdtemp(prefix="ifo-run-")
     module = importlib.import_module(module_name(config.method))

@@ -80,8 +80,10 @@ ALL_METHODS = ("proprio", "gaifo", "bco", "tcn", "gail", "gaifo-state")
 
 
 def _ok(table):
+    """Finished runs of the methods as published: no controls, no variants."""
     table = table[table["status"] == "ok"]
-    return table[table["control"].fillna("") == ""]
+    variant = table["variant"].fillna("") if "variant" in table else ""
+    return table[(table["control"].fillna("") == "") & (variant == "")]
 
 
 def plot_score_by_demos(table, methods=ALL_METHODS):

@@ -25,7 +25,21 @@ SHIPPED_TABLE = Path(__file__).parent / "results" / "comparison.csv"
 COLUMNS = ("env_id", "method", "n_demos", "seed", "steps", "profile", "control",
            "fixed_horizon", "status", "normalized_score", "normalized_score_stderr",
            "return_mean", "return_stderr", "eval_episodes", "env_steps", "wall_seconds",
-           "learning_curve", "error", "finished_at")
+           "learning_curve", "error", "finished_at", "variant")
+
+
+def variant_of(record: dict) -> str:
+    """The run's departures from the method's defaults that change what it learns, e.g.
+    ``"reward_form=logit"``; ``""`` for the method as published. Part of a run's key, so a
+    variant never replaces the default run's row."""
+    config = record.get("config") or {}
+    parts = []
+    reward_form = (config.get("disc") or {}).get("reward_form", "neg_log_d")
+    if reward_form != "neg_log_d":
+        parts.append(f"reward_form={reward_form}")
+    if config.get("render_substeps", 1) != 1:
+        parts.append(f"render_substeps={config['render_substeps']}")
+    return ";".join(parts)
 
 
 def record_to_row(record: dict, steps_budget: int | None = None, status: str = "ok",
@@ -36,7 +50,7 @@ def record_to_row(record: dict, steps_budget: int | None = None, status: str = "
     row = {key: record.get(key, "") for key in COLUMNS}
     row.update(steps=steps_budget if steps_budget is not None else record.get("env_steps", ""),
                control=record.get("control") or "", status=status, error=error,
-               learning_curve=json.dumps(curve),
+               learning_curve=json.dumps(curve), variant=variant_of(record),
                finished_at=time.strftime("%Y-%m-%dT%H:%M:%S"))
     return row
 
@@ -59,6 +73,11 @@ def append_rows(rows: list[dict], path: str | os.PathLike) -> None:
         existing = path.read_text() if path.exists() else ""
         buffer = io.StringIO()
         writer = csv.DictWriter(buffer, fieldnames=COLUMNS, extrasaction="ignore")
+        if existing and existing.split("\n", 1)[0] != ",".join(COLUMNS):
+            # a table written by an older kit: rewrite it with today's columns
+            old_rows = list(csv.DictReader(io.StringIO(existing)))
+            existing = ""
+            rows = old_rows + list(rows)
         if not existing:
             writer.writeheader()
         writer.writerows(rows)
@@ -74,7 +93,8 @@ def append_record(record: dict, path: str | os.PathLike, steps_budget: int | Non
     append_rows([record_to_row(record, steps_budget)], path)
 
 
-RUN_KEY = ("env_id", "method", "n_demos", "seed", "steps", "control", "fixed_horizon")
+RUN_KEY = ("env_id", "method", "n_demos", "seed", "steps", "control", "fixed_horizon",
+           "variant")
 
 
 def load_results(*paths, deduplicate: bool = True):
@@ -92,6 +112,9 @@ def load_results(*paths, deduplicate: bool = True):
         return pd.DataFrame(columns=COLUMNS)
     table = pd.concat(frames, ignore_index=True)
     table["control"] = table["control"].fillna("")
+    if "variant" not in table:
+        table["variant"] = ""
+    table["variant"] = table["variant"].fillna("")
     if deduplicate:
         table = table.drop_duplicates(subset=list(RUN_KEY), keep="last").reset_index(drop=True)
     return table
@@ -146,7 +169,8 @@ def paper_claims(table, threshold: float = 0.95) -> dict:
 
     from ifo_kit.methods import VIDEO_METHODS
 
-    table = table[(table["status"] == "ok") & (table["control"].fillna("") == "")]
+    table = table[(table["status"] == "ok") & (table["control"].fillna("") == "")
+                  & (table["variant"].fillna("") == "")]
     claims = {}
     wins, cells = 0, 0
     for (env_id, n), cell in table[table["method"].isin(VIDEO_METHODS)].groupby(

@@ -111,3 +111,57 @@ def test_no_frame_recorded_after_auto_reset():
     _, _, _, infos = venv.step(np.array([actions[0]]))
     first = infos[0]["frame_stack"]
     np.testing.assert_array_equal(first[:3], np.stack([new_reset] * 3))
+
+
+def test_render_substeps_keep_the_dynamics_and_render_between_control_steps():
+    plain = make_env("HalfCheetah-v5", seed=0)
+    fine = make_env("HalfCheetah-v5", seed=0, render_substeps=5)
+    obs_plain, _ = plain.reset(seed=0)
+    obs_fine, info = fine.reset(seed=0)
+    rng = np.random.default_rng(0)
+    frames = [info["frame"]]
+    for _ in range(20):
+        action = rng.uniform(-1, 1, 6)
+        obs_plain, r_plain, *_ = plain.step(action)
+        obs_fine, r_fine, _, _, info = fine.step(action)
+        np.testing.assert_allclose(obs_fine, obs_plain, atol=1e-9)
+        assert r_fine == pytest.approx(r_plain)  # the mean of rate rewards is the rate
+        assert info["frames"].shape == (5, 64, 64)
+        frames.extend(info["frames"])
+        np.testing.assert_array_equal(info["frame_stack"], np.stack(frames[-4:]))
+    assert info["frame_index"] == 100
+    # consecutive inner frames move less than consecutive control-step frames
+    inner = np.abs(np.diff(np.stack(frames[-6:]).astype(int), axis=0)).mean()
+    outer = np.abs(np.diff(np.stack(frames[-11::5]).astype(int), axis=0)).mean()
+    assert inner < outer
+
+
+def test_render_substeps_must_divide_the_frame_skip():
+    with pytest.raises(ValueError, match=r"possible values: \[1, 5\]"):
+        make_env("HalfCheetah-v5", render_substeps=3)
+    with pytest.raises(ValueError, match="frame_skip"):
+        make_env("MountainCarContinuous-v0", render_substeps=2)
+
+
+def test_substep_demos_give_the_imitators_stacks_even_when_an_episode_ends_mid_step(tmp_path):
+    from ifo_kit.demos import load_demos, record_demos
+    from ifo_kit.evaluation import RandomPolicy
+
+    env_id, k = "Hopper-v5", 2  # random Hopper falls within tens of steps
+    env = make_env(env_id, render_substeps=k)
+    demos = record_demos(RandomPolicy(env.action_space, seed=3), env_id, 2, seed=7,
+                         progress=False, render_substeps=k)
+    assert demos.frames_per_step == k
+    assert [len(v) for v in demos.videos] == [k * n + 1 for n in demos.lengths]
+    loaded = load_demos(demos.save(tmp_path / "d.npz"))
+    assert loaded.frames_per_step == k and loaded.lengths == demos.lengths
+    # the same actions online: the env's stacks equal the saved video's stacks
+    policy, online = RandomPolicy(env.action_space, seed=3), []
+    for episode in range(2):
+        obs, _ = env.reset(seed=7 + episode)
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
+            online.append(info["frame_stack"])
+            done = terminated or truncated
+    np.testing.assert_array_equal(np.stack(online), loaded.video_only().stacks())

@@ -66,6 +66,8 @@ def test_rejects_bad_input(video):
         train_imitator(ENV, [np.zeros((3, 64, 64), np.uint8)], steps=256)
     with pytest.raises(ValueError, match="control"):
         train_imitator(ENV, video, steps=256, control="nope")
+    with pytest.raises(ValueError, match="record the demos with render_substeps=2"):
+        train_imitator(ENV, video, steps=256, render_substeps=2)
 
 
 def test_killed_run_resumes_from_its_checkpoint(video, tmp_path, capsys):

@@ -92,3 +92,17 @@ def test_paper_claims_fail_when_a_baseline_wins(tmp_path):
 
     claims = paper_claims(_claims_table(tmp_path, gaifo_score=0.95))
     assert claims["proprio beats the baselines"][0] is False
+
+
+def test_a_variant_is_its_own_run_and_old_tables_gain_the_column(tmp_path):
+    table = tmp_path / "t.csv"
+    old_columns = "env_id,method,n_demos,seed,steps,profile,control,fixed_horizon,status"
+    table.write_text(old_columns + "\nHopper-v5,proprio,5,0,1000,quick,,False,ok\n")
+    variant = {**RECORD, "normalized_score": 0.2,
+               "config": {"disc": {"reward_form": "logit"}, "render_substeps": 1}}
+    append_record(RECORD, table, steps_budget=1000)
+    append_record(variant, table, steps_budget=1000)
+    df = load_results(table)
+    assert len(df) == 3 and table.read_text().startswith("env_id,method")
+    assert list(df["variant"]) == ["", "", "reward_form=logit"]
+    assert df.loc[0, "env_id"] == "Hopper-v5"  # the old row survived the rewrite

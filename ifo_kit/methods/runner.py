@@ -99,7 +99,7 @@ def build_venv(config: ImitationConfig, seed: int, observation: str = "state",
     transitions = bool({"state", "action", "next_state"} & set(info_keys))
     venv = DummyVecEnv([lambda: Monitor(make_env(
         config.env_id, capture=capture, observation=observation, transitions=transitions,
-        **env_kwargs))])
+        render_substeps=config.render_substeps, **env_kwargs))])
     venv.seed(seed)
     return VecNormalize(HideTrueReward(venv), norm_obs=observation == "state",
                         norm_reward=False, gamma=imitation_ppo_kwargs(config)["gamma"])
@@ -115,7 +115,8 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
         video: VideoDemos of the expert (the only expert data used), or for the oracle
             baselines a DemoSet whose privileged states and actions their reward reads.
         out_dir: run folder.
-        random_video: (env_id, n_episodes, seed) -> VideoDemos of a random policy, for
+        random_video: (env_id, n_episodes, seed, render_substeps) -> VideoDemos of a
+            random policy, for
             ``config.control == "random-video"``.
         observation: what the policy reads: "state" (MLP) or "pixels" (CNN).
         reward_model: ``None`` = the video discriminator; else a factory
@@ -149,7 +150,8 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
 
     reference = video
     if config.control == "random-video":
-        reference = random_video(config.env_id, video.n_episodes, config.seed)
+        reference = random_video(config.env_id, video.n_episodes, config.seed,
+                                 config.render_substeps)
     if config.control == "constant-reward":
         reward_model = ConstantReward()
     elif reward_model is None:  # the paper's discriminator
