@@ -87,10 +87,13 @@ def _cmd_train(args) -> int:
         overrides["fixed_horizon"] = True
     if args.eval_episodes:
         overrides["eval_episodes"] = args.eval_episodes
-    if args.reward_form != "neg_log_d":
+    if args.reward_form != "neg_log_d" or args.disc_epochs is not None:
         from ifo_kit.discriminator import DiscriminatorConfig
 
-        overrides["disc"] = DiscriminatorConfig(reward_form=args.reward_form)
+        defaults = DiscriminatorConfig()
+        overrides["disc"] = DiscriminatorConfig(
+            reward_form=args.reward_form,
+            epochs_per_iteration=args.disc_epochs or defaults.epochs_per_iteration)
     record = train_imitator(args.env, demos, method=args.method, steps=args.steps,
                             seed=args.seed, out_dir=args.out, profile=args.profile,
                             progress_bar=not args.no_progress, **overrides)
@@ -191,6 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reward-form", default="neg_log_d", choices=["neg_log_d", "logit"],
                    help="neg_log_d: r = -log D (the paper's); logit: r = -logit(D), for "
                    "envs that end at a goal")
+    p.add_argument("--disc-epochs", type=float, default=None,
+                   help="discriminator epochs per iteration (default 0.25)")
     p.add_argument("--render-substeps", type=int, default=1,
                    help="frames rendered per control step (must divide the env's "
                    "frame_skip; HalfCheetah: 1 or 5)")

@@ -34,9 +34,14 @@ def variant_of(record: dict) -> str:
     variant never replaces the default run's row."""
     config = record.get("config") or {}
     parts = []
-    reward_form = (config.get("disc") or {}).get("reward_form", "neg_log_d")
-    if reward_form != "neg_log_d":
-        parts.append(f"reward_form={reward_form}")
+    from ifo_kit.discriminator import DiscriminatorConfig
+
+    disc, defaults = config.get("disc") or {}, DiscriminatorConfig()
+    if disc.get("reward_form", defaults.reward_form) != defaults.reward_form:
+        parts.append(f"reward_form={disc['reward_form']}")
+    epochs = disc.get("epochs_per_iteration", defaults.epochs_per_iteration)
+    if epochs != defaults.epochs_per_iteration:
+        parts.append(f"disc_epochs={epochs:g}")
     if config.get("render_substeps", 1) != 1:
         parts.append(f"render_substeps={config['render_substeps']}")
     return ";".join(parts)
