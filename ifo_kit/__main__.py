@@ -67,6 +67,32 @@ def _cmd_references(args) -> int:
     return 0
 
 
+def _disc_options(pairs: list[str]) -> dict:
+    """["random_shift=4", "spectral_norm=true"] -> DiscriminatorConfig keyword arguments,
+    each value cast to the type of the field's default."""
+    import dataclasses
+
+    from ifo_kit.discriminator import DiscriminatorConfig
+
+    fields = {f.name: f.default for f in dataclasses.fields(DiscriminatorConfig)}
+    options = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or key not in fields:
+            raise SystemExit(f"--disc-option expects KEY=VALUE with KEY one of "
+                             f"{sorted(fields)}, got {pair!r}")
+        default = fields[key]
+        if isinstance(default, bool):
+            options[key] = value.lower() in ("1", "true", "yes")
+        elif isinstance(default, tuple):
+            options[key] = tuple(int(v) for v in value.split(","))
+        elif default is None or isinstance(default, int):
+            options[key] = int(value)
+        else:
+            options[key] = type(default)(value)
+    return options
+
+
 def _cmd_train(args) -> int:
     import torch
 
@@ -87,13 +113,15 @@ def _cmd_train(args) -> int:
         overrides["fixed_horizon"] = True
     if args.eval_episodes:
         overrides["eval_episodes"] = args.eval_episodes
-    if args.reward_form != "neg_log_d" or args.disc_epochs is not None:
+    disc_options = _disc_options(args.disc_option)
+    if args.reward_form != "neg_log_d":
+        disc_options["reward_form"] = args.reward_form
+    if args.disc_epochs is not None:
+        disc_options["epochs_per_iteration"] = args.disc_epochs
+    if disc_options:
         from ifo_kit.discriminator import DiscriminatorConfig
 
-        defaults = DiscriminatorConfig()
-        overrides["disc"] = DiscriminatorConfig(
-            reward_form=args.reward_form,
-            epochs_per_iteration=args.disc_epochs or defaults.epochs_per_iteration)
+        overrides["disc"] = DiscriminatorConfig(**disc_options)
     record = train_imitator(args.env, demos, method=args.method, steps=args.steps,
                             seed=args.seed, out_dir=args.out, profile=args.profile,
                             progress_bar=not args.no_progress, **overrides)
@@ -196,6 +224,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "envs that end at a goal")
     p.add_argument("--disc-epochs", type=float, default=None,
                    help="discriminator epochs per iteration (default 0.25)")
+    p.add_argument("--disc-option", action="append", default=[], metavar="KEY=VALUE",
+                   help="a DiscriminatorConfig field, e.g. random_shift=4, "
+                   "gradient_penalty=10, spectral_norm=true (repeatable)")
     p.add_argument("--render-substeps", type=int, default=1,
                    help="frames rendered per control step (must divide the env's "
                    "frame_skip; HalfCheetah: 1 or 5)")

@@ -42,6 +42,9 @@ def variant_of(record: dict) -> str:
     epochs = disc.get("epochs_per_iteration", defaults.epochs_per_iteration)
     if epochs != defaults.epochs_per_iteration:
         parts.append(f"disc_epochs={epochs:g}")
+    for option in ("spectral_norm", "gradient_penalty", "random_shift", "replay_size"):
+        if disc.get(option, getattr(defaults, option)) != getattr(defaults, option):
+            parts.append(f"{option}={disc[option]}")
     if config.get("render_substeps", 1) != 1:
         parts.append(f"render_substeps={config['render_substeps']}")
     return ";".join(parts)
