@@ -124,7 +124,8 @@ def _cmd_train(args) -> int:
         overrides["disc"] = DiscriminatorConfig(**disc_options)
     record = train_imitator(args.env, demos, method=args.method, steps=args.steps,
                             seed=args.seed, out_dir=args.out, profile=args.profile,
-                            progress_bar=not args.no_progress, **overrides)
+                            progress_bar=not args.no_progress,
+                            finish_early=args.finish_early, **overrides)
     print(json.dumps({k: record[k] for k in ("env_id", "method", "n_demos", "seed",
                                              "normalized_score", "normalized_score_stderr",
                                              "eval_episodes", "env_steps", "wall_seconds")}))
@@ -234,6 +235,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--results", default=None, help="append the record to this results table")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--finish-early", action="store_true",
+                   help="evaluate the run's last checkpoint and write result.json, "
+                   "without training on")
     p.set_defaults(func=_cmd_train)
 
     p = sub.add_parser("compare", help="run a (domain, method, demos, seed) grid into a table")

@@ -188,7 +188,8 @@ def _random_policy_video(env_id: str, n_episodes: int, seed: int, render_substep
 def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | None = None,
                    seed: int = 0, out_dir: str | os.PathLike | None = None,
                    profile: str = "quick", progress_bar: bool = True,
-                   config: ImitationConfig | None = None, **config_overrides) -> dict:
+                   config: ImitationConfig | None = None, finish_early: bool = False,
+                   **config_overrides) -> dict:
     """Imitate ``demos`` (video only) on ``env_id``; returns the result record.
 
     Args:
@@ -205,6 +206,8 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
             temporary folder.
         profile: budgets for ``steps`` and the evaluation episode count.
         config: a full :class:`ImitationConfig`; ``config_overrides`` replace its fields.
+        finish_early: evaluate the checkpoint in ``out_dir`` as the final policy instead of
+            training on (for a run that cannot get the rest of its budget).
 
     Returns:
         the ``result.json`` record (also written to ``out_dir``).
@@ -249,5 +252,11 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
     if out_dir is None:
         out_dir = tempfile.mkdtemp(prefix="ifo-run-")
     module = importlib.import_module(module_name(config.method))
+    if finish_early:
+        if config.method == "bco":
+            raise ValueError("bco has no per-iteration checkpoint to finish from")
+        return module.run(config, video, Path(out_dir), profile=profile,
+                          progress_bar=progress_bar, random_video=_random_policy_video,
+                          finish_early=True)
     return module.run(config, video, Path(out_dir), profile=profile,
                       progress_bar=progress_bar, random_video=_random_policy_video)

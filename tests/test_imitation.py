@@ -82,6 +82,19 @@ def test_killed_run_resumes_from_its_checkpoint(video, tmp_path, capsys):
     assert len(log) == 4 and log["time/total_timesteps"].is_monotonic_increasing
 
 
+def test_an_interrupted_run_can_be_finished_from_its_checkpoint(video, tmp_path):
+    train_imitator(ENV, video, steps=512, seed=0, out_dir=tmp_path, **TINY)
+    (tmp_path / "result.json").unlink()
+    record = train_imitator(ENV, video, steps=4096, seed=0, out_dir=tmp_path,
+                            finish_early=True, **TINY)
+    assert record["finished_early"] and record["env_steps"] == 512
+    assert record["config"]["steps"] == 4096 and record["eval_episodes"] == 3
+    assert json.loads((tmp_path / "result.json").read_text())["env_steps"] == 512
+    with pytest.raises(ValueError, match="has none"):
+        train_imitator(ENV, video, steps=512, out_dir=tmp_path / "empty", finish_early=True,
+                       **TINY)
+
+
 def test_nan_stops_with_clear_error_and_keeps_last_checkpoint(video, tmp_path, monkeypatch):
     import torch
 

@@ -107,7 +107,8 @@ def build_venv(config: ImitationConfig, seed: int, observation: str = "state",
 
 def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str = "quick",
                     progress_bar: bool = True, random_video=None,
-                    observation: str = "state", reward_model=None) -> dict:
+                    observation: str = "state", reward_model=None,
+                    finish_early: bool = False) -> dict:
     """Train, checkpointing every iteration; resume if ``out_dir`` has a checkpoint.
 
     Args:
@@ -116,12 +117,15 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
             baselines a DemoSet whose privileged states and actions their reward reads.
         out_dir: run folder.
         random_video: (env_id, n_episodes, seed, render_substeps) -> VideoDemos of a
-            random policy, for
-            ``config.control == "random-video"``.
+            random policy, for ``config.control == "random-video"``.
         observation: what the policy reads: "state" (MLP) or "pixels" (CNN).
         reward_model: ``None`` = the video discriminator; else a factory
-            (reference VideoDemos, config) -> object with ``update(stacks, indices)``,
-            ``reward(stacks, indices)``, ``state_dict()``, ``load_state_dict()``.
+            (reference demos, config) -> a reward model (see :class:`DiscriminatorReward`
+            for the interface).
+        finish_early: do not train on: evaluate the checkpoint's policy as the final one
+            and write ``result.json`` (``env_steps`` then says how far the run got, and the
+            record has ``finished_early: true``). For a run that cannot be given the rest
+            of its budget.
     """
     from stable_baselines3 import PPO
     from ifo_kit.logs import resumable_csv_logger
@@ -134,6 +138,8 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
     start = time.time()
     checkpoint_path = out_dir / CHECKPOINT
     resume = torch.load(checkpoint_path, weights_only=False) if checkpoint_path.exists() else None
+    if finish_early and resume is None:
+        raise ValueError(f"finish_early needs a checkpoint, and {out_dir} has none")
     if resume is not None:
         saved = resume["config"]
         for key in ("env_id", "method", "seed", "control", "fixed_horizon"):
@@ -243,7 +249,7 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
         print(f"resuming from {checkpoint_path} at iteration {resume['iteration']} "
               f"({resume['num_timesteps']} env steps)")
     remaining = config.steps - model.num_timesteps
-    if remaining > 0:
+    if remaining > 0 and not finish_early:
         learn_start = time.perf_counter()
         with resumable_csv_logger(model, out_dir / "logs", ("csv", "tensorboard")):
             model.learn(remaining, callback=callback, progress_bar=progress_bar,
@@ -260,7 +266,8 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
         callback.iteration, prior_seconds + time.time() - start, curve,
         # Seconds of this session's model.learn, split: the loop itself (capture, D,
         # PPO, checkpoints) is learn - curve_eval.
-        timings={**timings, **callback.timings})
+        timings={**timings, **callback.timings},
+        **({"finished_early": True} if finish_early else {}))
     _atomic_json(record, out_dir / "result.json")
     venv.close()
     return record
