@@ -190,7 +190,7 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
                    profile: str = "quick", progress_bar: bool = True,
                    config: ImitationConfig | None = None, finish_early: bool = False,
                    **config_overrides) -> dict:
-    """Imitate ``demos`` (video only) on ``env_id``; returns the result record.
+    """Imitate ``demos`` on ``env_id`` with ``method``; returns the result record.
 
     Args:
         env_id: the domain.
@@ -251,12 +251,9 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
                          "supports render_substeps=1 only")
     if out_dir is None:
         out_dir = tempfile.mkdtemp(prefix="ifo-run-")
+    if finish_early and config.method == "bco":
+        raise ValueError("bco has no per-iteration checkpoint to finish from")
     module = importlib.import_module(module_name(config.method))
-    if finish_early:
-        if config.method == "bco":
-            raise ValueError("bco has no per-iteration checkpoint to finish from")
-        return module.run(config, video, Path(out_dir), profile=profile,
-                          progress_bar=progress_bar, random_video=_random_policy_video,
-                          finish_early=True)
+    extra = {"finish_early": True} if finish_early else {}
     return module.run(config, video, Path(out_dir), profile=profile,
-                      progress_bar=progress_bar, random_video=_random_policy_video)
+                      progress_bar=progress_bar, random_video=_random_policy_video, **extra)

@@ -1,9 +1,10 @@
-"""The adversarial imitation loop shared by the paper's method and GAIfO.
+"""The adversarial imitation loop shared by the paper's method, GAIfO, TCN and the oracles.
 
 ``run_adversarial`` builds the env pipeline, PPO, the discriminator and
 :class:`AdversarialRewardCallback`; checkpoints every iteration; resumes; evaluates; and
-writes ``result.json``. The methods differ only in what the *policy* reads:
-proprioception through an MLP (``proprio``) or the frame stack through a CNN (``gaifo``).
+writes ``result.json``. The methods differ only in what the *policy* reads
+(proprioception through an MLP, or the frame stack through a CNN) and in the reward model
+(the video discriminator, TCN's embedding distance, or the oracles' state discriminator).
 """
 
 from __future__ import annotations
@@ -141,11 +142,13 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
     if finish_early and resume is None:
         raise ValueError(f"finish_early needs a checkpoint, and {out_dir} has none")
     if resume is not None:
-        saved = resume["config"]
-        for key in ("env_id", "method", "seed", "control", "fixed_horizon"):
-            if saved[key] != _config_dict_of(config)[key]:
+        saved, current = resume["config"], _config_dict_of(config)
+        for key in ("env_id", "method", "seed", "control", "fixed_horizon", "render_substeps"):
+            # a checkpoint older than a field holds that field's default
+            default = ImitationConfig.__dataclass_fields__[key].default
+            if saved.get(key, default) != current[key]:
                 raise ValueError(f"{checkpoint_path} belongs to a run with {key}="
-                                 f"{saved[key]!r}, not {_config_dict_of(config)[key]!r}: use "
+                                 f"{saved.get(key, default)!r}, not {current[key]!r}: use "
                                  "another out_dir")
     if resume is not None and resume["config"]["steps"] > config.steps:
         raise ValueError(f"{checkpoint_path} is of a run of {resume['config']['steps']} steps; "
