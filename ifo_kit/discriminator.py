@@ -98,6 +98,11 @@ class DiscriminatorConfig:
             raise ValueError(f"unknown reward form {self.reward_form!r}; choose one of "
                              f"{REWARD_FORMS}")
 
+    def gradient_steps(self, n_imitator: int) -> int:
+        """Gradient steps per iteration for a rollout of ``n_imitator`` transitions."""
+        return self.steps_per_iteration or max(
+            1, math.ceil(self.epochs_per_iteration * n_imitator / self.batch_size))
+
 
 class StackDiscriminator(nn.Module):
     """CNN: (B, 4, 64, 64) uint8 stacks -> (B,) logits, high = imitator."""
@@ -224,8 +229,7 @@ class DiscriminatorTrainer:
         """
         b = self.config.batch_size
         if steps is None:
-            steps = self.config.steps_per_iteration or max(
-                1, math.ceil(self.config.epochs_per_iteration * len(imitator_stacks) / b))
+            steps = self.config.gradient_steps(len(imitator_stacks))
         stats = {"loss": 0.0, "acc_expert": 0.0, "acc_imitator": 0.0, "grad_penalty": 0.0}
         self.model.train()
         for _ in range(steps):

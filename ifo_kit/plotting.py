@@ -7,6 +7,9 @@ import io
 
 import numpy as np
 
+from ifo_kit.methods import METHODS, PRIVILEGED_METHODS
+from ifo_kit.results import published_runs
+
 
 def frame_grid(frames, titles=None, ncols: int = 8, scale: float = 1.2, suptitle=None):
     """Show (N, H, W) uint8 frames as a grid; returns the matplotlib Figure."""
@@ -75,27 +78,18 @@ def learning_curve(x, ys: dict, xlabel: str, ylabel: str, title: str | None = No
 
 METHOD_LABELS = {"proprio": "proprio (paper)", "gaifo": "GAIfO", "bco": "BCO", "tcn": "TCN",
                  "gail": "GAIL (oracle: s, a)", "gaifo-state": "GAIfO-state (oracle: s, s')"}
-#: every method, video-only first; oracle bars are hatched
-ALL_METHODS = ("proprio", "gaifo", "bco", "tcn", "gail", "gaifo-state")
 
 
-def _ok(table):
-    """Finished runs of the methods as published: no controls, no variants."""
-    table = table[table["status"] == "ok"]
-    variant = table["variant"].fillna("") if "variant" in table else ""
-    return table[(table["control"].fillna("") == "") & (variant == "")]
 
 
-def plot_score_by_demos(table, methods=ALL_METHODS):
+def plot_score_by_demos(table, methods=METHODS):
     """The paper's performance figure: normalised score by number of demonstration videos,
     one panel per domain, bars = mean over seeds, error bars = standard error over seeds
     (over evaluation episodes when there is one seed). Oracle references (privileged
     data) are hatched."""
     import matplotlib.pyplot as plt
 
-    from ifo_kit.methods import PRIVILEGED_METHODS
-
-    table = _ok(table)
+    table = published_runs(table)
     domains = list(dict.fromkeys(table["env_id"]))
     fig, axes = plt.subplots(1, max(len(domains), 1), figsize=(4.2 * max(len(domains), 1), 3.4),
                              squeeze=False)
@@ -134,7 +128,7 @@ def plot_learning_speed(table, env_id: str = "InvertedPendulum-v5",
 
     from ifo_kit.results import curve_of
 
-    table = _ok(table)
+    table = published_runs(table)
     fig, ax = plt.subplots(figsize=(6, 3.6))
     column = {"iteration": 0, "env_steps": 1}[x]
     for method in methods:
@@ -155,14 +149,14 @@ def plot_learning_speed(table, env_id: str = "InvertedPendulum-v5",
     return fig
 
 
-def plot_aggregate(table, methods=ALL_METHODS, n_resamples=2000):
+def plot_aggregate(table, methods=METHODS, n_resamples=2000):
     """Interquartile mean of normalised scores over all (domain, demos, seed) runs per
     method, with 95% stratified-bootstrap confidence intervals (strata = domains)."""
     import matplotlib.pyplot as plt
 
     from ifo_kit.results import bootstrap_ci, iqm
 
-    table = _ok(table)
+    table = published_runs(table)
     present = [m for m in methods if m in set(table["method"])]
     stats = []
     for method in present:

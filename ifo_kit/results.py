@@ -162,6 +162,13 @@ def bootstrap_ci(values, statistic=iqm, n_resamples: int = 2000, confidence: flo
     return float(np.quantile(stats, alpha)), float(np.quantile(stats, 1 - alpha))
 
 
+def published_runs(table):
+    """Finished ("ok") runs of the methods as published: no controls, no variants."""
+    variant = table["variant"].fillna("") if "variant" in table else ""
+    return table[(table["status"] == "ok") & (table["control"].fillna("") == "")
+                 & (variant == "")]
+
+
 def paper_claims(table, threshold: float = 0.95) -> dict:
     """Test the paper's three claims on a results table. Each value is (held, evidence);
     ``held`` is None when the table lacks the runs to decide.
@@ -177,8 +184,7 @@ def paper_claims(table, threshold: float = 0.95) -> dict:
 
     from ifo_kit.methods import VIDEO_METHODS
 
-    table = table[(table["status"] == "ok") & (table["control"].fillna("") == "")
-                  & (table["variant"].fillna("") == "")]
+    table = published_runs(table)
     claims = {}
     wins, cells = 0, 0
     for (env_id, n), cell in table[table["method"].isin(VIDEO_METHODS)].groupby(

@@ -95,6 +95,24 @@ def test_oracles_refuse_video_only_demos_and_the_video_control(expert_demos):
         TransitionReward(expert_demos, config, "gail")
 
 
+def test_oracle_envs_record_transitions_and_render_nothing():
+    from ifo_kit.envs import FrameCapture, ProprioTransition
+    from ifo_kit.methods.oracle import FEATURES
+    from ifo_kit.methods.runner import build_venv
+
+    def wrappers(keys):
+        env = build_venv(ImitationConfig(env_id=ENV), 0, "state", keys).venv.venv.envs[0]
+        found = set()
+        while hasattr(env, "env"):
+            found.add(type(env))
+            env = env.env
+        return found
+
+    assert ProprioTransition in wrappers(FEATURES["gail"])
+    assert FrameCapture not in wrappers(FEATURES["gail"])
+    assert FrameCapture in wrappers(("frame_stack", "frame_index"))
+
+
 def test_gail_writes_the_common_record(expert_demos, tmp_path):
     record = train_imitator(ENV, expert_demos, method="gail", steps=512, seed=0,
                             out_dir=tmp_path, ppo_overrides={"n_steps": 256},

@@ -70,8 +70,9 @@ def _claims_table(tmp_path, gaifo_score):
             row("gaifo", 1, gaifo_score, 30), row("gaifo", 5, gaifo_score, 30),
             # the oracle outscores everyone; it is not one of the paper's baselines
             row("gail", 1, 1.0, 5), row("gail", 5, 1.0, 5),
-            # a control row must not count as a method's result
-            row("proprio", 5, 0.0, 40, control="constant-reward")]
+            # a control row, or a variant, must not count as the method's result
+            row("proprio", 5, 0.0, 40, control="constant-reward"),
+            {**row("proprio", 5, 0.0, 40), "variant": "reward_form=logit"}]
     append_rows(rows, tmp_path / "t.csv")
     return load_results(tmp_path / "t.csv")
 

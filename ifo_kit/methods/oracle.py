@@ -19,8 +19,6 @@ of a CNN over frames. The env renders nothing, so these runs are also much cheap
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import torch
 import torch.nn as nn
@@ -115,8 +113,7 @@ class TransitionReward:
         returns mean ``loss``, ``acc_expert`` (D < 0.5), ``acc_imitator`` (D > 0.5)."""
         imitator = torch.from_numpy(imitator_features(batch, self.kind))
         b = self.disc.batch_size
-        steps = self.disc.steps_per_iteration or max(
-            1, math.ceil(self.disc.epochs_per_iteration * len(imitator) / b))
+        steps = self.disc.gradient_steps(len(imitator))
         totals = np.zeros(3)
         self.model.train()
         for _ in range(steps):
