@@ -139,9 +139,14 @@ DOMAINS: dict[str, DomainSpec] = {
     "Walker2d-v5": DomainSpec(
         env_id="Walker2d-v5",
         camera=CameraSpec(track_body=1, distance=2.5, elevation=-10.0),
-        ppo=dict(batch_size=32, n_steps=512, gamma=0.99, learning_rate=5.05041e-05,
-                 ent_coef=0.000585045, clip_range=0.1, n_epochs=20, gae_lambda=0.95,
-                 max_grad_norm=1, vf_coef=0.871923),
+        # RL-Zoo's Walker2d settings (batch 32, n_steps 512, lr 5.05e-5, 20 epochs), trained
+        # here on Walker2d-v5 for 1M steps with seed 0, gave an expert of return 1342 (RL-Zoo
+        # publishes ~3,500 on -v3). CleanRL's continuous-action defaults, as for Hopper,
+        # trained for 3M steps with the learning rate annealed over the whole run.
+        ppo=dict(batch_size=64, n_steps=2048, gamma=0.99, learning_rate="lin_3e-4",
+                 ent_coef=0.0, clip_range=0.2, n_epochs=10, gae_lambda=0.95,
+                 max_grad_norm=0.5, vf_coef=0.5),
+        expert_steps={"quick": 50_000, "full": 3_000_000, "paper": 3_000_000},
         fixed_horizon_kwargs={"terminate_when_unhealthy": False},
     ),
     "HalfCheetah-v5": DomainSpec(
