@@ -3,15 +3,62 @@
 Torabi, Warnell, Stone, "Imitation Learning from Video by Leveraging Proprioception",
 IJCAI 2019. An imitator watches 64x64 grayscale *videos* of an expert and learns a policy
 over its own proprioceptive state, rewarded by a CNN discriminator over 4-frame stacks.
+
+The public API, importable from here (each name is loaded on first use, so
+``import ifo_kit`` stays cheap)::
+
+    from ifo_kit import (make_env, load_expert, record_demos, load_demos,
+                         train_imitator, ImitationConfig, DiscriminatorConfig, METHODS)
 """
 
-from ifo_kit import _gl  # noqa: F401  (must run before mujoco is imported)
-from ifo_kit.domains import DOMAINS, PAPER_DOMAINS, get_spec
-from ifo_kit.envs import frame_stacks, make_env
-from ifo_kit.evaluation import evaluate, normalized_score
-from ifo_kit.experts import Expert, load_expert, train_expert
+from __future__ import annotations
 
-__all__ = ["DOMAINS", "PAPER_DOMAINS", "Expert", "evaluate", "frame_stacks", "get_spec",
-           "load_expert", "make_env", "normalized_score", "train_expert"]
+import importlib
+
+from ifo_kit import _gl  # noqa: F401  (must run before mujoco is imported)
+
+#: public name -> the module that defines it
+_EXPORTS = {
+    "DOMAINS": "ifo_kit.domains",
+    "PAPER_DOMAINS": "ifo_kit.domains",
+    "CameraSpec": "ifo_kit.domains",
+    "get_spec": "ifo_kit.domains",
+    "frame_stacks": "ifo_kit.envs",
+    "make_env": "ifo_kit.envs",
+    "evaluate": "ifo_kit.evaluation",
+    "normalized_score": "ifo_kit.evaluation",
+    "Expert": "ifo_kit.experts",
+    "load_expert": "ifo_kit.experts",
+    "train_expert": "ifo_kit.experts",
+    "DemoSet": "ifo_kit.demos",
+    "DemoFormatError": "ifo_kit.demos",
+    "record_demos": "ifo_kit.demos",
+    "load_demos": "ifo_kit.demos",
+    "DiscriminatorConfig": "ifo_kit.discriminator",
+    "ImitationConfig": "ifo_kit.imitation",
+    "train_imitator": "ifo_kit.imitation",
+    "METHODS": "ifo_kit.methods",
+    "RenderBackendError": "ifo_kit._gl",
+}
+
+__all__ = sorted(_EXPORTS)
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    """Load a public name (or a submodule, ``ifo_kit.envs``) on first use."""
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(_EXPORTS[name]), name)
+        globals()[name] = value  # later lookups skip this function
+        return value
+    try:
+        return importlib.import_module(f"{__name__}.{name}")
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{__name__}.{name}":
+            raise
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -1,12 +1,144 @@
-"""Command line: ``python -m ifo_kit COMMAND ...`` (``--help`` on each command)."""
+"""Command line: ``python -m ifo_kit COMMAND ...`` (``--help`` on each command).
+
+Bad input (an unknown env id, ``--demos 0``, a ``--out`` that is a file, a corrupt demo
+file, ...) is answered with one line, ``error: <what is wrong>``, and exit code 2; add
+``--debug`` (before or after the command) for the full traceback. Anything unexpected
+still prints its traceback.
+
+One word per idea: ``--env`` names the domain(s) everywhere, ``--out`` the run folder of
+``train``, ``compare`` and ``sweep``; older spellings (``--envs``, ``--domains``,
+``--runs``) are kept as aliases.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import sys
+from pathlib import Path
 
+#: exit code of bad input (as argparse's own)
+EXIT_USAGE = 2
+
+
+class UsageError(ValueError):
+    """Bad command-line input; printed as ``error: <message>``, exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (raised as :class:`UsageError`)
+    instead of a usage block and ``SystemExit``."""
+
+    def error(self, message):
+        raise UsageError(f"{message} (see {self.prog} --help)")
+
+
+# ------------------------------------------------------------- argument types
+
+def _positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1."""
+    value = _integer(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    """An argparse type: an integer >= 0 (seeds)."""
+    value = _integer(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
+    return value
+
+
+def _integer(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+
+
+def _positive_float(text: str) -> float:
+    """An argparse type: a number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return value
+
+
+def _env_id(text: str) -> str:
+    """An argparse type: a gymnasium id the kit can render and imitate on (the closest
+    registered id is suggested for a typo)."""
+    from ifo_kit.envs import check_supported_env
+
+    try:
+        return check_supported_env(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _folder(text: str) -> str:
+    """An argparse type: a folder the kit may write into: an existing writable folder,
+    or a path whose nearest existing parent is one. Creates nothing."""
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a file, not a folder")
+    existing = path
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is inside {str(existing)!r}, a file")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"{str(existing)!r} is not writable"
+                                         + ("" if existing == path else f" (to create {text!r})"))
+    return text
+
+
+def _table(text: str) -> str:
+    """An argparse type: a results table (CSV file) the kit may create or append to."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder; name the CSV file inside it")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise argparse.ArgumentTypeError(f"{text!r} is not writable")
+    _folder(str(path.parent))
+    return text
+
+
+def _seeds(specs: list[str]) -> list[int]:
+    """``--seeds`` of ``compare``, ``sweep`` and ``bench learning``: ranges and lists,
+    parsed by one function (``compare.parse_seeds``)."""
+    from ifo_kit.compare import parse_seeds
+
+    try:
+        return parse_seeds(specs)
+    except ValueError as exc:
+        raise UsageError(f"argument --seeds: {exc}") from None
+
+
+def _check_folder(option: str, path: str) -> None:
+    """:func:`_folder`'s check for an option only some uses of a command write to."""
+    try:
+        _folder(path)
+    except argparse.ArgumentTypeError as exc:
+        raise UsageError(f"argument {option}: {exc}") from None
+
+
+def _one_env(args, default: str) -> str:
+    """The single ``--env`` of a command that runs one domain."""
+    if not args.env:
+        return default
+    if len(args.env) > 1:
+        raise UsageError(f"bench {args.what} runs one domain, got --env {' '.join(args.env)}")
+    return args.env[0]
+
+
+# ------------------------------------------------------------------ commands
 
 def _cmd_expert(args) -> int:
     import torch
@@ -30,25 +162,25 @@ def _cmd_bench(args) -> int:
     from ifo_kit import bench
 
     if args.what == "capture":
-        rows = bench.bench_capture(args.domains, gym_frames=args.gym_frames,
+        rows = bench.bench_capture(args.env or bench.PAPER_DOMAINS, gym_frames=args.gym_frames,
                                    kit_frames=args.kit_frames)
         if args.figure:
             bench.capture_comparison_figure(rows).savefig(args.figure, dpi=120)
             print("frame comparison written to", args.figure)
     elif args.what == "throughput":
-        bench.bench_throughput(args.env or "Hopper-v5", steps=args.steps or 8192,
+        bench.bench_throughput(_one_env(args, "Hopper-v5"), steps=args.steps or 8192,
                                disc_epochs=args.disc_epochs)
     elif args.what == "learning":
-        bench.bench_learning(args.env or "InvertedPendulum-v5", seeds=args.seeds,
-                             steps=args.steps or 100_000,
-                             variants=args.variants, out_dir=args.out)
+        _check_folder("--out", args.out)
+        bench.bench_learning(_one_env(args, "InvertedPendulum-v5"), seeds=_seeds(args.seeds),
+                             steps=args.steps or 100_000, variants=args.variants,
+                             out_dir=args.out)
     return 0
 
 
 def _cmd_pipeline(args) -> int:
-    from ifo_kit.pipeline import NOTEBOOKS, run_pipeline
-
     from ifo_kit.domains import current_profile
+    from ifo_kit.pipeline import NOTEBOOKS, run_pipeline
 
     run_pipeline(args.out, args.profile or current_profile(), args.notebooks or NOTEBOOKS)
     return 0
@@ -58,7 +190,7 @@ def _cmd_references(args) -> int:
     from ifo_kit.evaluation import measure_reference, save_reference
     from ifo_kit.experts import load_expert
 
-    for env_id in args.envs:
+    for env_id in args.env:
         ref = measure_reference(env_id, load_expert(env_id), args.episodes, seed=args.seed)
         save_reference(ref)
         print(f"{env_id:28s} expert {ref.expert_return:9.1f} ± {ref.expert_stderr:6.1f}   "
@@ -69,7 +201,11 @@ def _cmd_references(args) -> int:
 
 def _disc_options(pairs: list[str]) -> dict:
     """["random_shift=4", "spectral_norm=true"] -> DiscriminatorConfig keyword arguments,
-    each value cast to the type of the field's default."""
+    each value cast to the type of the field's default.
+
+    Raises:
+        UsageError: not KEY=VALUE, an unknown KEY, or a VALUE of the wrong type.
+    """
     import dataclasses
 
     from ifo_kit.discriminator import DiscriminatorConfig
@@ -79,33 +215,44 @@ def _disc_options(pairs: list[str]) -> dict:
     for pair in pairs:
         key, sep, value = pair.partition("=")
         if not sep or key not in fields:
-            raise SystemExit(f"--disc-option expects KEY=VALUE with KEY one of "
+            raise UsageError(f"--disc-option expects KEY=VALUE with KEY one of "
                              f"{sorted(fields)}, got {pair!r}")
-        default = fields[key]
-        if isinstance(default, bool):
-            options[key] = value.lower() in ("1", "true", "yes")
-        elif isinstance(default, tuple):
-            options[key] = tuple(int(v) for v in value.split(","))
-        elif default is None or isinstance(default, int):
-            options[key] = int(value)
-        else:
-            options[key] = type(default)(value)
+        try:
+            options[key] = _cast_like(fields[key], value)
+        except ValueError:
+            raise UsageError(f"--disc-option {pair!r}: {value!r} is not a valid "
+                             f"{type(fields[key]).__name__} for {key}") from None
     return options
 
 
-def _cmd_train(args) -> int:
-    import torch
+def _cast_like(default, value: str):
+    """``value`` as the type of ``default`` (bool, tuple of ints, int, float, str)."""
+    if isinstance(default, bool):
+        if value.lower() not in ("1", "true", "yes", "0", "false", "no"):
+            raise ValueError(value)
+        return value.lower() in ("1", "true", "yes")
+    if isinstance(default, tuple):
+        return tuple(int(v) for v in value.split(","))
+    if default is None or isinstance(default, int):
+        return int(value)
+    return type(default)(value)
 
+
+def _train_demos(args):
+    """The demos of ``train``: the ``--demo-file``'s first ``--demos`` episodes, or
+    ``--demos`` episodes recorded from the shipped expert (seeds from ``--demo-seed``,
+    which never overlap evaluation seeds)."""
     from ifo_kit.demos import load_demos, record_demos
     from ifo_kit.experts import load_expert
-    from ifo_kit.imitation import train_imitator
 
-    torch.set_num_threads(args.threads)
     if args.demo_file:
-        demos = load_demos(args.demo_file, env_id=args.env).subset(args.demos)
-    else:  # record from the shipped expert; demo seeds never overlap evaluation seeds
-        demos = record_demos(load_expert(args.env), args.env, args.demos, seed=args.demo_seed,
-                             render_substeps=args.render_substeps)
+        return load_demos(args.demo_file, env_id=args.env).subset(args.demos)
+    return record_demos(load_expert(args.env), args.env, args.demos, seed=args.demo_seed,
+                        render_substeps=args.render_substeps, progress=not args.no_progress)
+
+
+def _train_overrides(args) -> dict:
+    """``ImitationConfig`` fields set by ``train``'s options."""
     overrides = {"render_substeps": args.render_substeps}
     if args.control:
         overrides["control"] = args.control
@@ -122,14 +269,24 @@ def _cmd_train(args) -> int:
         from ifo_kit.discriminator import DiscriminatorConfig
 
         overrides["disc"] = DiscriminatorConfig(**disc_options)
-    record = train_imitator(args.env, demos, method=args.method, steps=args.steps,
-                            seed=args.seed, out_dir=args.out, profile=args.profile,
-                            progress_bar=not args.no_progress,
+    return overrides
+
+
+def _cmd_train(args) -> int:
+    import torch
+
+    from ifo_kit.imitation import train_imitator
+
+    torch.set_num_threads(args.threads)
+    overrides = _train_overrides(args)  # option errors before the demos are recorded
+    record = train_imitator(args.env, _train_demos(args), method=args.method,
+                            steps=args.steps, seed=args.seed, out_dir=args.out,
+                            profile=args.profile, progress_bar=not args.no_progress,
                             finish_early=args.finish_early, **overrides)
     print(json.dumps({k: record[k] for k in ("env_id", "method", "n_demos", "seed",
                                              "normalized_score", "normalized_score_stderr",
                                              "eval_episodes", "env_steps", "wall_seconds")}))
-    print(f"result written to {args.out}/result.json")
+    print(f"result written to {Path(args.out) / 'result.json'}")
     if args.results:
         from ifo_kit.results import append_record
 
@@ -138,13 +295,19 @@ def _cmd_train(args) -> int:
     return 0
 
 
+def _results_table(args) -> str:
+    """``--results``, else the table inside the run folder: ``--out``/results.csv."""
+    return args.results or str(Path(args.out) / "results.csv")
+
+
 def _cmd_compare(args) -> int:
     from ifo_kit.compare import run_grid
 
-    rows = run_grid(args.domains, args.methods, args.demos, args.seeds, args.steps,
-                    args.results, args.runs, args.profile)
+    table = _results_table(args)
+    rows = run_grid(args.env, args.methods, args.demos, _seeds(args.seeds), args.steps,
+                    table, args.out, args.profile, progress=not args.no_progress)
     failed = [r for r in rows if r["status"] == "failed"]
-    print(f"{len(rows)} rows appended to {args.results}; {len(failed)} failed")
+    print(f"{len(rows)} rows appended to {table}; {len(failed)} failed")
     for r in failed:
         print(f"  failed: {r['env_id']} {r['method']} demos={r['n_demos']} seed={r['seed']}: "
               f"{r['error']}")
@@ -152,131 +315,248 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from ifo_kit.sweep import parse_seeds, sweep
+    from ifo_kit.sweep import sweep
 
-    summary = sweep(args.domains, args.methods, args.demos, parse_seeds(args.seeds),
-                    args.steps, args.results, args.runs, args.profile, args.address,
-                    args.cpus_per_run, args.max_retries)
+    table = _results_table(args)
+    summary = sweep(args.env, args.methods, args.demos, _seeds(args.seeds), args.steps,
+                    table, args.out, args.profile, args.address, args.cpus_per_run,
+                    args.max_retries, progress=not args.no_progress)
     print(f"sweep: {summary['total']} cells, {summary['skipped']} already done, "
           f"{summary['ok']} ok, {summary['failed']} failed, {summary['seconds']} s; "
-          f"table: {args.results}")
+          f"table: {table}")
     return 0 if summary["failed"] == 0 else 1
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m ifo_kit", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+# -------------------------------------------------------------------- parser
 
+def _add_common(parser: argparse.ArgumentParser, default=False) -> None:
+    """``--debug``, accepted before and after the command."""
+    parser.add_argument("--debug", action="store_true", default=default,
+                        help="show the full traceback of an error instead of one line")
+
+
+def _add_expert(sub) -> None:
     p = sub.add_parser("expert", help="train a PPO expert on the true reward")
-    p.add_argument("--env", required=True)
-    p.add_argument("--steps", type=int, default=None, help="default: the profile's budget")
-    p.add_argument("--seed", type=int, default=None, help="default: the shipped expert's")
-    p.add_argument("--profile", default="full")
-    p.add_argument("--out", required=True, help="run folder (checkpoints, logs, expert)")
-    p.add_argument("--eval-episodes", type=int, default=50)
-    p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
-    p.add_argument("--install", action="store_true", help="copy into ifo_kit/pretrained")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--env", required=True, type=_env_id,
+                   help="gymnasium id (MuJoCo, continuous actions; or MountainCarContinuous-v0)")
+    p.add_argument("--steps", type=_positive_int, default=None,
+                   help="env steps of PPO (default: the profile's budget)")
+    p.add_argument("--seed", type=_non_negative_int, default=None,
+                   help="seed of PPO, env and torch (default: the shipped expert's)")
+    p.add_argument("--profile", default="full", choices=_profiles(),
+                   help="budget table: quick, full (default; the shipped experts) or paper")
+    p.add_argument("--out", required=True, type=_folder,
+                   help="run folder: checkpoints, logs and the expert (rerun to resume)")
+    p.add_argument("--eval-episodes", type=_positive_int, default=50,
+                   help="deterministic episodes for the return stored in meta.json (default 50)")
+    p.add_argument("--threads", type=_positive_int, default=1, help="torch CPU threads (default 1)")
+    p.add_argument("--install", action="store_true",
+                   help="also copy the expert into ifo_kit/pretrained/ENV")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.set_defaults(func=_cmd_expert)
 
-    from ifo_kit.domains import PAPER_DOMAINS
 
+def _add_bench(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks: the kit beside its baseline")
-    p.add_argument("what", choices=["capture", "throughput", "learning"])
-    p.add_argument("--env", default=None, help="throughput/learning: the domain "
-                   "(default Hopper-v5 / InvertedPendulum-v5)")
-    p.add_argument("--steps", type=int, default=None,
+    p.add_argument("what", choices=["capture", "throughput", "learning"],
+                   help="capture: frames/s beside gymnasium's render(); throughput: the "
+                   "imitation loop beside plain PPO; learning: steps to an expert's score")
+    p.add_argument("--env", "--domains", nargs="+", type=_env_id, default=None,
+                   help="capture: the domains (default: the paper's six); throughput and "
+                   "learning: one domain (default Hopper-v5 / InvertedPendulum-v5). "
+                   "--domains is the old spelling")
+    p.add_argument("--steps", type=_positive_int, default=None,
                    help="env steps per run (default 8192 / 100000)")
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    p.add_argument("--seeds", nargs="+", default=["0-4"],
+                   help="learning: seeds, as ranges or lists, e.g. 0-4 or 0 3 7 (default 0-4)")
     p.add_argument("--variants", nargs="+", default=["proprio", "random-video",
-                                                      "constant-reward"])
-    p.add_argument("--out", default="runs/bench_learning", help="learning: run folders")
-    p.add_argument("--disc-epochs", type=float, nargs="+", default=[0.25],
+                                                      "constant-reward"],
+                   help="learning: the method and the controls to run")
+    p.add_argument("--out", default="runs/bench_learning",
+                   help="learning: folder of the run folders (default runs/bench_learning)")
+    p.add_argument("--disc-epochs", type=_positive_float, nargs="+", default=[0.25],
                    help="throughput: discriminator epochs per iteration to compare")
-    p.add_argument("--domains", nargs="+", default=list(PAPER_DOMAINS))
-    p.add_argument("--gym-frames", type=int, default=60)
-    p.add_argument("--kit-frames", type=int, default=3000)
-    p.add_argument("--figure", default=None, help="PNG of gymnasium's frames beside the kit's")
+    p.add_argument("--gym-frames", type=_positive_int, default=60,
+                   help="capture: frames rendered with gymnasium's render() (default 60)")
+    p.add_argument("--kit-frames", type=_positive_int, default=3000,
+                   help="capture: frames rendered with the kit's renderer (default 3000)")
+    p.add_argument("--figure", default=None, help="capture: write a PNG of gymnasium's "
+                   "frames beside the kit's to this path")
     p.set_defaults(func=_cmd_bench)
 
+
+def _add_references(sub) -> None:
+    from ifo_kit.domains import PAPER_DOMAINS
+
     p = sub.add_parser("references", help="measure expert and random returns (100 episodes)")
-    p.add_argument("--envs", nargs="+", default=list(PAPER_DOMAINS))
-    p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--env", "--envs", nargs="+", type=_env_id, default=list(PAPER_DOMAINS),
+                   help="domains (default: the paper's six); --envs is the old spelling")
+    p.add_argument("--episodes", type=_positive_int, default=100,
+                   help="episodes per policy (default 100)")
+    p.add_argument("--seed", type=_non_negative_int, default=0,
+                   help="episode i is reset with seed + i (default 0)")
     p.set_defaults(func=_cmd_references)
 
+
+def _add_train(sub) -> None:
     from ifo_kit.methods import METHODS
 
     p = sub.add_parser("train", help="imitate an expert from video")
-    p.add_argument("--env", required=True)
-    p.add_argument("--method", default="proprio", choices=METHODS)
-    p.add_argument("--demos", type=int, default=5, help="number of demonstration videos")
+    p.add_argument("--env", required=True, type=_env_id, help="the domain (gymnasium id)")
+    p.add_argument("--method", default="proprio", choices=METHODS,
+                   help="proprio (the paper's, default), gaifo, bco, tcn; oracles: gail, "
+                   "gaifo-state")
+    p.add_argument("--demos", type=_positive_int, default=5,
+                   help="number of demonstration videos (default 5)")
     p.add_argument("--demo-file", default=None, help="a saved demo file (default: record "
                    "from the shipped expert)")
-    p.add_argument("--demo-seed", type=int, default=100_000)
-    p.add_argument("--steps", type=int, default=None, help="default: the profile's budget")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--profile", default="quick")
-    p.add_argument("--out", required=True, help="run folder: result.json, logs, checkpoint")
-    p.add_argument("--control", default=None, choices=["random-video", "constant-reward"])
-    p.add_argument("--fixed-horizon", action="store_true")
+    p.add_argument("--demo-seed", type=_non_negative_int, default=100_000,
+                   help="recorded demo i is reset with demo-seed + i (default 100000)")
+    p.add_argument("--steps", type=_positive_int, default=None,
+                   help="env steps of imitation (default: the profile's budget)")
+    p.add_argument("--seed", type=_non_negative_int, default=0,
+                   help="one seed for PPO, D, envs, torch, numpy (default 0)")
+    p.add_argument("--profile", default="quick", choices=_profiles(),
+                   help="budget table: quick (default), full or paper")
+    p.add_argument("--out", required=True, type=_folder,
+                   help="run folder: result.json, logs, checkpoint (rerun to resume)")
+    p.add_argument("--control", default=None, choices=["random-video", "constant-reward"],
+                   help="a survival control instead of the method: D against a random "
+                   "policy's video, or reward 1 per step")
+    p.add_argument("--fixed-horizon", action="store_true",
+                   help="remove early termination, so survival is not rewarded by itself")
     p.add_argument("--reward-form", default="neg_log_d", choices=["neg_log_d", "logit"],
                    help="neg_log_d: r = -log D (the paper's); logit: r = -logit(D), for "
                    "envs that end at a goal")
-    p.add_argument("--disc-epochs", type=float, default=None,
+    p.add_argument("--disc-epochs", type=_positive_float, default=None,
                    help="discriminator epochs per iteration (default 0.25)")
     p.add_argument("--disc-option", action="append", default=[], metavar="KEY=VALUE",
                    help="a DiscriminatorConfig field, e.g. random_shift=4, "
                    "gradient_penalty=10, spectral_norm=true (repeatable)")
-    p.add_argument("--render-substeps", type=int, default=1,
+    p.add_argument("--render-substeps", type=_positive_int, default=1,
                    help="frames rendered per control step (must divide the env's "
                    "frame_skip; HalfCheetah: 1 or 5)")
-    p.add_argument("--eval-episodes", type=int, default=None)
-    p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--results", default=None, help="append the record to this results table")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--eval-episodes", type=_positive_int, default=None,
+                   help="evaluation episodes at the end (default: the profile's)")
+    p.add_argument("--threads", type=_positive_int, default=1, help="torch CPU threads (default 1)")
+    p.add_argument("--results", default=None, type=_table,
+                   help="also append the record to this results table (CSV)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="hide the progress bars (demo recording and training)")
     p.add_argument("--finish-early", action="store_true",
                    help="evaluate the run's last checkpoint and write result.json, "
                    "without training on")
     p.set_defaults(func=_cmd_train)
 
+
+def _add_grid_options(p, default_env: list[str], default_demos: list[int],
+                      default_seeds: list[str], default_profile: str, default_out: str) -> None:
+    """The options ``compare`` and ``sweep`` share: the grid, the budget, the folders."""
+    from ifo_kit.methods import METHODS
+
+    p.add_argument("--env", "--envs", "--domains", nargs="+", type=_env_id, default=default_env,
+                   help=f"domains (default: {' '.join(default_env)}); --envs and --domains "
+                   "are old spellings")
+    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS,
+                   metavar="METHOD", help=f"methods (default: all: {' '.join(METHODS)})")
+    p.add_argument("--demos", type=_positive_int, nargs="+", default=default_demos,
+                   help=f"numbers of demo videos (default: {' '.join(map(str, default_demos))})")
+    p.add_argument("--seeds", nargs="+", default=default_seeds,
+                   help=f"seeds, as ranges or lists, e.g. 0-9 or 0 3 7 or 0,3,7 "
+                   f"(default: {' '.join(default_seeds)})")
+    p.add_argument("--steps", type=_positive_int, default=None,
+                   help="env steps per run (default: the profile's budget)")
+    p.add_argument("--profile", default=default_profile, choices=_profiles(),
+                   help=f"budget table (default {default_profile})")
+    p.add_argument("--out", "--runs", default=default_out, type=_folder,
+                   help=f"the grid's folder: one run folder per cell, and results.csv "
+                   f"(default {default_out}); --runs is the old spelling")
+    p.add_argument("--results", default=None, type=_table,
+                   help="the results table (CSV) to append to (default: OUT/results.csv)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+
+
+def _add_compare(sub) -> None:
     p = sub.add_parser("compare", help="run a (domain, method, demos, seed) grid into a table")
-    p.add_argument("--domains", nargs="+", default=["InvertedPendulum-v5"])
-    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
-    p.add_argument("--demos", type=int, nargs="+", default=[1, 5])
-    p.add_argument("--seeds", type=int, nargs="+", default=[0])
-    p.add_argument("--steps", type=int, default=None, help="default: the profile's budget")
-    p.add_argument("--profile", default="quick")
-    p.add_argument("--results", required=True, help="the results table (CSV) to append to")
-    p.add_argument("--runs", default="runs/compare", help="folder of the run folders")
+    _add_grid_options(p, ["InvertedPendulum-v5"], [1, 5], ["0"], "quick", "runs/compare")
     p.set_defaults(func=_cmd_compare)
 
+
+def _add_sweep(sub) -> None:
+    from ifo_kit.domains import PAPER_DOMAINS
+
     p = sub.add_parser("sweep", help="the grid as Ray tasks, locally or on a cluster")
-    p.add_argument("--domains", nargs="+", default=list(PAPER_DOMAINS))
-    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
-    p.add_argument("--demos", type=int, nargs="+", default=[1, 5, 10])
-    p.add_argument("--seeds", nargs="+", default=["0-9"], help="e.g. 0-9 or 0 3 7")
-    p.add_argument("--steps", type=int, default=None, help="default: the profile's budget")
-    p.add_argument("--profile", default="full")
-    p.add_argument("--results", default="runs/sweep/results.csv")
-    p.add_argument("--runs", default="runs/sweep")
+    _add_grid_options(p, list(PAPER_DOMAINS), [1, 5, 10], ["0-9"], "full", "runs/sweep")
     p.add_argument("--address", default=None, help="Ray cluster (default: $RAY_ADDRESS, "
                    "else an embedded local Ray)")
-    p.add_argument("--cpus-per-run", type=float, default=1)
-    p.add_argument("--max-retries", type=int, default=2)
+    p.add_argument("--cpus-per-run", type=_positive_float, default=1,
+                   help="CPUs each run declares to Ray (default 1)")
+    p.add_argument("--max-retries", type=_non_negative_int, default=2,
+                   help="Ray retries of a failing run before it is recorded as failed (default 2)")
     p.set_defaults(func=_cmd_sweep)
 
+
+def _add_pipeline(sub) -> None:
     p = sub.add_parser("pipeline", help="execute the lesson notebooks headlessly, in order")
-    p.add_argument("--profile", default=None, help="quick (default, or $IFO_PROFILE), full, paper")
-    p.add_argument("--out", default="output", help="folder for executed notebooks and artifacts")
+    p.add_argument("--profile", default=None, choices=_profiles(),
+                   help="quick (default, or $IFO_PROFILE), full, paper")
+    p.add_argument("--out", default="output", type=_folder,
+                   help="folder for executed notebooks and artifacts (default output)")
     p.add_argument("--notebooks", nargs="*", default=None, help="a subset, by file name")
     p.set_defaults(func=_cmd_pipeline)
+
+
+def _profiles() -> tuple[str, ...]:
+    from ifo_kit.domains import PROFILES
+
+    return PROFILES
+
+
+SUBCOMMANDS = (_add_expert, _add_bench, _add_references, _add_train, _add_compare,
+               _add_sweep, _add_pipeline)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="python -m ifo_kit", description=__doc__.replace("``", ""),
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_common(parser)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in SUBCOMMANDS:
+        add(sub)
+    for command in sub.choices.values():  # --debug after the command too
+        _add_common(command, default=argparse.SUPPRESS)
     return parser
 
 
+def _user_errors() -> tuple[type[BaseException], ...]:
+    """Errors the kit raises for bad input: printed as one line, exit code 2."""
+    from ifo_kit._gl import RenderBackendError
+    from ifo_kit.demos import DemoFormatError
+
+    return (UsageError, DemoFormatError, ValueError, FileNotFoundError, IsADirectoryError,
+            NotADirectoryError, PermissionError, RenderBackendError)
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    return args.func(args)
+    """Run one command; returns the exit code (0 ok, 1 a sweep with failed runs, 2 bad
+    input, 130 interrupted)."""
+    try:
+        args = build_parser().parse_args(argv)
+    except UsageError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        return args.func(args)
+    except _user_errors() as exc:
+        if args.debug:
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        print("interrupted (rerun the same command to resume)", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -14,6 +14,41 @@ import traceback
 from pathlib import Path
 
 from ifo_kit.results import append_rows, load_results, record_to_row
+from ifo_kit.runs import atomic_write_text
+
+
+def parse_seeds(specs) -> list[int]:
+    """Seeds from ranges and lists, as ``compare`` and ``sweep`` take them.
+
+    ``["0-2", "7"]`` -> [0, 1, 2, 7]; ``["3,5"]`` -> [3, 5]; ``[4]`` -> [4]. A range
+    ``a-b`` includes both ends; repeated seeds are kept once, in first-seen order.
+
+    Raises:
+        ValueError: an empty range (``5-2``), a malformed part (``0-1-2``, ``x``), a
+            negative seed, or no seed at all.
+    """
+    seeds: list[int] = []
+    for spec in specs:
+        for part in str(spec).split(","):
+            part = part.strip()
+            if part:
+                seeds.extend(_seed_part(part))
+    if not seeds:
+        raise ValueError(f"no seeds given in {list(specs)!r}; e.g. 0-9 or 0 3 7")
+    return list(dict.fromkeys(seeds))
+
+
+def _seed_part(part: str) -> list[int]:
+    """``"7"`` -> [7]; ``"0-2"`` -> [0, 1, 2]; ValueError for anything else."""
+    bounds = part.split("-")
+    if len(bounds) > 2 or not all(b.isdigit() for b in bounds):
+        raise ValueError(f"bad seed {part!r}: use a non-negative integer (7), a range "
+                         "(0-9) or a list (0,3,7)")
+    lo, hi = int(bounds[0]), int(bounds[-1])
+    if hi < lo:
+        raise ValueError(f"empty seed range {part!r}: the first seed must not exceed the "
+                         f"last (did you mean {hi}-{lo}?)")
+    return list(range(lo, hi + 1))
 
 
 def cell_dir(runs_dir, env_id: str, method: str, n_demos: int, seed: int, steps: int) -> Path:
@@ -24,7 +59,11 @@ def run_cell(env_id: str, method: str, n_demos: int, seed: int, steps: int, runs
              profile: str = "quick", method_options: dict | None = None,
              progress: bool = False) -> dict:
     """One cell: record demos from the shipped expert, train, return the record. A
-    finished cell (``result.json`` present) is read back, not rerun."""
+    finished cell (``result.json`` present) is read back, not rerun.
+
+    Args:
+        progress: show the training progress bar (demo recording never shows one).
+    """
     import torch
 
     from ifo_kit.demos import record_demos
@@ -43,21 +82,41 @@ def run_cell(env_id: str, method: str, n_demos: int, seed: int, steps: int, runs
 
 
 def grid_cells(domains, methods, demo_counts, seeds, steps, profile):
-    """[(env_id, method, n_demos, seed, steps budget)] in a fixed order."""
+    """[(env_id, method, n_demos, seed, steps budget)] in a fixed order.
+
+    Raises:
+        ValueError: an empty axis (no domain, method, demo count or seed): a grid that
+            would run nothing is a mistake, not a finished grid.
+    """
     from ifo_kit.domains import get_spec
+
+    axes = {"domains": domains, "methods": methods, "demo counts": demo_counts,
+            "seeds": seeds}
+    empty = [name for name, values in axes.items() if not len(values)]
+    if empty:
+        raise ValueError(f"the grid is empty: no {' and no '.join(empty)}")
 
     return [(d, m, n, s, steps or get_spec(d).steps("imitation", profile))
             for d in domains for m in methods for n in demo_counts for s in seeds]
 
 
 def finished_cells(table) -> set:
-    """Cells with a valid ("ok") row in the table."""
+    """Grid cells (env_id, method, n_demos, seed, steps) with an "ok" row of the method
+    as the grid runs it: no control, no variant, no fixed horizon. A control's or a
+    variant's row of the same cell is another run (``results.RUN_KEY``) and does not
+    count as the cell done."""
     if not Path(table).exists():
         return set()
     rows = load_results(table)
-    rows = rows[rows["status"] == "ok"]
+    default = ((rows["status"] == "ok") & (rows["control"] == "") & (rows["variant"] == "")
+               & ~rows["fixed_horizon"].map(_is_true))
     return {(r.env_id, r.method, int(r.n_demos), int(r.seed), int(r.steps))
-            for r in rows.itertuples()}
+            for r in rows[default].itertuples()}
+
+
+def _is_true(value) -> bool:
+    """A CSV cell as a bool: True, "True", "true", 1 -> True; False, "", NaN -> False."""
+    return str(value).strip().lower() in ("true", "1", "1.0")
 
 
 def failed_row(cell, profile: str, error: BaseException) -> dict:
@@ -70,7 +129,11 @@ def failed_row(cell, profile: str, error: BaseException) -> dict:
 def run_grid(domains, methods, demo_counts, seeds, steps: int | None, table: str,
              runs_dir: str = "runs/compare", profile: str = "quick",
              method_options: dict | None = None, progress: bool = True) -> list[dict]:
-    """Run every cell of the grid in this process; returns the rows appended to ``table``."""
+    """Run every cell of the grid in this process; returns the rows appended to ``table``.
+
+    Args:
+        progress: show the grid's progress bar (one step per cell).
+    """
     from tqdm.auto import tqdm
 
     done = finished_cells(table)
@@ -88,7 +151,7 @@ def run_grid(domains, methods, demo_counts, seeds, steps: int | None, table: str
             row = failed_row(cell, profile, exc)
             run_dir = cell_dir(runs_dir, env_id, method, n_demos, seed, budget)
             run_dir.mkdir(parents=True, exist_ok=True)
-            (run_dir / "error.txt").write_text(traceback.format_exc())
+            atomic_write_text(run_dir / "error.txt", traceback.format_exc())
         append_rows([row], table)
         rows.append(row)
     return rows

@@ -17,21 +17,27 @@ On-disk format, version 1 (``.npz``, a zip of NumPy arrays)
 ``states``  (sum(T_i + 1), obs_dim) float64 privileged proprioceptive states.
 ``actions`` (sum(T_i), act_dim) float32 privileged expert actions.
 
-Writes go to a temporary file in the same folder, are fsynced, then renamed over the
-target, so an interrupted save never leaves a half-written file under the real name.
+Saves go through ``runs.atomic_write``: a hidden temporary file in the same folder,
+fsynced, then renamed over the target, so an interrupted save never leaves a half-written
+file under the real name, and the next save removes a killed save's temporary file.
+Loading reads plain arrays only (never pickles) and reports every damaged file as a
+:class:`DemoFormatError` naming the file and the reason.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
-import io
 import json
 import os
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from ifo_kit.runs import atomic_write
 
 FORMAT_NAME = "ifo-kit-demos"
 FORMAT_VERSION = 1
@@ -145,17 +151,14 @@ class DemoSet:
                   "sha256": {k: _digest(v) for k, v in arrays.items()}}
         arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        try:
-            with open(tmp, "wb") as handle:
+
+        def write(tmp: Path) -> None:
+            with open(tmp, "wb") as handle:  # a file object: NumPy adds no suffix
                 np.savez_compressed(handle, **arrays)
                 handle.flush()
-                os.fsync(handle.fileno())
-            os.replace(tmp, path)
-        finally:
-            if tmp.exists():
-                tmp.unlink()
-        return path
+                os.fsync(handle.fileno())  # on disk before the rename makes it visible
+
+        return atomic_write(path, write)
 
 
 def _digest(array: np.ndarray) -> str:
@@ -164,8 +167,88 @@ def _digest(array: np.ndarray) -> str:
                           + array.tobytes()).hexdigest()
 
 
+#: header fields every version-1 file has, with their JSON types
+_HEADER_FIELDS = {"format": str, "version": int, "env_id": str, "n_episodes": int,
+                  "frame_shape": list, "lengths": list, "sha256": dict}
+
+
+def _open_error(path: Path) -> OSError | None:
+    """The error to raise for a path that is not a readable file (missing, a directory,
+    no read permission), or ``None``: those are not corrupt files."""
+    if not path.exists():
+        return FileNotFoundError(f"demo file {path} does not exist")
+    if path.is_dir():
+        return IsADirectoryError(f"{path} is a directory, not a demo file (pass the .npz "
+                                 "file written by DemoSet.save)")
+    if not os.access(path, os.R_OK):
+        return PermissionError(f"demo file {path} is not readable (permission denied)")
+    return None
+
+
+def _read_npz(path: Path, fail) -> tuple[dict, dict]:
+    """(header, arrays) of a demo file; ``fail(reason)`` for anything that is not a
+    readable ifo-kit zip of plain NumPy arrays. NumPy's own messages are not passed on:
+    some advise unsafe (pickle) loading."""
+    with open(path, "rb") as handle:
+        magic = handle.read(6)
+    if magic.startswith(b"\x93NUMPY"):
+        fail("a plain .npy array, not an ifo-kit .npz demo file")
+    if not magic.startswith(b"PK"):
+        fail("not a NumPy .npz archive (corrupt, or another kind of file)")
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            missing = {"header", *_ARRAYS} - set(npz.files)
+            if missing:
+                fail(f"not an ifo-kit demo file (missing arrays {sorted(missing)})")
+            raw_header = npz["header"]
+            arrays = {k: npz[k] for k in _ARRAYS}
+    except DemoFormatError:
+        raise
+    except ValueError as exc:
+        if "pickle" in str(exc) or "bject arrays" in str(exc):
+            fail("holds Python objects (pickled data), which the kit never loads")
+        fail("corrupt or truncated (an array in the archive is damaged)")
+    except zlib.error:
+        fail("corrupt or truncated (damaged compressed data)")
+    except (zipfile.BadZipFile, EOFError, OSError, KeyError) as exc:
+        fail(f"corrupt or truncated ({type(exc).__name__} while reading the archive)")
+    if raw_header.dtype != np.uint8:
+        fail(f"corrupt header (dtype {raw_header.dtype}, expected uint8 JSON bytes)")
+    try:
+        header = json.loads(raw_header.tobytes().decode())
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        fail("corrupt header (not UTF-8 JSON)")
+    return header, arrays
+
+
+def _check_header(header, fail) -> None:
+    """Every field of a version-1 header present with its type; ``fail`` if not."""
+    if not isinstance(header, dict):
+        fail(f"corrupt header (a JSON {type(header).__name__}, not an object)")
+    if header.get("format") != FORMAT_NAME:
+        fail(f"format {header.get('format')!r}, expected {FORMAT_NAME!r}")
+    if header.get("version") != FORMAT_VERSION:
+        fail(f"format version {header.get('version')!r}; this kit reads version "
+             f"{FORMAT_VERSION} (record the demos again with this kit)")
+    missing = sorted(k for k in _HEADER_FIELDS if k not in header)
+    if missing:
+        fail(f"header lacks field(s) {missing}")
+    for key, kind in _HEADER_FIELDS.items():
+        if not isinstance(header[key], kind) or isinstance(header[key], bool):
+            fail(f"header field {key!r} is {type(header[key]).__name__}, expected {kind.__name__}")
+    if not all(isinstance(n, int) and not isinstance(n, bool) for n in header["lengths"]):
+        fail("header field 'lengths' must hold integers")
+    if not all(isinstance(n, int) for n in header["frame_shape"]):
+        fail("header field 'frame_shape' must hold integers")
+    k = header.get("frames_per_step", 1)
+    if not isinstance(k, int) or k < 1:
+        fail(f"header field 'frames_per_step' is {k!r}, expected a positive integer")
+
+
 def load_demos(path: str | os.PathLike, env_id: str | None = None) -> DemoSet:
     """Load and validate a demo file written by :meth:`DemoSet.save`.
+
+    Only plain arrays are read (``allow_pickle=False``): a demo file cannot run code.
 
     Args:
         path: the ``.npz`` file.
@@ -173,42 +256,31 @@ def load_demos(path: str | os.PathLike, env_id: str | None = None) -> DemoSet:
 
     Raises:
         FileNotFoundError: no such file.
-        DemoFormatError: corrupt or truncated file, wrong format or version, a checksum,
-            shape or dtype that does not match, or another domain than ``env_id``.
+        IsADirectoryError: ``path`` is a folder.
+        PermissionError: the file cannot be read.
+        DemoFormatError: ``"<path>: <one-line reason>"`` for a corrupt or truncated
+            file, a plain ``.npy`` or a foreign ``.npz``, a missing or mistyped header
+            field, another format version, a checksum, shape or dtype that does not
+            match, or another domain than ``env_id``.
     """
     path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"demo file {path} does not exist")
+    error = _open_error(path)
+    if error is not None:
+        raise error
 
     def fail(problem: str):
         raise DemoFormatError(f"{path}: {problem}")
 
-    try:
-        with np.load(path, allow_pickle=False) as npz:
-            missing = {"header", *_ARRAYS} - set(npz.files)
-            if missing:
-                fail(f"not an ifo-kit demo file (missing arrays {sorted(missing)})")
-            header = json.loads(npz["header"].tobytes().decode())
-            arrays = {k: npz[k] for k in _ARRAYS}
-    except DemoFormatError:
-        raise
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, io.UnsupportedOperation,
-            json.JSONDecodeError, UnicodeDecodeError) as exc:
-        fail(f"corrupt or truncated ({type(exc).__name__}: {exc})")
-
-    if header.get("format") != FORMAT_NAME:
-        fail(f"format {header.get('format')!r}, expected {FORMAT_NAME!r}")
-    if header.get("version") != FORMAT_VERSION:
-        fail(f"format version {header.get('version')!r}; this kit reads version "
-             f"{FORMAT_VERSION} (record the demos again with this kit)")
+    header, arrays = _read_npz(path, fail)
+    _check_header(header, fail)
     if env_id is not None and header["env_id"] != env_id:
         fail(f"demos of {header['env_id']!r}, but {env_id!r} was asked for")
     for name, array in arrays.items():
         if _digest(array) != header["sha256"].get(name):
             fail(f"checksum mismatch in array {name!r} (the file was modified or damaged)")
-    lengths = [int(n) for n in header["lengths"]]
+    lengths = header["lengths"]
     n_episodes = header["n_episodes"]
-    k = int(header.get("frames_per_step", 1))
+    k = header.get("frames_per_step", 1)
     frames, states, actions = arrays["frames"], arrays["states"], arrays["actions"]
     expected = {
         "frames": ((k * sum(lengths) + n_episodes, *header["frame_shape"]), np.uint8),
@@ -231,13 +303,16 @@ def load_demos(path: str | os.PathLike, env_id: str | None = None) -> DemoSet:
     privileged = PrivilegedData(
         [states[a:b] for a, b in zip(state_bounds[:-1], state_bounds[1:])],
         [actions[a:b] for a, b in zip(action_bounds[:-1], action_bounds[1:])])
+    seed = header.get("seed", 0)
+    meta = header.get("meta", {})
     return DemoSet(header["env_id"], videos, arrays["returns"], privileged,
-                   int(header.get("seed", 0)), header.get("meta", {}), k)
+                   int(seed) if isinstance(seed, int) else 0,
+                   meta if isinstance(meta, dict) else {}, k)
 
 
 def record_demos(expert, env_id: str, n_episodes: int, seed: int = 0,
                  deterministic: bool = True, progress: bool = True,
-                 render_substeps: int = 1) -> DemoSet:
+                 render_substeps: int = 1, camera=None) -> DemoSet:
     """Run ``expert`` for ``n_episodes`` and record its video, return, states and actions.
 
     Args:
@@ -245,6 +320,10 @@ def record_demos(expert, env_id: str, n_episodes: int, seed: int = 0,
         env_id: the domain.
         seed: episode i is reset with ``seed + i``.
         render_substeps: frames rendered per control step (``make_env``).
+        progress: show a progress bar over episodes.
+        camera: the viewpoint (``make_env(camera=...)``): ``None`` = the domain's
+            camera, or a ``CameraSpec`` / dict of overrides, to film the expert from
+            another side; recorded in ``meta["camera"]``.
 
     Returns:
         a :class:`DemoSet`; frames are those the kit's env renders (``make_env``).
@@ -255,7 +334,7 @@ def record_demos(expert, env_id: str, n_episodes: int, seed: int = 0,
 
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
-    env = make_env(env_id, render_substeps=render_substeps)
+    env = make_env(env_id, render_substeps=render_substeps, camera=camera)
     videos, returns, states, actions = [], [], [], []
     for episode in tqdm(range(n_episodes), desc=f"recording {env_id}", disable=not progress):
         obs, _ = env.reset(seed=seed + episode)
@@ -275,6 +354,7 @@ def record_demos(expert, env_id: str, n_episodes: int, seed: int = 0,
         states.append(np.asarray(ep_states, dtype=np.float64))
         actions.append(np.stack(ep_actions))
         returns.append(total)
+    meta = {} if camera is None else {"camera": dataclasses.asdict(env.get_wrapper_attr("camera"))}
     env.close()
     return DemoSet(env_id, videos, np.asarray(returns), PrivilegedData(states, actions), seed,
-                   frames_per_step=render_substeps)
+                   meta=meta, frames_per_step=render_substeps)

@@ -12,37 +12,96 @@ with indices below 0 clamped to 0: the first transitions repeat ``o_0``
 (t=0 -> (o_0, o_0, o_0, o_1); t=1 -> (o_0, o_0, o_1, o_2)). A stack never spans two
 episodes. :func:`frame_stacks` builds them from a saved episode, :class:`FrameCapture`
 builds the same stacks online, so demos and imitator rollouts agree exactly.
+
+The ``info`` keys the kit writes
+--------------------------------
+Per env (one ``info`` dict per env of a VecEnv); k = ``render_substeps``.
+
+=================  ====================  =======  ==========================  ===========================================
+key                shape                 dtype    written by                  read by
+=================  ====================  =======  ==========================  ===========================================
+``frame``          (64, 64)              uint8    :class:`FrameCapture`       :class:`PixelObservation` (reset),
+                                                  (reset: o_0; step: o_{t+1}) :class:`RenderSubsteps`, tests
+``frame_index``    ()                    int      :class:`FrameCapture`;      ``methods.callback`` (``VIDEO_KEYS``),
+                                                  :class:`RenderSubsteps`     ``methods.tcn`` (time alignment),
+                                                  (step only: t+1)            ``methods.runner`` (constant reward's length)
+``frame_stack``    (4, 64, 64)           uint8    :class:`FrameCapture`;      ``methods.callback`` -> ``methods.runner``
+                                                  :class:`RenderSubsteps`     (D's update and reward), ``methods.tcn``,
+                                                  (step only)                 ``methods.bco``, :class:`PixelObservation`
+``frames``         (k, 64, 64)           uint8    :class:`RenderSubsteps`     ``demos.record_demos``
+                                                  (step only)
+``state``          (obs_dim,)            float64  :class:`ProprioTransition`  ``methods.oracle`` (privileged: GAIL,
+                                                  (step only: s_t)            state-only GAIfO)
+``action``         (act_dim,)            float32  :class:`ProprioTransition`  ``methods.oracle`` (GAIL)
+                                                  (step only: a_t)
+``next_state``     (obs_dim,)            float64  :class:`ProprioTransition`  ``methods.oracle`` (state-only GAIfO)
+                                                  (step only: s_{t+1})
+``true_reward``    ()                    float    ``rewards.HideTrueReward``  diagnostics (the learner sees 0)
+                                                  (VecEnv step)
+``episode``        {"r", "l", "t"}       float    SB3 ``Monitor`` (last step  ``methods.callback`` (true returns per
+                                                  of an episode)              iteration)
+=================  ====================  =======  ==========================  ===========================================
+
+SB3's ``DummyVecEnv`` adds ``terminal_observation`` (obs shape) at an auto-reset; the kit
+never reads it, because every key above is taken inside the env, before the reset.
+
+Rendering
+---------
+``render()`` returns a (64, 64) uint8 *grayscale* frame and the env reports
+``render_mode == "rgb_array"`` (the only mode it has), so tools that ask for frames get
+them; unlike gymnasium's convention the frame has no colour axis. The camera is the
+domain's (``domains.DomainSpec.camera``) unless ``make_env(camera=...)`` overrides it.
+Every wrapper records its constructor arguments (``gymnasium.utils.RecordConstructorArgs``),
+so ``gymnasium.make(env.spec)`` rebuilds a kit env and ``check_env`` accepts it.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 from collections import deque
 
 import gymnasium as gym
 import numpy as np
 
-from ifo_kit.domains import get_spec
+from ifo_kit.domains import PAPER_DOMAINS, CameraSpec, get_spec
 from ifo_kit.rendering import FRAME_SIZE, make_frame_renderer
 
 STACK = 4  #: frames per discriminator input
 STACK_OFFSETS = np.array([-2, -1, 0, 1])  #: frame offsets of a stack relative to t
 
+#: what the kit can imitate, in words (for error messages)
+SUPPORTED = ("gymnasium MuJoCo envs with continuous (Box) actions, e.g. "
+             f"{', '.join(PAPER_DOMAINS[1:])}, and MountainCarContinuous-v0")
 
-class GrayscaleVideo(gym.Wrapper):
+
+class GrayscaleVideo(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """``render()`` returns the current state as a (64, 64) uint8 grayscale frame.
 
     The renderer (and its GL context) is created lazily, at the first ``render()``, so
     that envs used only for training on proprioception never pay for it.
+
+    Args:
+        env: a MuJoCo env or MountainCar(Continuous).
+        size: frame height and width (pixels).
+        camera: the MuJoCo camera; ``None`` = the domain's (``get_spec(id).camera``).
     """
 
-    def __init__(self, env: gym.Env, size: int = FRAME_SIZE):
-        super().__init__(env)
+    def __init__(self, env: gym.Env, size: int = FRAME_SIZE, camera: CameraSpec | None = None):
+        gym.utils.RecordConstructorArgs.__init__(self, size=size, camera=camera)
+        gym.Wrapper.__init__(self, env)
         self.size = size
+        self.camera = camera
         self._renderer = None
+        self.metadata = {**env.metadata, "render_modes": ["rgb_array"]}
+
+    @property
+    def render_mode(self) -> str:
+        return "rgb_array"
 
     def render(self) -> np.ndarray:
         if self._renderer is None:
-            camera = get_spec(self.env.spec.id if self.env.spec else "").camera
+            camera = self.camera or get_spec(self.env.spec.id if self.env.spec else "").camera
             self._renderer = make_frame_renderer(self.env, camera, self.size)
         return self._renderer.render()
 
@@ -53,21 +112,22 @@ class GrayscaleVideo(gym.Wrapper):
         super().close()
 
 
-class FrameCapture(gym.Wrapper):
+class FrameCapture(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Records one frame per step into ``info``, inside the env, before vectorisation.
 
     ``reset()`` puts ``o_0`` in ``info["frame"]``; ``step()`` puts ``o_{t+1}`` in
     ``info["frame"]``, its index t+1 in ``info["frame_index"]``, and the transition's
-    stack (o_{t-2}, o_{t-1}, o_t, o_{t+1}) in ``info["frame_stack"]``. Because the frame is taken here, a VecEnv's auto-reset
-    (which happens after this ``step`` returns) can never leak a reset frame into the
-    terminal transition.
+    stack (o_{t-2}, o_{t-1}, o_t, o_{t+1}) in ``info["frame_stack"]``. Because the frame
+    is taken here, a VecEnv's auto-reset (which happens after this ``step`` returns) can
+    never leak a reset frame into the terminal transition.
 
     Args:
         env: an env whose ``render()`` returns (64, 64) uint8 frames (:class:`GrayscaleVideo`).
     """
 
     def __init__(self, env: gym.Env):
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
         self._history: deque[np.ndarray] = deque(maxlen=STACK - 1)
 
     def reset(self, **kwargs):
@@ -93,7 +153,7 @@ class FrameCapture(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
-class RenderSubsteps(gym.Wrapper):
+class RenderSubsteps(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """One control step = ``substeps`` steps of an env whose physics step is ``substeps``
     times shorter, each one rendered: frames closer in time than the control step, the
     lever the paper proposes for domains that move fast between frames (HalfCheetah).
@@ -111,7 +171,8 @@ class RenderSubsteps(gym.Wrapper):
     """
 
     def __init__(self, env: FrameCapture, substeps: int):
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(self, substeps=substeps)
+        gym.Wrapper.__init__(self, env)
         self.substeps = substeps
 
     def step(self, action):
@@ -133,14 +194,15 @@ class RenderSubsteps(gym.Wrapper):
         return obs, float(np.mean(rewards)), terminated, truncated, info
 
 
-class PixelObservation(gym.Wrapper):
+class PixelObservation(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Observation = the latest frame stack (o_{t-2}, o_{t-1}, o_t, o_{t+1}) after a step,
     (o_0, o_0, o_0, o_0) after a reset: (4, 64, 64) uint8, for policies that see only
     video (GAIfO, BCO). Wraps a :class:`FrameCapture` env; the proprioceptive state is
     dropped."""
 
     def __init__(self, env: FrameCapture):
-        super().__init__(env)
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
         self.observation_space = gym.spaces.Box(0, 255, (STACK, FRAME_SIZE, FRAME_SIZE),
                                                 np.uint8)
 
@@ -153,7 +215,7 @@ class PixelObservation(gym.Wrapper):
         return info["frame_stack"], reward, terminated, truncated, info
 
 
-class ProprioTransition(gym.Wrapper):
+class ProprioTransition(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Puts the proprioceptive transition into ``info``: ``info["state"]`` s_t and
     ``info["next_state"]`` s_{t+1}, (obs_dim,) float64, and ``info["action"]`` a_t as
     executed (after the learner's clipping), (act_dim,) float32.
@@ -162,6 +224,10 @@ class ProprioTransition(gym.Wrapper):
     inside the env, so s_{t+1} of a terminal transition is the true last state, never
     the state a VecEnv's auto-reset puts in its place.
     """
+
+    def __init__(self, env: gym.Env):
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
@@ -182,13 +248,90 @@ class ProprioTransition(gym.Wrapper):
 OBSERVATIONS = ("state", "pixels")
 
 
+def closest_env_ids(env_id: str, n: int = 3) -> list[str]:
+    """The registered gymnasium ids nearest to ``env_id`` in spelling (best first)."""
+    return difflib.get_close_matches(str(env_id), list(gym.registry), n=n, cutoff=0.5)
+
+
+def check_env_id(env_id: str) -> str:
+    """``env_id`` if gymnasium has it registered, else a ValueError that names the
+    closest registered ids (``"Hopper-v9"`` -> did you mean ``Hopper-v5``)."""
+    if env_id in gym.registry:
+        return env_id
+    close = closest_env_ids(env_id)
+    hint = f"; did you mean {close[0]!r}?" if close else "; see gymnasium.pprint_registry()"
+    raise ValueError(f"{env_id!r} is not a registered gymnasium env id{hint}")
+
+
+def unsupported_reason(env: gym.Env) -> str | None:
+    """Why the kit cannot imitate on ``env`` (no 64x64 renderer, or discrete actions),
+    or ``None`` if it can."""
+    base = env.unwrapped
+    if not (hasattr(base, "model") or hasattr(base, "goal_position")):
+        return "is neither a MuJoCo env nor MountainCar, so the kit cannot render it"
+    if not isinstance(env.action_space, gym.spaces.Box):
+        return f"has discrete actions ({env.action_space})"
+    return None
+
+
+def check_supported_env(env_id: str) -> str:
+    """``env_id`` if the kit can render it and imitate on it, else a ValueError that says
+    what is supported. Makes (and closes) the env once; no renderer is created."""
+    make_env(env_id).close()
+    return env_id
+
+
+def resolve_camera(env_id: str, camera: CameraSpec | dict | None) -> CameraSpec:
+    """The camera of ``make_env(env_id, camera=camera)``.
+
+    Args:
+        camera: ``None`` = the domain's camera (``get_spec(env_id).camera``); a
+            :class:`~ifo_kit.domains.CameraSpec` = that camera; a dict = the domain's
+            camera with these fields replaced, e.g. ``{"azimuth": 135, "elevation":
+            -20}`` (keys: ``track_body``, ``lookat``, ``distance``, ``elevation``,
+            ``azimuth``; ``lookat`` takes effect with ``track_body=None``, a fixed camera).
+    """
+    default = get_spec(env_id).camera
+    if camera is None or isinstance(camera, CameraSpec):
+        return camera or default
+    if not isinstance(camera, dict):
+        raise TypeError(f"camera must be a CameraSpec, a dict or None, got "
+                        f"{type(camera).__name__}")
+    fields = {f.name for f in dataclasses.fields(CameraSpec)}
+    unknown = sorted(set(camera) - fields)
+    if unknown:
+        raise ValueError(f"unknown camera field(s) {unknown}; CameraSpec has {sorted(fields)}")
+    if "lookat" in camera:
+        camera = dict(camera, lookat=tuple(float(v) for v in camera["lookat"]))
+    return dataclasses.replace(default, **camera)
+
+
+def _make_base(env_id: str, gym_kwargs: dict) -> gym.Env:
+    """``gym.make(env_id, **gym_kwargs)``, with one-line ValueErrors for an unknown id, a
+    bad keyword, or an env the kit cannot imitate on."""
+    check_env_id(env_id)
+    try:
+        env = gym.make(env_id, **gym_kwargs)
+    except gym.error.Error as exc:
+        raise ValueError(f"cannot make env {env_id!r}: {exc}") from exc
+    except TypeError as exc:
+        raise ValueError(f"bad keyword for {env_id!r}: {exc}") from exc
+    reason = unsupported_reason(env)
+    if reason is not None:
+        env.close()
+        raise ValueError(f"{env_id!r} {reason}; the kit supports {SUPPORTED}")
+    return env
+
+
 def make_env(env_id: str, seed: int | None = None, *, capture: bool = False,
              observation: str = "state", transitions: bool = False,
-             render_substeps: int = 1, **gym_kwargs) -> gym.Env:
+             render_substeps: int = 1, camera: CameraSpec | dict | None = None,
+             **gym_kwargs) -> gym.Env:
     """A gymnasium env over the proprioceptive state with 64x64 grayscale ``render()``.
 
     Args:
-        env_id: any gymnasium id with a MuJoCo model, or MountainCarContinuous-v0.
+        env_id: any gymnasium id of a MuJoCo env with continuous actions, or
+            MountainCarContinuous-v0.
         seed: seeds the first ``reset`` and the action space; ``None`` leaves them unseeded.
         capture: also record a frame per step into ``info`` (see :class:`FrameCapture`).
         observation: "state" (proprioception) or "pixels" (the (4, 64, 64) frame stack,
@@ -197,28 +340,32 @@ def make_env(env_id: str, seed: int | None = None, *, capture: bool = False,
             (:class:`ProprioTransition`; privileged, for the oracle baselines).
         render_substeps: frames rendered per control step (:class:`RenderSubsteps`;
             implies ``capture``). Must divide the MuJoCo env's ``frame_skip``.
+        camera: the viewpoint (:func:`resolve_camera`): ``None`` = the domain's camera;
+            a ``CameraSpec``; or a dict of overrides of the domain's camera, e.g.
+            ``{"azimuth": 135}`` to film the expert from another side. MuJoCo envs only
+            (MountainCar is drawn in 2-D).
         **gym_kwargs: passed to ``gym.make`` (e.g. ``terminate_when_unhealthy=False``).
 
     Returns:
         env with ``observation_space`` = the proprioceptive state (float) or the frame
         stack, and ``render() -> np.ndarray`` of shape (64, 64), dtype uint8.
+
+    Raises:
+        ValueError: an id gymnasium does not have (with the closest registered id), an
+            env the kit cannot render or with discrete actions, a bad keyword, option
+            or camera field.
     """
     if observation not in OBSERVATIONS:
         raise ValueError(f"observation must be one of {OBSERVATIONS}, got {observation!r}")
+    check_env_id(env_id)
     if render_substeps != 1:
         gym_kwargs = _substep_kwargs(env_id, render_substeps, gym_kwargs)
-    try:
-        env = gym.make(env_id, **gym_kwargs)
-    except gym.error.Error as exc:
-        raise ValueError(f"cannot make env {env_id!r}: {exc}") from exc
-    except TypeError as exc:
-        raise ValueError(f"bad keyword for {env_id!r}: {exc}") from exc
-    base = env.unwrapped
-    if not (hasattr(base, "model") or hasattr(base, "goal_position")):
+    env = _make_base(env_id, gym_kwargs)
+    if camera is not None and not hasattr(env.unwrapped, "model"):
         env.close()
-        raise ValueError(f"{env_id!r} is neither a MuJoCo env nor MountainCar: the kit "
-                         "has no 64x64 renderer for it")
-    env = GrayscaleVideo(env)
+        raise ValueError(f"{env_id!r} is drawn by the kit's 2-D renderer, which has no "
+                         "camera to move; camera= applies to MuJoCo envs")
+    env = GrayscaleVideo(env, camera=None if camera is None else resolve_camera(env_id, camera))
     if capture or observation == "pixels" or render_substeps != 1:
         env = FrameCapture(env)
     if render_substeps != 1:

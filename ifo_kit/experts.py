@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ifo_kit.domains import get_spec
+from ifo_kit.runs import atomic_write, atomic_write_json
 
 PRETRAINED_DIR = Path(__file__).parent / "pretrained"
 
@@ -105,9 +106,24 @@ class Expert:
             self.obs_var + self.epsilon)
         return np.clip(normed, -self.clip_obs, self.clip_obs).astype(np.float32)
 
-    def predict(self, obs: np.ndarray, deterministic: bool = True):
-        """Same contract as SB3 ``predict``: returns (action, None)."""
-        return self.policy.predict(self.normalize(obs), deterministic=deterministic)
+    def predict(self, obs: np.ndarray, state=None, episode_start: np.ndarray | None = None,
+                deterministic: bool = True):
+        """SB3's ``predict`` contract, over *raw* observations.
+
+        Args:
+            obs: (obs_dim,) one observation or (n_envs, obs_dim) a batch, as the env
+                returns it (not normalised); pixel experts: (4, 64, 64) or a batch.
+            state: recurrent state (SB3's argument; the MLP/CNN policies have none).
+            episode_start: (n_envs,) bools, SB3's argument for recurrent policies.
+            deterministic: the mean action instead of a sample.
+
+        Returns:
+            (action, state): action (act_dim,) or (n_envs, act_dim), clipped to the
+            action space; state as SB3 returns it (``None`` here), so
+            ``stable_baselines3.common.evaluation.evaluate_policy`` accepts an Expert.
+        """
+        return self.policy.predict(self.normalize(obs), state=state,
+                                   episode_start=episode_start, deterministic=deterministic)
 
     def save(self, directory: str | os.PathLike) -> Path:
         """Write policy.zip (SB3 format, no optimiser), obs_norm.npz, meta.json."""
@@ -118,20 +134,25 @@ class Expert:
                              "Expert.from_algorithm or load_expert")
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
-        tmp = directory / "policy.tmp.zip"
-        save_to_zip_file(tmp, data=self.zip_data, params={"policy": self.policy.state_dict()})
-        os.replace(tmp, directory / "policy.zip")
-        tmp_norm = directory / "obs_norm.tmp.npz"
+        params = {"policy": self.policy.state_dict()}
         normalised = self.obs_mean is not None
-        np.savez(tmp_norm, mean=self.obs_mean if normalised else np.zeros(0),
-                 var=self.obs_var if normalised else np.zeros(0), normalised=normalised,
-                 clip_obs=self.clip_obs, epsilon=self.epsilon,
-                 observation=np.array(self.observation))
-        os.replace(tmp_norm, directory / "obs_norm.npz")
+        norm = dict(mean=self.obs_mean if normalised else np.zeros(0),
+                    var=self.obs_var if normalised else np.zeros(0), normalised=normalised,
+                    clip_obs=self.clip_obs, epsilon=self.epsilon,
+                    observation=np.array(self.observation))
+
+        def write_policy(tmp: Path) -> None:
+            with open(tmp, "wb") as handle:  # a file object: SB3 adds no ".zip" suffix
+                save_to_zip_file(handle, data=self.zip_data, params=params)
+
+        def write_norm(tmp: Path) -> None:
+            with open(tmp, "wb") as handle:  # a file object: NumPy adds no ".npz" suffix
+                np.savez(handle, **norm)
+
+        atomic_write(directory / "policy.zip", write_policy)
+        atomic_write(directory / "obs_norm.npz", write_norm)
         if self.meta is not None:
-            tmp_meta = directory / "meta.tmp.json"
-            tmp_meta.write_text(json.dumps(self.meta, indent=2) + "\n")
-            os.replace(tmp_meta, directory / "meta.json")
+            atomic_write_json(directory / "meta.json", self.meta)
         return directory
 
 
@@ -156,10 +177,7 @@ def load_expert(env_id_or_dir: str | os.PathLike) -> Expert:
     if not (path / "policy.zip").exists():
         path = pretrained_path(str(env_id_or_dir))
     if not (path / "policy.zip").exists():
-        shipped = sorted(p.parent.name for p in PRETRAINED_DIR.glob("*/policy.zip"))
-        raise FileNotFoundError(
-            f"no expert at {env_id_or_dir!r}; shipped experts: {shipped}. Train one with "
-            f"ifo_kit.train_expert({str(env_id_or_dir)!r}) or `python -m ifo_kit expert`.")
+        raise FileNotFoundError(_no_expert_message(str(env_id_or_dir)))
     policy, data = _load_policy(path / "policy.zip")
     norm = np.load(path / "obs_norm.npz")
     meta_path = path / "meta.json"
@@ -169,6 +187,23 @@ def load_expert(env_id_or_dir: str | os.PathLike) -> Expert:
     return Expert(policy, norm["mean"] if normalised else None,
                   norm["var"] if normalised else None, float(norm["clip_obs"]),
                   float(norm["epsilon"]), meta, data, observation)
+
+
+def _no_expert_message(name: str) -> str:
+    """Why there is no expert for ``name`` and what to do: train one for a gymnasium id
+    the kit supports, or correct the spelling of an id gymnasium does not have."""
+    from ifo_kit.envs import check_supported_env
+
+    shipped = sorted(p.parent.name for p in PRETRAINED_DIR.glob("*/policy.zip"))
+    problem = f"no expert at {name!r} (shipped experts: {', '.join(shipped)})"
+    if os.sep in name or Path(name).is_dir():
+        return f"{problem}; an expert folder holds policy.zip, obs_norm.npz and meta.json"
+    try:
+        check_supported_env(name)
+    except ValueError as exc:
+        return f"{problem}: {exc}"
+    return (f"{problem}. Train one with `python -m ifo_kit expert --env {name} --out DIR` "
+            f"or ifo_kit.train_expert({name!r})")
 
 
 def train_expert(env_id: str, steps: int | None = None, seed: int | None = None,
@@ -205,11 +240,16 @@ def train_expert(env_id: str, steps: int | None = None, seed: int | None = None,
     from ifo_kit.evaluation import evaluate
     from ifo_kit.logs import resumable_csv_logger
 
+    from ifo_kit.envs import check_supported_env
+
+    check_supported_env(env_id)  # before any folder is made
     spec = get_spec(env_id)
     steps = int(steps if steps is not None else spec.steps("expert", profile))
     seed = spec.expert_seed if seed is None else int(seed)
     if steps <= 0:
         raise ValueError(f"steps must be positive, got {steps}")
+    if seed < 0:
+        raise ValueError(f"seed must be >= 0, got {seed}")
     torch.manual_seed(seed)
     start = time.time()
 

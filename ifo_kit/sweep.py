@@ -23,21 +23,10 @@ from __future__ import annotations
 import os
 import time
 
-from ifo_kit.compare import failed_row, finished_cells, grid_cells, run_cell
+from ifo_kit.compare import failed_row, finished_cells, grid_cells, parse_seeds, run_cell
 from ifo_kit.results import append_rows, record_to_row
 
-
-def parse_seeds(specs) -> list[int]:
-    """["0-2", "7"] -> [0, 1, 2, 7]."""
-    seeds = []
-    for spec in specs:
-        for part in str(spec).split(","):
-            if "-" in part:
-                lo, hi = part.split("-")
-                seeds.extend(range(int(lo), int(hi) + 1))
-            elif part:
-                seeds.append(int(part))
-    return seeds
+__all__ = ["parse_seeds", "sweep"]  # parse_seeds lives in compare: one parser for both
 
 
 def sweep(domains, methods, demo_counts, seeds, steps: int | None, table: str,

@@ -1,6 +1,6 @@
 import pytest
 
-from ifo_kit.__main__ import _disc_options, build_parser
+from ifo_kit.__main__ import UsageError, _disc_options, build_parser
 from ifo_kit.results import variant_of
 
 
@@ -11,9 +11,9 @@ def test_disc_options_are_cast_to_the_fields_types():
     assert options == {"random_shift": 4, "spectral_norm": True, "gradient_penalty": 10.0,
                        "channels": (8, 16, 16), "epochs_per_iteration": 0.5,
                        "steps_per_iteration": 7}
-    with pytest.raises(SystemExit, match="KEY=VALUE"):
+    with pytest.raises(UsageError, match="KEY=VALUE"):
         _disc_options(["random_shift"])
-    with pytest.raises(SystemExit, match="random_shift"):
+    with pytest.raises(UsageError, match="random_shift"):
         _disc_options(["shift=4"])
 
 
