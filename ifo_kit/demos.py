@@ -354,7 +354,9 @@ def record_demos(expert, env_id: str, n_episodes: int, seed: int = 0,
         states.append(np.asarray(ep_states, dtype=np.float64))
         actions.append(np.stack(ep_actions))
         returns.append(total)
-    meta = {} if camera is None else {"camera": dataclasses.asdict(env.get_wrapper_attr("camera"))}
+    meta = {}
+    if camera is not None:  # as JSON data, the way the file stores it
+        meta["camera"] = json.loads(json.dumps(dataclasses.asdict(env.get_wrapper_attr("camera"))))
     env.close()
     return DemoSet(env_id, videos, np.asarray(returns), PrivilegedData(states, actions), seed,
                    meta=meta, frames_per_step=render_substeps)

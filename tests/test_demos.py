@@ -1,3 +1,7 @@
+import os
+import re
+import subprocess
+import sys
 import zipfile
 
 import numpy as np
@@ -114,3 +118,95 @@ def test_wrong_dtype_rejected(tmp_path):
     np.savez(path, **arrays)
     with pytest.raises(DemoFormatError, match="dtype float32"):
         load_demos(path)
+
+
+def _arrays_of(path):
+    with np.load(path) as npz:
+        return {k: npz[k] for k in npz.files}
+
+
+def _damaged_files(demos, folder):
+    """{case: path} of files that are each damaged in one way."""
+    import json
+
+    good = demos.save(folder / "good.npz")
+    data = good.read_bytes()
+    flipped = bytearray(data)
+    flipped[28] ^= 1  # one bit of the first zip entry's header
+    cases = {"flipped bit at byte 28": bytes(flipped), "empty": b"",
+             "truncated": data[: len(data) // 3], "garbage": b"not a demo file at all" * 10}
+    paths = {name: folder / f"{i}.npz" for i, name in enumerate(cases)}
+    for name, content in cases.items():
+        paths[name].write_bytes(content)
+    np.save(folder / "plain.npy", np.zeros(3))
+    paths["plain .npy"] = folder / "plain.npy"
+    arrays = _arrays_of(good)
+    header = json.loads(arrays["header"].tobytes())
+    del header["sha256"]
+    arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
+    np.savez(folder / "no_sha.npz", **arrays)
+    paths["hand-made, no sha256"] = folder / "no_sha.npz"
+    arrays["header"] = np.frombuffer(b"[1, 2]", dtype=np.uint8)
+    np.savez(folder / "list_header.npz", **arrays)
+    paths["header not an object"] = folder / "list_header.npz"
+    np.savez(folder / "objects.npz", header=np.array([{"a": 1}], dtype=object),
+             frames=0, returns=0, states=0, actions=0)
+    paths["pickled objects"] = folder / "objects.npz"
+    return paths
+
+
+def test_every_damaged_file_is_a_demo_format_error_naming_path_and_reason(demos, tmp_path):
+    reasons = {"flipped bit at byte 28": "corrupt or truncated", "empty": "not a NumPy .npz",
+               "truncated": "corrupt or truncated", "garbage": "not a NumPy .npz",
+               "plain .npy": "plain .npy array", "hand-made, no sha256": r"lacks .*'sha256'",
+               "header not an object": "not an object", "pickled objects": "Python objects"}
+    paths = _damaged_files(demos, tmp_path)
+    assert set(paths) == set(reasons)
+    for case, path in paths.items():
+        with pytest.raises(DemoFormatError) as info:
+            load_demos(path)
+        message = str(info.value)
+        assert message.startswith(f"{path}: "), (case, message)
+        assert re.search(reasons[case], message), (case, message)
+        assert "\n" not in message and "allow_pickle" not in message, (case, message)
+
+
+def test_a_folder_or_an_unreadable_file_is_reported_as_such(demos, tmp_path):
+    with pytest.raises(IsADirectoryError, match="is a directory, not a demo file"):
+        load_demos(tmp_path)
+    if os.geteuid() == 0:
+        pytest.skip("root reads files whatever their permissions")
+    path = demos.save(tmp_path / "locked.npz")
+    path.chmod(0)
+    try:
+        with pytest.raises(PermissionError, match="not readable"):
+            load_demos(path)
+    finally:
+        path.chmod(0o644)
+
+
+def test_save_clears_a_killed_saves_leftovers(demos, tmp_path):
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    stale = tmp_path / f".ip.npz.{dead}.tmp"
+    stale.write_bytes(b"half a file")
+    demos.save(tmp_path / "ip.npz")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ip.npz"]
+
+
+def test_demos_from_another_viewpoint(tmp_path):
+    from ifo_kit.domains import get_spec
+
+    env_id = "InvertedPendulum-v5"
+    env = make_env(env_id)
+    common = dict(n_episodes=1, seed=5, progress=False)
+    default = record_demos(RandomPolicy(env.action_space, seed=0), env_id, **common)
+    side = record_demos(RandomPolicy(env.action_space, seed=0), env_id,
+                        camera={"azimuth": 150.0}, **common)
+    assert default.lengths == side.lengths  # same episodes ...
+    assert np.abs(side.videos[0].astype(int) - default.videos[0]).mean() > 2  # ... other view
+    assert "camera" not in default.meta
+    assert side.meta["camera"]["azimuth"] == 150.0
+    assert side.meta["camera"]["distance"] == get_spec(env_id).camera.distance
+    loaded = load_demos(side.save(tmp_path / "side.npz"))
+    assert loaded.meta["camera"] == side.meta["camera"]

@@ -1,3 +1,6 @@
+import dataclasses
+
+import gymnasium as gym
 import numpy as np
 import pytest
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -53,12 +56,17 @@ def test_make_env_on_an_id_outside_the_six():
 
 
 def test_make_env_rejects_unknown_ids_and_kwargs():
-    with pytest.raises(ValueError, match="NoSuchEnv"):
+    with pytest.raises(ValueError, match="'NoSuchEnv-v0' is not a registered gymnasium"):
         make_env("NoSuchEnv-v0")
+    with pytest.raises(ValueError, match="did you mean 'Hopper-v5'"):
+        make_env("Hopper-v9")
     with pytest.raises(ValueError, match="no_such_kwarg"):
         make_env("Hopper-v5", no_such_kwarg=1)
-    with pytest.raises(ValueError, match="renderer"):
+    with pytest.raises(ValueError, match="cannot render it; the kit supports .*"
+                                         "MountainCarContinuous-v0"):
         make_env("CartPole-v1")
+    with pytest.raises(ValueError, match=r"discrete actions \(Discrete\(3\)\)"):
+        make_env("MountainCar-v0")
 
 
 def test_frame_stacks_padding_and_shape():
@@ -165,3 +173,70 @@ def test_substep_demos_give_the_imitators_stacks_even_when_an_episode_ends_mid_s
             online.append(info["frame_stack"])
             done = terminated or truncated
     np.testing.assert_array_equal(np.stack(online), loaded.video_only().stacks())
+
+
+def test_kit_env_passes_gymnasium_env_checker_and_reports_rgb_array():
+    import warnings
+
+    from gymnasium.utils.env_checker import check_env
+
+    env = make_env("InvertedPendulum-v5", capture=True, transitions=True)
+    assert env.render_mode == "rgb_array"
+    assert env.metadata["render_modes"] == ["rgb_array"]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env)  # re-makes the env from env.spec for every render mode
+    # What check_env still remarks on is by design: the kit's wrappers, IP's [-3, 3]
+    # action range and unbounded velocities, and grayscale frames without a colour axis.
+    expected = ("different from the unwrapped", "symmetric and normalized",
+                "infinity", "three axes")
+    unexpected = [str(w.message) for w in caught
+                  if not any(text in str(w.message) for text in expected)]
+    assert not unexpected, unexpected
+
+
+@pytest.mark.parametrize("kwargs", [dict(capture=True, transitions=True),
+                                    dict(observation="pixels"),
+                                    dict(render_substeps=5)])
+def test_gymnasium_make_of_the_spec_rebuilds_the_same_kit_env(kwargs):
+    env_id = "HalfCheetah-v5" if "render_substeps" in kwargs else "InvertedPendulum-v5"
+    env = make_env(env_id, **kwargs)
+    copy = gym.make(env.spec)
+    assert [w.name for w in copy.spec.additional_wrappers] == \
+        [w.name for w in env.spec.additional_wrappers]
+    obs_a, _ = env.reset(seed=4)
+    obs_b, _ = copy.reset(seed=4)
+    np.testing.assert_array_equal(obs_a, obs_b)
+    action = np.full(env.action_space.shape, 0.5, dtype=np.float32)
+    info_a, info_b = env.step(action)[-1], copy.step(action)[-1]
+    np.testing.assert_array_equal(info_a["frame_stack"], info_b["frame_stack"])
+    assert copy.render().shape == (64, 64)
+
+
+def test_camera_override_changes_the_frame_and_the_default_is_the_domains():
+    from ifo_kit.domains import get_spec
+
+    env_id = "InvertedDoublePendulum-v5"
+    default = make_env(env_id, seed=0).render()
+    same = make_env(env_id, seed=0, camera=get_spec(env_id).camera).render()
+    np.testing.assert_array_equal(default, same)
+    side = make_env(env_id, seed=0, camera={"azimuth": 150.0, "elevation": -25.0})
+    assert side.get_wrapper_attr("camera") == dataclasses.replace(
+        get_spec(env_id).camera, azimuth=150.0, elevation=-25.0)
+    moved = side.render()
+    assert moved.shape == (64, 64) and moved.std() > 5
+    assert np.abs(moved.astype(int) - default).mean() > 2, "another viewpoint, another frame"
+    far = make_env(env_id, seed=0, camera={"distance": 6.0}).render()
+    # from farther away the poles cover fewer pixels
+    background = np.median(default)
+    assert (np.abs(far.astype(int) - background) > 20).sum() < \
+        (np.abs(default.astype(int) - background) > 20).sum()
+
+
+def test_camera_override_is_checked():
+    with pytest.raises(ValueError, match="unknown camera field"):
+        make_env("Hopper-v5", camera={"zoom": 2})
+    with pytest.raises(ValueError, match="2-D renderer"):
+        make_env("MountainCarContinuous-v0", camera={"azimuth": 0.0})
+    with pytest.raises(TypeError, match="CameraSpec"):
+        make_env("Hopper-v5", camera=45)

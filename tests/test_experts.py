@@ -55,3 +55,49 @@ def test_every_paper_domain_ships_an_expert():
     assert sorted(p.parent.name for p in PRETRAINED_DIR.glob("*/policy.zip")) == sorted(PAPER_DOMAINS)
     for env_id in PAPER_DOMAINS:
         assert get_spec(env_id).ppo, env_id
+
+
+def test_sb3_evaluate_policy_accepts_an_expert():
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+
+    env = Monitor(make_env("InvertedPendulum-v5"))
+    env.reset(seed=0)
+    mean, std = evaluate_policy(load_expert("InvertedPendulum-v5"), env, n_eval_episodes=2)
+    assert mean == pytest.approx(1000.0) and std == pytest.approx(0.0)  # balances to the limit
+
+
+def test_predict_follows_sb3s_batch_contract():
+    expert = load_expert("InvertedPendulum-v5")
+    obs = np.random.default_rng(1).normal(scale=0.05, size=(3, 4))
+    actions, state = expert.predict(obs, state=None, episode_start=np.ones(3, bool))
+    assert actions.shape == (3, 1) and state is None
+    single, _ = expert.predict(obs[0])
+    assert single.shape == (1,)
+    np.testing.assert_allclose(single, actions[0], rtol=1e-6)
+
+
+def test_expert_save_is_atomic_and_clears_a_killed_saves_leftovers(tmp_path):
+    import subprocess
+    import sys
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    directory = tmp_path / "copy"
+    directory.mkdir()
+    stale = directory / f".policy.zip.{dead}.tmp"  # what a save killed mid-write leaves
+    stale.write_bytes(b"half a zip")
+    load_expert("InvertedPendulum-v5").save(directory)
+    assert sorted(p.name for p in directory.iterdir()) == ["meta.json", "obs_norm.npz",
+                                                           "policy.zip"]
+
+
+def test_load_expert_suggests_training_only_for_ids_gymnasium_has():
+    with pytest.raises(FileNotFoundError, match="python -m ifo_kit expert --env Swimmer-v5"):
+        load_expert("Swimmer-v5")
+    with pytest.raises(FileNotFoundError, match="did you mean 'Hopper-v5'") as info:
+        load_expert("Hopper-v9")
+    assert "Train one" not in str(info.value)
+    with pytest.raises(FileNotFoundError, match="discrete actions") as info:
+        load_expert("MountainCar-v0")
+    assert "Train one" not in str(info.value)
