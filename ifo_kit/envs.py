@@ -22,9 +22,9 @@ key                shape                 dtype    written by                  re
 =================  ====================  =======  ==========================  ===========================================
 ``frame``          (64, 64)              uint8    :class:`FrameCapture`       :class:`PixelObservation` (reset),
                                                   (reset: o_0; step: o_{t+1}) :class:`RenderSubsteps`, tests
-``frame_index``    ()                    int      :class:`FrameCapture`;      ``methods.callback`` (``VIDEO_KEYS``),
-                                                  :class:`RenderSubsteps`     ``methods.tcn`` (time alignment),
-                                                  (step only: t+1)            ``methods.runner`` (constant reward's length)
+``frame_index``    ()                    int      :class:`FrameCapture`       ``methods.callback`` (``VIDEO_KEYS``),
+                                                  (reset: 0; step: t+1),      ``methods.tcn`` (time alignment),
+                                                  :class:`RenderSubsteps`     ``methods.runner`` (constant reward's length)
 ``frame_stack``    (4, 64, 64)           uint8    :class:`FrameCapture`;      ``methods.callback`` -> ``methods.runner``
                                                   :class:`RenderSubsteps`     (D's update and reward), ``methods.tcn``,
                                                   (step only)                 ``methods.bco``, :class:`PixelObservation`

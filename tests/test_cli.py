@@ -18,10 +18,9 @@ def test_disc_options_are_cast_to_the_fields_types():
 
 
 def test_train_accepts_every_method_and_names_variants():
-    from ifo_kit.methods import METHODS
-
     parser = build_parser()
-    for method in METHODS:
+    # the names a user types, spelled out here: a renamed method must fail this test
+    for method in ("proprio", "gaifo", "bco", "tcn", "gail", "gaifo-state"):
         args = parser.parse_args(["train", "--env", "Hopper-v5", "--method", method,
                                   "--out", "x"])
         assert args.method == method
@@ -30,3 +29,73 @@ def test_train_accepts_every_method_and_names_variants():
     assert variant_of({"config": config}) == (
         "reward_form=logit;disc_epochs=1;random_shift=4;render_substeps=5")
     assert variant_of({"config": {"disc": {}, "render_substeps": 1}}) == ""
+
+
+def _subcommands(parser):
+    import argparse
+
+    action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return action.choices
+
+
+def test_every_option_of_every_command_has_help_text():
+    parser = build_parser()
+    missing = [f"{name} {' '.join(a.option_strings) or a.dest}"
+               for name, command in [("", parser), *_subcommands(parser).items()]
+               for a in command._actions
+               if a.dest != "command" and not (a.help or "").strip()]
+    assert not missing, missing
+    assert "--debug" in parser.format_help()
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["compare", "--env", "Hopper-v5", "Walker2d-v5"], ["Hopper-v5", "Walker2d-v5"]),
+    (["compare", "--domains", "Hopper-v5"], ["Hopper-v5"]),
+    (["sweep", "--envs", "Hopper-v5"], ["Hopper-v5"]),
+    (["references", "--envs", "Hopper-v5"], ["Hopper-v5"]),
+    (["references", "--env", "Hopper-v5"], ["Hopper-v5"]),
+    (["bench", "capture", "--domains", "Hopper-v5"], ["Hopper-v5"]),
+])
+def test_env_is_one_option_with_the_old_spellings_as_aliases(argv, expected):
+    assert build_parser().parse_args(argv).env == expected
+
+
+@pytest.mark.parametrize("command, default_out", [("compare", "runs/compare"),
+                                                  ("sweep", "runs/sweep")])
+def test_the_results_table_lives_in_the_run_folder_by_default(command, default_out, tmp_path):
+    from ifo_kit.__main__ import _results_table
+
+    parser = build_parser()
+    args = parser.parse_args([command])
+    assert args.out == default_out and _results_table(args) == f"{default_out}/results.csv"
+    args = parser.parse_args([command, "--out", str(tmp_path / "grid")])
+    assert _results_table(args) == str(tmp_path / "grid" / "results.csv")
+    args = parser.parse_args([command, "--runs", str(tmp_path / "old")])  # old spelling
+    assert args.out == str(tmp_path / "old")
+    table = str(tmp_path / "elsewhere.csv")
+    assert _results_table(parser.parse_args([command, "--results", table])) == table
+
+
+def test_compare_seeds_take_ranges_and_lists_as_sweeps_do():
+    from ifo_kit.__main__ import _seeds
+
+    parser = build_parser()
+    for command in ("compare", "sweep"):
+        args = parser.parse_args([command, "--seeds", "0-2", "7", "3,5"])
+        assert _seeds(args.seeds) == [0, 1, 2, 7, 3, 5]
+
+
+def test_compare_end_to_end_writes_its_table_inside_out(tmp_path, capsys):
+    from ifo_kit.__main__ import main
+    from ifo_kit.results import load_results
+
+    out = tmp_path / "grid"
+    argv = ["compare", "--env", "InvertedPendulum-v5", "--methods", "proprio", "--demos",
+            "1", "--seeds", "0", "--steps", "512", "--out", str(out), "--no-progress"]
+    assert main(argv) == 0
+    rows = load_results(out / "results.csv")
+    assert len(rows) == 1 and rows.iloc[0]["status"] == "ok"
+    assert (out / "InvertedPendulum-v5" / "proprio_demos1_seed0_steps512" / "result.json").exists()
+    assert "grid:" not in capsys.readouterr().err  # --no-progress: no bar
+    assert main(argv) == 0  # rerun: the cell is done, nothing appended
+    assert len(load_results(out / "results.csv", deduplicate=False)) == 1
