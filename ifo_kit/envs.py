@@ -15,32 +15,33 @@ builds the same stacks online, so demos and imitator rollouts agree exactly.
 
 The ``info`` keys the kit writes
 --------------------------------
-Per env (one ``info`` dict per env of a VecEnv); k = ``render_substeps``.
+Per env (one ``info`` dict per env of a VecEnv); k = ``render_substeps``; "step" and
+"reset" say which calls write the key. Writers are this module's wrappers unless named.
 
-=================  ====================  =======  ==========================  ===========================================
-key                shape                 dtype    written by                  read by
-=================  ====================  =======  ==========================  ===========================================
-``frame``          (64, 64)              uint8    :class:`FrameCapture`       :class:`PixelObservation` (reset),
-                                                  (reset: o_0; step: o_{t+1}) :class:`RenderSubsteps`, tests
-``frame_index``    ()                    int      :class:`FrameCapture`       ``methods.callback`` (``VIDEO_KEYS``),
-                                                  (reset: 0; step: t+1),      ``methods.tcn`` (time alignment),
-                                                  :class:`RenderSubsteps`     ``methods.runner`` (constant reward's length)
-``frame_stack``    (4, 64, 64)           uint8    :class:`FrameCapture`;      ``methods.callback`` -> ``methods.runner``
-                                                  :class:`RenderSubsteps`     (D's update and reward), ``methods.tcn``,
-                                                  (step only)                 ``methods.bco``, :class:`PixelObservation`
-``frames``         (k, 64, 64)           uint8    :class:`RenderSubsteps`     ``demos.record_demos``
-                                                  (step only)
-``state``          (obs_dim,)            float64  :class:`ProprioTransition`  ``methods.oracle`` (privileged: GAIL,
-                                                  (step only: s_t)            state-only GAIfO)
-``action``         (act_dim,)            float32  :class:`ProprioTransition`  ``methods.oracle`` (GAIL)
-                                                  (step only: a_t)
-``next_state``     (obs_dim,)            float64  :class:`ProprioTransition`  ``methods.oracle`` (state-only GAIfO)
-                                                  (step only: s_{t+1})
-``true_reward``    ()                    float    ``rewards.HideTrueReward``  diagnostics (the learner sees 0)
-                                                  (VecEnv step)
-``episode``        {"r", "l", "t"}       float    SB3 ``Monitor`` (last step  ``methods.callback`` (true returns per
-                                                  of an episode)              iteration)
-=================  ====================  =======  ==========================  ===========================================
+============  ===========  =======  =======================  ===============================
+key           shape        dtype    written by               read by
+============  ===========  =======  =======================  ===============================
+frame         (64, 64)     uint8    FrameCapture: reset      PixelObservation (reset),
+                                    o_0, step o_{t+1}        RenderSubsteps, tests
+frame_index   ()           int      FrameCapture: reset 0,   methods.callback (VIDEO_KEYS),
+                                    step t+1; RenderSubsteps methods.tcn (time alignment),
+                                                             methods.runner (constant reward)
+frame_stack   (4, 64, 64)  uint8    FrameCapture,            methods.callback -> methods.runner
+                                    RenderSubsteps: step     (D's update and reward),
+                                                             methods.tcn, methods.bco,
+                                                             PixelObservation (observation)
+frames        (k, 64, 64)  uint8    RenderSubsteps: step     demos.record_demos
+state         (obs_dim,)   float64  ProprioTransition: step  methods.oracle (GAIL, state-only
+                                    (s_t, privileged)        GAIfO)
+action        (act_dim,)   float32  ProprioTransition: step  methods.oracle (GAIL)
+                                    (a_t as executed)
+next_state    (obs_dim,)   float64  ProprioTransition: step  methods.oracle (state-only GAIfO)
+                                    (s_{t+1})
+true_reward   ()           float    rewards.HideTrueReward:  nothing in the kit: kept for
+                                    VecEnv step              diagnostics (learner sees 0)
+episode       {r, l, t}    float    SB3 Monitor: last step   methods.callback (true returns
+                                    of an episode            per iteration)
+============  ===========  =======  =======================  ===============================
 
 SB3's ``DummyVecEnv`` adds ``terminal_observation`` (obs shape) at an auto-reset; the kit
 never reads it, because every key above is taken inside the env, before the reset.
