@@ -85,11 +85,17 @@ class GrayscaleVideo(gym.Wrapper, gym.utils.RecordConstructorArgs):
     Args:
         env: a MuJoCo env or MountainCar(Continuous).
         size: frame height and width (pixels).
-        camera: the MuJoCo camera; ``None`` = the domain's (``get_spec(id).camera``).
+        camera: the MuJoCo camera, a ``CameraSpec`` or its fields as a dict; ``None`` =
+            the domain's (``get_spec(id).camera``).
     """
 
-    def __init__(self, env: gym.Env, size: int = FRAME_SIZE, camera: CameraSpec | None = None):
-        gym.utils.RecordConstructorArgs.__init__(self, size=size, camera=camera)
+    def __init__(self, env: gym.Env, size: int = FRAME_SIZE,
+                 camera: CameraSpec | dict | None = None):
+        if isinstance(camera, dict):
+            camera = CameraSpec(**{**camera, "lookat": tuple(camera.get("lookat", (0, 0, 0)))})
+        # recorded as plain data, so env.spec stays JSON-serialisable
+        gym.utils.RecordConstructorArgs.__init__(
+            self, size=size, camera=None if camera is None else dataclasses.asdict(camera))
         gym.Wrapper.__init__(self, env)
         self.size = size
         self.camera = camera

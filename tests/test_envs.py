@@ -226,6 +226,9 @@ def test_camera_override_changes_the_frame_and_the_default_is_the_domains():
     moved = side.render()
     assert moved.shape == (64, 64) and moved.std() > 5
     assert np.abs(moved.astype(int) - default).mean() > 2, "another viewpoint, another frame"
+    rebuilt = gym.make(gym.envs.registration.EnvSpec.from_json(side.spec.to_json()))
+    rebuilt.reset(seed=0)
+    np.testing.assert_array_equal(rebuilt.render(), moved)  # the viewpoint is in the spec
     far = make_env(env_id, seed=0, camera={"distance": 6.0}).render()
     # from farther away the poles cover fewer pixels
     background = np.median(default)
