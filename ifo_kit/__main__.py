@@ -89,7 +89,7 @@ def _folder(text: str) -> str:
     if path.exists() and not path.is_dir():
         raise argparse.ArgumentTypeError(f"{text!r} is a file, not a folder")
     existing = path
-    while not existing.exists():
+    while not existing.exists() and existing != existing.parent:
         existing = existing.parent
     if not existing.is_dir():
         raise argparse.ArgumentTypeError(f"{text!r} is inside {str(existing)!r}, a file")
