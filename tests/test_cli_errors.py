@@ -157,3 +157,17 @@ def test_no_progress_hides_the_demo_recording_bar(capsys):
     hidden = _train_demos(build_parser().parse_args(argv + ["--no-progress"]))
     assert capsys.readouterr().err == ""
     np.testing.assert_array_equal(shown.videos[0], hidden.videos[0])
+
+
+def test_a_missing_render_backend_is_reported_with_what_to_install(capsys, monkeypatch):
+    import ifo_kit.__main__ as cli
+    from ifo_kit._gl import ensure_backend_works
+
+    def no_gl(args):
+        raise ensure_backend_works(RuntimeError("no EGL display"))
+
+    monkeypatch.setattr(cli, "_cmd_references", no_gl)
+    assert main(["references", "--env", IP]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: MuJoCo could not create an OpenGL context")
+    assert "apt-get install" in err and "Traceback" not in err
