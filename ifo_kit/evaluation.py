@@ -46,11 +46,6 @@ class EvalResult:
         """Standard error of the mean: std / sqrt(n)."""
         return self.std / math.sqrt(len(self.returns)) if len(self.returns) > 1 else 0.0
 
-    def summary(self) -> dict:
-        return {"return_mean": self.mean, "return_std": self.std,
-                "return_stderr": self.stderr, "n_episodes": self.n_episodes,
-                "mean_length": float(np.mean(self.lengths))}
-
 
 class RandomPolicy:
     """Uniform random actions from the action space: the 0.0 of the normalised score."""
