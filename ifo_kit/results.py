@@ -7,6 +7,23 @@ list of ``[iteration, env_steps, normalized_return]``. Appends take an exclusive
 rename, so concurrent writers (two sweep workers) never interleave or truncate rows.
 
 The kit's own measured comparison ships as ``ifo_kit/results/comparison.csv``.
+
+On top of the table sit the kit's statistics, all over seeds (runs), never over
+evaluation episodes:
+
+- ``comparison_table`` / ``comparison_markdown``: per (domain, budget, method, demos) the
+  mean normalised score, its standard error and seed count, beside the domain's survival
+  level (the constant-reward control) and the margin over it.
+- ``paper_claims``: the paper's three claims, each "held", "did not hold" or
+  "undecidable", with the effects, Welch-t intervals and seed counts behind the verdict.
+- ``aggregate``: the interquartile mean (IQM) with stratified bootstrap intervals over the
+  domains every compared method ran, refusing strata with fewer than ``MIN_SEEDS`` runs.
+
+Why the bootstrap is written here rather than taken from ``rliable`` (the field's library
+for these statistics): rliable 1.2.0, its latest release, requires ``arch<8``, and arch
+7.x fails at import under the pinned pandas 3 (``deprecate_kwarg`` changed signature), so
+it does not install beside the pinned stack. ``rliable.library.StratifiedBootstrap``
+resamples runs within each task, which is what ``bootstrap_ci(..., strata=...)`` does.
 """
 
 from __future__ import annotations
@@ -15,9 +32,11 @@ import csv
 import fcntl
 import io
 import json
+import math
 import os
 import time
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 SHIPPED_TABLE = Path(__file__).parent / "results" / "comparison.csv"
@@ -169,53 +188,548 @@ def published_runs(table):
                  & (variant == "")]
 
 
-def paper_claims(table, threshold: float = 0.95) -> dict:
-    """Test the paper's three claims on a results table. Each value is (held, evidence);
-    ``held`` is None when the table lacks the runs to decide.
+SURVIVAL_CONTROL = "constant-reward"
 
-    1. proprio beats the baselines: in each (domain, demos) cell, proprio's mean score is
-       the highest of the video-only methods present (the oracles are not baselines of
-       the paper: they read privileged data).
-    2. proprio learns faster than GAIfO on InvertedPendulum: fewer iterations until the
-       mean curve first reaches ``threshold``.
-    3. more demos help: proprio's mean score does not fall as demos increase.
+
+def survival_runs(table):
+    """Finished runs of the constant-reward control (reward +1 per step where episodes end
+    on failure, -1 where they end at a goal; no discriminator, no demonstration): what a
+    policy earns by the episode's length alone. Its score is the domain's survival level."""
+    variant = table["variant"].fillna("") if "variant" in table else ""
+    return table[(table["status"] == "ok") & (table["control"].fillna("") == SURVIVAL_CONTROL)
+                 & (variant == "")]
+
+
+# ---------------------------------------------------------------------------------------
+# Uncertainty of a mean over seeds
+# ---------------------------------------------------------------------------------------
+
+#: fewest seeds (runs) a cell needs before the kit states an uncertainty for it: below
+#: this, a standard error over seeds is too unreliable to decide anything.
+MIN_SEEDS = 3
+#: confidence level of every interval the kit reports
+CONFIDENCE = 0.95
+#: a mean normalised score at or above ``1 - CEILING_TOLERANCE`` imitates the expert fully;
+#: when both sides of a comparison are there, the domain cannot tell them apart.
+CEILING_TOLERANCE = 0.02
+
+
+def mean_and_stderr(values) -> tuple[float, float, int]:
+    """Mean, standard error of the mean (``std(ddof=1) / sqrt(n)``) and ``n`` of ``values``
+    (NaNs dropped). The standard error is NaN for fewer than 2 values."""
+    import numpy as np
+
+    values = np.asarray(values, dtype=float)
+    values = values[~np.isnan(values)]
+    n = len(values)
+    mean = float(values.mean()) if n else float("nan")
+    stderr = float(values.std(ddof=1) / np.sqrt(n)) if n > 1 else float("nan")
+    return mean, stderr, n
+
+
+def _t_two_sided_coverage(t: float, df: int) -> float:
+    """P(|T| <= t) for Student's t with integer ``df`` (Abramowitz & Stegun 26.7.3-4)."""
+    import math
+
+    theta = math.atan(t / math.sqrt(df))
+    sin, cos2 = math.sin(theta), math.cos(theta) ** 2
+    if df % 2 == 1:  # odd: 2/pi (theta + sin cos (1 + 2/3 cos^2 + 2*4/(3*5) cos^4 + ...))
+        term, series = 1.0, 1.0 if df > 1 else 0.0
+        for k in range(1, (df - 1) // 2):
+            term *= cos2 * (2 * k) / (2 * k + 1)
+            series += term
+        return 2 / math.pi * (theta + sin * math.cos(theta) * series)
+    term, series = 1.0, 1.0  # even: sin (1 + 1/2 cos^2 + 1*3/(2*4) cos^4 + ...)
+    for k in range(1, df // 2):
+        term *= cos2 * (2 * k - 1) / (2 * k)
+        series += term
+    return sin * series
+
+
+def t_quantile(confidence: float, df: float) -> float:
+    """Half-width multiplier of a two-sided Student-t interval: ``t`` with
+    ``P(|T_df| <= t) = confidence``. A fractional ``df`` (Welch) is rounded down, which
+    widens the interval a little (the conservative side). E.g. ``t_quantile(0.95, 2)``
+    is 4.303, ``t_quantile(0.95, 10)`` is 2.228."""
+    df = max(int(df + 1e-9), 1)  # the tolerance keeps a float 3.9999999 at 4
+    lo, hi = 0.0, 1e7
+    for _ in range(200):  # bisection: the coverage grows monotonically with t
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if _t_two_sided_coverage(mid, df) < confidence else (lo, mid)
+    return (lo + hi) / 2
+
+
+WIN, LOSS, UNDECIDED = "win", "loss", "undecidable"
+
+
+@dataclass(frozen=True)
+class Effect:
+    """One comparison behind a claim: ``effect = mean(a) - mean(b)`` over seeds, with a
+    Welch-t confidence interval.
+
+    Attributes:
+        label: what is compared, e.g. ``"Hopper-v5, 300000 steps, 10 demos: proprio - gaifo"``.
+        effect: mean(a) - mean(b), in the unit of the samples (normalised score, iterations).
+        ci_low, ci_high: the ``CONFIDENCE`` interval of the effect (NaN when none is stated).
+        n_a, n_b: seeds on each side.
+        outcome: ``"win"`` (the whole interval is above 0), ``"loss"`` (the whole interval is
+            below 0) or ``"undecidable"``.
+        reason: why an outcome is undecidable (at the ceiling, too few seeds, the interval
+            contains 0), "" otherwise.
+    """
+
+    label: str
+    effect: float
+    ci_low: float
+    ci_high: float
+    n_a: int
+    n_b: int
+    outcome: str
+    reason: str = ""
+
+    def describe(self) -> str:
+        """One line: label, effect, interval, seeds, outcome (and why)."""
+        interval = ("no CI" if math.isnan(self.ci_low) else
+                    f"{CONFIDENCE:.0%} CI [{self.ci_low:+.3f}, {self.ci_high:+.3f}]")
+        why = f" ({self.reason})" if self.reason else ""
+        return (f"{self.label}: {self.effect:+.3f}, {interval}, n = {self.n_a} vs "
+                f"{self.n_b} -> {self.outcome}{why}")
+
+
+def compare_means(a, b, label: str, ceiling: float | None = None) -> Effect:
+    """Is ``mean(a)`` above ``mean(b)`` beyond the uncertainty over seeds?
+
+    Args:
+        a, b: per-seed values of the two sides (e.g. normalised scores).
+        label: names the comparison in reports.
+        ceiling: when given and both means are at or above ``ceiling - CEILING_TOLERANCE``,
+            the comparison is undecidable: both sides reached what the domain can show.
+
+    Returns:
+        An ``Effect``. ``"win"``/``"loss"`` only when each side has at least ``MIN_SEEDS``
+        seeds and the Welch-t interval of the difference excludes 0; a tie is never a win.
     """
     import numpy as np
 
+    mean_a, se_a, n_a = mean_and_stderr(a)
+    mean_b, se_b, n_b = mean_and_stderr(b)
+    effect = mean_a - mean_b
+
+    def undecided(reason, low=float("nan"), high=float("nan")):
+        return Effect(label, effect, low, high, n_a, n_b, UNDECIDED, reason)
+
+    if ceiling is not None and min(mean_a, mean_b) >= ceiling - CEILING_TOLERANCE:
+        return undecided(f"both at the ceiling: means >= {ceiling - CEILING_TOLERANCE:.2f}")
+    if min(n_a, n_b) < MIN_SEEDS:
+        return undecided(f"fewer than {MIN_SEEDS} seeds on a side")
+    var_a, var_b = se_a ** 2, se_b ** 2
+    if var_a + var_b == 0:  # every seed scored the same on both sides
+        outcome = WIN if effect > 0 else LOSS if effect < 0 else UNDECIDED
+        return Effect(label, effect, effect, effect, n_a, n_b, outcome,
+                      "" if effect else "identical scores")
+    # Welch-Satterthwaite degrees of freedom of the difference of two means
+    df = (var_a + var_b) ** 2 / (var_a ** 2 / (n_a - 1) + var_b ** 2 / (n_b - 1))
+    half = t_quantile(CONFIDENCE, df) * float(np.sqrt(var_a + var_b))
+    low, high = effect - half, effect + half
+    if low > 0:
+        return Effect(label, effect, low, high, n_a, n_b, WIN)
+    if high < 0:
+        return Effect(label, effect, low, high, n_a, n_b, LOSS)
+    return undecided("the CI contains 0", low, high)
+
+
+# ---------------------------------------------------------------------------------------
+# The paper's three claims
+# ---------------------------------------------------------------------------------------
+
+HELD, NOT_HELD = "held", "did not hold"
+#: the paper says "outperforms the baselines in almost all cases": the share of compared
+#: cells that must be strict wins for a claim to hold
+HOLD_SHARE = 0.8
+
+
+@dataclass(frozen=True)
+class ClaimVerdict:
+    """A claim tested on a results table.
+
+    Attributes:
+        claim: the claim in words.
+        verdict: ``"held"``, ``"did not hold"`` or ``"undecidable"``.
+        evidence: the comparisons it rests on, one ``Effect`` each.
+        rule: how the evidence was turned into the verdict.
+
+    Unpacks as ``(verdict, summary)``, so
+    ``for claim, (verdict, summary) in paper_claims(table).items(): print(...)`` works.
+    """
+
+    claim: str
+    verdict: str
+    evidence: tuple[Effect, ...]
+    rule: str
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Number of compared cells per outcome: {"win": .., "loss": .., "undecidable": ..}."""
+        return {o: sum(e.outcome == o for e in self.evidence) for o in (WIN, LOSS, UNDECIDED)}
+
+    @property
+    def summary(self) -> str:
+        """The rule, the outcome counts and one line per comparison."""
+        counts = ", ".join(f"{n} {o}" for o, n in self.counts.items())
+        lines = [f"{self.rule}; {counts}" if self.evidence else f"{self.rule}; no comparable runs"]
+        return "\n".join(lines + [f"  {e.describe()}" for e in self.evidence])
+
+    def __iter__(self):
+        return iter((self.verdict, self.summary))
+
+
+def verdict_of(effects) -> str:
+    """Turn per-cell outcomes into a verdict on a claim over N cells.
+
+    ``held`` when the wins alone reach ``HOLD_SHARE * N``; ``did not hold`` when even
+    counting every undecidable cell as a win could not reach it (the losses decide);
+    ``undecidable`` otherwise, and when there is no cell to compare.
+    """
+    outcomes = [e.outcome for e in effects]
+    if not outcomes:
+        return UNDECIDED
+    needed = HOLD_SHARE * len(outcomes)
+    wins, undecided = outcomes.count(WIN), outcomes.count(UNDECIDED)
+    if wins >= needed:
+        return HELD
+    if wins + undecided < needed:
+        return NOT_HELD
+    return UNDECIDED
+
+
+def _scores_by_cell(table, method: str) -> dict:
+    """{(env_id, steps, n_demos): per-seed normalised scores} of one method."""
+    rows = table[table["method"] == method]
+    return {key: cell["normalized_score"].to_numpy(dtype=float)
+            for key, cell in rows.groupby(["env_id", "steps", "n_demos"])}
+
+
+def claim_beats_baselines(table) -> ClaimVerdict:
+    """Claim 1: proprio's final score is above each video-only baseline's (GAIfO, BCO, TCN),
+    compared in every (domain, budget, demos) cell where both ran. Oracles (GAIL,
+    GAIfO-state) are not the paper's baselines: they read privileged data. A win must be
+    strict beyond the uncertainty; cells where both imitate the expert fully (normalised
+    score 1.0) are undecidable."""
     from ifo_kit.methods import VIDEO_METHODS
 
     table = published_runs(table)
-    claims = {}
-    wins, cells = 0, 0
-    for (env_id, n), cell in table[table["method"].isin(VIDEO_METHODS)].groupby(
-            ["env_id", "n_demos"]):
-        means = cell.groupby("method")["normalized_score"].mean()
-        if "proprio" in means and len(means) > 1:
-            cells += 1
-            wins += bool(means["proprio"] >= means.drop("proprio").max())
-    claims["proprio beats the baselines"] = (
-        None if not cells else wins >= 0.8 * cells,
-        f"proprio best (or tied) in {wins} of {cells} (domain, demos) cells")
+    proprio = _scores_by_cell(table, "proprio")
+    effects = []
+    for baseline in VIDEO_METHODS[1:]:
+        for key, scores in sorted(_scores_by_cell(table, baseline).items()):
+            if key in proprio:
+                env_id, steps, n = key
+                effects.append(compare_means(
+                    proprio[key], scores, f"{env_id}, {steps} steps, {n} demos: proprio - "
+                    f"{baseline}", ceiling=1.0))
+    return ClaimVerdict(
+        "proprio beats the baselines", verdict_of(effects), tuple(effects),
+        f"held if proprio wins strictly in >= {HOLD_SHARE:.0%} of (cell, baseline) pairs")
 
-    def first_reach(method):
-        rows = table[(table["env_id"] == "InvertedPendulum-v5") & (table["method"] == method)]
-        reached = []
+
+def first_reach(curve, threshold: float) -> tuple[float, bool]:
+    """Iterations until a learning curve first reaches ``threshold``.
+
+    Args:
+        curve: ``[(iteration, env_steps, normalized_return), ...]`` as ``curve_of`` gives.
+
+    Returns:
+        (iteration, reached). A curve that never reaches it gives its last iteration and
+        ``False``: a lower bound on the true count (censored).
+    """
+    for iteration, _, score in curve:
+        if score >= threshold:
+            return float(iteration), True
+    return (float(curve[-1][0]) if curve else float("nan")), False
+
+
+def claim_learns_faster(table, env_id: str = "InvertedPendulum-v5",
+                        threshold: float = 0.95) -> ClaimVerdict:
+    """Claim 2: proprio reaches ``threshold`` (normalised return of the evaluation during
+    training) in fewer iterations than GAIfO on ``env_id`` (the paper's Figure 4 domain).
+    Runs are pooled over the (budget, demos) cells where both methods ran.
+
+    effect = mean(GAIfO's iterations) - mean(proprio's): positive means proprio is faster.
+    A run that never reaches the threshold counts its last iteration (a lower bound), and
+    a verdict never rests on such a bound in its own favour: a censored proprio run rules
+    out a win, a censored GAIfO run rules out a loss.
+    """
+    table = published_runs(table)
+    rows = table[table["env_id"] == env_id]
+    cells = (set(map(tuple, rows[rows["method"] == "proprio"][["steps", "n_demos"]].values))
+             & set(map(tuple, rows[rows["method"] == "gaifo"][["steps", "n_demos"]].values)))
+    reach = {}
+    for method in ("proprio", "gaifo"):
+        runs = rows[(rows["method"] == method)
+                    & rows[["steps", "n_demos"]].apply(tuple, axis=1).isin(cells)]
+        reach[method] = [first_reach(curve_of(row), threshold) for _, row in runs.iterrows()]
+    rule = f"held if proprio needs fewer iterations to {threshold:g} than GAIfO beyond the CI"
+    claim = f"proprio learns faster than GAIfO on {env_id}"
+    if not cells:
+        return ClaimVerdict(claim, UNDECIDED, (), rule)
+    effect = compare_means([i for i, _ in reach["gaifo"]], [i for i, _ in reach["proprio"]],
+                           f"{env_id}: iterations to {threshold:g}, GAIfO - proprio")
+    censored = {m: sum(not ok for _, ok in reach[m]) for m in reach}
+    if (effect.outcome == WIN and censored["proprio"]) or (
+            effect.outcome == LOSS and censored["gaifo"]):
+        method = "proprio" if effect.outcome == WIN else "gaifo"
+        effect = Effect(effect.label, effect.effect, effect.ci_low, effect.ci_high,
+                        effect.n_a, effect.n_b, UNDECIDED,
+                        f"{censored[method]} {method} run(s) never reached {threshold:g}")
+    return ClaimVerdict(claim, verdict_of([effect]), (effect,), rule)
+
+
+def claim_more_demos_help(table) -> ClaimVerdict:
+    """Claim 3: proprio's final score rises from its fewest to its most demonstration
+    videos, per (domain, budget). A rise must be strict beyond the uncertainty; a domain
+    where both ends imitate the expert fully (normalised score 1.0) is undecidable."""
+    table = published_runs(table)
+    effects = []
+    rows = table[table["method"] == "proprio"]
+    for (env_id, steps), cells in rows.groupby(["env_id", "steps"]):
+        counts = sorted(cells["n_demos"].unique())
+        if len(counts) < 2:
+            continue
+        scores = {n: cells[cells["n_demos"] == n]["normalized_score"] for n in counts}
+        effects.append(compare_means(
+            scores[counts[-1]], scores[counts[0]],
+            f"{env_id}, {steps} steps: {counts[-1]} demos - {counts[0]} demos", ceiling=1.0))
+    return ClaimVerdict(
+        "more demos help", verdict_of(effects), tuple(effects),
+        f"held if the score rises strictly in >= {HOLD_SHARE:.0%} of (domain, budget) cells")
+
+
+def paper_claims(table, threshold: float = 0.95) -> dict[str, ClaimVerdict]:
+    """Test the paper's three claims on a results table (published runs only: no controls,
+    no variants).
+
+    Returns:
+        {claim: ClaimVerdict} for "proprio beats the baselines", "proprio learns faster
+        than GAIfO on InvertedPendulum" and "more demos help". Each verdict is "held",
+        "did not hold" or "undecidable", with the effects, intervals and seed counts
+        behind it (``verdict.evidence``; ``verdict.summary`` prints them).
+    """
+    learns_faster = claim_learns_faster(table, "InvertedPendulum-v5", threshold)
+    return {"proprio beats the baselines": claim_beats_baselines(table),
+            "proprio learns faster than GAIfO on InvertedPendulum": learns_faster,
+            "more demos help": claim_more_demos_help(table)}
+
+
+# ---------------------------------------------------------------------------------------
+# The comparison table: every score beside the survival level
+# ---------------------------------------------------------------------------------------
+
+COMPARISON_COLUMNS = ("env_id", "steps", "method", "n_demos", "mean", "stderr", "n_seeds",
+                      "survival", "survival_stderr", "survival_n", "margin", "margin_stderr")
+
+
+def _domain_order(env_id: str) -> int:
+    from ifo_kit.domains import PAPER_DOMAINS
+
+    return PAPER_DOMAINS.index(env_id) if env_id in PAPER_DOMAINS else len(PAPER_DOMAINS)
+
+
+def comparison_table(table):
+    """Per (domain, budget, method, demos): the normalised score over seeds beside the
+    domain's survival level.
+
+    Columns (``COMPARISON_COLUMNS``):
+        env_id, steps (the run's env-step budget), method, n_demos;
+        mean, stderr, n_seeds: mean normalised score, its standard error over seeds
+            (NaN for one seed) and the number of seeds;
+        survival, survival_stderr, survival_n: the same for the constant-reward control
+            on the same domain and budget (NaN where it was not run);
+        margin, margin_stderr: mean - survival and ``sqrt(stderr^2 + survival_stderr^2)``.
+
+    Rows are the published runs (no controls, no variants), ordered by the paper's domain
+    order, budget, the kit's method order, demos.
+    """
+    import numpy as np
+    import pandas as pd
+
+    from ifo_kit.methods import METHODS
+
+    survival = {key: mean_and_stderr(rows["normalized_score"])
+                for key, rows in survival_runs(table).groupby(["env_id", "steps"])}
+    records = []
+    for (env_id, steps, method, n), rows in published_runs(table).groupby(
+            ["env_id", "steps", "method", "n_demos"]):
+        mean, stderr, n_seeds = mean_and_stderr(rows["normalized_score"])
+        s_mean, s_err, s_n = survival.get((env_id, steps), (np.nan, np.nan, 0))
+        records.append({
+            "env_id": env_id, "steps": int(steps), "method": method, "n_demos": int(n),
+            "mean": mean, "stderr": stderr, "n_seeds": n_seeds, "survival": s_mean,
+            "survival_stderr": s_err, "survival_n": s_n, "margin": mean - s_mean,
+            "margin_stderr": float(np.hypot(stderr, s_err))})
+    frame = pd.DataFrame(records, columns=list(COMPARISON_COLUMNS))
+    order = list(METHODS)
+    frame = frame.assign(
+        _domain=frame["env_id"].map(_domain_order),
+        _method=frame["method"].map(lambda m: order.index(m) if m in order else len(order)))
+    return (frame.sort_values(["_domain", "env_id", "steps", "_method", "n_demos"])
+            .drop(columns=["_domain", "_method"]).reset_index(drop=True))
+
+
+def _pm(mean: float, stderr: float) -> str:
+    if math.isnan(mean):
+        return "n/a"
+    return f"{mean:.3f}" if math.isnan(stderr) else f"{mean:.3f} ± {stderr:.3f}"
+
+
+def comparison_markdown(table) -> str:
+    """The comparison table as Markdown, one section per (domain, budget): each method's
+    score (mean ± standard error over seeds), seeds, and margin over the survival level.
+
+    Args:
+        table: a results table (``load_results``) or a ``comparison_table`` frame.
+    """
+    frame = table if "margin" in table else comparison_table(table)
+    from ifo_kit.methods import PRIVILEGED_METHODS
+
+    sections = []
+    for (env_id, steps), rows in frame.groupby(["env_id", "steps"], sort=False):
+        first = rows.iloc[0]
+        survival = ("not measured (no constant-reward control at this budget)"
+                    if first["survival_n"] == 0 else
+                    f"{_pm(first['survival'], first['survival_stderr'])} "
+                    f"({int(first['survival_n'])} constant-reward run(s))")
+        lines = [f"**{env_id}**, {steps:,} env steps. Survival level: {survival}.", "",
+                 "| method | demos | seeds | normalised score | margin over survival |",
+                 "|---|---:|---:|---:|---:|"]
         for _, row in rows.iterrows():
-            hits = [it for it, _, score in curve_of(row) if score >= threshold]
-            reached.append(hits[0] if hits else np.inf)
-        return float(np.median(reached)) if reached else None
+            name = f"{row['method']} (oracle)" if row["method"] in PRIVILEGED_METHODS else \
+                row["method"]
+            margin = _pm(row["margin"], row["margin_stderr"])
+            lines.append(f"| {name} | {row['n_demos']} | {row['n_seeds']} | "
+                         f"{_pm(row['mean'], row['stderr'])} | {margin} |")
+        sections.append("\n".join(lines))
+    return "\n\n".join(sections) + "\n"
 
-    proprio, gaifo = first_reach("proprio"), first_reach("gaifo")
-    undecided = proprio is None or gaifo is None or (np.isinf(proprio) and np.isinf(gaifo))
-    claims["proprio learns faster than GAIfO on InvertedPendulum"] = (
-        None if undecided else proprio < gaifo,
-        f"median iterations to {threshold}: proprio {proprio}, GAIfO {gaifo} (inf = never)")
-    trend = []
-    for env_id, rows in table[table["method"] == "proprio"].groupby("env_id"):
-        means = rows.groupby("n_demos")["normalized_score"].mean().sort_index()
-        if len(means) > 1:
-            trend.append((env_id, means.iloc[-1] - means.iloc[0]))
-    claims["more demos help"] = (
-        None if not trend else all(delta >= -0.05 for _, delta in trend),
-        "; ".join(f"{e}: score change from fewest to most demos {d:+.3f}" for e, d in trend))
-    return claims
+
+# ---------------------------------------------------------------------------------------
+# The aggregate: IQM over domains with stratified bootstrap intervals
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Aggregate:
+    """IQM of normalised scores per method over the same domains and runs per domain.
+
+    Attributes:
+        methods: the compared methods, in order.
+        domains: the strata: the domains every method ran (same for every method).
+        n_demos: the demonstration count every aggregated run used.
+        steps: {domain: the env-step budget aggregated there}.
+        runs_per_stratum: runs (seeds) per domain, the same for every method.
+        iqm: {method: interquartile mean over its ``runs_per_stratum * len(domains)`` runs}.
+        ci: {method: (low, high)}, the stratified-bootstrap ``CONFIDENCE`` interval.
+        excluded: why each left-out domain or run was left out.
+    """
+
+    methods: tuple[str, ...]
+    domains: tuple[str, ...]
+    n_demos: int
+    steps: dict
+    runs_per_stratum: int
+    iqm: dict
+    ci: dict
+    excluded: tuple[str, ...]
+
+    def to_frame(self):
+        """One row per method: method, IQM, CI low, CI high, domains, runs per domain."""
+        import pandas as pd
+
+        return pd.DataFrame([{"method": m, "IQM": self.iqm[m], "CI low": self.ci[m][0],
+                              "CI high": self.ci[m][1], "domains": len(self.domains),
+                              "runs per domain": self.runs_per_stratum} for m in self.methods])
+
+
+def _largest_shared_demos(rows, methods) -> int:
+    shared = set.intersection(*(set(rows[rows["method"] == m]["n_demos"]) for m in methods))
+    if not shared:
+        raise ValueError(f"no demonstration count that all of {list(methods)} ran")
+    return int(max(shared))
+
+
+def aggregate(table, methods, n_demos: int | None = None, n_resamples: int = 2000,
+              seed: int = 0, verbose: bool = True) -> Aggregate:
+    """IQM with stratified bootstrap confidence intervals (Agarwal et al. 2021), computed
+    only where the comparison is fair.
+
+    1. Published runs of ``methods`` at one demonstration count (``n_demos``; default the
+       largest count every method ran).
+    2. Strata are domains. A domain enters only if every method ran it at the same budget
+       (the largest such budget when there are several). Methods are never aggregated
+       over different sets of domains.
+    3. A domain where some method has fewer than ``MIN_SEEDS`` runs is **excluded, with
+       the reason printed** (and kept in ``Aggregate.excluded``): such a stratum is never
+       bootstrapped. If no domain is left, ``ValueError`` says why each was excluded.
+    4. Every domain contributes the same number of runs for every method: the smallest
+       count over (method, domain), keeping the lowest seeds, so that no domain weighs
+       more than another in the IQM.
+
+    Args:
+        table: a results table (``load_results``).
+        methods: the methods to compare, e.g. ``METHODS``.
+        n_resamples, seed: bootstrap resamples and the generator's seed.
+        verbose: print why domains or runs were left out.
+    """
+    rows = published_runs(table)
+    rows = rows[rows["method"].isin(methods)]
+    methods = tuple(m for m in methods)
+    missing = [m for m in methods if m not in set(rows["method"])]
+    if missing:
+        raise ValueError(f"no published runs of {missing}: cannot compare {list(methods)}")
+    n_demos = _largest_shared_demos(rows, methods) if n_demos is None else int(n_demos)
+    domains = sorted(set(rows["env_id"]), key=_domain_order)
+    rows = rows[rows["n_demos"] == n_demos]
+    excluded, steps, counts = [], {}, {}
+    for env_id in domains:
+        here = rows[rows["env_id"] == env_id]
+        budgets = set.intersection(*(set(here[here["method"] == m]["steps"]) for m in methods))
+        if not budgets:
+            ran = sorted(set(here["method"]))
+            excluded.append(f"{env_id}: not every method ran it at {n_demos} demos at one "
+                            f"budget (ran: {ran})")
+            continue
+        budget = max(budgets)
+        if len(budgets) > 1:
+            excluded.append(f"{env_id}: budgets {sorted(budgets - {budget})} left out; "
+                            f"aggregating {budget} steps")
+        count = {m: int(((here["method"] == m) & (here["steps"] == budget)).sum())
+                 for m in methods}
+        few = {m: c for m, c in count.items() if c < MIN_SEEDS}
+        if few:
+            excluded.append(f"{env_id}: fewer than {MIN_SEEDS} runs for {few}: not bootstrapped")
+            continue
+        steps[env_id], counts[env_id] = budget, count
+    if not steps:
+        raise ValueError("no domain where every method has >= {} runs at {} demos:\n  {}"
+                         .format(MIN_SEEDS, n_demos, "\n  ".join(excluded)))
+    per_stratum = min(min(c.values()) for c in counts.values())
+    for env_id, count in counts.items():
+        for method, c in count.items():
+            if c > per_stratum:
+                excluded.append(f"{env_id}: {method} uses its {per_stratum} lowest seeds of "
+                                f"{c}, so every domain weighs the same")
+    if verbose:
+        for reason in excluded:
+            print(f"aggregate: {reason}")
+    centre, interval = {}, {}
+    for method in methods:
+        scores, strata = [], []
+        for env_id, budget in steps.items():
+            cell = rows[(rows["env_id"] == env_id) & (rows["steps"] == budget)
+                        & (rows["method"] == method)].sort_values("seed").head(per_stratum)
+            scores += list(cell["normalized_score"].astype(float))
+            strata += [env_id] * per_stratum
+        centre[method] = iqm(scores)
+        interval[method] = bootstrap_ci(scores, n_resamples=n_resamples,
+                                        confidence=CONFIDENCE, seed=seed, strata=strata)
+    return Aggregate(methods, tuple(steps), n_demos, steps, per_stratum, centre, interval,
+                     tuple(excluded))

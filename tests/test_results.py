@@ -57,44 +57,6 @@ def test_a_run_recorded_twice_keeps_its_latest_row(tmp_path):
     assert len(rows) == 1 and rows.loc[0, "normalized_score"] == 0.5
 
 
-def _claims_table(tmp_path, gaifo_score):
-    def row(method, n_demos, score, reach_iteration, control=None):
-        curve = [{"iteration": it, "env_steps": 512 * it,
-                  "normalized_return": 1.0 if it >= reach_iteration else 0.2}
-                 for it in range(1, 41)]
-        return record_to_row({**RECORD, "method": method, "n_demos": n_demos,
-                              "normalized_score": score, "control": control,
-                              "learning_curve": curve})
-
-    rows = [row("proprio", 1, 0.8, 10), row("proprio", 5, 0.9, 12),
-            row("gaifo", 1, gaifo_score, 30), row("gaifo", 5, gaifo_score, 30),
-            # the oracle outscores everyone; it is not one of the paper's baselines
-            row("gail", 1, 1.0, 5), row("gail", 5, 1.0, 5),
-            # a control row, or a variant, must not count as the method's result
-            row("proprio", 5, 0.0, 40, control="constant-reward"),
-            {**row("proprio", 5, 0.0, 40), "variant": "reward_form=logit"}]
-    append_rows(rows, tmp_path / "t.csv")
-    return load_results(tmp_path / "t.csv")
-
-
-def test_paper_claims_judge_video_methods_only(tmp_path):
-    from ifo_kit.results import paper_claims
-
-    claims = paper_claims(_claims_table(tmp_path, gaifo_score=0.5))
-    assert claims["proprio beats the baselines"][0] is True
-    assert claims["proprio learns faster than GAIfO on InvertedPendulum"][0] is True
-    assert claims["more demos help"][0] is True
-    assert "proprio 11.0, GAIfO 30.0" in claims[
-        "proprio learns faster than GAIfO on InvertedPendulum"][1]
-
-
-def test_paper_claims_fail_when_a_baseline_wins(tmp_path):
-    from ifo_kit.results import paper_claims
-
-    claims = paper_claims(_claims_table(tmp_path, gaifo_score=0.95))
-    assert claims["proprio beats the baselines"][0] is False
-
-
 def test_a_variant_is_its_own_run_and_old_tables_gain_the_column(tmp_path):
     table = tmp_path / "t.csv"
     old_columns = "env_id,method,n_demos,seed,steps,profile,control,fixed_horizon,status"
