@@ -1,0 +1,118 @@
+"""The comparison figures: fixed colours per method, one legend, survival lines, hatches."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.colors import to_rgba  # noqa: E402
+
+from ifo_kit.domains import PAPER_DOMAINS  # noqa: E402
+from ifo_kit.methods import METHODS  # noqa: E402
+from ifo_kit.plotting import (METHOD_COLORS, ORACLE_HATCH, SURVIVAL_LABEL,  # noqa: E402
+                              learning_curve, plot_aggregate, plot_learning_speed,
+                              plot_score_by_demos)
+from synthetic_tables import make_table, run  # noqa: E402
+
+HOPPER, CHEETAH = "Hopper-v5", "HalfCheetah-v5"
+
+
+@pytest.fixture(autouse=True)
+def close_figures():
+    yield
+    plt.close("all")
+
+
+@pytest.fixture
+def table(tmp_path):
+    """Hopper: every method at 10 demos and a constant-reward control. HalfCheetah: only
+    proprio and the two oracles, so per-panel colour cycling would shift their colours."""
+    rows = []
+    for k, method in enumerate(METHODS):
+        rows += [run(HOPPER, method, 10, seed, 0.1 * k + 0.01 * seed) for seed in range(3)]
+    rows += [run(HOPPER, "proprio", 10, seed, 0.29, control="constant-reward", reach=1)
+             for seed in range(3)]
+    for method in ("proprio", "gail", "gaifo-state"):
+        rows += [run(CHEETAH, method, n, seed, 0.3) for n in (1, 10) for seed in range(3)]
+    return make_table(tmp_path, rows)
+
+
+def bars(ax):
+    return [patch for patch in ax.patches if patch.get_gid() in METHOD_COLORS]
+
+
+def test_each_method_keeps_its_colour_in_every_panel(table):
+    fig = plot_score_by_demos(table)
+    hopper, cheetah = fig.axes[:2]
+    assert {b.get_gid() for b in bars(hopper)} == set(METHODS)
+    assert {b.get_gid() for b in bars(cheetah)} == {"proprio", "gail", "gaifo-state"}
+    for ax in (hopper, cheetah):
+        for bar in bars(ax):
+            assert bar.get_facecolor() == to_rgba(METHOD_COLORS[bar.get_gid()]), bar.get_gid()
+            oracle = bar.get_gid() in ("gail", "gaifo-state")
+            assert (bar.get_hatch() == ORACLE_HATCH) == oracle
+    gail = [b for b in bars(cheetah) if b.get_gid() == "gail"]
+    assert len(gail) == 2 and gail[0].get_facecolor() == to_rgba("tab:purple")
+
+
+def test_one_shared_legend_names_each_method_once(table):
+    fig = plot_score_by_demos(table)
+    assert all(ax.get_legend() is None for ax in fig.axes)
+    (legend,) = fig.legends
+    labels = [t.get_text() for t in legend.get_texts()]
+    assert len(labels) == len(set(labels)) == len(METHODS) + 2  # + survival + expert
+    assert SURVIVAL_LABEL in labels and "GAIL (oracle: s, a)" in labels
+
+
+def test_survival_level_is_drawn_where_the_table_has_it(table):
+    fig = plot_score_by_demos(table)
+    hopper, cheetah = fig.axes[:2]
+    (line,) = [ln for ln in hopper.lines if ln.get_gid() == "survival-level"]
+    assert np.allclose(line.get_ydata(), 0.29)
+    assert not [ln for ln in cheetah.lines if ln.get_gid() == "survival-level"]
+
+
+def test_all_six_domains_get_a_panel(table):
+    fig = plot_score_by_demos(table, domains=PAPER_DOMAINS)
+    titles = [ax.get_title() for ax in fig.axes if ax.get_title()]
+    assert len(titles) == 6 and titles[3] == "Hopper-v5 (300k steps)"
+    empty = fig.axes[0]  # MountainCar: no runs in this table
+    assert not bars(empty) and "no runs" in [t.get_text() for t in empty.texts]
+
+
+def test_learning_speed_uses_the_fixed_colours_and_shows_the_control(table):
+    fig = plot_learning_speed(table, HOPPER, ("proprio", "gaifo"))
+    ax = fig.axes[0]
+    lines = {ln.get_label(): ln for ln in ax.lines}
+    assert to_rgba(lines["proprio (paper) (3 runs)"].get_color()) == to_rgba("tab:blue")
+    assert to_rgba(lines["GAIfO (3 runs)"].get_color()) == to_rgba("tab:orange")
+    (control,) = [ln for ln in ax.lines if ln.get_gid() == "survival-level"]
+    assert np.allclose(control.get_ydata(), 0.29)  # each control curve sits at 0.29
+
+
+def test_aggregate_figure_shows_runs_per_stratum(table, capsys):
+    fig, result = plot_aggregate(table, methods=("proprio", "gail", "gaifo-state"),
+                                 n_resamples=100)
+    assert result.domains == (HOPPER, CHEETAH) and result.runs_per_stratum == 3
+    texts = [t.get_text() for t in fig.axes[0].texts]
+    assert texts == ["n = 3 runs x 2 domains"] * 3
+    assert "3 runs per domain" in fig.axes[0].get_title()
+    with pytest.raises(ValueError, match="fewer than 3 runs"):
+        plot_aggregate(table.iloc[[0, 3, 6]], methods=("proprio",), n_resamples=10)
+
+
+def test_learning_curve_lines_bands_and_colours():
+    x = np.arange(5)
+    ax = learning_curve(x, {"gaifo": np.linspace(0, 1, 5), "mine": np.ones(3)}, "epoch",
+                        "loss", title="t", stderr={"gaifo": np.full(5, 0.1)},
+                        colors={"mine": "black"})
+    gaifo, mine = ax.lines
+    assert to_rgba(gaifo.get_color()) == to_rgba(METHOD_COLORS["gaifo"])
+    assert to_rgba(mine.get_color()) == to_rgba("black") and len(mine.get_xdata()) == 3
+    (band,) = ax.collections  # one shaded band, for the curve that has a stderr
+    vertices = band.get_paths()[0].vertices
+    assert vertices[:, 1].min() == pytest.approx(-0.1) and vertices[:, 1].max() == pytest.approx(1.1)
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["gaifo", "mine"]
+    assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_title()) == ("epoch", "loss", "t")
