@@ -297,7 +297,8 @@ def plot_learning_speed(table, env_id: str = "InvertedPendulum-v5",
     budget = f" ({steps / 1000:g}k steps)" if steps else ""
     ax.set(xlabel=x.replace("_", " "), ylabel="normalised return", title=env_id + budget)
     ax.axhline(1.0, **EXPERT_STYLE)
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
     return fig
 
 

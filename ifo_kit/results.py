@@ -36,7 +36,7 @@ import math
 import os
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 SHIPPED_TABLE = Path(__file__).parent / "results" / "comparison.csv"
@@ -461,26 +461,22 @@ def claim_learns_faster(table, env_id: str = "InvertedPendulum-v5",
     """
     table = published_runs(table)
     rows = table[table["env_id"] == env_id]
-    cells = (set(map(tuple, rows[rows["method"] == "proprio"][["steps", "n_demos"]].values))
-             & set(map(tuple, rows[rows["method"] == "gaifo"][["steps", "n_demos"]].values)))
-    reach = {}
-    for method in ("proprio", "gaifo"):
-        runs = rows[(rows["method"] == method)
-                    & rows[["steps", "n_demos"]].apply(tuple, axis=1).isin(cells)]
-        reach[method] = [first_reach(curve_of(row), threshold) for _, row in runs.iterrows()]
+    cell = rows["steps"].astype(str) + "/" + rows["n_demos"].astype(str)  # (budget, demos)
+    shared = set(cell[rows["method"] == "proprio"]) & set(cell[rows["method"] == "gaifo"])
     rule = f"held if proprio needs fewer iterations to {threshold:g} than GAIfO beyond the CI"
     claim = f"proprio learns faster than GAIfO on {env_id}"
-    if not cells:
+    if not shared:
         return ClaimVerdict(claim, UNDECIDED, (), rule)
+    reach = {method: [first_reach(curve_of(row), threshold) for _, row in
+                      rows[(rows["method"] == method) & cell.isin(shared)].iterrows()]
+             for method in ("proprio", "gaifo")}
     effect = compare_means([i for i, _ in reach["gaifo"]], [i for i, _ in reach["proprio"]],
                            f"{env_id}: iterations to {threshold:g}, GAIfO - proprio")
     censored = {m: sum(not ok for _, ok in reach[m]) for m in reach}
-    if (effect.outcome == WIN and censored["proprio"]) or (
-            effect.outcome == LOSS and censored["gaifo"]):
-        method = "proprio" if effect.outcome == WIN else "gaifo"
-        effect = Effect(effect.label, effect.effect, effect.ci_low, effect.ci_high,
-                        effect.n_a, effect.n_b, UNDECIDED,
-                        f"{censored[method]} {method} run(s) never reached {threshold:g}")
+    favoured = {WIN: "proprio", LOSS: "gaifo"}.get(effect.outcome)
+    if favoured and censored[favoured]:
+        effect = replace(effect, outcome=UNDECIDED, reason=f"{censored[favoured]} {favoured} "
+                         f"run(s) never reached {threshold:g}")
     return ClaimVerdict(claim, verdict_of([effect]), (effect,), rule)
 
 
@@ -588,8 +584,11 @@ def comparison_markdown(table) -> str:
     Args:
         table: a results table (``load_results``) or a ``comparison_table`` frame.
     """
-    frame = table if "margin" in table else comparison_table(table)
     from ifo_kit.methods import PRIVILEGED_METHODS
+
+    frame = table if "margin" in table else comparison_table(table)
+    if frame.empty:
+        return "No published runs.\n"
 
     sections = []
     for (env_id, steps), rows in frame.groupby(["env_id", "steps"], sort=False):
@@ -681,7 +680,7 @@ def aggregate(table, methods, n_demos: int | None = None, n_resamples: int = 200
     """
     rows = published_runs(table)
     rows = rows[rows["method"].isin(methods)]
-    methods = tuple(m for m in methods)
+    methods = tuple(methods)
     missing = [m for m in methods if m not in set(rows["method"])]
     if missing:
         raise ValueError(f"no published runs of {missing}: cannot compare {list(methods)}")

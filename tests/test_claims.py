@@ -136,7 +136,8 @@ def test_a_censored_run_never_decides_in_its_own_favour(tmp_path):
     rows = curves("proprio", (10, 11)) + [run(IP, "proprio", 10, 2, 0.5, reach=None, last=16)] \
         + curves("gaifo", (36, 38, 40))
     claim = paper_claims(make_table(tmp_path, rows))[FASTER]
-    assert claim.verdict == UNDECIDED and "1 proprio run(s) never reached" in claim.evidence[0].reason
+    assert claim.verdict == UNDECIDED
+    assert "1 proprio run(s) never reached" in claim.evidence[0].reason
 
 
 def test_learns_faster_undecidable_without_both_methods(tmp_path):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ifo_kit.results import (COMPARISON_COLUMNS, aggregate, bootstrap_ci, comparison_markdown,
-                             comparison_table, iqm)
+                             comparison_table, iqm, load_results)
 from synthetic_tables import make_table, run
 
 HOPPER, CHEETAH, IP = "Hopper-v5", "HalfCheetah-v5", "InvertedPendulum-v5"
@@ -52,6 +52,12 @@ def test_comparison_markdown_has_a_section_per_domain_and_budget(hopper_table):
     assert "**Hopper-v5**, 1,000,000 env steps. Survival level: not measured" in text
     assert "| proprio | 10 | 1 | 0.900 | n/a |" in text
     assert comparison_markdown(comparison_table(hopper_table)) == text
+
+
+def test_an_empty_table_has_an_empty_comparison(tmp_path):
+    empty = load_results(tmp_path / "missing.csv")
+    assert comparison_table(empty).empty
+    assert comparison_markdown(empty) == "No published runs.\n"
 
 
 # --- the aggregate ---------------------------------------------------------------------

@@ -113,6 +113,6 @@ def test_learning_curve_lines_bands_and_colours():
     assert to_rgba(mine.get_color()) == to_rgba("black") and len(mine.get_xdata()) == 3
     (band,) = ax.collections  # one shaded band, for the curve that has a stderr
     vertices = band.get_paths()[0].vertices
-    assert vertices[:, 1].min() == pytest.approx(-0.1) and vertices[:, 1].max() == pytest.approx(1.1)
+    assert (vertices[:, 1].min(), vertices[:, 1].max()) == pytest.approx((-0.1, 1.1))
     assert [t.get_text() for t in ax.get_legend().get_texts()] == ["gaifo", "mine"]
     assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_title()) == ("epoch", "loss", "t")
