@@ -229,8 +229,6 @@ def mean_and_stderr(values) -> tuple[float, float, int]:
 
 def _t_two_sided_coverage(t: float, df: int) -> float:
     """P(|T| <= t) for Student's t with integer ``df`` (Abramowitz & Stegun 26.7.3-4)."""
-    import math
-
     theta = math.atan(t / math.sqrt(df))
     sin, cos2 = math.sin(theta), math.cos(theta) ** 2
     if df % 2 == 1:  # odd: 2/pi (theta + sin cos (1 + 2/3 cos^2 + 2*4/(3*5) cos^4 + ...))
