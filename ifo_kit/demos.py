@@ -70,11 +70,14 @@ class VideoDemos:
         env_id: the domain.
         videos: per episode, (k T + 1, 64, 64) uint8 frames o_0 .. o_{kT}.
         frames_per_step: k, frames rendered per control step (``envs.RenderSubsteps``).
+        expert: the fingerprint of the expert filmed (``Expert.fingerprint``; "" when
+            unknown): provenance for the results table, not data a method learns from.
     """
 
     env_id: str
     videos: list[np.ndarray]
     frames_per_step: int = 1
+    expert: str = ""
 
     @property
     def n_episodes(self) -> int:
@@ -121,7 +124,8 @@ class DemoSet:
         return [(len(v) - 1) // self.frames_per_step for v in self.videos]
 
     def video_only(self) -> VideoDemos:
-        return VideoDemos(self.env_id, list(self.videos), self.frames_per_step)
+        return VideoDemos(self.env_id, list(self.videos), self.frames_per_step,
+                          str(self.meta.get("expert", "")))
 
     def subset(self, n_episodes: int) -> DemoSet:
         """The first ``n_episodes`` episodes."""
@@ -355,6 +359,9 @@ def record_demos(expert, env_id: str, n_episodes: int, seed: int = 0,
         actions.append(np.stack(ep_actions))
         returns.append(total)
     meta = {}
+    fingerprint = getattr(expert, "fingerprint", None)
+    if isinstance(fingerprint, str):  # which expert made these demos (provenance)
+        meta["expert"] = fingerprint
     if camera is not None:  # as JSON data, the way the file stores it
         meta["camera"] = json.loads(json.dumps(dataclasses.asdict(env.get_wrapper_attr("camera"))))
     env.close()

@@ -97,6 +97,22 @@ class Expert:
         return cls(model.policy, mean, var, float(clip_obs), float(epsilon), meta, data,
                    observation)
 
+    @property
+    def fingerprint(self) -> str:
+        """12 hex digits of a SHA-256 over the policy's parameters and the normalisation
+        statistics: which expert made a set of demos, recorded in the demo file and in
+        every result row, so rows of a replaced expert are never mixed with new ones."""
+        import hashlib
+
+        digest = hashlib.sha256()
+        for name, tensor in sorted(self.policy.state_dict().items()):
+            digest.update(name.encode())
+            digest.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+        for stats in (self.obs_mean, self.obs_var):
+            if stats is not None:
+                digest.update(np.ascontiguousarray(stats, dtype=np.float64).tobytes())
+        return digest.hexdigest()[:12]
+
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         """VecNormalize's transform: clip((obs - mean) / sqrt(var + eps), +-clip);
         the identity for policies trained without normalisation (pixels)."""
