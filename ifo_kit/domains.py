@@ -18,6 +18,9 @@ from typing import Any
 
 PROFILES = ("quick", "full", "paper")
 
+#: how an episode can end before its time limit (``DomainSpec.episode_end``)
+EPISODE_ENDS = ("failure", "goal", "time_limit")
+
 
 @dataclasses.dataclass(frozen=True)
 class CameraSpec:
@@ -57,6 +60,11 @@ class DomainSpec:
             expert's (``ppo``); e.g. longer rollouts so each discriminator update sees
             more of the imitator's video.
         expert_seed: the seed of the shipped expert.
+        episode_end: how an episode ends before the time limit, one of
+            :data:`EPISODE_ENDS`: ``"failure"`` (the agent falls: a longer episode is a
+            better one), ``"goal"`` (the agent reaches the goal: a shorter episode is a
+            better one), ``"time_limit"`` (never early). Sets the sign of the
+            constant-reward control (``rewards.constant_reward_sign``).
     """
 
     env_id: str
@@ -72,6 +80,12 @@ class DomainSpec:
     fixed_horizon_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
     imitation_ppo: dict[str, Any] = dataclasses.field(default_factory=dict)
     expert_seed: int = 0
+    episode_end: str = "time_limit"
+
+    def __post_init__(self):
+        if self.episode_end not in EPISODE_ENDS:
+            raise ValueError(f"episode_end must be one of {EPISODE_ENDS}, got "
+                             f"{self.episode_end!r}")
 
     def steps(self, kind: str, profile: str) -> int:
         """Env steps for ``kind`` in {"expert", "imitation"} under ``profile``."""
@@ -94,6 +108,7 @@ DOMAINS: dict[str, DomainSpec] = {
         expert_steps={"quick": 20_000, "full": 20_000, "paper": 20_000},
         imitation_steps={"quick": 20_000, "full": 200_000, "paper": 200_000},
         expert_seed=1,  # seed 0 never reached the goal in 20k steps (return -0.02)
+        episode_end="goal",  # the car reaches the flag
     ),
     "InvertedPendulum-v5": DomainSpec(
         env_id="InvertedPendulum-v5",
@@ -107,6 +122,7 @@ DOMAINS: dict[str, DomainSpec] = {
         imitation_ppo={"n_steps": 512},
         expert_steps={"quick": 50_000, "full": 150_000, "paper": 150_000},
         imitation_steps={"quick": 60_000, "full": 100_000, "paper": 200_000},
+        episode_end="failure",  # the pole falls
     ),
     "InvertedDoublePendulum-v5": DomainSpec(
         env_id="InvertedDoublePendulum-v5",
@@ -120,6 +136,7 @@ DOMAINS: dict[str, DomainSpec] = {
         imitation_ppo={"n_steps": 512},
         # 1M steps left some episodes falling early (8596 +- 2478); 1.5M is shipped.
         expert_steps={"quick": 50_000, "full": 1_500_000, "paper": 1_500_000},
+        episode_end="failure",  # the poles fall
     ),
     "Hopper-v5": DomainSpec(
         env_id="Hopper-v5",
@@ -135,6 +152,7 @@ DOMAINS: dict[str, DomainSpec] = {
         # Stopped at 1.2M steps, its checkpoint at that step is the shipped expert.
         expert_steps={"quick": 50_000, "full": 1_200_000, "paper": 1_200_000},
         fixed_horizon_kwargs={"terminate_when_unhealthy": False},
+        episode_end="failure",  # unhealthy: it falls
     ),
     "Walker2d-v5": DomainSpec(
         env_id="Walker2d-v5",
@@ -148,6 +166,7 @@ DOMAINS: dict[str, DomainSpec] = {
                  max_grad_norm=0.5, vf_coef=0.5),
         expert_steps={"quick": 50_000, "full": 3_000_000, "paper": 3_000_000},
         fixed_horizon_kwargs={"terminate_when_unhealthy": False},
+        episode_end="failure",  # unhealthy: it falls
     ),
     "HalfCheetah-v5": DomainSpec(
         env_id="HalfCheetah-v5",
@@ -156,6 +175,7 @@ DOMAINS: dict[str, DomainSpec] = {
                  ent_coef=0.000401762, clip_range=0.1, n_epochs=20, gae_lambda=0.92,
                  max_grad_norm=0.8, vf_coef=0.58096),
         policy_kwargs=_LOCOMOTION_POLICY,
+        episode_end="time_limit",  # no termination: always 1000 steps
     ),
 }
 
@@ -177,7 +197,8 @@ def current_profile(default: str = "quick") -> str:
 
 def default_spec(env_id: str) -> DomainSpec:
     """Sensible settings for a gymnasium id outside the table: SB3 PPO defaults, a
-    tracking side camera on body 1, 1M expert steps."""
+    tracking side camera on body 1, 1M expert steps, episodes that end at the time limit
+    only (set ``episode_end`` for a domain that ends on failure or at a goal)."""
     return DomainSpec(env_id=env_id, camera=CameraSpec(track_body=1, distance=3.0))
 
 

@@ -17,129 +17,20 @@ timings (seconds: learn, curve_eval, disc_update, disc_reward).
 
 from __future__ import annotations
 
-import json
 import os
-import random
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import numpy as np
-
-from ifo_kit.discriminator import DiscriminatorConfig
 from ifo_kit.domains import get_spec
 
-CONTROLS = (None, "random-video", "constant-reward")
+# Configs, records and RNG helpers live in ``ifo_kit.runs`` (which the methods import);
+# they are re-exported here so that ``from ifo_kit.imitation import ...`` keeps working.
+from ifo_kit.runs import (CONTROLS, ImitationConfig, atomic_write_json,  # noqa: F401
+                          config_dict, result_record, rng_state, safe_score, set_rng_state)
 
 
-@dataclass
-class ImitationConfig:
-    """Everything that defines an imitation run besides the demos.
-
-    Attributes:
-        env_id: domain.
-        method: one of ``ifo_kit.methods.METHODS``; "proprio" is the paper's method.
-        steps: env steps of imitation.
-        seed: seeds PPO, D, the envs, torch, numpy and Python's ``random``.
-        disc: the discriminator's architecture and schedule.
-        ppo_overrides: keyword arguments over the domain table's imitation PPO settings.
-        scale_rewards: divide learned rewards by a running std of their discounted return.
-        fixed_horizon: remove early termination (e.g. ``terminate_when_unhealthy=False``),
-            so survival cannot be rewarded by itself.
-        control: None (the method), "random-video" (D compares against a random policy's
-            video instead of the expert's) or "constant-reward" (reward 1 per step, no D).
-            Both controls measure how much a domain rewards mere survival.
-        eval_episodes: deterministic evaluation episodes at the end.
-        curve_episodes: deterministic episodes per learning-curve point.
-        curve_points: about how many learning-curve points per run.
-        method_options: settings of one method only (e.g. TCN's embedding steps, BCO's
-            alpha); each method documents its own keys.
-        stop_at_normalized_return: end training at the first learning-curve point at or
-            above this normalised return (``None`` = run all ``steps``); for measuring
-            steps-to-threshold cheaply.
-        render_substeps: frames rendered per control step, so D's four-frame stack spans
-            less motion (``envs.RenderSubsteps``; the paper's proposed lever for
-            HalfCheetah). The demos must be recorded with the same value. 1 = the paper.
-    """
-
-    env_id: str
-    method: str = "proprio"
-    steps: int = 60_000
-    seed: int = 0
-    disc: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
-    ppo_overrides: dict = field(default_factory=dict)
-    scale_rewards: bool = True
-    fixed_horizon: bool = False
-    control: str | None = None
-    eval_episodes: int = 20
-    curve_episodes: int = 3
-    curve_points: int = 20
-    stop_at_normalized_return: float | None = None
-    method_options: dict = field(default_factory=dict)
-    render_substeps: int = 1
-
-
-def _rng_state() -> dict:
-    import torch
-
-    return {"python": random.getstate(), "numpy": np.random.get_state(),
-            "torch": torch.get_rng_state()}
-
-
-def _set_rng_state(state: dict) -> None:
-    import torch
-
-    random.setstate(state["python"])
-    np.random.set_state(state["numpy"])
-    torch.set_rng_state(state["torch"])
-
-
-def _atomic_torch_save(obj, path: Path) -> None:
-    import torch
-
-    tmp = path.with_name(f".{path.name}.tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-
-
-def _atomic_json(obj, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(obj, indent=2) + "\n")
-    os.replace(tmp, path)
-
-
-def _config_dict_of(config: ImitationConfig) -> dict:
-    """The config as plain JSON data."""
-    return json.loads(json.dumps(asdict(config), default=str))
-
-
-def safe_score(env_id: str, returns):
-    """Normalised score, or NaN for a domain without reference returns (the raw return is
-    still in the record)."""
-    from ifo_kit.evaluation import normalized_score
-
-    try:
-        return normalized_score(env_id, returns)
-    except KeyError:
-        return np.full(np.shape(returns), np.nan) if np.ndim(returns) else float("nan")
-
-
-def result_record(config: ImitationConfig, n_demos: int, profile: str, evaluation,
-                  env_steps: int, iterations: int, wall_seconds: float,
-                  learning_curve: list, **extra) -> dict:
-    """The ``result.json`` record every method writes (schema in this module's docstring)."""
-    scores = np.asarray(safe_score(config.env_id, evaluation.returns))
-    return {
-        "env_id": config.env_id, "method": config.method, "n_demos": n_demos,
-        "seed": config.seed, "profile": profile, "control": config.control,
-        "fixed_horizon": config.fixed_horizon,
-        "normalized_score": float(scores.mean()),
-        "normalized_score_stderr": float(scores.std(ddof=1) / np.sqrt(len(scores)))
-        if len(scores) > 1 else 0.0,
-        "return_mean": evaluation.mean, "return_stderr": evaluation.stderr,
-        "eval_episodes": evaluation.n_episodes, "env_steps": int(env_steps),
-        "iterations": iterations, "wall_seconds": round(wall_seconds, 1),
-        "learning_curve": learning_curve, "config": _config_dict_of(config), **extra,
-    }
+def _atomic_json(obj, path) -> None:
+    """Deprecated spelling of ``runs.atomic_write_json(path, obj)``."""
+    atomic_write_json(path, obj)
 
 
 def _video_demos(demos, env_id: str):

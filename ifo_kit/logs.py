@@ -1,15 +1,77 @@
-"""Run logs that survive a resume.
+"""Run logs that survive a resume and a ``kill -9``.
 
-SB3's CSV logger truncates ``progress.csv`` when it opens it, so a resumed run would lose
-the rows written before the interrupt. :func:`resumable_csv_logger` keeps them: it reads
-the old rows before the logger opens the file and puts them back in front of the new ones
-when the run ends.
+Imitation runs: :class:`IterationLog`
+-------------------------------------
+SB3's CSV logger truncates ``progress.csv`` when it opens it and writes a row *before* the
+iteration's PPO update and checkpoint, so a killed and resumed run would lose earlier rows
+or repeat one. :class:`IterationLog` is an SB3 output format that keeps the rows in
+memory; the checkpoint stores them, and ``progress.csv`` is rewritten atomically from the
+checkpointed rows after every checkpoint. The file therefore always holds exactly one row
+per checkpointed iteration: a run killed at any moment and resumed neither loses nor
+repeats a row (the row of an iteration the kill interrupted is written again, once, when
+that iteration is rerun).
+
+Expert training: :func:`resumable_csv_logger`
+--------------------------------------------
+Keeps the rows of an earlier session of an expert's training by putting them back in
+front of the new ones when the session ends (not kill-safe; expert training is not
+resumed from a checkpoint).
 """
 
 from __future__ import annotations
 
+import csv
+import io
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
+
+from stable_baselines3.common.logger import KVWriter, filter_excluded_keys
+
+from ifo_kit.runs import atomic_write_text
+
+PROGRESS_CSV = "progress.csv"
+
+
+class IterationLog(KVWriter):
+    """SB3 output format: one row (``{key: value}``) per logger dump, kept in memory.
+
+    Args:
+        rows: rows of earlier sessions (from a checkpoint), kept in front of the new ones.
+    """
+
+    def __init__(self, rows: list[dict[str, Any]] | None = None):
+        self.rows: list[dict[str, Any]] = [dict(row) for row in rows or []]
+
+    def write(self, key_values: dict[str, Any], key_excluded: dict, step: int = 0) -> None:
+        row = filter_excluded_keys(key_values, key_excluded, "csv")
+        self.rows.append({key: _scalar(value) for key, value in row.items()})
+
+    def close(self) -> None:
+        pass
+
+    def save_csv(self, path: str | Path) -> Path:
+        """Write all rows to ``path`` atomically; columns in order of first appearance,
+        an empty cell where a row lacks a column."""
+        columns = list(dict.fromkeys(key for row in self.rows for key in row))
+        text = io.StringIO()
+        writer = csv.DictWriter(text, fieldnames=columns, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(self.rows)
+        return atomic_write_text(path, text.getvalue())
+
+
+def _scalar(value):
+    """numpy scalars -> Python numbers (plain data for a checkpoint)."""
+    return value.item() if hasattr(value, "item") and getattr(value, "ndim", 1) == 0 else value
+
+
+def iteration_logger(log_dir: str | Path, log: IterationLog):
+    """An SB3 Logger writing ``log`` (the CSV rows) and TensorBoard events in ``log_dir``."""
+    from stable_baselines3.common.logger import Logger, make_output_format
+
+    Path(log_dir).mkdir(parents=True, exist_ok=True)
+    return Logger(str(log_dir), [log, make_output_format("tensorboard", str(log_dir))])
 
 
 def _read(path: Path):
@@ -30,7 +92,7 @@ def resumable_csv_logger(model, log_dir, formats=("csv",)):
     import pandas as pd
     from stable_baselines3.common.logger import configure
 
-    path = Path(log_dir) / "progress.csv"
+    path = Path(log_dir) / PROGRESS_CSV
     previous = _read(path)
     model.set_logger(configure(str(log_dir), list(formats)))
     try:

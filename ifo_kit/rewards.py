@@ -1,17 +1,266 @@
-"""Plumbing that keeps the true reward away from the learner and rescales learned rewards.
+"""Every reward model of the kit's adversarial loop, and the plumbing around them.
 
-``HideTrueReward`` is a VecEnvWrapper that moves the env's reward into
-``info["true_reward"]`` and hands the learner 0: an imitator is relabelled with the
-discriminator's reward at the end of each rollout, and this guarantees that a bug in the
-relabelling cannot silently leave the true reward in place. Monitor (inside the VecEnv)
-still logs true episode returns for evaluation curves.
+A reward model is what Algorithm 1 calls D_phi: it is updated on each rollout (line 6)
+and then pays every transition of that rollout (the reward of line 7). They all follow
+:class:`RewardModel`:
+
+=====================  ==========================  ========================================
+model                  reads ``info`` keys          reward per transition
+=====================  ==========================  ========================================
+DiscriminatorReward    frame_stack, frame_index     -log D(o_{t-2}:o_{t+1})  (the paper)
+ConstantReward         frame_stack, frame_index     +1 or -1 (the survival control)
+TransitionReward       state, action / next_state   -log D(s_t, a_t) or -log D(s_t, s_{t+1})
+methods.tcn.TCNReward  frame_stack, frame_index     -||f(o_{t+1}) - f(o^demo_{t+1})||^2
+=====================  ==========================  ========================================
+
+A method that needs another reward passes a factory ``(reference demos, config) ->
+RewardModel`` to the loop (``methods.proprio.run_adversarial``).
+
+Plumbing: :class:`HideTrueReward` moves the env's reward into ``info["true_reward"]`` and
+hands the learner 0, so a bug in the relabelling cannot silently leave the true reward in
+place (Monitor, inside the VecEnv, still logs true episode returns);
+:class:`ReturnScaler` rescales learned rewards as VecNormalize's ``norm_reward`` would.
 """
 
 from __future__ import annotations
 
+from typing import Protocol, runtime_checkable
+
 import numpy as np
+import torch
+import torch.nn as nn
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
+from ifo_kit.discriminator import DiscriminatorTrainer, discriminator_loss, reward_from_logits
+from ifo_kit.domains import get_spec
+
+#: what the video reward models read: the (4, 64, 64) uint8 frame stack of transition t
+#: and its frame index t+1 in the episode (int)
+VIDEO_KEYS = ("frame_stack", "frame_index")
+
+
+@runtime_checkable
+class RewardModel(Protocol):
+    """What the relabelling callback needs of a reward model.
+
+    A ``batch`` maps each of ``info_keys`` to an (N, ...) array, one row per transition of
+    the latest rollout (N = n_steps * n_envs), e.g. ``batch["frame_stack"]``: (N, 4, 64,
+    64) uint8 and ``batch["frame_index"]``: (N,) int.
+    """
+
+    #: the ``info`` entries the env must provide each step (they also decide whether the
+    #: env renders: only a model that reads ``frame_stack`` makes it render)
+    info_keys: tuple[str, ...]
+
+    def update(self, batch: dict[str, np.ndarray]) -> dict[str, float]:
+        """Train on the imitator's latest rollout; returns statistics to log (e.g.
+        ``{"loss": 1.38, "acc_expert": 0.5, ...}``, logged as ``disc/<key>``)."""
+
+    def reward(self, batch: dict[str, np.ndarray]) -> np.ndarray:
+        """(N,) float32 reward of every transition of ``batch`` (after the update)."""
+
+    def state_dict(self) -> dict:
+        """Tensors and plain data to checkpoint (numpy arrays are converted on save)."""
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore what :meth:`state_dict` returned (arrays may come back as tensors)."""
+
+
+# ------------------------------------------------------------------- the paper's reward
+
+class DiscriminatorReward:
+    """The paper's reward model: retrain the video D on every rollout, reward -log D.
+
+    Args:
+        trainer: the discriminator and its schedule (``discriminator.DiscriminatorTrainer``).
+    """
+
+    info_keys = VIDEO_KEYS
+
+    def __init__(self, trainer: DiscriminatorTrainer):
+        self.trainer = trainer
+
+    def update(self, batch) -> dict:
+        """Algorithm 1, line 6: gradient steps on the imitator's stacks vs the expert's."""
+        return self.trainer.update(batch["frame_stack"])
+
+    def reward(self, batch) -> np.ndarray:
+        """(N,) float32 ``-log D(x_t)`` (or ``-logit`` under ``reward_form="logit"``)."""
+        return self.trainer.model.reward(batch["frame_stack"])
+
+    def state_dict(self) -> dict:
+        return self.trainer.state_dict()
+
+    def load_state_dict(self, state: dict) -> None:
+        replay = state.get("replay")
+        self.trainer.load_state_dict(
+            {**state, "replay": None if replay is None else np.asarray(replay)})
+
+
+# ------------------------------------------------------------- the constant-reward control
+
+#: Sign of the constant-reward control per ``DomainSpec.episode_end``. The control pays
+#: the same for every step, so all it can teach is how long to make an episode: +1 where
+#: episodes end on failure pays for surviving (the survival bias that control measures;
+#: harmless where episodes only end at the time limit), -1 where they end at a goal pays
+#: for arriving soon (+1 there would pay for never arriving).
+CONSTANT_REWARD_SIGN = {"failure": +1.0, "time_limit": +1.0, "goal": -1.0}
+
+
+def constant_reward_sign(env_id: str) -> float:
+    """+1.0 or -1.0: the constant-reward control's reward per step on ``env_id``."""
+    return CONSTANT_REWARD_SIGN[get_spec(env_id).episode_end]
+
+
+class ConstantReward:
+    """Survival-bias control: the same reward for every transition, nothing learned.
+
+    Args:
+        value: the reward per step (see :data:`CONSTANT_REWARD_SIGN`).
+    """
+
+    info_keys = VIDEO_KEYS  # the same env as the method's, renders included
+
+    def __init__(self, value: float = 1.0):
+        self.value = float(value)
+
+    def update(self, batch) -> dict:
+        return {}
+
+    def reward(self, batch) -> np.ndarray:
+        return np.full(len(batch["frame_index"]), self.value, np.float32)
+
+    def state_dict(self) -> dict:
+        return {"value": self.value}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.value = float(state.get("value", self.value))
+
+
+# ------------------------------------------- the oracles' reward: D over privileged data
+
+#: what D reads for each oracle method, as ``info`` keys of :class:`envs.ProprioTransition`
+FEATURES = {"gail": ("state", "action"), "gaifo-state": ("state", "next_state")}
+
+#: floor of a feature's standard deviation, so a constant feature cannot blow up
+MIN_STD = 1e-3
+
+
+def expert_features(demos, kind: str) -> np.ndarray:
+    """The expert's D inputs, (sum T_i, feature_dim) float32.
+
+    Args:
+        demos: a DemoSet; its ``privileged`` states (T + 1, obs_dim) and actions
+            (T, act_dim) per episode.
+        kind: "gail" -> [s_t, a_t]; "gaifo-state" -> [s_t, s_{t+1}].
+    """
+    if kind not in FEATURES:
+        raise ValueError(f"unknown oracle {kind!r}; choose one of {tuple(FEATURES)}")
+    privileged = getattr(demos, "privileged", None)
+    if privileged is None:
+        raise TypeError(f"{kind} reads the expert's proprioceptive data: pass a DemoSet "
+                        "(e.g. from record_demos or load_demos), not video only")
+    rows = []
+    for states, actions in zip(privileged.states, privileged.actions):
+        parts = {"state": states[:-1], "next_state": states[1:], "action": actions}
+        rows.append(np.concatenate([parts[key] for key in FEATURES[kind]], axis=1))
+    return np.concatenate(rows).astype(np.float32)
+
+
+def imitator_features(batch: dict, kind: str) -> np.ndarray:
+    """The imitator's D inputs from a rollout batch, (N, feature_dim) float32."""
+    return np.concatenate([np.asarray(batch[key]).reshape(len(batch[key]), -1)
+                           for key in FEATURES[kind]], axis=1).astype(np.float32)
+
+
+class FeatureDiscriminator(nn.Module):
+    """MLP: (B, feature_dim) float -> (B,) logits, high = imitator.
+
+    Inputs are standardised with the expert's feature mean and std (fixed buffers,
+    saved with the weights), so one learning rate suits every domain.
+    """
+
+    def __init__(self, mean: np.ndarray, std: np.ndarray, hidden: int = 256):
+        super().__init__()
+        self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32))
+        self.register_buffer("std", torch.as_tensor(np.maximum(std, MIN_STD),
+                                                    dtype=torch.float32))
+        self.net = nn.Sequential(nn.Linear(len(mean), hidden), nn.Tanh(),
+                                 nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, 1))
+
+    def forward(self, features) -> torch.Tensor:
+        x = torch.as_tensor(features, dtype=torch.float32)
+        return self.net((x - self.mean) / self.std).squeeze(-1)
+
+
+class TransitionReward:
+    """Reward model of the oracle baselines (see the module docstring).
+
+    Args:
+        demos: DemoSet of the expert (its privileged states and actions are read).
+        config: the run's ImitationConfig; ``config.disc`` gives the schedule. The video
+            D's options (spectral norm, gradient penalty, random shift, replay) are not
+            implemented here and are refused rather than silently ignored.
+        kind: "gail" or "gaifo-state".
+    """
+
+    def __init__(self, demos, config, kind: str):
+        disc = config.disc
+        unsupported = [name for name in ("spectral_norm", "gradient_penalty", "random_shift",
+                                         "replay_size") if getattr(disc, name)]
+        if unsupported:
+            raise ValueError(f"{kind}: discriminator options {unsupported} apply to the "
+                             "video discriminator only")
+        self.kind, self.disc = kind, disc
+        self.info_keys = FEATURES[kind]
+        self.expert = torch.from_numpy(expert_features(demos, kind))
+        torch.manual_seed(config.seed)
+        self.model = FeatureDiscriminator(self.expert.mean(0).numpy(),
+                                          self.expert.std(0).numpy(), disc.hidden)
+        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=disc.learning_rate)
+        self.rng = np.random.default_rng(config.seed)
+
+    def update(self, batch: dict) -> dict:
+        """Gradient steps on the latest rollout's transitions against the expert's;
+        returns mean ``loss``, ``acc_expert`` (D < 0.5), ``acc_imitator`` (D > 0.5)."""
+        imitator = torch.from_numpy(imitator_features(batch, self.kind))
+        b = self.disc.batch_size
+        steps = self.disc.gradient_steps(len(imitator))
+        totals = np.zeros(3)
+        self.model.train()
+        for _ in range(steps):
+            logits_e = self.model(self.expert[self.rng.integers(len(self.expert), size=b)])
+            logits_i = self.model(imitator[self.rng.integers(len(imitator), size=b)])
+            loss = discriminator_loss(logits_e, logits_i)
+            if not torch.isfinite(loss):
+                raise FloatingPointError(f"{self.kind} discriminator loss became {loss.item()}")
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            self.optimizer.step()
+            totals += [loss.item(), (logits_e < 0).float().mean().item(),
+                       (logits_i > 0).float().mean().item()]
+        self.model.eval()
+        loss, acc_expert, acc_imitator = totals / steps
+        return {"loss": loss, "acc_expert": acc_expert, "acc_imitator": acc_imitator}
+
+    @torch.no_grad()
+    def reward(self, batch: dict) -> np.ndarray:
+        """r = -log D(x) = softplus(-logit), (N,) float32, always > 0 (or -logit under
+        ``reward_form="logit"``)."""
+        logits = self.model(imitator_features(batch, self.kind))
+        return reward_from_logits(logits, self.disc.reward_form).numpy()
+
+    def state_dict(self) -> dict:
+        return {"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
+                "rng": self.rng.bit_generator.state}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.model.load_state_dict(state["model"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.rng.bit_generator.state = state["rng"]
+
+
+# ------------------------------------------------------------------------------ plumbing
 
 class HideTrueReward(VecEnvWrapper):
     """Reward seen by the learner = 0; the true reward is in ``info["true_reward"]``."""
@@ -69,5 +318,6 @@ class ReturnScaler:
                 "var": self.var}
 
     def load_state_dict(self, state: dict) -> None:
-        self.returns, self.count = state["returns"], state["count"]
-        self.mean, self.var = state["mean"], state["var"]
+        # a checkpoint hands the arrays back as tensors and the floats as Python floats
+        self.returns = np.array(state["returns"], dtype=np.float64)
+        self.count, self.mean, self.var = state["count"], state["mean"], state["var"]

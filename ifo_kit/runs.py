@@ -1,7 +1,23 @@
-"""Plumbing every layer imports and that imports no method: atomic file writes.
+"""Plumbing every layer imports and that imports no method: the run config, the result
+record, RNG state, checkpoints and atomic file writes.
 
-(Run configs, result records and RNG helpers move here too, so that ``imitation`` and
-``methods`` never import each other.)
+``ifo_kit.imitation`` (the entry point) and ``ifo_kit.methods`` (the algorithms) both
+import this module and never each other.
+
+Run identity
+------------
+A run folder belongs to one run: :func:`run_identity` (the whole config, the number of
+demos and a digest of the demo video) is stored in its checkpoint, and
+:func:`check_same_run` refuses to resume a checkpoint whose identity differs. Only
+``steps`` may grow (a longer budget continues the run) and the evaluation-only settings in
+:data:`EVALUATION_ONLY` may differ.
+
+Checkpoints
+-----------
+:func:`save_checkpoint` stores tensors and plain Python data only (:func:`plain_data`
+converts numpy arrays and scalars), so :func:`load_checkpoint` reads them with
+``torch.load(weights_only=True)``, which never runs pickled code. A file that cannot be
+read is reported in one line with its path and what to do.
 
 Atomic writes
 -------------
@@ -14,10 +30,17 @@ temporary file behind; the next save of the same target removes it.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import random
 from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
+
+import numpy as np
+
+from ifo_kit.discriminator import DiscriminatorConfig
 
 _TMP_SUFFIX = ".tmp"
 
@@ -89,3 +112,240 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
 def atomic_write_json(path: str | os.PathLike, obj) -> Path:
     """:func:`atomic_write` of ``obj`` as indented JSON with a final newline."""
     return atomic_write_text(path, json.dumps(obj, indent=2) + "\n")
+
+
+# --------------------------------------------------------------------------- run config
+
+#: ``ImitationConfig.control`` values: None (the method) and the two survival controls
+CONTROLS = (None, "random-video", "constant-reward")
+
+
+@dataclass
+class ImitationConfig:
+    """Everything that defines an imitation run besides the demos.
+
+    Attributes:
+        env_id: domain.
+        method: one of ``ifo_kit.methods.METHODS``; "proprio" is the paper's method.
+        steps: env steps of imitation.
+        seed: seeds PPO, D, the envs, torch, numpy and Python's ``random``.
+        disc: the discriminator's architecture and schedule.
+        ppo_overrides: keyword arguments over the domain table's imitation PPO settings.
+        scale_rewards: divide learned rewards by a running std of their discounted return.
+        fixed_horizon: remove early termination (e.g. ``terminate_when_unhealthy=False``),
+            so survival cannot be rewarded by itself.
+        control: None (the method), "random-video" (D compares against a random policy's
+            video instead of the expert's) or "constant-reward" (a constant reward per
+            step, no D; its sign is ``rewards.constant_reward_sign`` of the domain).
+            Both controls measure how much a domain rewards mere survival.
+        eval_episodes: deterministic evaluation episodes at the end.
+        curve_episodes: deterministic episodes per learning-curve point.
+        curve_points: about how many learning-curve points per run.
+        method_options: settings of one method only (e.g. TCN's embedding steps, BCO's
+            alpha); each method documents its own keys.
+        stop_at_normalized_return: end training at the first learning-curve point at or
+            above this normalised return (``None`` = run all ``steps``); for measuring
+            steps-to-threshold cheaply.
+        render_substeps: frames rendered per control step, so D's four-frame stack spans
+            less motion (``envs.RenderSubsteps``; the paper's proposed lever for
+            HalfCheetah). The demos must be recorded with the same value. 1 = the paper.
+    """
+
+    env_id: str
+    method: str = "proprio"
+    steps: int = 60_000
+    seed: int = 0
+    disc: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
+    ppo_overrides: dict = field(default_factory=dict)
+    scale_rewards: bool = True
+    fixed_horizon: bool = False
+    control: str | None = None
+    eval_episodes: int = 20
+    curve_episodes: int = 3
+    curve_points: int = 20
+    stop_at_normalized_return: float | None = None
+    method_options: dict = field(default_factory=dict)
+    render_substeps: int = 1
+
+
+def config_dict(config: ImitationConfig) -> dict:
+    """The config as plain JSON data (nested dataclasses become dicts)."""
+    return json.loads(json.dumps(asdict(config), default=str))
+
+
+# ------------------------------------------------------------------------ result record
+
+def safe_score(env_id: str, returns):
+    """Normalised score, or NaN for a domain without reference returns (the raw return is
+    still in the record)."""
+    from ifo_kit.evaluation import normalized_score
+
+    try:
+        return normalized_score(env_id, returns)
+    except KeyError:
+        return np.full(np.shape(returns), np.nan) if np.ndim(returns) else float("nan")
+
+
+def result_record(config: ImitationConfig, n_demos: int, profile: str, evaluation,
+                  env_steps: int, iterations: int, wall_seconds: float,
+                  learning_curve: list, **extra) -> dict:
+    """The ``result.json`` record every method writes (schema in ``ifo_kit.imitation``)."""
+    scores = np.asarray(safe_score(config.env_id, evaluation.returns))
+    return {
+        "env_id": config.env_id, "method": config.method, "n_demos": n_demos,
+        "seed": config.seed, "profile": profile, "control": config.control,
+        "fixed_horizon": config.fixed_horizon,
+        "normalized_score": float(scores.mean()),
+        "normalized_score_stderr": float(scores.std(ddof=1) / np.sqrt(len(scores)))
+        if len(scores) > 1 else 0.0,
+        "return_mean": evaluation.mean, "return_stderr": evaluation.stderr,
+        "eval_episodes": evaluation.n_episodes, "env_steps": int(env_steps),
+        "iterations": iterations, "wall_seconds": round(wall_seconds, 1),
+        "learning_curve": learning_curve, "config": config_dict(config), **extra,
+    }
+
+
+# ---------------------------------------------------------------------------- RNG state
+
+def rng_state() -> dict:
+    """The global RNG states of Python, numpy and torch, as plain data and tensors."""
+    import torch
+
+    name, keys, position, has_gauss, cached_gaussian = np.random.get_state()
+    return {"python": random.getstate(),
+            "numpy": {"name": name, "keys": keys.tolist(), "position": int(position),
+                      "has_gauss": int(has_gauss), "cached_gaussian": float(cached_gaussian)},
+            "torch": torch.get_rng_state()}
+
+
+def set_rng_state(state: dict) -> None:
+    """Restore what :func:`rng_state` returned."""
+    import torch
+
+    random.setstate(_as_tuples(state["python"]))
+    numpy = state["numpy"]
+    np.random.set_state((numpy["name"], np.asarray(numpy["keys"], dtype=np.uint32),
+                         numpy["position"], numpy["has_gauss"], numpy["cached_gaussian"]))
+    torch.set_rng_state(state["torch"])
+
+
+def _as_tuples(value):
+    """Lists back to the tuples ``random.setstate`` insists on."""
+    return tuple(_as_tuples(v) for v in value) if isinstance(value, (list, tuple)) else value
+
+
+# ---------------------------------------------------------------------------- run identity
+
+#: config fields that change only the final evaluation, not the training run
+EVALUATION_ONLY = ("eval_episodes",)
+
+
+def video_digest(demos) -> str:
+    """SHA-256 (hex) of a demo set's video: every episode's frames, shapes and dtype."""
+    digest = hashlib.sha256()
+    for video in demos.videos:
+        video = np.ascontiguousarray(video)
+        digest.update(f"{video.dtype}{video.shape}".encode())
+        digest.update(video.tobytes())
+    return digest.hexdigest()
+
+
+def run_identity(config: ImitationConfig, demos) -> dict:
+    """What defines a run, flattened to ``{"config.disc.hidden": 256, ..., "n_demos": 2,
+    "demo_video_sha256": "..."}`` (plain data, stored in every checkpoint)."""
+    identity = _flatten(config_dict(config), "config.")
+    identity["n_demos"] = int(demos.n_episodes)
+    identity["demo_video_sha256"] = video_digest(demos)
+    return identity
+
+
+def _flatten(mapping: dict, prefix: str) -> dict:
+    flat = {}
+    for key, value in mapping.items():
+        if isinstance(value, dict) and value:
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[prefix + key] = value
+    return flat
+
+
+def check_same_run(saved: dict, current: dict, path) -> None:
+    """Refuse (ValueError, one line) to resume ``path`` if ``saved`` and ``current``
+    (:func:`run_identity`) differ anywhere but a grown ``steps`` or an evaluation-only
+    setting."""
+    ignored = {"config.steps", *(f"config.{key}" for key in EVALUATION_ONLY)}
+    differing = sorted(key for key in saved.keys() | current.keys()
+                       if key not in ignored and saved.get(key) != current.get(key))
+    if differing:
+        there = ", ".join(f"{key.removeprefix('config.')}={saved.get(key)!r}"
+                          for key in differing)
+        here = ", ".join(f"{current.get(key)!r}" for key in differing)
+        raise ValueError(f"{path} belongs to a run with {there} (this run: {here}); only "
+                         f"steps may grow and {', '.join(EVALUATION_ONLY)} may differ: use "
+                         "another out_dir")
+    if saved["config.steps"] > current["config.steps"]:
+        raise ValueError(f"{path} is of a run of {saved['config.steps']} steps; asked for "
+                         f"{current['config.steps']}: steps may only grow")
+
+
+# ---------------------------------------------------------------------------- checkpoints
+
+class CheckpointError(ValueError):
+    """A checkpoint file that cannot be read (truncated, empty, not a checkpoint)."""
+
+
+def plain_data(value):
+    """``value`` with numpy arrays turned into tensors and numpy scalars into Python
+    scalars, so that ``torch.load(weights_only=True)`` can read it back.
+
+    Raises:
+        TypeError: for anything but tensors, numbers, strings, None and dicts, lists and
+            tuples of them (e.g. an object that would need pickled code to rebuild).
+    """
+    import torch
+
+    if isinstance(value, dict):
+        return {key: plain_data(v) for key, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(plain_data(v) for v in value)
+    if isinstance(value, np.ndarray):
+        return torch.from_numpy(value.copy())
+    if isinstance(value, np.generic):
+        return value.item()
+    if value is None or isinstance(value, (bool, int, float, str, torch.Tensor)):
+        return value
+    raise TypeError(f"a checkpoint holds tensors and plain data only, not "
+                    f"{type(value).__name__}")
+
+
+def save_checkpoint(path: str | os.PathLike, state: dict) -> Path:
+    """``torch.save`` :func:`plain_data` of ``state`` atomically."""
+    import torch
+
+    state = plain_data(state)
+    return atomic_write(path, lambda tmp: torch.save(state, tmp))
+
+
+def load_checkpoint(path: str | os.PathLike, required: tuple[str, ...] = ()) -> dict:
+    """Read a checkpoint written by :func:`save_checkpoint` (``weights_only=True``).
+
+    Raises:
+        CheckpointError: one line naming the file and what to do, if it is truncated,
+            empty, not a checkpoint, or lacks one of the ``required`` keys.
+    """
+    import torch
+
+    path = Path(path)
+    advice = (f"delete {path} to start the run afresh (or its whole folder), or use "
+              "another out_dir")
+    try:
+        state = torch.load(path, weights_only=True, map_location="cpu")
+    except Exception as error:  # torch raises RuntimeError, EOFError, UnpicklingError, ...
+        reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise CheckpointError(f"{path} is not a readable checkpoint ({reason[:120]}): "
+                              f"{advice}") from None
+    missing = [key for key in required if not isinstance(state, dict) or key not in state]
+    if missing:
+        raise CheckpointError(f"{path} is not a checkpoint of this kit (no "
+                              f"{', '.join(missing)}): {advice}")
+    return state

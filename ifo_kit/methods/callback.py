@@ -1,15 +1,20 @@
-"""Algorithm 1's loop as a Stable-Baselines3 callback: record video, update D, relabel.
+"""Algorithm 1's per-iteration work as Stable-Baselines3 callbacks.
 
-Each PPO iteration:
+SB3's ``PPO.learn`` runs the loop (Algorithm 1, line 4). In each iteration:
 
-1. ``_on_step`` (every env step) collects what the reward model reads from ``info``
-   into rollout-sized arrays: by default the transition's frame stack
-   ``info["frame_stack"]`` = (o_{t-2}, o_{t-1}, o_t, o_{t+1}) and its ``frame_index``.
-2. ``_on_rollout_end`` (after the rollout, *before* PPO's update) trains D on these
-   imitator transitions against the expert's, computes ``r_t = -log D(x_t)`` for every
-   transition with the *updated* D, rescales it, writes it into the rollout buffer and
-   recomputes returns and advantages.
-3. PPO updates the policy on the relabelled buffer.
+* line 5, execute pi_theta and record video: SB3 collects the rollout;
+  :class:`RewardRelabelCallback` ``_on_step`` keeps, for every env step, what the reward
+  model reads from ``info`` (by default the frame stack ``info["frame_stack"]`` =
+  (o_{t-2}, o_{t-1}, o_t, o_{t+1}) and its ``frame_index``);
+* line 6, update D: ``_on_rollout_end`` (after the rollout, *before* PPO's update) calls
+  ``reward_model.update(batch)`` on these imitator transitions;
+* line 7, PPO update with r_t = -log D(x_t): ``_on_rollout_end`` writes the *updated*
+  model's reward into the rollout buffer and recomputes returns and advantages; SB3's
+  ``PPO.train`` then does the update.
+
+After each update, :class:`LearningCurveCallback` evaluates the policy on the true reward
+every few iterations and :class:`CheckpointCallback` saves the run's state (in this
+order: the checkpoint holds the curve).
 
 The env hands the learner reward 0 (``rewards.HideTrueReward``), so the buffer holds only
 SB3's time-limit bootstrap ``gamma * V(s_T)`` for truncated episodes; the relabelling adds
@@ -18,59 +23,51 @@ the learned reward to it, which keeps that bootstrap intact.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import time
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
+import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
-from ifo_kit.rewards import ReturnScaler
-
-#: what the video reward models read: the frame stack and its frame index t+1
-VIDEO_KEYS = ("frame_stack", "frame_index")
+from ifo_kit.rewards import VIDEO_KEYS, ReturnScaler, RewardModel  # noqa: F401
+from ifo_kit.runs import save_checkpoint
 
 
-class AdversarialRewardCallback(BaseCallback):
-    """Relabels every rollout with a learned reward over frame stacks.
+class RewardRelabelCallback(BaseCallback):
+    """Relabels every rollout with a reward model's reward (Algorithm 1, lines 5-7).
 
     Args:
-        update_reward: called once per rollout with the imitator's batch, a dict
-            ``{key: (n_steps * n_envs, ...) array}`` over ``info_keys`` (by default the
-            stacks, (N, 4, 64, 64) uint8, and each stack's frame index t+1 in its
-            episode, (N,) int); trains the reward model and returns a dict of statistics
-            to log.
-        reward_fn: batch -> (N,) float32 learned reward (after the update).
-        scale_rewards: divide by a running std of the discounted learned return.
-        on_iteration_end: called after each PPO update with (iteration, callback); the
-            trainer uses it for checkpoints and the learning curve.
-        info_keys: the ``info`` entries to collect every step.
+        reward_model: a :class:`ifo_kit.rewards.RewardModel`; its ``info_keys`` are
+            collected every env step into a batch ``{key: (n_steps * n_envs, ...)
+            array}`` (by default the stacks, (N, 4, 64, 64) uint8, and each stack's frame
+            index t+1 in its episode, (N,) int).
+        scale_rewards: divide the reward by a running std of its discounted return.
+
+    Attributes:
+        iteration: rollouts relabelled so far (over all sessions of a resumed run).
+        last_stats: the reward model's latest ``update`` statistics.
+        true_returns, learned_returns: returns of the episodes that ended in the latest
+            rollout, under the env's (hidden) reward and under the learned one.
+        timings: seconds spent in ``update`` and ``reward``, summed over this session.
     """
 
-    def __init__(self, update_reward: Callable[[dict], dict],
-                 reward_fn: Callable[[dict], np.ndarray],
-                 scale_rewards: bool = True,
-                 on_iteration_end: Callable[[int, "AdversarialRewardCallback"], None] | None = None,
-                 info_keys: tuple[str, ...] = VIDEO_KEYS,
+    def __init__(self, reward_model: RewardModel, scale_rewards: bool = True,
                  verbose: int = 0):
         super().__init__(verbose)
-        self.update_reward, self.reward_fn = update_reward, reward_fn
-        self.info_keys = tuple(info_keys)
+        self.reward_model = reward_model
+        self.info_keys = tuple(reward_model.info_keys)
         self.scale_rewards = scale_rewards
-        self.on_iteration_end = on_iteration_end
         self.iteration = 0
         self.scaler: ReturnScaler | None = None
+        self.last_stats: dict = {}
+        self.true_returns: list[float] = []
+        self.learned_returns: list[float] = []
+        self.timings = {"disc_update": 0.0, "disc_reward": 0.0}
         self._rollout: dict[str, np.ndarray] | None = None
         self._step = 0
-        self.last_stats: dict = {}
-        self.true_returns: list[float] = []  # true returns of episodes ended this iteration
         self._learned_return: np.ndarray | None = None
-        self.learned_returns: list[float] = []
-        #: seconds spent training D and computing its reward, summed over the run
-        self.timings = {"disc_update": 0.0, "disc_reward": 0.0}
-        #: set by the trainer to end training at the next env step (early stopping)
-        self.stop = False
-        self._hooked_iteration = -1
 
     def _on_training_start(self) -> None:
         buffer = self.model.rollout_buffer
@@ -78,69 +75,219 @@ class AdversarialRewardCallback(BaseCallback):
             self.scaler = ReturnScaler(buffer.n_envs, self.model.gamma)
         self._learned_return = np.zeros(buffer.n_envs)
 
-    def _iteration_done(self) -> None:
-        if self.on_iteration_end is not None and self._hooked_iteration != self.iteration:
-            self._hooked_iteration = self.iteration
-            self.on_iteration_end(self.iteration, self)
-
     def _on_rollout_start(self) -> None:
-        if self._step:
-            # Called at the start of every rollout after the first: PPO has just updated.
-            self._iteration_done()
         self._step = 0
         self.true_returns, self.learned_returns = [], []
 
     def _on_step(self) -> bool:
+        """Line 5: keep this step's ``info`` entries (and Monitor's true returns)."""
         infos = self.locals["infos"]
         if self._rollout is None:
-            buffer = self.model.rollout_buffer
-            self._rollout = {}
-            for key in self.info_keys:
-                first = np.asarray(infos[0][key])
-                self._rollout[key] = np.empty((buffer.buffer_size, buffer.n_envs,
-                                               *first.shape), first.dtype)
+            self._rollout = self._empty_rollout(infos[0])
         for env_index, info in enumerate(infos):
             for key, array in self._rollout.items():
                 array[self._step, env_index] = info[key]
             if "episode" in info:  # Monitor's true return of an episode that just ended
                 self.true_returns.append(float(info["episode"]["r"]))
         self._step += 1
-        return not self.stop
+        return True
 
     def _on_rollout_end(self) -> None:
-        buffer = self.model.rollout_buffer
-        batch = {key: array[:self._step].reshape(-1, *array.shape[2:])
-                 for key, array in self._rollout.items()}
+        batch = self._batch()
         start = time.perf_counter()
-        self.last_stats = self.update_reward(batch)
+        self.last_stats = self.reward_model.update(batch)                  # line 6
         middle = time.perf_counter()
-        learned = self.reward_fn(batch).reshape(self._step, buffer.n_envs)
+        learned = self.reward_model.reward(batch)                          # line 7: r_t
         self.timings["disc_update"] += middle - start
         self.timings["disc_reward"] += time.perf_counter() - middle
+        learned = learned.reshape(self._step, self.model.rollout_buffer.n_envs)
         if not np.all(np.isfinite(learned)):
             raise FloatingPointError("the learned reward contains NaN or inf")
-        for t in range(self._step):  # learned return of each finished episode, for logs
-            starts = buffer.episode_starts[t].astype(bool)
-            if t > 0 or self.iteration > 0:
-                self.learned_returns.extend(self._learned_return[starts].tolist())
-            self._learned_return[starts] = 0.0
-            self._learned_return += learned[t]
+        self._track_learned_returns(learned)
+        self._relabel(learned)                                  # line 7: PPO's targets
+        self._log(learned)
+        self.iteration += 1
+
+    def _on_training_end(self) -> None:
+        self._step = 0
+
+    def _empty_rollout(self, info: dict) -> dict[str, np.ndarray]:
+        buffer = self.model.rollout_buffer
+        rollout = {}
+        for key in self.info_keys:
+            first = np.asarray(info[key])
+            rollout[key] = np.empty((buffer.buffer_size, buffer.n_envs, *first.shape),
+                                    first.dtype)
+        return rollout
+
+    def _batch(self) -> dict[str, np.ndarray]:
+        """The rollout's entries as ``{key: (n_steps * n_envs, ...)}``."""
+        return {key: array[:self._step].reshape(-1, *array.shape[2:])
+                for key, array in self._rollout.items()}
+
+    def _relabel(self, learned: np.ndarray) -> None:
+        """Add the (scaled) learned reward to the buffer and recompute GAE."""
+        buffer = self.model.rollout_buffer
         scaled = self.scaler(learned, buffer.episode_starts) if self.scale_rewards else learned
         # buffer.rewards holds only gamma * V(terminal) of truncated episodes (the env
         # reward is hidden, i.e. 0): add the learned reward on top of that bootstrap.
         buffer.rewards += scaled.astype(np.float32)
         buffer.compute_returns_and_advantage(last_values=self.locals["values"],
                                              dones=self.locals["dones"])
+
+    def _track_learned_returns(self, learned: np.ndarray) -> None:
+        """Learned return of each episode that ended in this rollout, for the logs."""
+        starts = self.model.rollout_buffer.episode_starts.astype(bool)
+        for t in range(self._step):
+            if t > 0 or self.iteration > 0:
+                self.learned_returns.extend(self._learned_return[starts[t]].tolist())
+            self._learned_return[starts[t]] = 0.0
+            self._learned_return += learned[t]
+
+    def _log(self, learned: np.ndarray) -> None:
         for key, value in self.last_stats.items():
             self.logger.record(f"disc/{key}", value)
+        self.logger.record("imitation/iteration", self.iteration + 1)
         self.logger.record("imitation/learned_reward_mean", float(learned.mean()))
         if self.learned_returns:
-            self.logger.record("imitation/learned_return_mean", float(np.mean(self.learned_returns)))
+            self.logger.record("imitation/learned_return_mean",
+                               float(np.mean(self.learned_returns)))
         if self.true_returns:
             self.logger.record("imitation/true_return_mean", float(np.mean(self.true_returns)))
-        self.iteration += 1
+
+
+#: the old name of :class:`RewardRelabelCallback`
+AdversarialRewardCallback = RewardRelabelCallback
+
+
+class IterationEndCallback(BaseCallback):
+    """Calls :meth:`on_iteration_end` once after each PPO update.
+
+    SB3 has no after-update hook: the update of iteration i is done when the next rollout
+    starts, or when training ends.
+
+    Args:
+        relabel: the run's relabelling callback, whose ``iteration`` counts the rollouts.
+    """
+
+    def __init__(self, relabel: RewardRelabelCallback, verbose: int = 0):
+        super().__init__(verbose)
+        self.relabel = relabel
+        self.done_iteration: int | None = None
+
+    def _on_training_start(self) -> None:
+        if self.done_iteration is None:  # a resumed run has done its first iterations
+            self.done_iteration = self.relabel.iteration
+
+    def _iteration_done(self) -> None:
+        iteration = self.relabel.iteration
+        if iteration > self.done_iteration:
+            self.done_iteration = iteration
+            check_policy_finite(self.model, iteration)
+            self.on_iteration_end(iteration)
+
+    def _on_rollout_start(self) -> None:
+        self._iteration_done()
+
+    def _on_step(self) -> bool:
+        return True
 
     def _on_training_end(self) -> None:
-        if self.iteration:
-            self._iteration_done()
-        self._step = 0
+        self._iteration_done()
+
+    def on_iteration_end(self, iteration: int) -> None:
+        raise NotImplementedError
+
+
+def check_policy_finite(model, iteration: int) -> None:
+    """Raise FloatingPointError if the policy's parameters are NaN or inf (the checkpoint
+    of the previous iteration is then the last one written)."""
+    params = torch.nn.utils.parameters_to_vector(model.policy.parameters())
+    if not torch.isfinite(params).all():
+        raise FloatingPointError(
+            f"policy parameters became NaN/inf at iteration {iteration}; the checkpoint of "
+            f"iteration {iteration - 1} is kept")
+
+
+class LearningCurveCallback(IterationEndCallback):
+    """Every ``every`` iterations (and at the one that reaches ``steps``): the policy's
+    deterministic true return over ``episodes`` episodes, appended to ``curve``.
+
+    Args:
+        relabel: the run's relabelling callback (its iteration, returns and D statistics).
+        policy_snapshot: () -> the current policy over raw observations.
+        env_id: the domain.
+        episodes: evaluation episodes per point (iteration i's are seeded 500_000 + i).
+        every: iterations between points.
+        steps: the run's budget.
+        curve: the learning curve so far (a resumed run's points first); points are
+            appended in place.
+        elapsed: () -> wall seconds of the run so far (earlier sessions included).
+        stop_at_normalized_return: end training at the first point at or above this.
+    """
+
+    def __init__(self, relabel: RewardRelabelCallback, policy_snapshot: Callable[[], object],
+                 env_id: str, episodes: int, every: int, steps: int, curve: list[dict],
+                 elapsed: Callable[[], float], stop_at_normalized_return: float | None = None):
+        super().__init__(relabel)
+        self.policy_snapshot, self.env_id, self.episodes = policy_snapshot, env_id, episodes
+        self.every, self.steps, self.curve, self.elapsed = every, steps, curve, elapsed
+        self.threshold = stop_at_normalized_return
+        self.stop = False
+        #: seconds spent evaluating in this session
+        self.seconds = 0.0
+
+    def on_iteration_end(self, iteration: int) -> None:
+        if iteration % self.every and self.model.num_timesteps < self.steps:
+            return
+        from ifo_kit.evaluation import evaluate
+
+        start = time.perf_counter()
+        result = evaluate(self.policy_snapshot(), self.env_id, self.episodes,
+                          seed=500_000 + iteration)
+        self.curve.append(self.point(iteration, result))
+        self.logger.record("eval/true_return", result.mean)
+        self.seconds += time.perf_counter() - start
+        if self.threshold is not None and self.curve[-1]["normalized_return"] >= self.threshold:
+            self.stop = True
+
+    def point(self, iteration: int, result) -> dict:
+        """One learning-curve point (the keys of ``result.json``'s ``learning_curve``)."""
+        from ifo_kit.runs import safe_score
+
+        relabel = self.relabel
+        return {"iteration": iteration, "env_steps": int(self.model.num_timesteps),
+                "true_return": result.mean,
+                "normalized_return": safe_score(self.env_id, result.mean),
+                "train_true_return": float(np.mean(relabel.true_returns))
+                if relabel.true_returns else None,
+                "learned_return": float(np.mean(relabel.learned_returns))
+                if relabel.learned_returns else None,
+                "loop_seconds": round(self.elapsed() - self.seconds, 2),
+                **{f"disc_{key}": value for key, value in relabel.last_stats.items()}}
+
+    def _on_step(self) -> bool:
+        return not self.stop
+
+
+class CheckpointCallback(IterationEndCallback):
+    """After every PPO update: save the run's state, then ``progress.csv`` from it.
+
+    Args:
+        relabel: the run's relabelling callback.
+        path: the checkpoint file (written atomically).
+        run_state: iteration -> the state to save (tensors and plain data).
+        log: the run's CSV rows (``logs.IterationLog``); the state must include them.
+        csv_path: ``progress.csv``, rewritten from ``log`` after each checkpoint, so it
+            never holds a row the checkpoint does not.
+    """
+
+    def __init__(self, relabel: RewardRelabelCallback, path: Path,
+                 run_state: Callable[[int], dict], log, csv_path: Path):
+        super().__init__(relabel)
+        self.path, self.run_state = Path(path), run_state
+        self.log, self.csv_path = log, Path(csv_path)
+
+    def on_iteration_end(self, iteration: int) -> None:
+        save_checkpoint(self.path, self.run_state(iteration))
+        self.log.save_csv(self.csv_path)

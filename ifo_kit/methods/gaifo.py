@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from functools import partial
 
-from ifo_kit.methods.runner import run_adversarial
+from ifo_kit.methods.proprio import run_adversarial
 
 #: CNN policy over the (4, 64, 64) frame stack; no state anywhere.
 run = partial(run_adversarial, observation="pixels")

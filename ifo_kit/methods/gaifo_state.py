@@ -6,8 +6,8 @@ from __future__ import annotations
 
 from functools import partial
 
-from ifo_kit.methods.oracle import TransitionReward
-from ifo_kit.methods.runner import run_adversarial
+from ifo_kit.methods.proprio import run_adversarial
+from ifo_kit.rewards import TransitionReward
 
 #: MLP policy over proprioception; D reads (s_t, s_{t+1}), never a frame.
 run = partial(run_adversarial, observation="state",

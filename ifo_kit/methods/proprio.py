@@ -1,14 +1,21 @@
 """The paper's method: PPO on an MLP over proprioception, rewarded by a video CNN.
 
-Torabi, Warnell, Stone (IJCAI 2019), Algorithm 1::
+Torabi, Warnell, Stone (IJCAI 2019), Algorithm 1, and where each line happens::
 
-    for i in 0..N:
-        run pi_theta(a | s) on the proprioceptive state s, record video tau_i
-        update D_phi:  min_phi  -( E_tau_i[log D(x)] + E_tau_e[log(1 - D(x))] )
-        PPO update of pi_theta with reward r_t = -log D(x_t), entropy bonus
+    1  initialise policy pi_theta                     runner.make_learner (SB3 PPO)
+    2  initialise discriminator D_phi                 runner.make_reward_model
+    3  obtain visual demonstrations tau_e = {o}       runner.reference_video
+    4  for i = 0 .. N:                                PPO.learn, one PPO iteration each
+    5      execute pi_theta, record video tau_i       RewardRelabelCallback._on_step
+    6      update D_phi:  min -( E_tau_i[log D(x)]    RewardRelabelCallback._on_rollout_end
+                             + E_tau_e[log(1 - D(x))] )   -> reward_model.update(batch)
+    7      PPO update of pi_theta with reward         reward_model.reward(batch), relabel,
+           r_t = -log D(x_t), entropy bonus               then SB3's PPO.train
 
 where x_t = (o_{t-2}, o_{t-1}, o_t, o_{t+1}) is transition t's stack of 64x64 frames.
-The policy never sees a pixel; D never sees a state.
+The policy never sees a pixel; D never sees a state. The same loop runs GAIfO (a CNN
+policy over the frame stack), TCN (another reward model) and the oracles (a D over
+proprioceptive transitions): they call :func:`run_adversarial` with other arguments.
 
 Pitfall, survival bias: r_t = -log D > 0 for every transition, so in an env that ends
 early (InvertedPendulum, Hopper, Walker2d) a longer episode earns more reward whatever
@@ -18,9 +25,93 @@ result that explains; ``fixed_horizon=True`` removes early termination where pos
 
 from __future__ import annotations
 
-from functools import partial
+import time
+from pathlib import Path
 
-from ifo_kit.methods.runner import run_adversarial
+from stable_baselines3.common.callbacks import CallbackList
+
+from ifo_kit.logs import PROGRESS_CSV, IterationLog, iteration_logger
+from ifo_kit.methods.callback import (CheckpointCallback, LearningCurveCallback,
+                                      RewardRelabelCallback)
+from ifo_kit.methods.runner import (CHECKPOINT, WallClock, checkpoint_state, finish,
+                                    make_learner, make_reward_model, open_run,
+                                    reference_video, restore, resume_env_seed,
+                                    seed_globals)
+from ifo_kit.runs import ImitationConfig, run_identity
+
+
+def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str = "quick",
+                    progress_bar: bool = True, random_video=None, observation: str = "state",
+                    reward_model=None, finish_early: bool = False) -> dict:
+    """Algorithm 1; checkpoints every iteration and resumes from ``out_dir``'s checkpoint.
+
+    Args:
+        config: the run's settings.
+        video: VideoDemos of the expert (the only expert data used), or for the oracle
+            baselines a DemoSet whose privileged states and actions their reward reads.
+        out_dir: run folder (``ifo_kit.imitation`` lists what it holds).
+        random_video: (env_id, n_episodes, seed, render_substeps) -> VideoDemos of a
+            random policy, for ``config.control == "random-video"``.
+        observation: what the policy reads: "state" (MLP) or "pixels" (CNN).
+        reward_model: ``None`` = the video discriminator; else a factory
+            ``(reference demos, config) -> rewards.RewardModel``.
+        finish_early: do not train on: evaluate the checkpoint's policy as the final one
+            and write ``result.json`` (``env_steps`` then says how far the run got, and the
+            record has ``finished_early: true``).
+
+    Returns:
+        the ``result.json`` record.
+    """
+    clock, out_dir = WallClock(), Path(out_dir)
+    checkpoint = open_run(config, video, out_dir, finish_early)   # None for a new run
+    seed_globals(config.seed)
+    # Lines 3, 2, 1, in this order so that D's initial weights are drawn before PPO
+    # reseeds torch (seeded runs repeat exactly).
+    tau_e = reference_video(config, video, random_video)                        # line 3
+    reward = make_reward_model(config, tau_e, reward_model)                     # line 2
+    start_iteration = checkpoint["iteration"] if checkpoint else 0
+    learner = make_learner(config, observation, reward.info_keys,              # line 1
+                           env_seed=resume_env_seed(config, start_iteration))
+    relabel = RewardRelabelCallback(reward, config.scale_rewards)             # lines 5-7
+    curve, log = [], IterationLog()
+    curve_points = LearningCurveCallback(
+        relabel, learner.snapshot, config.env_id, config.curve_episodes,
+        every=curve_every(config, learner), steps=config.steps, curve=curve, elapsed=clock,
+        stop_at_normalized_return=config.stop_at_normalized_return)
+    identity = run_identity(config, video)
+    checkpoints = CheckpointCallback(
+        relabel, out_dir / CHECKPOINT, lambda iteration: checkpoint_state(
+            identity, config, iteration, learner, reward, relabel, curve, log, clock),
+        log, out_dir / "logs" / PROGRESS_CSV)
+    if checkpoint is not None:
+        restore(checkpoint, learner, reward, relabel, curve, log, clock)
+        print(f"resuming from {out_dir / CHECKPOINT} at iteration {checkpoint['iteration']} "
+              f"({checkpoint['num_timesteps']} env steps)")
+    timings = {"curve_eval": 0.0, "learn": 0.0}
+    remaining = config.steps - learner.model.num_timesteps
+    if remaining > 0 and not finish_early:                                      # line 4
+        learn_start = time.perf_counter()
+        learner.model.set_logger(iteration_logger(out_dir / "logs", log))
+        log.save_csv(out_dir / "logs" / PROGRESS_CSV)  # drops rows no checkpoint has
+        # the order matters: the curve and checkpoint callbacks read the relabelling
+        # callback's returns of an iteration before it resets them for the next one
+        learner.model.learn(remaining, progress_bar=progress_bar,
+                            callback=CallbackList([curve_points, checkpoints, relabel]),
+                            reset_num_timesteps=checkpoint is None)
+        learner.model.logger.close()
+        timings = {"curve_eval": curve_points.seconds,
+                   "learn": time.perf_counter() - learn_start}
+    return finish(config, video, out_dir, profile, learner, reward, relabel, curve, clock,
+                  timings, finish_early)
+
+
+def curve_every(config: ImitationConfig, learner) -> int:
+    """Iterations between learning-curve points: about ``config.curve_points`` per run."""
+    n_iterations = max(1, config.steps // learner.model.n_steps)
+    return max(1, n_iterations // max(config.curve_points, 1))
+
 
 #: MLP policy over the proprioceptive state; the discriminator alone sees video.
-run = partial(run_adversarial, observation="state")
+def run(config: ImitationConfig, video, out_dir: Path, **kwargs) -> dict:
+    """The paper's method: :func:`run_adversarial` with a policy over the state."""
+    return run_adversarial(config, video, out_dir, observation="state", **kwargs)

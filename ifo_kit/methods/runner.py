@@ -1,80 +1,145 @@
-"""The adversarial imitation loop shared by the paper's method, GAIfO, TCN and the oracles.
+"""The steps of the adversarial loop shared by the paper's method, GAIfO, TCN and the
+oracles; ``methods.proprio.run_adversarial`` calls them in Algorithm 1's order.
 
-``run_adversarial`` builds the env pipeline, PPO, the discriminator and
-:class:`AdversarialRewardCallback`; checkpoints every iteration; resumes; evaluates; and
-writes ``result.json``. The methods differ only in what the *policy* reads
-(proprioception through an MLP, or the frame stack through a CNN) and in the reward model
-(the video discriminator, TCN's embedding distance, or the oracles' state discriminator).
+The methods differ only in what the *policy* reads (proprioception through an MLP, or the
+frame stack through a CNN) and in the reward model (``ifo_kit.rewards``).
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from ifo_kit.discriminator import DiscriminatorTrainer
 from ifo_kit.domains import get_spec
-from ifo_kit.methods.callback import VIDEO_KEYS
-from ifo_kit.imitation import (ImitationConfig, _atomic_json, _atomic_torch_save,
-                               _config_dict_of, _rng_state, _set_rng_state, result_record,
-                               safe_score)
+from ifo_kit.rewards import VIDEO_KEYS, ConstantReward, DiscriminatorReward, constant_reward_sign
+from ifo_kit.runs import (ImitationConfig, atomic_write_json, check_same_run, config_dict,
+                          load_checkpoint, result_record, rng_state, run_identity,
+                          save_checkpoint, set_rng_state)
 
 CHECKPOINT = "checkpoint.pt"
+#: what every checkpoint holds
+CHECKPOINT_KEYS = ("identity", "config", "iteration", "num_timesteps", "policy",
+                   "policy_optimizer", "obs_rms", "reward_model", "scaler", "curve",
+                   "log_rows", "rng", "wall_seconds")
+#: seeds of resumed sessions: iteration i's session seeds its envs with seed + 1000 i
+RESUME_SEED_STRIDE = 1000
 
 
 def imitation_ppo_kwargs(config: ImitationConfig) -> dict:
+    """SB3 PPO keyword arguments: the domain's expert settings, its imitation settings,
+    then ``config.ppo_overrides``."""
     from ifo_kit.experts import ppo_kwargs
 
     spec = get_spec(config.env_id)
     return ppo_kwargs({**spec.ppo, **spec.imitation_ppo, **config.ppo_overrides})
 
 
-class DiscriminatorReward:
-    """The paper's reward model: retrain D on every rollout, reward -log D.
+# ------------------------------------------------------------------------- the run folder
 
-    Every reward model has this shape: ``info_keys`` (what the callback collects from
-    ``info`` each step), ``update(batch) -> stats``, ``reward(batch) -> (N,) float32``,
-    ``state_dict()`` and ``load_state_dict()``; ``batch`` maps each key to an (N, ...)
-    array of the latest rollout.
+def open_run(config: ImitationConfig, demos, out_dir: Path,
+             finish_early: bool = False) -> dict | None:
+    """Create ``out_dir``; return its checkpoint if it has one (else None).
+
+    Raises:
+        ValueError: the checkpoint belongs to another run (``runs.check_same_run``), is
+            unreadable (``runs.CheckpointError``), or ``finish_early`` has none.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / CHECKPOINT
+    if not path.exists():
+        if finish_early:
+            raise ValueError(f"finish_early needs a checkpoint, and {out_dir} has none")
+        return None
+    checkpoint = load_checkpoint(path, required=CHECKPOINT_KEYS)
+    check_same_run(checkpoint["identity"], run_identity(config, demos), path)
+    return checkpoint
+
+
+def seed_globals(seed: int) -> None:
+    torch.manual_seed(seed)
+    np.random.seed(seed)
+
+
+# ------------------------------------------------------------- Algorithm 1, lines 1 to 3
+
+def reference_video(config: ImitationConfig, demos, random_video=None):
+    """Line 3, tau_e: the expert's demos, or under ``control="random-video"`` a random
+    policy's video of as many episodes (``random_video(env_id, n, seed, substeps)``)."""
+    if config.control == "random-video":
+        return random_video(config.env_id, demos.n_episodes, config.seed,
+                            config.render_substeps)
+    return demos
+
+
+def make_reward_model(config: ImitationConfig, reference, factory=None):
+    """Line 2, D_phi: the video discriminator (``factory=None``), the constant-reward
+    control, or ``factory(reference, config)`` (TCN, the oracles)."""
+    from ifo_kit.discriminator import DiscriminatorTrainer
+
+    if config.control == "constant-reward":
+        return ConstantReward(constant_reward_sign(config.env_id))
+    if factory is None:
+        return DiscriminatorReward(DiscriminatorTrainer(reference.stacks(), config.disc,
+                                                        seed=config.seed))
+    return factory(reference, config)
+
+
+@dataclass
+class Learner:
+    """Line 1, pi_theta: SB3's PPO over ``venv``.
+
+    Attributes:
+        model: the PPO algorithm.
+        venv: ``build_venv``'s VecNormalize (its ``obs_rms`` is the policy's input scale).
+        observation: "state" or "pixels", what the policy reads.
     """
 
-    info_keys = VIDEO_KEYS
+    model: object
+    venv: object
+    observation: str
 
-    def __init__(self, trainer: DiscriminatorTrainer):
-        self.trainer = trainer
+    def snapshot(self, meta: dict | None = None):
+        """The current policy as an ``experts.Expert`` over raw observations (with
+        ``meta``: the full expert with SB3's saved attributes, for ``save``)."""
+        from ifo_kit.experts import Expert
 
-    def update(self, batch) -> dict:
-        return self.trainer.update(batch["frame_stack"])
-
-    def reward(self, batch):
-        return self.trainer.model.reward(batch["frame_stack"])
-
-    def state_dict(self) -> dict:
-        return self.trainer.state_dict()
-
-    def load_state_dict(self, state: dict) -> None:
-        self.trainer.load_state_dict(state)
+        venv = self.venv
+        rms = venv.obs_rms if venv.norm_obs else None
+        if meta is None:  # evaluation only: no need for the saved attributes
+            return Expert(self.model.policy, None if rms is None else rms.mean.copy(),
+                          None if rms is None else rms.var.copy(), float(venv.clip_obs),
+                          float(venv.epsilon), observation=self.observation)
+        return Expert.from_algorithm(self.model, rms, venv.clip_obs, venv.epsilon, meta,
+                                     self.observation)
 
 
-class ConstantReward:
-    """Survival-bias control: reward 1 for every transition, nothing learned."""
+def make_learner(config: ImitationConfig, observation: str, info_keys: tuple[str, ...],
+                 env_seed: int) -> Learner:
+    """PPO with an MLP over the normalised state (``"state"``) or SB3's Nature-CNN over
+    the frame stack (``"pixels"``), on envs seeded with ``env_seed``."""
+    from stable_baselines3 import PPO
 
-    info_keys = VIDEO_KEYS  # the same env as the method's, renders included
+    from ifo_kit.experts import _policy_kwargs
 
-    def update(self, batch) -> dict:
-        return {}
+    venv = build_venv(config, env_seed, observation, info_keys)
+    if observation == "state":
+        policy, policy_kwargs = "MlpPolicy", _policy_kwargs(get_spec(config.env_id))
+    else:  # SB3's Nature-DQN encoder, shared by actor and critic
+        policy, policy_kwargs = "CnnPolicy", {}
+    model = PPO(policy, venv, seed=config.seed, device="cpu", policy_kwargs=policy_kwargs,
+                **imitation_ppo_kwargs(config))
+    venv.seed(env_seed)  # PPO(seed=...) has just reseeded the envs with config.seed
+    return Learner(model, venv, observation)
 
-    def reward(self, batch):
-        return np.ones(len(batch["frame_index"]), np.float32)
 
-    def state_dict(self) -> dict:
-        return {}
-
-    def load_state_dict(self, state: dict) -> None:
-        pass
+def resume_env_seed(config: ImitationConfig, iteration: int) -> int:
+    """The envs' seed of a session that starts at ``iteration`` (0 for a fresh run), so a
+    resumed run does not replay the episodes of its first session."""
+    return config.seed + RESUME_SEED_STRIDE * iteration
 
 
 def build_venv(config: ImitationConfig, seed: int, observation: str = "state",
@@ -106,171 +171,92 @@ def build_venv(config: ImitationConfig, seed: int, observation: str = "state",
                         norm_reward=False, gamma=imitation_ppo_kwargs(config)["gamma"])
 
 
-def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str = "quick",
-                    progress_bar: bool = True, random_video=None,
-                    observation: str = "state", reward_model=None,
-                    finish_early: bool = False) -> dict:
-    """Train, checkpointing every iteration; resume if ``out_dir`` has a checkpoint.
+# ------------------------------------------------------------------------- checkpoints
 
-    Args:
-        config: the run's settings.
-        video: VideoDemos of the expert (the only expert data used), or for the oracle
-            baselines a DemoSet whose privileged states and actions their reward reads.
-        out_dir: run folder.
-        random_video: (env_id, n_episodes, seed, render_substeps) -> VideoDemos of a
-            random policy, for ``config.control == "random-video"``.
-        observation: what the policy reads: "state" (MLP) or "pixels" (CNN).
-        reward_model: ``None`` = the video discriminator; else a factory
-            (reference demos, config) -> a reward model (see :class:`DiscriminatorReward`
-            for the interface).
-        finish_early: do not train on: evaluate the checkpoint's policy as the final one
-            and write ``result.json`` (``env_steps`` then says how far the run got, and the
-            record has ``finished_early: true``). For a run that cannot be given the rest
-            of its budget.
-    """
-    from stable_baselines3 import PPO
-    from ifo_kit.logs import resumable_csv_logger
+class WallClock:
+    """Wall seconds of a run over all its sessions: ``prior`` (earlier sessions) plus the
+    time since this one started."""
 
+    def __init__(self):
+        self.start, self.prior = time.time(), 0.0
+
+    def __call__(self) -> float:
+        return self.prior + time.time() - self.start
+
+
+def checkpoint_state(identity: dict, config: ImitationConfig, iteration: int,
+                     learner: Learner, reward_model, relabel, curve: list, log,
+                     clock: WallClock) -> dict:
+    """Everything a resumed run needs, as tensors and plain data (``CHECKPOINT_KEYS``)."""
+    model, venv = learner.model, learner.venv
+    rms = venv.obs_rms if venv.norm_obs else None
+    return {
+        "identity": identity, "config": config_dict(config), "iteration": iteration,
+        "num_timesteps": int(model.num_timesteps), "policy": model.policy.state_dict(),
+        "policy_optimizer": model.policy.optimizer.state_dict(),
+        "obs_rms": None if rms is None else {"mean": rms.mean, "var": rms.var,
+                                             "count": float(rms.count)},
+        "reward_model": reward_model.state_dict(), "scaler": relabel.scaler.state_dict(),
+        "curve": curve, "log_rows": log.rows, "rng": rng_state(), "wall_seconds": clock(),
+    }
+
+
+def restore(checkpoint: dict, learner: Learner, reward_model, relabel, curve: list, log,
+            clock: WallClock) -> None:
+    """Put a run back in the state :func:`checkpoint_state` saved (RNGs last)."""
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+    from ifo_kit.rewards import ReturnScaler
+
+    model, venv = learner.model, learner.venv
+    model.policy.load_state_dict(checkpoint["policy"])
+    model.policy.optimizer.load_state_dict(checkpoint["policy_optimizer"])
+    if checkpoint["obs_rms"] is not None:
+        rms = RunningMeanStd(shape=venv.obs_rms.mean.shape)
+        rms.mean = np.asarray(checkpoint["obs_rms"]["mean"], dtype=np.float64)
+        rms.var = np.asarray(checkpoint["obs_rms"]["var"], dtype=np.float64)
+        rms.count = checkpoint["obs_rms"]["count"]
+        venv.obs_rms = rms
+    reward_model.load_state_dict(checkpoint["reward_model"])
+    relabel.scaler = ReturnScaler(venv.num_envs, model.gamma)
+    relabel.scaler.load_state_dict(checkpoint["scaler"])
+    relabel.iteration = checkpoint["iteration"]
+    curve.extend(checkpoint["curve"])
+    log.rows.extend(checkpoint["log_rows"])
+    model.num_timesteps = checkpoint["num_timesteps"]
+    clock.prior = checkpoint["wall_seconds"]
+    set_rng_state(checkpoint["rng"])
+
+
+# ------------------------------------------------------------------------------ the end
+
+def finish(config: ImitationConfig, demos, out_dir: Path, profile: str, learner: Learner,
+           reward_model, relabel, curve: list, clock: WallClock, timings: dict,
+           finish_early: bool = False) -> dict:
+    """Save the final policy and reward model, evaluate, write ``result.json``."""
     from ifo_kit.evaluation import evaluate
-    from ifo_kit.experts import Expert, _policy_kwargs
-    from ifo_kit.methods.callback import AdversarialRewardCallback
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    start = time.time()
-    checkpoint_path = out_dir / CHECKPOINT
-    resume = torch.load(checkpoint_path, weights_only=False) if checkpoint_path.exists() else None
-    if finish_early and resume is None:
-        raise ValueError(f"finish_early needs a checkpoint, and {out_dir} has none")
-    if resume is not None:
-        saved, current = resume["config"], _config_dict_of(config)
-        for key in ("env_id", "method", "seed", "control", "fixed_horizon", "render_substeps"):
-            # a checkpoint older than a field holds that field's default
-            default = ImitationConfig.__dataclass_fields__[key].default
-            if saved.get(key, default) != current[key]:
-                raise ValueError(f"{checkpoint_path} belongs to a run with {key}="
-                                 f"{saved.get(key, default)!r}, not {current[key]!r}: use "
-                                 "another out_dir")
-    if resume is not None and resume["config"]["steps"] > config.steps:
-        raise ValueError(f"{checkpoint_path} is of a run of {resume['config']['steps']} steps; "
-                         f"asked for {config.steps}")
-    torch.manual_seed(config.seed)
-    np.random.seed(config.seed)
-    spec = get_spec(config.env_id)
-
-    reference = video
-    if config.control == "random-video":
-        reference = random_video(config.env_id, video.n_episodes, config.seed,
-                                 config.render_substeps)
-    if config.control == "constant-reward":
-        reward_model = ConstantReward()
-    elif reward_model is None:  # the paper's discriminator
-        reward_model = DiscriminatorReward(DiscriminatorTrainer(
-            reference.stacks(), config.disc, seed=config.seed))
-    else:
-        reward_model = reward_model(reference, config)
-
-    iteration_offset = resume["iteration"] if resume else 0
-    info_keys = tuple(getattr(reward_model, "info_keys", VIDEO_KEYS))
-    venv = build_venv(config, config.seed + 1000 * iteration_offset, observation, info_keys)
-    ppo_kwargs = imitation_ppo_kwargs(config)
-    if observation == "state":
-        policy, policy_kwargs = "MlpPolicy", _policy_kwargs(spec)
-    else:  # SB3's Nature-DQN encoder, shared by actor and critic
-        policy, policy_kwargs = "CnnPolicy", {}
-    model = PPO(policy, venv, seed=config.seed, device="cpu", policy_kwargs=policy_kwargs,
-                **ppo_kwargs)
-    curve: list[dict] = []
-    callback = None
-
-    def policy_snapshot(meta=None) -> Expert:
-        rms = venv.obs_rms if venv.norm_obs else None
-        if meta is None:  # evaluation only: no need for the saved attributes
-            return Expert(model.policy, None if rms is None else rms.mean.copy(),
-                          None if rms is None else rms.var.copy(), float(venv.clip_obs),
-                          float(venv.epsilon), observation=observation)
-        return Expert.from_algorithm(model, rms, venv.clip_obs, venv.epsilon, meta,
-                                     observation)
-
-    timings = {"curve_eval": 0.0, "learn": 0.0}
-    n_iterations = max(1, config.steps // (ppo_kwargs["n_steps"]))
-    curve_every = max(1, n_iterations // max(config.curve_points, 1))
-
-    def on_iteration_end(iteration: int, cb: AdversarialRewardCallback) -> None:
-        params = torch.nn.utils.parameters_to_vector(model.policy.parameters())
-        if not torch.isfinite(params).all():
-            raise FloatingPointError(
-                f"policy parameters became NaN/inf at iteration {iteration}; the last good "
-                f"checkpoint is kept at {checkpoint_path}")
-        if iteration % curve_every == 0 or model.num_timesteps >= config.steps:
-            eval_start = time.perf_counter()
-            result = evaluate(policy_snapshot(), config.env_id, config.curve_episodes,
-                              seed=500_000 + iteration)
-            curve.append({"iteration": iteration, "env_steps": int(model.num_timesteps),
-                          "true_return": result.mean,
-                          "normalized_return": safe_score(config.env_id, result.mean),
-                          "train_true_return": float(np.mean(cb.true_returns))
-                          if cb.true_returns else None,
-                          "learned_return": float(np.mean(cb.learned_returns))
-                          if cb.learned_returns else None,
-                          "loop_seconds": round(prior_seconds + time.time() - start
-                                                - timings["curve_eval"], 2),
-                          **{f"disc_{k}": v for k, v in cb.last_stats.items()}})
-            model.logger.record("eval/true_return", result.mean)
-            timings["curve_eval"] += time.perf_counter() - eval_start
-            threshold = config.stop_at_normalized_return
-            if threshold is not None and curve[-1]["normalized_return"] >= threshold:
-                cb.stop = True
-        _atomic_torch_save({
-            "config": _config_dict_of(config), "iteration": iteration,
-            "num_timesteps": int(model.num_timesteps),
-            "policy": model.policy.state_dict(),
-            "policy_optimizer": model.policy.optimizer.state_dict(),
-            "obs_rms": getattr(venv, "obs_rms", None), "reward_model": reward_model.state_dict(),
-            "scaler": cb.scaler.state_dict(), "curve": curve, "rng": _rng_state(),
-            "wall_seconds": prior_seconds + time.time() - start,
-        }, checkpoint_path)
-
-    callback = AdversarialRewardCallback(reward_model.update, reward_model.reward,
-                                         config.scale_rewards,
-                                         on_iteration_end, info_keys=info_keys)
-    prior_seconds = 0.0
-    if resume is not None:
-        model.policy.load_state_dict(resume["policy"])
-        model.policy.optimizer.load_state_dict(resume["policy_optimizer"])
-        if resume["obs_rms"] is not None:
-            venv.obs_rms = resume["obs_rms"]
-        reward_model.load_state_dict(resume["reward_model"])
-        from ifo_kit.rewards import ReturnScaler
-
-        callback.scaler = ReturnScaler(venv.num_envs, model.gamma)
-        callback.scaler.load_state_dict(resume["scaler"])
-        callback.iteration = resume["iteration"]
-        curve.extend(resume["curve"])
-        model.num_timesteps = resume["num_timesteps"]
-        prior_seconds = resume["wall_seconds"]
-        _set_rng_state(resume["rng"])
-        print(f"resuming from {checkpoint_path} at iteration {resume['iteration']} "
-              f"({resume['num_timesteps']} env steps)")
-    remaining = config.steps - model.num_timesteps
-    if remaining > 0 and not finish_early:
-        learn_start = time.perf_counter()
-        with resumable_csv_logger(model, out_dir / "logs", ("csv", "tensorboard")):
-            model.learn(remaining, callback=callback, progress_bar=progress_bar,
-                        reset_num_timesteps=resume is None)
-        timings["learn"] = time.perf_counter() - learn_start
-    venv.training = False
-    final = policy_snapshot({"env_id": config.env_id, "method": config.method,
-                             "seed": config.seed, "steps": int(model.num_timesteps)})
+    model = learner.model
+    learner.venv.training = False
+    final = learner.snapshot({"env_id": config.env_id, "method": config.method,
+                              "seed": config.seed, "steps": int(model.num_timesteps)})
     final.save(out_dir / "policy")
-    torch.save(reward_model.state_dict(), out_dir / "reward_model.pt")
+    save_checkpoint(out_dir / "reward_model.pt", reward_model.state_dict())
     evaluation = evaluate(final, config.env_id, config.eval_episodes, seed=900_000)
     record = result_record(
-        config, video.n_episodes, profile, evaluation, model.num_timesteps,
-        callback.iteration, prior_seconds + time.time() - start, curve,
+        config, demos.n_episodes, profile, evaluation, model.num_timesteps,
+        relabel.iteration, clock(), curve,
         # Seconds of this session's model.learn, split: the loop itself (capture, D,
         # PPO, checkpoints) is learn - curve_eval.
-        timings={**timings, **callback.timings},
+        timings={**timings, **relabel.timings},
         **({"finished_early": True} if finish_early else {}))
-    _atomic_json(record, out_dir / "result.json")
-    venv.close()
+    atomic_write_json(out_dir / "result.json", record)
+    learner.venv.close()
     return record
+
+
+def run_adversarial(*args, **kwargs) -> dict:
+    """``methods.proprio.run_adversarial`` (the loop moved there; this name is kept)."""
+    from ifo_kit.methods.proprio import run_adversarial as loop
+
+    return loop(*args, **kwargs)
