@@ -3,10 +3,20 @@
 A run folder holds::
 
     result.json        the record (schema below), written at the end
-    checkpoint.pt      the latest iteration: policy, optimiser, D, normalisation, RNGs
-    logs/progress.csv  SB3 + discriminator + learned/true reward per iteration
+    checkpoint.pt      the latest iteration: policy, optimiser, D, normalisation, RNGs,
+                       learning curve, log rows, and what defines the run
+                       (``runs.run_identity``); read with ``weights_only=True``
+    logs/progress.csv  SB3 + discriminator + learned/true reward, one row per iteration
+                       (``imitation/iteration``), rewritten from the checkpoint's rows
     logs/events.*      the same for TensorBoard
     policy/            the final imitator (``ifo_kit.load_expert`` reads it)
+    reward_model.pt    the final reward model's state (e.g. D's weights)
+
+A folder with a checkpoint is resumed, but only by the same run: the same config (only
+``steps`` may grow, and ``eval_episodes`` may differ), the same number of demos and the
+same demo video; anything else is refused with the differing keys. A resumed session
+seeds its envs with ``seed + 1000 * iteration`` so it does not replay the first
+session's episodes.
 
 ``result.json`` keys: env_id, method, n_demos, seed, profile, control, fixed_horizon,
 normalized_score, normalized_score_stderr, return_mean, return_stderr, eval_episodes,

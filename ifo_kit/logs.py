@@ -55,9 +55,10 @@ class IterationLog(KVWriter):
         an empty cell where a row lacks a column."""
         columns = list(dict.fromkeys(key for row in self.rows for key in row))
         text = io.StringIO()
-        writer = csv.DictWriter(text, fieldnames=columns, lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(self.rows)
+        if columns:  # no rows yet: an empty file
+            writer = csv.DictWriter(text, fieldnames=columns, lineterminator="\n")
+            writer.writeheader()
+            writer.writerows(self.rows)
         return atomic_write_text(path, text.getvalue())
 
 
@@ -102,4 +103,4 @@ def resumable_csv_logger(model, log_dir, formats=("csv",)):
         if previous is not None:
             new = _read(path)
             merged = previous if new is None else pd.concat([previous, new], ignore_index=True)
-            merged.to_csv(path, index=False)
+            atomic_write_text(path, merged.to_csv(index=False))

@@ -66,6 +66,11 @@ class RewardModel(Protocol):
         """Restore what :meth:`state_dict` returned (arrays may come back as tensors)."""
 
 
+def info_keys_of(reward_model) -> tuple[str, ...]:
+    """``reward_model.info_keys``; :data:`VIDEO_KEYS` for a model that does not say."""
+    return tuple(getattr(reward_model, "info_keys", VIDEO_KEYS))
+
+
 # ------------------------------------------------------------------- the paper's reward
 
 class DiscriminatorReward:

@@ -34,6 +34,7 @@ import hashlib
 import json
 import os
 import random
+import re
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -341,11 +342,21 @@ def load_checkpoint(path: str | os.PathLike, required: tuple[str, ...] = ()) -> 
     try:
         state = torch.load(path, weights_only=True, map_location="cpu")
     except Exception as error:  # torch raises RuntimeError, EOFError, UnpicklingError, ...
-        reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise CheckpointError(f"{path} is not a readable checkpoint ({reason[:120]}): "
-                              f"{advice}") from None
+        raise CheckpointError(f"{path} is not a readable checkpoint "
+                              f"({_load_failure(error)}): {advice}") from None
     missing = [key for key in required if not isinstance(state, dict) or key not in state]
     if missing:
         raise CheckpointError(f"{path} is not a checkpoint of this kit (no "
                               f"{', '.join(missing)}): {advice}")
     return state
+
+
+def _load_failure(error: Exception) -> str:
+    """A short reason for a failed ``torch.load``."""
+    text = re.sub(r"\x1b\[[0-9;]*m", "", str(error)).strip()
+    if isinstance(error, EOFError) or "failed finding central directory" in text:
+        return "empty or truncated"
+    if "Weights only load failed" in text:
+        return ("it holds pickled Python objects, which are never loaded: a checkpoint of "
+                "an older version of the kit, or not a checkpoint")
+    return (text.splitlines()[0][:100] if text else type(error).__name__)

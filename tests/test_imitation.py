@@ -1,4 +1,5 @@
 import json
+import re
 
 import numpy as np
 import pytest
@@ -8,7 +9,8 @@ from ifo_kit import make_env
 from ifo_kit.demos import VideoDemos, record_demos
 from ifo_kit.discriminator import StackDiscriminator
 from ifo_kit.evaluation import RandomPolicy
-from ifo_kit.imitation import train_imitator
+from ifo_kit.imitation import ImitationConfig, train_imitator
+from ifo_kit.methods import VIDEO_METHODS
 from ifo_kit.rewards import HideTrueReward, ReturnScaler
 
 ENV = "InvertedPendulum-v5"
@@ -17,11 +19,15 @@ TINY = dict(ppo_overrides={"n_steps": 256, "batch_size": 64}, eval_episodes=3,
 
 
 @pytest.fixture(scope="module")
-def video():
+def demo_set():
     env = make_env(ENV)
-    demos = record_demos(RandomPolicy(env.action_space, seed=0), ENV, 4, seed=0,
-                         progress=False)
-    return demos.video_only()
+    return record_demos(RandomPolicy(env.action_space, seed=0), ENV, 4, seed=0,
+                        progress=False)
+
+
+@pytest.fixture(scope="module")
+def video(demo_set):
+    return demo_set.video_only()
 
 
 def test_hide_true_reward_moves_it_into_info():
@@ -104,13 +110,27 @@ def test_nan_stops_with_clear_error_and_keeps_last_checkpoint(video, tmp_path, m
                                                                       np.float32))
     with pytest.raises(FloatingPointError, match="NaN"):
         train_imitator(ENV, video, steps=1024, seed=0, out_dir=tmp_path, **TINY)
-    checkpoint = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    checkpoint = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
     assert checkpoint["iteration"] == 2
 
 
-def test_video_only_methods_never_see_privileged_data(video):
-    assert isinstance(video, VideoDemos)
-    assert not hasattr(video, "privileged")
+@pytest.mark.parametrize("method", VIDEO_METHODS)
+def test_video_only_methods_never_see_privileged_data(demo_set, method, monkeypatch):
+    import importlib
+
+    from ifo_kit.methods import module_name
+
+    seen = {}
+
+    def spy(config, demos, out_dir, **kwargs):
+        seen["demos"] = demos
+        return {}
+
+    monkeypatch.setattr(importlib.import_module(module_name(method)), "run", spy)
+    train_imitator(ENV, demo_set, method=method, steps=256)  # a DemoSet with states ...
+    assert type(seen["demos"]) is VideoDemos  # ... reaches the method as video only
+    assert not hasattr(seen["demos"], "privileged")
+    assert all(a is b for a, b in zip(seen["demos"].videos, demo_set.videos))
 
 
 def test_gaifo_policy_reads_only_pixels(video, tmp_path):
@@ -156,3 +176,105 @@ def test_resuming_someone_elses_run_is_refused(video, tmp_path):
     train_imitator(ENV, video, steps=512, seed=0, out_dir=tmp_path, **TINY)
     with pytest.raises(ValueError, match="seed=0"):
         train_imitator(ENV, video, steps=1024, seed=1, out_dir=tmp_path, **TINY)
+
+
+def test_resuming_with_other_demos_or_reward_form_is_refused(demo_set, tmp_path):
+    two = demo_set.subset(2)
+    train_imitator(ENV, two, steps=256, seed=0, out_dir=tmp_path, **TINY)
+    with pytest.raises(ValueError, match=r"n_demos=2 .*\(this run: 1"):
+        train_imitator(ENV, demo_set.subset(1), steps=512, seed=0, out_dir=tmp_path, **TINY)
+    other_video = demo_set.subset(4).video_only()
+    other_video.videos = other_video.videos[2:]  # two demos, but not the same two
+    with pytest.raises(ValueError, match="demo_video_sha256"):
+        train_imitator(ENV, other_video, steps=512, seed=0, out_dir=tmp_path, **TINY)
+    config = ImitationConfig(env_id=ENV, steps=512)
+    config.disc.reward_form = "logit"
+    with pytest.raises(ValueError, match="disc.reward_form='neg_log_d'"):
+        train_imitator(ENV, two, config=config, out_dir=tmp_path, seed=0, **TINY)
+    record = train_imitator(ENV, two, steps=512, seed=0, out_dir=tmp_path,
+                            **{**TINY, "eval_episodes": 2})  # only steps and eval differ
+    assert record["env_steps"] == 512 and record["n_demos"] == 2
+
+
+@pytest.mark.parametrize("corruption", [b"", b"\x00" * 64, None])
+def test_a_corrupt_checkpoint_stops_the_run_with_the_fix(video, tmp_path, corruption):
+    path = tmp_path / "checkpoint.pt"
+    if corruption is None:  # a real checkpoint, truncated
+        train_imitator(ENV, video, steps=256, seed=0, out_dir=tmp_path, **TINY)
+        corruption = path.read_bytes()[:path.stat().st_size // 3]
+    path.write_bytes(corruption)
+    with pytest.raises(ValueError, match=re.escape(str(path)) + " is not a readable checkpoint"):
+        train_imitator(ENV, video, steps=512, seed=0, out_dir=tmp_path, **TINY)
+
+
+class Interrupt(Exception):
+    """Stands for a kill: nothing of the run's own code runs after it."""
+
+
+def _interrupt_after_row(monkeypatch, iteration: int) -> None:
+    """Raise right after the CSV row of ``iteration`` is logged, before its PPO update
+    and checkpoint (the moment a kill -9 used to duplicate a row)."""
+    from ifo_kit.logs import IterationLog
+
+    original = IterationLog.write
+
+    def write(self, key_values, key_excluded, step=0):
+        original(self, key_values, key_excluded, step)
+        if self.rows[-1].get("imitation/iteration") == iteration:
+            raise Interrupt(iteration)
+
+    monkeypatch.setattr(IterationLog, "write", write)
+
+
+def _logged_iterations(run_dir) -> list:
+    import pandas as pd
+
+    return pd.read_csv(run_dir / "logs" / "progress.csv")["imitation/iteration"].tolist()
+
+
+def test_progress_log_has_one_row_per_iteration_after_interrupts(video, tmp_path):
+    for stop_at in (2, 3):  # interrupted twice, each time right after a row is written
+        with pytest.MonkeyPatch.context() as patch:
+            _interrupt_after_row(patch, stop_at)
+            with pytest.raises(Interrupt):
+                train_imitator(ENV, video, steps=1024, seed=0, out_dir=tmp_path, **TINY)
+        # on disk, as a kill would leave it: the checkpointed iterations, nothing more
+        assert _logged_iterations(tmp_path) == list(range(1, stop_at))
+    record = train_imitator(ENV, video, steps=1024, seed=0, out_dir=tmp_path, **TINY)
+    assert record["iterations"] == 4
+    assert _logged_iterations(tmp_path) == [1, 2, 3, 4]  # none lost, none twice
+
+
+def test_a_resumed_session_seeds_its_envs_as_documented(video, tmp_path, monkeypatch):
+    from ifo_kit.methods.runner import RESUME_SEED_STRIDE
+
+    seeds = []
+    original = DummyVecEnv.reset
+
+    def reset(self):
+        seeds.append(list(self._seeds))  # the seeds this reset will use
+        return original(self)
+
+    monkeypatch.setattr(DummyVecEnv, "reset", reset)
+    train_imitator(ENV, video, steps=256, seed=3, out_dir=tmp_path, **TINY)
+    assert seeds == [[3]]
+    seeds.clear()
+    train_imitator(ENV, video, steps=512, seed=3, out_dir=tmp_path, **TINY)  # resumes at 1
+    assert seeds == [[3 + RESUME_SEED_STRIDE * 1]]
+
+
+@pytest.mark.parametrize("env_id, sign", [("MountainCarContinuous-v0", -1.0),
+                                          ("InvertedPendulum-v5", +1.0)])
+def test_constant_reward_control_pays_the_sign_of_how_episodes_end(env_id, sign, tmp_path):
+    import pandas as pd
+
+    from ifo_kit.domains import get_spec
+    from ifo_kit.rewards import constant_reward_sign
+
+    assert get_spec(env_id).episode_end == ("goal" if sign < 0 else "failure")
+    assert constant_reward_sign(env_id) == sign
+    fake_video = VideoDemos(env_id, [np.zeros((11, 64, 64), np.uint8)])
+    train_imitator(env_id, fake_video, steps=256, seed=0, out_dir=tmp_path,
+                   control="constant-reward", **{**TINY, "eval_episodes": 1})
+    log = pd.read_csv(tmp_path / "logs" / "progress.csv")
+    assert log["imitation/learned_reward_mean"].tolist() == [sign]  # every step, raw

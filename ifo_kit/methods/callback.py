@@ -31,7 +31,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
-from ifo_kit.rewards import VIDEO_KEYS, ReturnScaler, RewardModel  # noqa: F401
+from ifo_kit.rewards import VIDEO_KEYS, ReturnScaler, RewardModel, info_keys_of  # noqa: F401
 from ifo_kit.runs import save_checkpoint
 
 
@@ -57,7 +57,7 @@ class RewardRelabelCallback(BaseCallback):
                  verbose: int = 0):
         super().__init__(verbose)
         self.reward_model = reward_model
-        self.info_keys = tuple(reward_model.info_keys)
+        self.info_keys = info_keys_of(reward_model)
         self.scale_rewards = scale_rewards
         self.iteration = 0
         self.scaler: ReturnScaler | None = None

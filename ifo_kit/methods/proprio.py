@@ -37,6 +37,7 @@ from ifo_kit.methods.runner import (CHECKPOINT, WallClock, checkpoint_state, fin
                                     make_learner, make_reward_model, open_run,
                                     reference_video, restore, resume_env_seed,
                                     seed_globals)
+from ifo_kit.rewards import info_keys_of
 from ifo_kit.runs import ImitationConfig, run_identity
 
 
@@ -70,7 +71,7 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
     tau_e = reference_video(config, video, random_video)                        # line 3
     reward = make_reward_model(config, tau_e, reward_model)                     # line 2
     start_iteration = checkpoint["iteration"] if checkpoint else 0
-    learner = make_learner(config, observation, reward.info_keys,              # line 1
+    learner = make_learner(config, observation, info_keys_of(reward),         # line 1
                            env_seed=resume_env_seed(config, start_iteration))
     relabel = RewardRelabelCallback(reward, config.scale_rewards)             # lines 5-7
     curve, log = [], IterationLog()
