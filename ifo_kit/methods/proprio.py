@@ -25,18 +25,14 @@ result that explains; ``fixed_horizon=True`` removes early termination where pos
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
-from stable_baselines3.common.callbacks import CallbackList
-
-from ifo_kit.logs import PROGRESS_CSV, IterationLog, iteration_logger
+from ifo_kit.logs import PROGRESS_CSV
 from ifo_kit.methods.callback import (CheckpointCallback, LearningCurveCallback,
                                       RewardRelabelCallback)
-from ifo_kit.methods.runner import (CHECKPOINT, WallClock, checkpoint_state, finish,
-                                    make_learner, make_reward_model, open_run,
-                                    reference_video, restore, resume_env_seed,
-                                    seed_globals)
+from ifo_kit.methods.runner import (CHECKPOINT, RunState, WallClock, finish, make_learner,
+                                    make_reward_model, open_run, reference_video,
+                                    resume_env_seed, seed_globals, train)
 from ifo_kit.rewards import info_keys_of
 from ifo_kit.runs import ImitationConfig, run_identity
 
@@ -64,46 +60,35 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
         the ``result.json`` record.
     """
     clock, out_dir = WallClock(), Path(out_dir)
-    checkpoint = open_run(config, video, out_dir, finish_early)   # None for a new run
+    checkpoint = open_run(config, video, out_dir, finish_early)          # None for a new run
     seed_globals(config.seed)
-    # Lines 3, 2, 1, in this order so that D's initial weights are drawn before PPO
+    # Lines 3, 2, 1 run in this order so that D's initial weights are drawn before PPO
     # reseeds torch (seeded runs repeat exactly).
     tau_e = reference_video(config, video, random_video)                        # line 3
     reward = make_reward_model(config, tau_e, reward_model)                     # line 2
-    start_iteration = checkpoint["iteration"] if checkpoint else 0
-    learner = make_learner(config, observation, info_keys_of(reward),         # line 1
-                           env_seed=resume_env_seed(config, start_iteration))
+    first_iteration = checkpoint["iteration"] if checkpoint else 0
+    learner = make_learner(config, observation, info_keys_of(reward),           # line 1
+                           env_seed=resume_env_seed(config, first_iteration))
     relabel = RewardRelabelCallback(reward, config.scale_rewards)             # lines 5-7
-    curve, log = [], IterationLog()
-    curve_points = LearningCurveCallback(
-        relabel, learner.snapshot, config.env_id, config.curve_episodes,
-        every=curve_every(config, learner), steps=config.steps, curve=curve, elapsed=clock,
-        stop_at_normalized_return=config.stop_at_normalized_return)
-    identity = run_identity(config, video)
-    checkpoints = CheckpointCallback(
-        relabel, out_dir / CHECKPOINT, lambda iteration: checkpoint_state(
-            identity, config, iteration, learner, reward, relabel, curve, log, clock),
-        log, out_dir / "logs" / PROGRESS_CSV)
+    run = RunState(run_identity(config, video), config, learner, reward, relabel, clock=clock)
     if checkpoint is not None:
-        restore(checkpoint, learner, reward, relabel, curve, log, clock)
+        run.restore(checkpoint)
         print(f"resuming from {out_dir / CHECKPOINT} at iteration {checkpoint['iteration']} "
               f"({checkpoint['num_timesteps']} env steps)")
-    timings = {"curve_eval": 0.0, "learn": 0.0}
-    remaining = config.steps - learner.model.num_timesteps
-    if remaining > 0 and not finish_early:                                      # line 4
-        learn_start = time.perf_counter()
-        learner.model.set_logger(iteration_logger(out_dir / "logs", log))
-        log.save_csv(out_dir / "logs" / PROGRESS_CSV)  # drops rows no checkpoint has
-        # the order matters: the curve and checkpoint callbacks read the relabelling
-        # callback's returns of an iteration before it resets them for the next one
-        learner.model.learn(remaining, progress_bar=progress_bar,
-                            callback=CallbackList([curve_points, checkpoints, relabel]),
-                            reset_num_timesteps=checkpoint is None)
-        learner.model.logger.close()
-        timings = {"curve_eval": curve_points.seconds,
-                   "learn": time.perf_counter() - learn_start}
-    return finish(config, video, out_dir, profile, learner, reward, relabel, curve, clock,
-                  timings, finish_early)
+    curve_points = LearningCurveCallback(
+        relabel, learner.snapshot, config.env_id, config.curve_episodes,
+        every=curve_every(config, learner), steps=config.steps, curve=run.curve,
+        elapsed=run.clock, stop_at_normalized_return=config.stop_at_normalized_return)
+    checkpoints = CheckpointCallback(relabel, out_dir / CHECKPOINT, run.checkpoint, run.log,
+                                     out_dir / "logs" / PROGRESS_CSV)
+    # line 4, the loop: SB3's PPO.learn. Each iteration collects a rollout (line 5), the
+    # relabelling callback updates D and rewards the rollout (lines 6, 7), PPO.train
+    # updates the policy (line 7), then the curve and checkpoint callbacks run. Their
+    # order matters: they read an iteration's returns before ``relabel`` resets them.
+    timings = {"curve_eval": 0.0, "learn": 0.0} if finish_early else train(
+        run, [curve_points, checkpoints, relabel], out_dir, progress_bar,
+        resumed=checkpoint is not None)
+    return finish(run, video, out_dir, profile, timings, finish_early)
 
 
 def curve_every(config: ImitationConfig, learner) -> int:

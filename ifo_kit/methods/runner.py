@@ -8,13 +8,14 @@ frame stack through a CNN) and in the reward model (``ifo_kit.rewards``).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from ifo_kit.domains import get_spec
+from ifo_kit.logs import IterationLog
 from ifo_kit.rewards import VIDEO_KEYS, ConstantReward, DiscriminatorReward, constant_reward_sign
 from ifo_kit.runs import (ImitationConfig, atomic_write_json, check_same_run, config_dict,
                           load_checkpoint, result_record, rng_state, run_identity,
@@ -184,71 +185,114 @@ class WallClock:
         return self.prior + time.time() - self.start
 
 
-def checkpoint_state(identity: dict, config: ImitationConfig, iteration: int,
-                     learner: Learner, reward_model, relabel, curve: list, log,
-                     clock: WallClock) -> dict:
-    """Everything a resumed run needs, as tensors and plain data (``CHECKPOINT_KEYS``)."""
-    model, venv = learner.model, learner.venv
-    rms = venv.obs_rms if venv.norm_obs else None
-    return {
-        "identity": identity, "config": config_dict(config), "iteration": iteration,
-        "num_timesteps": int(model.num_timesteps), "policy": model.policy.state_dict(),
-        "policy_optimizer": model.policy.optimizer.state_dict(),
-        "obs_rms": None if rms is None else {"mean": rms.mean, "var": rms.var,
-                                             "count": float(rms.count)},
-        "reward_model": reward_model.state_dict(), "scaler": relabel.scaler.state_dict(),
-        "curve": curve, "log_rows": log.rows, "rng": rng_state(), "wall_seconds": clock(),
-    }
+@dataclass
+class RunState:
+    """What a checkpoint saves and a resumed run restores.
+
+    Attributes:
+        identity: ``runs.run_identity`` of the run (checked on resume).
+        config: the run's settings.
+        learner: PPO and its envs.
+        reward_model: the run's ``rewards.RewardModel``.
+        relabel: the relabelling callback (iteration count, reward scaler).
+        curve: the learning curve (``result.json``'s ``learning_curve``).
+        log: the ``progress.csv`` rows (``logs.IterationLog``).
+        clock: wall seconds over all sessions.
+    """
+
+    identity: dict
+    config: ImitationConfig
+    learner: Learner
+    reward_model: object
+    relabel: object
+    curve: list = field(default_factory=list)
+    log: IterationLog = field(default_factory=IterationLog)
+    clock: WallClock = field(default_factory=WallClock)
+
+    def checkpoint(self, iteration: int) -> dict:
+        """Everything a resumed run needs, as tensors and plain data (``CHECKPOINT_KEYS``)."""
+        model, venv = self.learner.model, self.learner.venv
+        rms = venv.obs_rms if venv.norm_obs else None
+        return {
+            "identity": self.identity, "config": config_dict(self.config),
+            "iteration": iteration, "num_timesteps": int(model.num_timesteps),
+            "policy": model.policy.state_dict(),
+            "policy_optimizer": model.policy.optimizer.state_dict(),
+            "obs_rms": None if rms is None else {"mean": rms.mean, "var": rms.var,
+                                                 "count": float(rms.count)},
+            "reward_model": self.reward_model.state_dict(),
+            "scaler": self.relabel.scaler.state_dict(), "curve": self.curve,
+            "log_rows": self.log.rows, "rng": rng_state(), "wall_seconds": self.clock(),
+        }
+
+    def restore(self, checkpoint: dict) -> None:
+        """Put the run back in the state :meth:`checkpoint` saved (RNGs last)."""
+        from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+        from ifo_kit.rewards import ReturnScaler
+
+        model, venv = self.learner.model, self.learner.venv
+        model.policy.load_state_dict(checkpoint["policy"])
+        model.policy.optimizer.load_state_dict(checkpoint["policy_optimizer"])
+        if checkpoint["obs_rms"] is not None:
+            rms = RunningMeanStd(shape=venv.obs_rms.mean.shape)
+            rms.mean = np.asarray(checkpoint["obs_rms"]["mean"], dtype=np.float64)
+            rms.var = np.asarray(checkpoint["obs_rms"]["var"], dtype=np.float64)
+            rms.count = checkpoint["obs_rms"]["count"]
+            venv.obs_rms = rms
+        self.reward_model.load_state_dict(checkpoint["reward_model"])
+        self.relabel.scaler = ReturnScaler(venv.num_envs, model.gamma)
+        self.relabel.scaler.load_state_dict(checkpoint["scaler"])
+        self.relabel.iteration = checkpoint["iteration"]
+        self.curve.extend(checkpoint["curve"])
+        self.log.rows.extend(checkpoint["log_rows"])
+        model.num_timesteps = checkpoint["num_timesteps"]
+        self.clock.prior = checkpoint["wall_seconds"]
+        set_rng_state(checkpoint["rng"])
 
 
-def restore(checkpoint: dict, learner: Learner, reward_model, relabel, curve: list, log,
-            clock: WallClock) -> None:
-    """Put a run back in the state :func:`checkpoint_state` saved (RNGs last)."""
-    from stable_baselines3.common.running_mean_std import RunningMeanStd
+def train(run: RunState, callbacks: list, out_dir: Path, progress_bar: bool,
+          resumed: bool) -> dict:
+    """Algorithm 1, line 4: ``PPO.learn`` for the rest of the budget, logging to
+    ``out_dir/logs``. Returns timings (seconds: learn, curve_eval)."""
+    from stable_baselines3.common.callbacks import CallbackList
 
-    from ifo_kit.rewards import ReturnScaler
+    from ifo_kit.logs import PROGRESS_CSV, iteration_logger
 
-    model, venv = learner.model, learner.venv
-    model.policy.load_state_dict(checkpoint["policy"])
-    model.policy.optimizer.load_state_dict(checkpoint["policy_optimizer"])
-    if checkpoint["obs_rms"] is not None:
-        rms = RunningMeanStd(shape=venv.obs_rms.mean.shape)
-        rms.mean = np.asarray(checkpoint["obs_rms"]["mean"], dtype=np.float64)
-        rms.var = np.asarray(checkpoint["obs_rms"]["var"], dtype=np.float64)
-        rms.count = checkpoint["obs_rms"]["count"]
-        venv.obs_rms = rms
-    reward_model.load_state_dict(checkpoint["reward_model"])
-    relabel.scaler = ReturnScaler(venv.num_envs, model.gamma)
-    relabel.scaler.load_state_dict(checkpoint["scaler"])
-    relabel.iteration = checkpoint["iteration"]
-    curve.extend(checkpoint["curve"])
-    log.rows.extend(checkpoint["log_rows"])
-    model.num_timesteps = checkpoint["num_timesteps"]
-    clock.prior = checkpoint["wall_seconds"]
-    set_rng_state(checkpoint["rng"])
+    model = run.learner.model
+    remaining = run.config.steps - model.num_timesteps
+    if remaining <= 0:
+        return {"curve_eval": 0.0, "learn": 0.0}
+    start = time.perf_counter()
+    model.set_logger(iteration_logger(out_dir / "logs", run.log))
+    run.log.save_csv(out_dir / "logs" / PROGRESS_CSV)  # drops rows no checkpoint has
+    model.learn(remaining, callback=CallbackList(callbacks), progress_bar=progress_bar,
+                reset_num_timesteps=not resumed)
+    model.logger.close()
+    curve_seconds = sum(getattr(callback, "seconds", 0.0) for callback in callbacks)
+    return {"curve_eval": curve_seconds, "learn": time.perf_counter() - start}
 
 
 # ------------------------------------------------------------------------------ the end
 
-def finish(config: ImitationConfig, demos, out_dir: Path, profile: str, learner: Learner,
-           reward_model, relabel, curve: list, clock: WallClock, timings: dict,
+def finish(run: RunState, demos, out_dir: Path, profile: str, timings: dict,
            finish_early: bool = False) -> dict:
     """Save the final policy and reward model, evaluate, write ``result.json``."""
     from ifo_kit.evaluation import evaluate
 
-    model = learner.model
+    config, learner, model = run.config, run.learner, run.learner.model
     learner.venv.training = False
     final = learner.snapshot({"env_id": config.env_id, "method": config.method,
                               "seed": config.seed, "steps": int(model.num_timesteps)})
     final.save(out_dir / "policy")
-    save_checkpoint(out_dir / "reward_model.pt", reward_model.state_dict())
+    save_checkpoint(out_dir / "reward_model.pt", run.reward_model.state_dict())
     evaluation = evaluate(final, config.env_id, config.eval_episodes, seed=900_000)
     record = result_record(
         config, demos.n_episodes, profile, evaluation, model.num_timesteps,
-        relabel.iteration, clock(), curve,
+        run.relabel.iteration, run.clock(), run.curve,
         # Seconds of this session's model.learn, split: the loop itself (capture, D,
         # PPO, checkpoints) is learn - curve_eval.
-        timings={**timings, **relabel.timings},
+        timings={**timings, **run.relabel.timings},
         **({"finished_early": True} if finish_early else {}))
     atomic_write_json(out_dir / "result.json", record)
     learner.venv.close()
