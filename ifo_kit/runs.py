@@ -270,6 +270,11 @@ def _flatten(mapping: dict, prefix: str) -> dict:
     return flat
 
 
+def _short(value):
+    """A digest shortened for a message; anything else as it is."""
+    return value[:12] if isinstance(value, str) and len(value) == 64 else value
+
+
 def check_same_run(saved: dict, current: dict, path) -> None:
     """Refuse (ValueError, one line) to resume ``path`` if ``saved`` and ``current``
     (:func:`run_identity`) differ anywhere but a grown ``steps`` or an evaluation-only
@@ -278,10 +283,12 @@ def check_same_run(saved: dict, current: dict, path) -> None:
     differing = sorted(key for key in saved.keys() | current.keys()
                        if key not in ignored and saved.get(key) != current.get(key))
     if differing:
-        there = ", ".join(f"{key.removeprefix('config.')}={saved.get(key)!r}"
-                          for key in differing)
-        here = ", ".join(f"{current.get(key)!r}" for key in differing)
-        raise ValueError(f"{path} belongs to a run with {there} (this run: {here}); only "
+        def settings(identity):
+            return ", ".join(f"{key.removeprefix('config.')}={_short(identity.get(key))!r}"
+                             for key in differing)
+
+        raise ValueError(f"{path} belongs to a run with {settings(saved)} (this run: "
+                         f"{settings(current)}); only "
                          f"steps may grow and {', '.join(EVALUATION_ONLY)} may differ: use "
                          "another out_dir")
     if saved["config.steps"] > current["config.steps"]:

@@ -181,7 +181,7 @@ def test_resuming_someone_elses_run_is_refused(video, tmp_path):
 def test_resuming_with_other_demos_or_reward_form_is_refused(demo_set, tmp_path):
     two = demo_set.subset(2)
     train_imitator(ENV, two, steps=256, seed=0, out_dir=tmp_path, **TINY)
-    with pytest.raises(ValueError, match=r"n_demos=2 .*\(this run: 1"):
+    with pytest.raises(ValueError, match=r"n_demos=2 \(this run: .*n_demos=1\)"):
         train_imitator(ENV, demo_set.subset(1), steps=512, seed=0, out_dir=tmp_path, **TINY)
     other_video = demo_set.subset(4).video_only()
     other_video.videos = other_video.videos[2:]  # two demos, but not the same two
