@@ -152,8 +152,9 @@ def test_tcn_runs_end_to_end_with_a_nonpositive_reward(video, tmp_path):
     record = train_imitator(ENV, video, method="tcn", steps=512, seed=0, out_dir=tmp_path,
                             method_options={"tcn_steps": 20, "negative_gap": 2}, **TINY)
     assert record["method"] == "tcn" and record["env_steps"] == 512
-    assert all(p["learned_return"] is None or p["learned_return"] <= 0
-               for p in record["learning_curve"])
+    learned = [p["learned_return"] for p in record["learning_curve"]]
+    assert learned[-1] is not None  # random-like pendulum episodes end within 256 steps
+    assert all(value is None or value <= 0 for value in learned)
 
 
 def test_bco_runs_end_to_end(video, tmp_path):

@@ -8,7 +8,7 @@ from ifo_kit import load_expert, make_env
 from ifo_kit.demos import record_demos
 from ifo_kit.evaluation import RandomPolicy
 from ifo_kit.imitation import ImitationConfig, train_imitator
-from ifo_kit.methods.oracle import TransitionReward, expert_features
+from ifo_kit.rewards import TransitionReward, expert_features
 
 ENV = "InvertedPendulum-v5"
 
@@ -97,7 +97,7 @@ def test_oracles_refuse_video_only_demos_and_the_video_control(expert_demos):
 
 def test_oracle_envs_record_transitions_and_render_nothing():
     from ifo_kit.envs import FrameCapture, ProprioTransition
-    from ifo_kit.methods.oracle import FEATURES
+    from ifo_kit.rewards import FEATURES
     from ifo_kit.methods.runner import build_venv
 
     def wrappers(keys):
@@ -119,8 +119,9 @@ def test_gail_writes_the_common_record(expert_demos, tmp_path):
                             eval_episodes=3, curve_episodes=1, progress_bar=False)
     assert record["method"] == "gail" and record["env_steps"] == 512
     assert record["n_demos"] == 3 and record["eval_episodes"] == 3
-    assert all(p["learned_return"] is None or p["learned_return"] > 0
-               for p in record["learning_curve"])
+    learned = [p["learned_return"] for p in record["learning_curve"]]
+    assert learned[-1] is not None  # early pendulum episodes end within 256 steps
+    assert all(value is None or value > 0 for value in learned)
     assert (tmp_path / "result.json").exists() and (tmp_path / "policy").exists()
 
 

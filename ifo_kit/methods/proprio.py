@@ -97,7 +97,7 @@ def curve_every(config: ImitationConfig, learner) -> int:
     return max(1, n_iterations // max(config.curve_points, 1))
 
 
-#: MLP policy over the proprioceptive state; the discriminator alone sees video.
 def run(config: ImitationConfig, video, out_dir: Path, **kwargs) -> dict:
-    """The paper's method: :func:`run_adversarial` with a policy over the state."""
+    """The paper's method: :func:`run_adversarial` with an MLP policy over the
+    proprioceptive state; the discriminator alone sees video."""
     return run_adversarial(config, video, out_dir, observation="state", **kwargs)
