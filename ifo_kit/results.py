@@ -44,7 +44,7 @@ SHIPPED_TABLE = Path(__file__).parent / "results" / "comparison.csv"
 COLUMNS = ("env_id", "method", "n_demos", "seed", "steps", "profile", "control",
            "fixed_horizon", "status", "normalized_score", "normalized_score_stderr",
            "return_mean", "return_stderr", "eval_episodes", "env_steps", "wall_seconds",
-           "learning_curve", "error", "finished_at", "variant")
+           "learning_curve", "error", "finished_at", "variant", "expert")
 
 
 def variant_of(record: dict) -> str:
@@ -142,6 +142,10 @@ def load_results(*paths, deduplicate: bool = True):
     if "variant" not in table:
         table["variant"] = ""
     table["variant"] = table["variant"].fillna("")
+    if "expert" not in table:
+        table["expert"] = ""
+    table["expert"] = table["expert"].fillna("").astype(str)
+    table["stale"] = stale_rows(table)
     if deduplicate:
         table = table.drop_duplicates(subset=list(RUN_KEY), keep="last").reset_index(drop=True)
     return table
@@ -181,8 +185,52 @@ def bootstrap_ci(values, statistic=iqm, n_resamples: int = 2000, confidence: flo
     return float(np.quantile(stats, alpha)), float(np.quantile(stats, 1 - alpha))
 
 
+def shipped_expert(env_id: str) -> str | None:
+    """Fingerprint of the expert the kit ships for ``env_id`` (None if it ships none)."""
+    return _shipped_experts().get(env_id)
+
+
+def _shipped_experts() -> dict:
+    global _SHIPPED_EXPERTS
+    if _SHIPPED_EXPERTS is None:
+        from ifo_kit.experts import PRETRAINED_DIR, load_expert
+
+        _SHIPPED_EXPERTS = {path.parent.name: load_expert(path.parent).fingerprint
+                            for path in sorted(PRETRAINED_DIR.glob("*/policy.zip"))}
+    return _SHIPPED_EXPERTS
+
+
+_SHIPPED_EXPERTS: dict | None = None
+
+
+def stale_rows(table):
+    """Boolean Series: rows whose demos came from another expert than the one the kit
+    ships now for that domain (the ``expert`` column holds ``Expert.fingerprint``).
+
+    A replaced expert makes every row of its domain stale: those scores are normalised
+    against, and imitate, a different policy. Stale rows stay in the table (history) but
+    never enter a figure, a claim or a comparison. A row with no fingerprint (a table from
+    before fingerprints) is stale where the kit ships an expert, since its provenance
+    cannot be checked; domains the kit ships no expert for are never stale.
+    """
+    import pandas as pd
+
+    experts = table["expert"].fillna("").astype(str) if "expert" in table else \
+        pd.Series("", index=table.index)
+    shipped = table["env_id"].map(lambda env_id: shipped_expert(str(env_id)))
+    return shipped.notna() & (experts != shipped.fillna(""))
+
+
+def _current(table):
+    """Rows made with the shipped experts (see :func:`stale_rows`)."""
+    stale = table["stale"] if "stale" in table else stale_rows(table)
+    return table[~stale.astype(bool)]
+
+
 def published_runs(table):
-    """Finished ("ok") runs of the methods as published: no controls, no variants."""
+    """Finished ("ok") runs of the methods as published, with the shipped experts' demos:
+    no controls, no variants, no stale rows."""
+    table = _current(table)
     variant = table["variant"].fillna("") if "variant" in table else ""
     return table[(table["status"] == "ok") & (table["control"].fillna("") == "")
                  & (variant == "")]
@@ -194,7 +242,10 @@ SURVIVAL_CONTROL = "constant-reward"
 def survival_runs(table):
     """Finished runs of the constant-reward control (reward +1 per step where episodes end
     on failure, -1 where they end at a goal; no discriminator, no demonstration): what a
-    policy earns by the episode's length alone. Its score is the domain's survival level."""
+    policy earns by the episode's length alone. Its score is the domain's survival level.
+    The control watches no video, but its score is normalised by the shipped expert's
+    return, so its rows are stale too when that expert is replaced."""
+    table = _current(table)
     variant = table["variant"].fillna("") if "variant" in table else ""
     return table[(table["status"] == "ok") & (table["control"].fillna("") == SURVIVAL_CONTROL)
                  & (variant == "")]

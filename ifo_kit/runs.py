@@ -190,7 +190,9 @@ def safe_score(env_id: str, returns):
 def result_record(config: ImitationConfig, n_demos: int, profile: str, evaluation,
                   env_steps: int, iterations: int, wall_seconds: float,
                   learning_curve: list, **extra) -> dict:
-    """The ``result.json`` record every method writes (schema in ``ifo_kit.imitation``)."""
+    """The ``result.json`` record every method writes (schema in ``ifo_kit.imitation``).
+
+    Pass ``expert=demo_expert(demos)`` so the row says which expert made the demos."""
     scores = np.asarray(safe_score(config.env_id, evaluation.returns))
     return {
         "env_id": config.env_id, "method": config.method, "n_demos": n_demos,
@@ -204,6 +206,15 @@ def result_record(config: ImitationConfig, n_demos: int, profile: str, evaluatio
         "iterations": iterations, "wall_seconds": round(wall_seconds, 1),
         "learning_curve": learning_curve, "config": config_dict(config), **extra,
     }
+
+
+def demo_expert(demos) -> str:
+    """The fingerprint of the expert that made ``demos`` (``Expert.fingerprint``), from a
+    VideoDemos or a DemoSet; "" when unknown (e.g. a random policy's video)."""
+    expert = getattr(demos, "expert", None)
+    if expert is None:
+        expert = (getattr(demos, "meta", None) or {}).get("expert", "")
+    return str(expert or "")
 
 
 # ---------------------------------------------------------------------------- RNG state
