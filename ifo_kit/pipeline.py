@@ -1,7 +1,8 @@
 """Execute the lesson notebooks headlessly, in order, as the README's main job.
 
-Each notebook runs in a fresh kernel with ``IFO_PROFILE`` (budgets) and ``IFO_OUTPUT_DIR``
-(where it writes artifacts) set; the executed copy, with outputs, is written to
+Each notebook runs in a fresh kernel with ``IFO_PROFILE`` (budgets), ``IFO_OUTPUT_DIR``
+(where it writes artifacts) and ``IFO_SOLUTIONS=1`` (exercise checks test the reference
+solutions, see :mod:`ifo_kit.exercises`) set; the executed copy, with outputs, is written to
 ``<output>/notebooks/``. The committed notebooks are never modified.
 """
 
@@ -27,8 +28,12 @@ CELL_TIMEOUT_S = {"quick": 1800, "full": 24 * 3600, "paper": 72 * 3600}
 
 
 def execute_notebook(name: str, output_dir: str | os.PathLike = "output",
-                     profile: str = "quick", notebook_dir: Path = NOTEBOOK_DIR):
+                     profile: str = "quick", notebook_dir: Path = NOTEBOOK_DIR,
+                     solutions: bool = True):
     """Run one notebook top to bottom; returns the executed ``nbformat`` node.
+
+    With ``solutions`` (the default) the exercise checks test the reference solutions,
+    so the notebook runs end to end although its exercise cells hold the stubs.
 
     Raises ``nbclient.exceptions.CellExecutionError`` (with the failing cell's
     traceback) if any cell fails, after writing the partial executed copy.
@@ -43,9 +48,12 @@ def execute_notebook(name: str, output_dir: str | os.PathLike = "output",
     (output_dir / "notebooks").mkdir(parents=True, exist_ok=True)
     source = Path(notebook_dir) / name
     notebook = nbformat.read(source, as_version=4)
-    previous = {k: os.environ.get(k) for k in ("IFO_PROFILE", "IFO_OUTPUT_DIR")}
-    os.environ["IFO_PROFILE"] = profile
-    os.environ["IFO_OUTPUT_DIR"] = str(output_dir)
+    from ifo_kit.exercises import SOLUTIONS_ENV
+
+    settings = {"IFO_PROFILE": profile, "IFO_OUTPUT_DIR": str(output_dir),
+                SOLUTIONS_ENV: "1" if solutions else "0"}
+    previous = {k: os.environ.get(k) for k in settings}
+    os.environ.update(settings)   # the kernel inherits the environment
     client = NotebookClient(notebook, timeout=CELL_TIMEOUT_S[profile], kernel_name="python3",
                             resources={"metadata": {"path": str(source.parent)}})
     try:
