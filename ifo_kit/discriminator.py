@@ -4,8 +4,8 @@ Sign convention (the paper's, named in the code)
 ------------------------------------------------
 ``D(x) = sigmoid(logit(x))`` is the probability that stack ``x`` came from the
 **imitator**: expert -> label 0, imitator -> label 1 (``EXPERT_LABEL``, ``IMITATOR_LABEL``).
-The network outputs the logit (``logit_imitator_is_high``); probabilities are never
-formed explicitly, so the loss and the reward stay finite for any logit.
+The network outputs the logit, high = imitator; probabilities are never formed
+explicitly, so the loss and the reward stay finite for any logit.
 
 Loss (minimised), the binary cross-entropy of Algorithm 1:
 
@@ -38,6 +38,8 @@ import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
+
+from ifo_kit.nets import batched_inference, nature_cnn, to_unit_float
 
 EXPERT_LABEL = 0.0
 IMITATOR_LABEL = 1.0
@@ -105,49 +107,40 @@ class DiscriminatorConfig:
 
 
 class StackDiscriminator(nn.Module):
-    """CNN: (B, 4, 64, 64) uint8 stacks -> (B,) logits, high = imitator."""
+    """CNN: (B, 4, 64, 64) uint8 stacks -> (B,) logits, high = imitator.
 
-    logit_imitator_is_high = True
+    The Nature-DQN encoder (:func:`ifo_kit.nets.nature_cnn`) with LeakyReLU(0.2) and one
+    output; every conv and linear layer spectrally normalised under
+    ``config.spectral_norm``.
+    """
 
     def __init__(self, config: DiscriminatorConfig | None = None, frames: int = 4):
         super().__init__()
         self.config = config or DiscriminatorConfig()
-        c1, c2, c3 = self.config.channels
         wrap = nn.utils.parametrizations.spectral_norm if self.config.spectral_norm else (lambda m: m)
-        self.net = nn.Sequential(
-            wrap(nn.Conv2d(frames, c1, 8, stride=4)), nn.LeakyReLU(0.2),  # 64 -> 15
-            wrap(nn.Conv2d(c1, c2, 4, stride=2)), nn.LeakyReLU(0.2),      # 15 -> 6
-            wrap(nn.Conv2d(c2, c3, 3, stride=1)), nn.LeakyReLU(0.2),      # 6 -> 4
-            nn.Flatten(),
-            wrap(nn.Linear(c3 * 4 * 4, self.config.hidden)), nn.LeakyReLU(0.2),
-            wrap(nn.Linear(self.config.hidden, 1)),
-        )
+        self.net = nature_cnn(frames, 1, self.config.channels, self.config.hidden,
+                              activation=lambda: nn.LeakyReLU(0.2), wrap=wrap)
 
-    @staticmethod
-    def to_input(stacks) -> torch.Tensor:
-        """uint8 (B, 4, 64, 64) array or tensor -> float tensor in [0, 1]."""
-        if isinstance(stacks, np.ndarray):
-            stacks = torch.from_numpy(stacks)
-        return stacks.float().div_(255.0) if stacks.dtype == torch.uint8 else stacks.float()
+    #: uint8 (B, 4, 64, 64) array or tensor -> float tensor in [0, 1]
+    to_input = staticmethod(to_unit_float)
 
     def forward(self, stacks) -> torch.Tensor:
         """Logits, shape (B,)."""
         return self.net(self.to_input(stacks)).squeeze(-1)
 
-    @torch.no_grad()
+    def logits(self, stacks, batch_size: int = 1024) -> torch.Tensor:
+        """Logits of any number of stacks, (B,), computed without gradients in chunks."""
+        return batched_inference(self, stacks, batch_size)
+
     def reward(self, stacks, batch_size: int = 1024) -> np.ndarray:
         """r = -log D(x) = softplus(-logit), shape (B,), float32, always > 0; or -logit
         under ``config.reward_form="logit"``."""
-        out = [reward_from_logits(self(stacks[i:i + batch_size]), self.config.reward_form)
-               for i in range(0, len(stacks), batch_size)]
-        return torch.cat(out).numpy().astype(np.float32)
+        logits = self.logits(stacks, batch_size)
+        return reward_from_logits(logits, self.config.reward_form).numpy().astype(np.float32)
 
-    @torch.no_grad()
     def prob_imitator(self, stacks, batch_size: int = 1024) -> np.ndarray:
         """D(x) = P(imitator | x), shape (B,)."""
-        out = [torch.sigmoid(self(stacks[i:i + batch_size]))
-               for i in range(0, len(stacks), batch_size)]
-        return torch.cat(out).numpy()
+        return torch.sigmoid(self.logits(stacks, batch_size)).numpy()
 
 
 def discriminator_loss(logits_expert: torch.Tensor, logits_imitator: torch.Tensor) -> torch.Tensor:
@@ -276,9 +269,7 @@ def evaluate_discriminator(model: StackDiscriminator, expert_stacks: np.ndarray,
                            imitator_stacks: np.ndarray) -> dict:
     """Held-out loss and accuracies: expert counted right when D < 0.5, imitator when D > 0.5."""
     model.eval()
-    logits_e = torch.cat([model(expert_stacks[i:i + 1024]) for i in range(0, len(expert_stacks), 1024)])
-    logits_i = torch.cat([model(imitator_stacks[i:i + 1024])
-                          for i in range(0, len(imitator_stacks), 1024)])
+    logits_e, logits_i = model.logits(expert_stacks), model.logits(imitator_stacks)
     return {"loss": discriminator_loss(logits_e, logits_i).item(),
             "acc_expert": (logits_e < 0).float().mean().item(),
             "acc_imitator": (logits_i > 0).float().mean().item()}

@@ -32,10 +32,38 @@ def test_loss_matches_the_papers_formula():
 
 
 def test_loss_and_reward_are_finite_for_extreme_logits():
-    huge = torch.tensor([1e4, -1e4])
+    from ifo_kit.discriminator import reward_from_logits
+
+    huge = torch.tensor([1e4, -1e4])  # certain imitator, certain expert
     assert torch.isfinite(discriminator_loss(huge, -huge))
-    reward = torch.nn.functional.softplus(-huge)  # the reward's formula on logits
-    assert torch.isfinite(reward).all()
+    # -log D with D = sigmoid(logit): ~0 for a sure imitator, ~|logit| for a sure expert,
+    # where a naive -log(sigmoid(logit)) gives inf (sigmoid(-1e4) underflows to 0)
+    assert torch.isinf(-torch.log(torch.sigmoid(huge[1:])))
+    torch.testing.assert_close(reward_from_logits(huge), torch.tensor([0.0, 1e4]))
+    torch.testing.assert_close(reward_from_logits(huge, "logit"), -huge)
+
+
+def test_discriminator_is_the_nature_cnn_in_checkpoint_order():
+    """Layer names and shapes are what saved checkpoints hold, in creation order."""
+    shapes = {name: tuple(p.shape) for name, p in StackDiscriminator().named_parameters()}
+    assert shapes == {"net.0.weight": (16, 4, 8, 8), "net.0.bias": (16,),
+                      "net.2.weight": (32, 16, 4, 4), "net.2.bias": (32,),
+                      "net.4.weight": (32, 32, 3, 3), "net.4.bias": (32,),
+                      "net.7.weight": (256, 512), "net.7.bias": (256,),
+                      "net.9.weight": (1, 256), "net.9.bias": (1,)}
+    assert isinstance(StackDiscriminator().net[1], torch.nn.LeakyReLU)
+
+
+def test_chunked_reward_equals_one_pass():
+    torch.manual_seed(0)
+    model = StackDiscriminator()
+    stacks = np.random.default_rng(0).integers(0, 255, (37, 4, 64, 64), dtype=np.uint8)
+    with torch.no_grad():
+        whole = model(stacks)
+    torch.testing.assert_close(torch.from_numpy(model.reward(stacks, batch_size=8)),
+                               torch.nn.functional.softplus(-whole))
+    np.testing.assert_allclose(model.prob_imitator(stacks, batch_size=5),
+                               torch.sigmoid(whole).numpy(), rtol=1e-6)
 
 
 @pytest.mark.parametrize("option", [{}, {"spectral_norm": True}, {"gradient_penalty": 1.0},
