@@ -128,11 +128,11 @@ def test_gaifo_policy_reads_only_pixels(video, tmp_path):
     assert action.shape == (1,)
 
 
-def test_tcn_runs_end_to_end_with_a_nonpositive_reward(video, tmp_path):
+def test_tcn_runs_end_to_end_with_a_nonnegative_reward(video, tmp_path):
     record = train_imitator(ENV, video, method="tcn", steps=512, seed=0, out_dir=tmp_path,
                             method_options={"tcn_steps": 20, "negative_gap": 2}, **TINY)
     assert record["method"] == "tcn" and record["env_steps"] == 512
-    assert all(p["learned_return"] is None or p["learned_return"] <= 0
+    assert all(p["learned_return"] is None or p["learned_return"] >= 0
                for p in record["learning_curve"])
 
 

@@ -1,28 +1,58 @@
 """TCN baseline: a time-contrastive embedding of the demo video as the reward.
 
-Single-view Time-Contrastive Networks (Sermanet et al. 2018): an embedding f(o) of one
-64x64 frame is trained on the expert's videos with a triplet loss, where frames near in
-time are positives and frames far in time are negatives::
+Background
+----------
+Single-view Time-Contrastive Networks (Sermanet et al. 2018) learn an embedding f(o) of
+one 64x64 frame in which frames close in time lie close together and frames far apart in
+time lie far apart. The imitator is then rewarded for producing, at step t, a frame whose
+embedding is near the expert's frame at the same step. As in the paper's TCN baseline the
+policy sees no proprioception: a CNN over the frame stack, trained by PPO in the shared
+adversarial loop (here the reward model is trained once and then fixed).
 
-    L = E[ max(0, ||f(a) - f(p)||^2 - ||f(a) - f(n)||^2 + margin) ],
-    |t_p - t_a| <= positive_window,   |t_n - t_a| >= negative_gap   (same episode)
+Key equations
+-------------
+Triplet loss on the expert's videos (anchor a, positive p, negative n from one episode)::
 
-The imitator's reward for transition t compares its newest frame o_{t+1} with the
-*time-aligned* demo frames (same index, clamped to each demo's length), averaged over demos:
+    L(f) = E[ max(0, ||f(a) - f(p)||^2 - ||f(a) - f(n)||^2 + margin) ],
+    1 <= |t_p - t_a| <= positive_window,    |t_n - t_a| >= negative_gap
 
-    r_t = - mean_k || f(o_{t+1}) - f(o^{(k)}_{t+1}) ||^2      (always <= 0)
+f ends in an L2 normalisation, so ||f(o)|| = 1 and the squared distance of two
+embeddings is d^2 = 2 - 2 cos(f(o), f(o')), in [0, 4]. The reward for transition t
+compares the imitator's newest frame o_{t+1} with the *time-aligned* demo frames (same
+index, each demo clamped to its last frame), averaged over the K demos::
 
-Embeddings are L2-normalised, so r_t is in [-4, 0]. The policy, as in the paper's TCN
-baseline, sees no proprioception: a CNN over the frame stack. Note the sign: a reward
-that is never positive pays an agent for ending episodes early, the mirror image of the
-survival bias of -log D.
+    d_t^2 = (1/K) sum_k || f(o_{t+1}) - f(o^{(k)}_{t+1}) ||^2          in [0, 4]
+    r_t   = 1 - d_t^2 / 4  =  (1/K) sum_k (1 + cos_k) / 2              in [0, 1]
 
-``method_options``: ``embedding_dim`` (32), ``tcn_steps`` (gradient steps, 300),
-``positive_window`` (frames, 3), ``negative_gap`` (frames, 15), ``margin`` (0.2).
+Why this form (``reward_form="similarity"``, the default): every per-step reward is
+>= 0, so no episode earns more by ending early; a return can only grow with the episode's
+length. The form of Sermanet et al., ``r_t = -d_t^2`` (``reward_form="neg_sq_distance"``,
+in [-4, 0]), is never positive: where episodes end on failure (InvertedPendulum,
+Hopper, Walker2d) it pays the agent to fall as soon as it can (shipped runs with it
+returned 2.0-2.35 on InvertedPendulum, below the random policy's 5.2). The two forms
+differ by an affine map, 1 - d^2/4 = 1 + (-d^2)/4, so on fixed-length episodes
+(HalfCheetah) they order policies alike. Like -log D, the similarity form also pays for
+surviving; read its scores beside the survival level.
+
+Pseudocode
+----------
+::
+
+    for step = 1 .. tcn_steps:                         # once, before the RL loop
+        sample batch_size triplets (a, p, n) from the demo videos
+        f <- f - lr * grad L(f)                          (Adam)
+    E[k, t] <- f(o^{(k)}_t)   for every demo k and frame t   (fixed from now on)
+    for each PPO iteration:                              (the shared loop)
+        roll out the CNN policy, recording frames o_{t+1} and their indices t + 1
+        r_t <- 1 - mean_k || f(o_{t+1}) - E[k, t + 1] ||^2 / 4
+        PPO update on r_t
+
+Options: :class:`TCNOptions` (``config.method_options``).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
@@ -30,24 +60,66 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from ifo_kit.methods.options import MethodOptions
 from ifo_kit.methods.runner import run_adversarial
+from ifo_kit.nets import batched_inference, nature_cnn, to_unit_float
+
+#: reward forms of the squared embedding distance d^2 in [0, 4], with their ranges.
+#: "similarity": r = 1 - d^2/4, high = like the demo, never negative (the default);
+#: "neg_sq_distance": r = -d^2, high = like the demo, never positive (Sermanet et al.)
+REWARD_RANGES = {"similarity": (0.0, 1.0), "neg_sq_distance": (-4.0, 0.0)}
+
+
+def reward_from_sq_distance(sq_distance: torch.Tensor, form: str = "similarity") -> torch.Tensor:
+    """Reward of squared distances between unit embeddings (d^2 in [0, 4]); see
+    ``REWARD_RANGES``. Either form is higher for a frame closer to the demo's."""
+    if form == "similarity":
+        return 1.0 - sq_distance / 4.0
+    if form == "neg_sq_distance":
+        return -sq_distance
+    raise ValueError(f"unknown TCN reward form {form!r}; choose one of {list(REWARD_RANGES)}")
+
+
+@dataclass
+class TCNOptions(MethodOptions):
+    """TCN's settings (``config.method_options``); unknown keys are refused."""
+
+    #: size of the unit-norm frame embedding f(o)
+    embedding_dim: int = 32
+    #: gradient steps of the triplet loss (trained once, before the RL loop)
+    tcn_steps: int = 300
+    #: positives lie 1..positive_window frames from the anchor
+    positive_window: int = 3
+    #: negatives lie at least negative_gap frames from the anchor (same episode)
+    negative_gap: int = 15
+    #: triplet margin, in squared embedding distance (d^2 is in [0, 4])
+    margin: float = 0.2
+    #: triplets per gradient step
+    batch_size: int = 64
+    #: Adam step size of the embedding
+    learning_rate: float = 3e-4
+    #: "similarity" (r = 1 - d^2/4, in [0, 1]) or "neg_sq_distance" (r = -d^2, in [-4, 0])
+    reward_form: str = "similarity"
+
+    def __post_init__(self):
+        self._require(self.reward_form in REWARD_RANGES, f"reward_form must be one of "
+                      f"{list(REWARD_RANGES)}, got {self.reward_form!r}")
+        self._require(min(self.embedding_dim, self.tcn_steps, self.positive_window,
+                          self.negative_gap, self.batch_size) >= 1,
+                      "embedding_dim, tcn_steps, positive_window, negative_gap and "
+                      "batch_size must be >= 1")
 
 
 class FrameEmbedding(nn.Module):
-    """CNN: (B, 64, 64) uint8 frames -> (B, embedding_dim) unit vectors."""
+    """CNN: (B, 64, 64) uint8 frames -> (B, embedding_dim) unit vectors (the Nature-DQN
+    encoder over one frame, ReLU, hidden width 128)."""
 
     def __init__(self, embedding_dim: int = 32):
         super().__init__()
-        self.net = nn.Sequential(
-            nn.Conv2d(1, 16, 8, stride=4), nn.ReLU(), nn.Conv2d(16, 32, 4, stride=2), nn.ReLU(),
-            nn.Conv2d(32, 32, 3), nn.ReLU(), nn.Flatten(), nn.Linear(32 * 4 * 4, 128),
-            nn.ReLU(), nn.Linear(128, embedding_dim))
+        self.net = nature_cnn(1, embedding_dim, hidden=128)
 
     def forward(self, frames) -> torch.Tensor:
-        if isinstance(frames, np.ndarray):
-            frames = torch.from_numpy(frames)
-        x = frames.float().div(255.0).unsqueeze(1)
-        return F.normalize(self.net(x), dim=-1)
+        return F.normalize(self.net(to_unit_float(frames).unsqueeze(1)), dim=-1)
 
 
 def sample_triplets(lengths, n: int, positive_window: int, negative_gap: int,
@@ -84,59 +156,74 @@ def sample_triplets(lengths, n: int, positive_window: int, negative_gap: int,
 
 
 def triplet_loss(anchor, positive, negative, margin: float) -> torch.Tensor:
+    """Mean hinge max(0, d(a, p)^2 - d(a, n)^2 + margin) over (B, dim) embeddings."""
     d_pos = (anchor - positive).pow(2).sum(-1)
     d_neg = (anchor - negative).pow(2).sum(-1)
     return F.relu(d_pos - d_neg + margin).mean()
 
 
+def train_embedding(videos, options: TCNOptions, seed: int) -> tuple[FrameEmbedding, list]:
+    """Fit f on the demo videos with the triplet loss; returns f and the loss per step."""
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    model = FrameEmbedding(options.embedding_dim)
+    optimizer = torch.optim.Adam(model.parameters(), lr=options.learning_rate)
+    lengths, losses = [len(v) for v in videos], []
+    for _ in range(options.tcn_steps):
+        ep, a, p, n = sample_triplets(lengths, options.batch_size, options.positive_window,
+                                      options.negative_gap, rng)
+        frames = [np.stack([videos[e][i] for e, i in zip(ep, idx)]) for idx in (a, p, n)]
+        loss = triplet_loss(*(model(f) for f in frames), options.margin)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        losses.append(loss.item())
+    model.eval()
+    return model, losses
+
+
+def embed_demos(model: FrameEmbedding, videos) -> torch.Tensor:
+    """(n_demos, horizon, dim) embeddings of every demo frame; a demo shorter than the
+    longest repeats its last frame, so any frame index up to the horizon is aligned."""
+    horizon = max(len(v) for v in videos)
+    return torch.stack([
+        batched_inference(model, np.concatenate([v, np.repeat(v[-1:], horizon - len(v), 0)]))
+        for v in videos])
+
+
 class TCNReward:
-    """Trains the embedding on ``reference`` video once; the reward is then fixed."""
+    """Reward model of the shared loop: trains f on ``reference`` video once, then rewards
+    each transition by its newest frame's similarity to the time-aligned demo frames.
+
+    Args:
+        reference: VideoDemos of the expert (``.videos``: per episode (T + 1, 64, 64) uint8).
+        config: the run's ImitationConfig; ``config.method_options`` -> :class:`TCNOptions`.
+    """
+
+    info_keys = ("frame_stack", "frame_index")  # (N, 4, 64, 64) uint8, (N,) int
 
     def __init__(self, reference, config):
-        options = {"embedding_dim": 32, "tcn_steps": 300, "positive_window": 3,
-                   "negative_gap": 15, "margin": 0.2, "batch_size": 64,
-                   **config.method_options}
-        self.options = options
-        torch.manual_seed(config.seed)
-        rng = np.random.default_rng(config.seed)
-        self.model = FrameEmbedding(options["embedding_dim"])
-        optimizer = torch.optim.Adam(self.model.parameters(), lr=3e-4)
-        videos = reference.videos
-        self.losses = []
-        for _ in range(options["tcn_steps"]):
-            ep, a, p, n = sample_triplets([len(v) for v in videos], options["batch_size"],
-                                          options["positive_window"], options["negative_gap"],
-                                          rng)
-            frames = [np.stack([videos[e][i] for e, i in zip(ep, idx)]) for idx in (a, p, n)]
-            loss = triplet_loss(*(self.model(f) for f in frames), options["margin"])
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-            self.losses.append(loss.item())
-        self.model.eval()
-        with torch.no_grad():
-            horizon = max(len(v) for v in videos)
-            # (n_demos, horizon, dim); a demo shorter than the horizon repeats its last frame
-            self.demo_embeddings = torch.stack([
-                self.model(np.concatenate([v, np.repeat(v[-1:], horizon - len(v), 0)]))
-                for v in videos])
+        self.options = TCNOptions.from_dict(config.method_options)
+        self.reward_range = REWARD_RANGES[self.options.reward_form]
+        self.model, self.losses = train_embedding(reference.videos, self.options, config.seed)
+        self.demo_embeddings = embed_demos(self.model, reference.videos)
 
     def update(self, batch) -> dict:
+        """Nothing to learn per rollout; reports the embedding's final triplet loss."""
         return {"tcn_loss": float(np.mean(self.losses[-20:]))}
 
-    @torch.no_grad()
+    def sq_distance(self, batch) -> torch.Tensor:
+        """(N,) mean over demos of ||f(o_{t+1}) - f(o^demo_{t+1})||^2, in [0, 4]."""
+        embedding = batched_inference(self.model, batch["frame_stack"][:, -1])   # (N, dim)
+        index = torch.as_tensor(np.minimum(batch["frame_index"],
+                                           self.demo_embeddings.shape[1] - 1))
+        aligned = self.demo_embeddings[:, index]                             # (K, N, dim)
+        return (aligned - embedding[None]).pow(2).sum(-1).mean(0)
+
     def reward(self, batch) -> np.ndarray:
-        """(N,) float32 in [-4, 0]: minus the mean squared embedding distance between
-        each stack's newest frame and the demos' frames of the same index."""
-        stacks, indices = batch["frame_stack"], batch["frame_index"]
-        out = []
-        for start in range(0, len(stacks), 1024):
-            emb = self.model(stacks[start:start + 1024, -1])
-            idx = torch.as_tensor(np.minimum(indices[start:start + 1024],
-                                             self.demo_embeddings.shape[1] - 1))
-            aligned = self.demo_embeddings[:, idx]                 # (n_demos, B, dim)
-            out.append(-(aligned - emb[None]).pow(2).sum(-1).mean(0))
-        return torch.cat(out).numpy().astype(np.float32)
+        """(N,) float32 in ``self.reward_range``; higher = closer to the demos."""
+        return reward_from_sq_distance(self.sq_distance(batch),
+                                       self.options.reward_form).numpy().astype(np.float32)
 
     def state_dict(self) -> dict:
         return {"model": self.model.state_dict(), "demo_embeddings": self.demo_embeddings,
