@@ -1,31 +1,19 @@
+"""BCO: options, exploration, fitting with validation, and the inverse model's labels."""
 import numpy as np
+import pytest
 import torch
 
 from ifo_kit import frame_stacks, make_env
-from ifo_kit.methods.bco import StackRegressor, collect, fit, label_demos, policy_inputs
-from ifo_kit.methods.tcn import sample_triplets, triplet_loss
+from ifo_kit.methods.bco import (BCOOptions, MultiScaleExploration, StackRegressor, collect,
+                                 exploration_policy, fit, label_demos, policy_inputs,
+                                 split_tail)
+from ifo_kit.nets import batched_inference
 
-
-def test_triplets_respect_the_time_windows():
-    rng = np.random.default_rng(0)
-    lengths = [40, 5, 100]  # the 5-frame episode is too short for a gap of 10
-    ep, a, p, n = sample_triplets(lengths, 5000, positive_window=3, negative_gap=10, rng=rng)
-    length = np.array(lengths)[ep]
-    assert not (ep == 1).any()
-    assert ((0 <= a) & (a < length) & (0 <= p) & (p < length) & (0 <= n) & (n < length)).all()
-    assert (np.abs(p - a) >= 1).all() and (np.abs(p - a) <= 3).all()
-    assert (np.abs(n - a) >= 10).all()
-    assert len(np.unique(n)) > 50  # negatives are spread, not a fixed frame
-
-
-def test_triplet_loss_is_zero_when_negatives_are_far():
-    a = torch.tensor([[1.0, 0.0]])
-    assert triplet_loss(a, a, -a, margin=0.2) == 0
-    assert triplet_loss(a, -a, a, margin=0.2) > 0
+ENV = "InvertedPendulum-v5"
 
 
 def test_policy_inputs_match_pixel_observations():
-    env = make_env("InvertedPendulum-v5", observation="pixels", seed=0)
+    env = make_env(ENV, observation="pixels", seed=0)
     obs, info = env.reset(seed=0)
     observations, frames = [obs], [info["frame"]]
     for _ in range(5):
@@ -35,19 +23,104 @@ def test_policy_inputs_match_pixel_observations():
     np.testing.assert_array_equal(policy_inputs(np.stack(frames)), np.stack(observations[:-1]))
 
 
-def test_inverse_dynamics_labels_recover_known_actions():
-    """On the cart-pole the cart's motion reveals the force: an inverse dynamics model
-    trained on random exploration must label held-out transitions better than chance."""
-    stacks, actions = collect("InvertedPendulum-v5", None, 1500, seed=0)
-    model = StackRegressor(np.array([-3.0], np.float32), np.array([3.0], np.float32))
+def test_options_refuse_unknown_keys_and_fill_bco_alpha_rounds():
+    assert BCOOptions.from_dict({}).iterations == 0
+    assert BCOOptions.from_dict({"alpha": 0.5}).iterations == 3
+    assert BCOOptions.from_dict({"alpha": 0.5, "iterations": 1}).iterations == 1
+    with pytest.raises(ValueError, match=r"unknown BCOOptions key\(s\) \['epoch'\].*'epochs'"):
+        BCOOptions.from_dict({"epoch": 3})
+    with pytest.raises(ValueError, match="exploration"):
+        BCOOptions.from_dict({"exploration": "gaussian"})
+    with pytest.raises(ValueError, match="validation_fraction"):
+        BCOOptions.from_dict({"validation_fraction": 1.0})
+
+
+def test_multiscale_exploration_covers_small_and_large_actions():
+    low, high = np.array([-3.0], np.float32), np.array([3.0], np.float32)
+    policy = MultiScaleExploration(low, high, 0.001, 1.0, np.random.default_rng(0))
+    actions = []
+    for _ in range(400):  # 400 episodes of 20 steps
+        policy.new_episode()
+        actions += [policy.predict(None)[0] for _ in range(20)]
+    actions = np.abs(np.concatenate(actions))
+    assert actions.max() <= 3.0
+    # the shipped InvertedPendulum expert acts with |a| ~ 0.001-0.05; uniform random
+    # actions on [-3, 3] are that small 1% of the time
+    assert 0.2 < np.mean(actions < 0.05) < 0.6
+    assert np.mean(actions > 1.0) > 0.1
+    uniform = exploration_policy(BCOOptions(exploration="uniform"), low, high, seed=0)
+    assert np.mean(np.abs([uniform.predict(None)[0] for _ in range(2000)]) < 0.05) < 0.03
+
+
+class _Linear(torch.nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.layer = torch.nn.Linear(3, 1)
+
+    def forward(self, x):
+        return self.layer(torch.as_tensor(x, dtype=torch.float32))
+
+
+def test_split_tail_holds_out_the_last_transitions():
+    train, val = split_tail(10, 0.2)
+    np.testing.assert_array_equal(train, np.arange(8))
+    np.testing.assert_array_equal(val, [8, 9])
+    assert len(split_tail(10, 0.0)[1]) == 0 and len(split_tail(3, 0.01)[1]) == 1
+
+
+def test_fit_learns_and_keeps_the_best_validation_epoch():
     rng = np.random.default_rng(0)
-    losses = fit(model, stacks[:1200], actions[:1200], epochs=8, batch_size=64,
-                 learning_rate=1e-3, rng=rng)
-    assert losses[-1] < losses[0]
+    x = rng.normal(size=(400, 3)).astype(np.float32)
+    y = x @ np.array([[1.0], [-2.0], [0.5]], np.float32)
+    torch.manual_seed(0)
+    model = _Linear()
+    result = fit(model, x, y, epochs=30, batch_size=32, learning_rate=1e-2, rng=rng,
+                 validation_fraction=0.25, patience=3)
+    assert result.val_losses[-1] < 0.1 * result.val_losses[0]
     with torch.no_grad():
-        predicted = model(stacks[1200:]).numpy()
-    correlation = np.corrcoef(predicted[:, 0], actions[1200:, 0])[0, 1]
-    assert correlation > 0.3, correlation
-    inputs, labels = label_demos(model, [np.stack([stacks[0, -1]] * 6)])
-    assert inputs.shape == (5, 4, 64, 64) and labels.shape == (5, 1)
-    assert len(frame_stacks(np.stack([stacks[0, -1]] * 6))) == 5
+        held_out = (model(x[300:]) - torch.from_numpy(y[300:])).pow(2).mean().item()
+    assert held_out == pytest.approx(min(result.val_losses), rel=1e-5)
+    assert result.best_val_loss == min(result.val_losses)
+
+
+def test_fit_stops_early_when_validation_stops_improving():
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(200, 3)).astype(np.float32)
+    y = rng.normal(size=(200, 1)).astype(np.float32)  # nothing to learn
+    torch.manual_seed(0)
+    result = fit(_Linear(), x, y, epochs=50, batch_size=16, learning_rate=1e-2, rng=rng,
+                 validation_fraction=0.3, patience=2)
+    assert len(result.train_losses) < 50
+    assert len(result.train_losses) == result.best_epoch + 3  # stopped 2 epochs after the best
+
+
+def test_inverse_dynamics_labels_held_out_expert_transitions():
+    """BCO's inverse model, trained only on the kit's multi-scale exploration of
+    InvertedPendulum (6,000 steps, 12 epochs), labels the shipped expert's transitions
+    (its privileged actions are read here, for the check only) with a correlation of
+    0.169 (seed 0) and 0.216 (seed 1), measured on 3 expert episodes, and labels whose
+    spread is the expert's (std 0.025 and 0.020 against the true 0.020). The shipped
+    uniform exploration with 10,000 steps and 10 epochs gave a correlation of 0.136 and
+    labels 5x too spread (std 0.107), mean |error| 0.306 against |a| ~ 0.001.
+    Floors: half the lower correlation, 3x the expert's spread."""
+    from ifo_kit import load_expert
+    from ifo_kit.demos import record_demos
+
+    options = BCOOptions()
+    low, high = np.array([-3.0], np.float32), np.array([3.0], np.float32)
+    stacks, actions = collect(ENV, exploration_policy(options, low, high, seed=0), 6000, seed=0)
+    torch.manual_seed(0)
+    model = StackRegressor(low, high)
+    result = fit(model, stacks, actions, epochs=12, batch_size=options.batch_size,
+                 learning_rate=options.learning_rate, rng=np.random.default_rng(0),
+                 validation_fraction=0.1, patience=12)
+    assert result.best_val_loss < 0.7 * result.val_losses[0]
+    demos = record_demos(load_expert(ENV), ENV, 2, seed=123, progress=False)
+    inputs, labels = label_demos(model, demos.videos)
+    assert inputs.shape == (2000, 4, 64, 64) and labels.shape == (2000, 1)
+    np.testing.assert_allclose(
+        labels, batched_inference(model, np.concatenate([frame_stacks(v) for v in demos.videos])))
+    true = np.concatenate(demos.privileged.actions).reshape(-1)
+    correlation = np.corrcoef(labels[:, 0], true)[0, 1]
+    assert correlation > 0.08, correlation
+    assert labels.std() < 3 * true.std(), (labels.std(), true.std())

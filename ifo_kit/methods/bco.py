@@ -1,38 +1,147 @@
 """BCO baseline: Behavioural Cloning from Observation (Torabi, Warnell, Stone 2018).
 
-1. **Explore.** Run a random policy in the imitator's own env and record, for every
-   transition t, its frame stack x_t = (o_{t-2}, o_{t-1}, o_t, o_{t+1}) and action a_t.
-2. **Inverse dynamics.** Fit M(x_t) ~ a_t, a CNN, by mean squared error.
-3. **Label the demos.** Infer the expert's actions from its video: a_hat_t = M(x_t).
-4. **Clone.** Fit a CNN policy pi(o_{t-3}..o_t) ~ a_hat_t by mean squared error; the policy
-   sees only video (``make_env(observation="pixels")``).
-5. **BCO(alpha)** (``method_options={"alpha": a, "iterations": k}``): k more rounds, each
-   running the current policy for ``alpha x`` the exploration steps, adding those
-   transitions to M's data, retraining M, relabelling, recloning.
+Background
+----------
+The expert's video shows *what* happened but not which action caused it. BCO learns the
+imitator's own inverse dynamics from interaction it runs itself, uses it to label the
+expert's transitions with actions, and then clones those labels. Like the paper's other
+video baselines it never sees proprioception: every network reads 64x64 frames.
 
-The total env interaction (exploration plus post-demonstration rounds) is ``config.steps``.
-Known weakness (the paper's explanation of BCO's low scores): compounding errors of
-behavioural cloning, since the policy is never trained on states it drifts into.
+Key equations
+-------------
+With x_t = (o_{t-2}, o_{t-1}, o_t, o_{t+1}) the (4, 64, 64) stack of transition t (the
+discriminator's stack, ``envs.frame_stacks``) and y_t = (o_{t-3}, .., o_t) what the
+policy saw before acting (``PixelObservation``)::
 
-``method_options``: ``alpha`` (0.0), ``iterations`` (3 when alpha > 0), ``epochs`` (10),
-``batch_size`` (128), ``learning_rate`` (3e-4).
+    inverse dynamics   L_M(psi)    = E_{(x, a) ~ D_explore} || M_psi(x) - a ||^2
+    demo labels        a_hat_t     = M_psi(x^demo_t)
+    cloning            L_pi(theta) = E_t || pi_theta(y^demo_t) - a_hat_t ||^2
+
+Both M and pi are the Nature-DQN CNN (``nets.nature_cnn``) with a tanh head scaled to the
+action box [low, high]. Each is fitted by minibatch MSE for at most ``epochs`` passes,
+keeping the weights of the epoch with the lowest loss on a held-out tail of its data
+(``validation_fraction``) and stopping after ``patience`` epochs without improvement.
+
+Pseudocode
+----------
+::
+
+    N_pre = steps / (1 + alpha * iterations)             # exploration share of the budget
+    D_explore <- N_pre transitions of the exploration policy (below)
+    for round k = 0 .. iterations:
+        if k > 0:                                         # BCO(alpha)
+            D_explore += alpha * N_pre transitions of pi_theta (deterministic)
+        fit M_psi on D_explore       (validation split, early stopping)
+        a_hat <- M_psi(x^demo)       for every demo transition
+        fit pi_theta on (y^demo, a_hat)  (validation split, early stopping)
+        evaluate pi_theta on the true reward             # one learning-curve point
+
+Exploration that covers the expert's action scale
+-------------------------------------------------
+An inverse dynamics model is only right on the actions and states it was trained on.
+Uniform random actions over the whole box (``exploration="uniform"``, BCO's original
+choice) miss experts that act gently: the shipped InvertedPendulum expert's actions have
+mean |a| 0.0013 in a box of [-3, 3], and uniform random episodes fall within 5-25
+steps, so neither its action scale nor its upright states are in D_explore. The default
+``exploration="multiscale"`` draws one scale per episode, log-uniformly::
+
+    sigma ~ exp(U(log min_action_scale, log max_action_scale)) * (high - low) / 2
+    a_t   ~ clip(N((high + low) / 2, sigma^2), low, high)
+
+so small-action episodes (which also stay near the start state longer) and large-action
+episodes are equally common on a log scale.
+
+Label quality, measured on 3 held-out episodes of the shipped InvertedPendulum expert
+(true actions: mean |a| 0.0013, std 0.020; read for this check only, never by BCO):
+
+::
+
+    inverse model trained on                       correlation  label std  mean |err|
+    uniform, 10,000 steps, 10 epochs (shipped)         0.136       0.107       0.306
+    multi-scale, 6,000 steps, 12 epochs (seed 0)       0.169       0.025       0.011
+    multi-scale, 6,000 steps, 12 epochs (seed 1)       0.216       0.020       0.090
+
+The labels now have the expert's scale and track its actions a little, but carry a
+seed-dependent constant offset (0.004 and -0.089 above) larger than the expert's
+actions (a likely cause, not measured: the motion a force of ~0.001 adds in one step
+is far below one pixel at 64x64). On InvertedPendulum a clone of such labels does not beat doing nothing:
+``python -m ifo_kit train --env InvertedPendulum-v5 --method bco --demos 1 --steps 10000
+--seed 0 --eval-episodes 20`` scored 0.0129 +- 0.0007, a zero-action policy 0.0192 +-
+0.0006 (100 episodes).
+
+Pitfalls
+--------
+- Compounding errors (the paper's explanation of BCO's low scores): the clone is never
+  trained on the states it drifts into; BCO(alpha) rounds feed the clone's own states
+  to M, not to pi.
+- Label bias: on states unlike D_explore's, M can be wrong by a constant; the clone then
+  reproduces the bias at every step.
+- BCO has no learned reward, so the survival-bias controls do not apply to it.
+
+Options: :class:`BCOOptions` (``config.method_options``). The total env interaction
+(exploration plus post-demonstration rounds) is ``config.steps``.
 """
 
 from __future__ import annotations
 
+import copy
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import torch
 import torch.nn as nn
 
+from ifo_kit.methods.options import MethodOptions
+from ifo_kit.nets import batched_inference, nature_cnn, to_unit_float
 
-def _encoder() -> nn.Sequential:
-    return nn.Sequential(nn.Conv2d(4, 16, 8, stride=4), nn.ReLU(),
-                         nn.Conv2d(16, 32, 4, stride=2), nn.ReLU(),
-                         nn.Conv2d(32, 32, 3), nn.ReLU(), nn.Flatten(),
-                         nn.Linear(32 * 4 * 4, 256), nn.ReLU())
+EXPLORATIONS = ("multiscale", "uniform")
+
+
+@dataclass
+class BCOOptions(MethodOptions):
+    """BCO's settings (``config.method_options``); unknown keys are refused."""
+
+    #: BCO(alpha): env steps of the cloned policy per round, as a fraction of the
+    #: exploration steps; 0 = plain BCO (one round, exploration only)
+    alpha: float = 0.0
+    #: BCO(alpha) rounds after the first; None = 3 when alpha > 0, else 0
+    iterations: int | None = None
+    #: exploration policy: "multiscale" (Gaussian, one log-uniform scale per episode) or
+    #: "uniform" (uniform over the action box)
+    exploration: str = "multiscale"
+    #: smallest exploration std, as a fraction of the action half-range (multiscale)
+    min_action_scale: float = 0.001
+    #: largest exploration std, as a fraction of the action half-range (multiscale)
+    max_action_scale: float = 1.0
+    #: most passes over the data per fit (inverse model and clone alike)
+    epochs: int = 30
+    #: stop a fit after this many epochs without a lower validation loss (the inverse
+    #: model's loss plateaus for a few epochs before it finds the cart's motion)
+    patience: int = 5
+    #: fraction of each fit's data (its last transitions) held out for validation;
+    #: 0 = no validation, train all ``epochs``
+    validation_fraction: float = 0.1
+    #: transitions per gradient step
+    batch_size: int = 64
+    #: Adam step size
+    learning_rate: float = 1e-3
+
+    def __post_init__(self):
+        self._require(self.alpha >= 0, f"alpha must be >= 0, got {self.alpha}")
+        if self.iterations is None:
+            self.iterations = 3 if self.alpha > 0 else 0
+        self._require(self.iterations >= 0, f"iterations must be >= 0, got {self.iterations}")
+        self._require(self.exploration in EXPLORATIONS,
+                      f"exploration must be one of {EXPLORATIONS}, got {self.exploration!r}")
+        self._require(0 < self.min_action_scale <= self.max_action_scale,
+                      "need 0 < min_action_scale <= max_action_scale, got "
+                      f"{self.min_action_scale}, {self.max_action_scale}")
+        self._require(self.epochs >= 1 and self.patience >= 1 and self.batch_size >= 1,
+                      "epochs, patience and batch_size must be >= 1")
+        self._require(0 <= self.validation_fraction < 1,
+                      f"validation_fraction must be in [0, 1), got {self.validation_fraction}")
 
 
 class StackRegressor(nn.Module):
@@ -41,37 +150,88 @@ class StackRegressor(nn.Module):
 
     def __init__(self, low: np.ndarray, high: np.ndarray):
         super().__init__()
-        self.body = _encoder()
-        self.head = nn.Linear(256, len(low))
-        self.register_buffer("centre", torch.as_tensor((high + low) / 2, dtype=torch.float32))
-        self.register_buffer("half_range", torch.as_tensor((high - low) / 2, dtype=torch.float32))
+        low, high = np.asarray(low, np.float32), np.asarray(high, np.float32)
+        self.net = nature_cnn(4, len(low), hidden=256)
+        self.register_buffer("centre", torch.as_tensor((high + low) / 2))
+        self.register_buffer("half_range", torch.as_tensor((high - low) / 2))
 
     def forward(self, stacks) -> torch.Tensor:
-        if isinstance(stacks, np.ndarray):
-            stacks = torch.from_numpy(stacks)
-        return self.centre + self.half_range * torch.tanh(self.head(self.body(stacks.float() / 255.0)))
+        return self.centre + self.half_range * torch.tanh(self.net(to_unit_float(stacks)))
+
+
+# ----------------------------------------------------------------------------- fitting
+
+@dataclass
+class FitResult:
+    """Per-epoch mean losses of one fit; the model keeps the weights of ``best_epoch``."""
+
+    train_losses: list[float] = field(default_factory=list)
+    val_losses: list[float] = field(default_factory=list)  # empty without validation
+    best_epoch: int = 0  # 0-based
+
+    @property
+    def best_val_loss(self) -> float | None:
+        return self.val_losses[self.best_epoch] if self.val_losses else None
+
+    @property
+    def best_train_loss(self) -> float:
+        return self.train_losses[self.best_epoch]
+
+
+def split_tail(n: int, validation_fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """Train and validation indices of n transitions in time order: the last
+    ``validation_fraction`` are held out, so neighbouring frames of one episode rarely
+    sit on both sides."""
+    n_val = int(round(n * validation_fraction)) if n > 1 else 0
+    n_val = min(max(n_val, 1 if validation_fraction > 0 and n > 1 else 0), n - 1)
+    return np.arange(n - n_val), np.arange(n - n_val, n)
+
+
+def mse(model: nn.Module, inputs: np.ndarray, targets: torch.Tensor) -> float:
+    """Mean squared error of ``model`` on all of ``inputs`` (no gradients, chunked)."""
+    return (batched_inference(model, inputs) - targets).pow(2).mean().item()
 
 
 def fit(model: nn.Module, inputs: np.ndarray, targets: np.ndarray, epochs: int,
-        batch_size: int, learning_rate: float, rng: np.random.Generator) -> list[float]:
-    """Minibatch MSE regression; returns the mean loss of each epoch."""
-    optimizer = torch.optim.Adam(model.parameters(), lr=learning_rate)
+        batch_size: int, learning_rate: float, rng: np.random.Generator,
+        validation_fraction: float = 0.0, patience: int | None = None) -> FitResult:
+    """Minibatch MSE regression of ``targets`` (N, act_dim) on ``inputs`` (N, ...).
+
+    With ``validation_fraction > 0`` the last transitions are held out; after every epoch
+    their loss is measured, training stops after ``patience`` epochs without a new best,
+    and the best epoch's weights are restored.
+    """
     targets = torch.as_tensor(targets, dtype=torch.float32)
-    losses = []
-    model.train()
-    for _ in range(epochs):
-        order, total = rng.permutation(len(inputs)), 0.0
+    train, val = split_tail(len(inputs), validation_fraction)
+    optimizer = torch.optim.Adam(model.parameters(), lr=learning_rate)
+    result, best_state = FitResult(), None
+    for epoch in range(epochs):
+        model.train()
+        order, total = train[rng.permutation(len(train))], 0.0
         for start in range(0, len(order), batch_size):
-            batch = order[start:start + batch_size]
+            batch = np.sort(order[start:start + batch_size])  # sorted: faster gather
             loss = (model(inputs[batch]) - targets[batch]).pow(2).mean()
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
             total += loss.item() * len(batch)
-        losses.append(total / len(order))
+        result.train_losses.append(total / len(order))
+        model.eval()
+        if not len(val):
+            result.best_epoch = epoch
+            continue
+        result.val_losses.append(mse(model, inputs[val], targets[val]))
+        if result.val_losses[-1] <= result.val_losses[result.best_epoch] or best_state is None:
+            result.best_epoch, best_state = epoch, copy.deepcopy(model.state_dict())
+        elif patience is not None and epoch - result.best_epoch >= patience:
+            break
+    if best_state is not None:
+        model.load_state_dict(best_state)
     model.eval()
-    return losses
+    return result
 
+
+# ----------------------------------------------------------------------------- data
 
 def policy_inputs(frames: np.ndarray) -> np.ndarray:
     """What the policy saw before action t: (o_{t-3}, .., o_t), clamped at 0; (T, 4, H, W)
@@ -81,11 +241,12 @@ def policy_inputs(frames: np.ndarray) -> np.ndarray:
 
 
 def label_demos(inverse_dynamics: StackRegressor, videos) -> tuple[np.ndarray, np.ndarray]:
-    """Demo policy inputs (N, 4, 64, 64) and their inferred actions (N, act_dim)."""
+    """Demo policy inputs y_t (N, 4, 64, 64) and their inferred actions a_hat_t
+    (N, act_dim), N = total transitions of ``videos``."""
     from ifo_kit.envs import frame_stacks
 
-    with torch.no_grad():
-        actions = [inverse_dynamics(frame_stacks(v)).numpy() for v in videos]
+    inverse_dynamics.eval()
+    actions = [batched_inference(inverse_dynamics, frame_stacks(v)).numpy() for v in videos]
     return np.concatenate([policy_inputs(v) for v in videos]), np.concatenate(actions)
 
 
@@ -104,9 +265,53 @@ class PixelPolicy:
         return (action[0] if np.ndim(obs) == 3 else action), None
 
 
+class MultiScaleExploration:
+    """Gaussian exploration around the box's centre with one std per episode, drawn
+    log-uniformly from [min_scale, max_scale] x half-range (see the module docstring)."""
+
+    def __init__(self, low, high, min_scale: float, max_scale: float,
+                 rng: np.random.Generator):
+        self.low, self.high = np.asarray(low, np.float32), np.asarray(high, np.float32)
+        self.log_scales = np.log([min_scale, max_scale])
+        self.rng = rng
+        self.sigma = None
+        self.new_episode()
+
+    def new_episode(self) -> None:
+        scale = np.exp(self.rng.uniform(*self.log_scales))
+        self.sigma = scale * (self.high - self.low) / 2
+
+    def predict(self, obs, deterministic: bool = False):
+        noise = self.sigma * self.rng.standard_normal(self.low.shape)
+        return np.clip((self.high + self.low) / 2 + noise, self.low, self.high), None
+
+
+class UniformExploration:
+    """Uniform random actions over the box (BCO's original exploration)."""
+
+    def __init__(self, low, high, rng: np.random.Generator):
+        self.low, self.high, self.rng = np.asarray(low), np.asarray(high), rng
+
+    def predict(self, obs, deterministic: bool = False):
+        return self.rng.uniform(self.low, self.high).astype(np.float32), None
+
+
+def exploration_policy(options: BCOOptions, low, high, seed: int):
+    rng = np.random.default_rng([seed, 1])
+    if options.exploration == "uniform":
+        return UniformExploration(low, high, rng)
+    return MultiScaleExploration(low, high, options.min_action_scale,
+                                 options.max_action_scale, rng)
+
+
 def collect(env_id: str, policy, steps: int, seed: int):
-    """Run ``policy`` (None = uniform random) for ``steps`` steps; returns the frame
-    stacks x_t (steps, 4, 64, 64) and actions a_t (steps, act_dim)."""
+    """Run ``policy`` (None = the env's uniform random ``action_space.sample``) for
+    ``steps`` steps; a policy with ``new_episode()`` has it called at every reset.
+
+    Returns:
+        the frame stacks x_t (steps, 4, 64, 64) uint8 and actions a_t (steps, act_dim)
+        float32.
+    """
     from ifo_kit.envs import make_env
 
     env = make_env(env_id, observation="pixels")
@@ -121,67 +326,97 @@ def collect(env_id: str, policy, steps: int, seed: int):
         if terminated or truncated:
             episode += 1
             obs, _ = env.reset(seed=seed + episode)
+            if hasattr(policy, "new_episode"):
+                policy.new_episode()
     env.close()
     return np.stack(stacks), np.stack(actions)
 
 
+# ----------------------------------------------------------------------------- the method
+
 def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool = True,
-        random_video=None) -> dict:
+        **kwargs) -> dict:
+    """Explore, fit the inverse model, label the demos, clone; BCO(alpha) rounds.
+
+    Args:
+        config: the run's ImitationConfig; ``config.method_options`` -> :class:`BCOOptions`.
+        video: VideoDemos of the expert (frames only).
+        out_dir: run folder; gets ``policy.pt`` and ``result.json``.
+        **kwargs: the adversarial loop's arguments (e.g. ``random_video``), unused here.
+
+    Returns:
+        the result record; each learning-curve point also holds the inverse model's and
+        the clone's best validation losses and epochs.
+    """
     from ifo_kit.envs import make_env
     from ifo_kit.evaluation import evaluate
-    from ifo_kit.imitation import _atomic_json, result_record, safe_score
+    from ifo_kit.imitation import result_record, safe_score
+    from ifo_kit.runs import atomic_write, atomic_write_json
 
     if config.control is not None:
         raise ValueError("BCO has no learned reward, so the survival-bias controls do not "
                          "apply to it")
-    options = {"alpha": 0.0, "iterations": 0, "epochs": 10, "batch_size": 128,
-               "learning_rate": 3e-4, **config.method_options}
-    if options["alpha"] > 0 and not options["iterations"]:
-        options["iterations"] = 3
+    options = BCOOptions.from_dict(config.method_options)
     out_dir.mkdir(parents=True, exist_ok=True)
     start = time.time()
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     space = make_env(config.env_id).action_space
     low, high = space.low.astype(np.float32), space.high.astype(np.float32)
-    explore = int(config.steps / (1 + options["alpha"] * options["iterations"]))
-    stacks, actions = collect(config.env_id, None, explore, config.seed)
+    explore = int(config.steps / (1 + options.alpha * options.iterations))
+    stacks, actions = collect(config.env_id, exploration_policy(options, low, high, config.seed),
+                              explore, config.seed)
     inverse_dynamics, policy_model = StackRegressor(low, high), StackRegressor(low, high)
-    fit_args = (options["epochs"], options["batch_size"], options["learning_rate"], rng)
+    fit_args = (options.epochs, options.batch_size, options.learning_rate, rng,
+                options.validation_fraction, options.patience)
     curve, env_steps = [], explore
-    for iteration in range(options["iterations"] + 1):
+    for iteration in range(options.iterations + 1):
         if iteration:  # BCO(alpha): post-demonstration interaction with the current policy
-            more = int(options["alpha"] * explore)
+            more = int(options.alpha * explore)
             new_stacks, new_actions = collect(config.env_id, PixelPolicy(policy_model), more,
                                               config.seed + 7919 * iteration)
             stacks = np.concatenate([stacks, new_stacks])
             actions = np.concatenate([actions, new_actions])
             env_steps += more
-        idm_loss = fit(inverse_dynamics, stacks, actions, *fit_args)
+        idm = fit(inverse_dynamics, stacks, actions, *fit_args)
         demo_inputs, demo_actions = label_demos(inverse_dynamics, video.videos)
-        bc_loss = fit(policy_model, demo_inputs, demo_actions, *fit_args)
+        bc = fit(policy_model, demo_inputs, demo_actions, *fit_args)
         result = evaluate(PixelPolicy(policy_model), config.env_id, config.curve_episodes,
                           seed=500_000 + iteration)
         curve.append({"iteration": iteration + 1, "env_steps": env_steps,
                       "true_return": result.mean,
                       "normalized_return": safe_score(config.env_id, result.mean),
-                      "inverse_dynamics_loss": idm_loss[-1], "bc_loss": bc_loss[-1],
+                      "inverse_dynamics_loss": idm.best_train_loss,
+                      "inverse_dynamics_val_loss": idm.best_val_loss,
+                      "inverse_dynamics_epochs": len(idm.train_losses),
+                      "bc_loss": bc.best_train_loss, "bc_val_loss": bc.best_val_loss,
+                      "bc_epochs": len(bc.train_losses),
+                      "label_mean_abs": float(np.abs(demo_actions).mean()),
                       "loop_seconds": round(time.time() - start, 2)})
-    torch.save({"policy": policy_model.state_dict(),
-                "inverse_dynamics": inverse_dynamics.state_dict(), "low": low, "high": high},
-               out_dir / "policy.pt")
+    checkpoint = {"policy": policy_model.state_dict(),
+                  "inverse_dynamics": inverse_dynamics.state_dict(),
+                  "low": low.tolist(), "high": high.tolist(), "options": options.to_dict()}
+    atomic_write(out_dir / "policy.pt", lambda path: torch.save(checkpoint, path))
     evaluation = evaluate(PixelPolicy(policy_model), config.env_id, config.eval_episodes,
                           seed=900_000)
     record = result_record(config, video.n_episodes, profile, evaluation, env_steps,
-                           options["iterations"] + 1, time.time() - start, curve)
-    _atomic_json(record, out_dir / "result.json")
+                           options.iterations + 1, time.time() - start, curve)
+    atomic_write_json(out_dir / "result.json", record)
     return record
 
 
 def load_bco_policy(run_dir) -> PixelPolicy:
-    """The cloned policy of a finished BCO run folder."""
-    state = torch.load(Path(run_dir) / "policy.pt", weights_only=False)
-    model = StackRegressor(state["low"], state["high"])
+    """The cloned policy of a finished BCO run folder (tensors and lists only are read:
+    ``weights_only=True``)."""
+    path = Path(run_dir) / "policy.pt"
+    try:
+        state = torch.load(path, weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - name the file whatever torch raised
+        raise ValueError(f"cannot load the BCO policy {path}: {exc.__class__.__name__}: "
+                         f"{str(exc).splitlines()[0] if str(exc) else ''} (a policy.pt "
+                         "written by an older kit version must be retrained)") from exc
+    model = StackRegressor(np.asarray(state["low"], np.float32),
+                           np.asarray(state["high"], np.float32))
     model.load_state_dict(state["policy"])
     model.eval()
     return PixelPolicy(model)
