@@ -66,8 +66,12 @@ seed-dependent constant offset (0.004 and -0.089 above) larger than the expert's
 actions (a likely cause, not measured: the motion a force of ~0.001 adds in one step
 is far below one pixel at 64x64). On InvertedPendulum a clone of such labels does not beat doing nothing:
 ``python -m ifo_kit train --env InvertedPendulum-v5 --method bco --demos 1 --steps 10000
---seed 0 --eval-episodes 20`` scored 0.0129 +- 0.0007, a zero-action policy 0.0192 +-
-0.0006 (100 episodes).
+--seed 0 --eval-episodes 20`` scored 0.0129 +- 0.0007 and BCO(alpha) with the same
+budget and demo (``method_options={"alpha": 0.5, "iterations": 2}``) 0.0187 +- 0.0013,
+against 0.0192 +- 0.0006 for a zero-action policy (100 episodes): a tie with doing
+nothing at best. (With BCO(alpha) data the validation tail holds the clone's own
+rollouts, so the inverse model's later validation losses are not comparable with the
+first round's.)
 
 Pitfalls
 --------
