@@ -1,6 +1,6 @@
 """Synthetic results tables for the tests of results.py and plotting.py."""
 
-from ifo_kit.results import append_rows, load_results, record_to_row
+from ifo_kit.results import append_rows, load_results, record_to_row, shipped_expert
 
 
 def run(env_id, method, n_demos, seed, score, steps=300_000, control=None, variant="",
@@ -14,7 +14,8 @@ def run(env_id, method, n_demos, seed, score, steps=300_000, control=None, varia
                          "profile": "full", "control": control, "normalized_score": score,
                          "normalized_score_stderr": 0.01, "learning_curve": curve},
                         steps_budget=steps)
-    return {**row, "variant": variant}
+    # made with the expert the kit ships (rows of another expert are stale)
+    return {**row, "variant": variant, "expert": shipped_expert(env_id) or ""}
 
 
 def make_table(directory, rows):
