@@ -130,12 +130,14 @@ DOMAINS: dict[str, DomainSpec] = {
         # middle of the 1.2 m pole pair from close by instead.
         camera=CameraSpec(track_body=None, lookat=(0.0, 0.0, 0.55), distance=2.4,
                           elevation=0.0),
-        ppo=dict(batch_size=512, n_steps=128, gamma=0.98, learning_rate=1.55454e-4,
-                 ent_coef=1.05057e-06, clip_range=0.4, n_epochs=10, gae_lambda=0.8,
-                 max_grad_norm=0.5, vf_coef=0.695929),
+        # RL-Zoo's settings (batch 512, n_steps 128, lr 1.55e-4, ...) gave experts that fall
+        # in some episodes (1.5M steps: 8962 +- 1783 over 50 episodes). CleanRL's
+        # continuous-action defaults, as for Hopper and Walker2d, never fell at 1M steps.
+        ppo=dict(batch_size=64, n_steps=2048, gamma=0.99, learning_rate="lin_3e-4",
+                 ent_coef=0.0, clip_range=0.2, n_epochs=10, gae_lambda=0.95,
+                 max_grad_norm=0.5, vf_coef=0.5),
         imitation_ppo={"n_steps": 512},
-        # 1M steps left some episodes falling early (8596 +- 2478); 1.5M is shipped.
-        expert_steps={"quick": 50_000, "full": 1_500_000, "paper": 1_500_000},
+        expert_steps={"quick": 50_000, "full": 1_000_000, "paper": 1_000_000},
         episode_end="failure",  # the poles fall
     ),
     "Hopper-v5": DomainSpec(

@@ -184,3 +184,12 @@ def test_shipped_table_no_longer_counts_a_flat_line_or_ties():
     assert len(ties) == 2 and all("ceiling" in e.reason for e in ties)
     verdict, summary = claims[FASTER]  # unpacks as (verdict, summary)
     assert verdict in (HELD, NOT_HELD, UNDECIDED) and "iterations to 0.95" in summary
+
+
+def test_a_verdict_unpacks_into_its_word_and_a_printable_summary(tmp_path):
+    rows = [run("Hopper-v5", method, 10, seed, score + 0.01 * seed)
+            for method, score in (("proprio", 0.8), ("gaifo", 0.3), ("bco", 0.1), ("tcn", 0.2))
+            for seed in range(3)]
+    verdict, summary = paper_claims(make_table(tmp_path, rows))[BEATS]
+    assert verdict == HELD
+    assert isinstance(summary, str) and "proprio - gaifo" in summary
