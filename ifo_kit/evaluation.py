@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ifo_kit.runs import atomic_write_json
+
 REFERENCE_FILE = Path(__file__).parent / "pretrained" / "reference_returns.json"
 
 
@@ -54,7 +56,8 @@ class RandomPolicy:
         self.action_space = action_space
         self.action_space.seed(seed)
 
-    def predict(self, obs, deterministic: bool = True):
+    def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
+        """SB3's ``predict`` contract: (a uniformly random action, None)."""
         return self.action_space.sample(), None
 
 
@@ -110,9 +113,7 @@ def load_references(path: Path = REFERENCE_FILE) -> dict[str, Reference]:
 def save_reference(reference: Reference, path: Path = REFERENCE_FILE) -> None:
     table = {k: asdict(v) for k, v in load_references(path).items()}
     table[reference.env_id] = asdict(reference)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(dict(sorted(table.items())), indent=2) + "\n")
-    tmp.replace(path)
+    atomic_write_json(path, dict(sorted(table.items())))
 
 
 def normalized_score(env_id: str, returns, expert_return: float | None = None,

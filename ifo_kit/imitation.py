@@ -39,11 +39,6 @@ from ifo_kit.runs import (CONTROLS, ImitationConfig, atomic_write_json,  # noqa:
                           config_dict, result_record, rng_state, safe_score, set_rng_state)
 
 
-def _atomic_json(obj, path) -> None:
-    """Deprecated spelling of ``runs.atomic_write_json(path, obj)``."""
-    atomic_write_json(path, obj)
-
-
 def _video_demos(demos, env_id: str):
     """Whatever the caller passed -> the VideoDemos a video-only method may see."""
     from ifo_kit.demos import DemoSet, VideoDemos, load_demos

@@ -39,6 +39,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from ifo_kit.runs import atomic_write_text
+
 SHIPPED_TABLE = Path(__file__).parent / "results" / "comparison.csv"
 
 COLUMNS = ("env_id", "method", "n_demos", "seed", "steps", "profile", "control",
@@ -108,12 +110,7 @@ def append_rows(rows: list[dict], path: str | os.PathLike) -> None:
         if not existing:
             writer.writeheader()
         writer.writerows(rows)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        with open(tmp, "w") as handle:
-            handle.write(existing + buffer.getvalue())
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
+        atomic_write_text(path, existing + buffer.getvalue())
 
 
 def append_record(record: dict, path: str | os.PathLike, steps_budget: int | None = None) -> None:
