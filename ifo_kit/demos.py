@@ -159,8 +159,6 @@ class DemoSet:
         def write(tmp: Path) -> None:
             with open(tmp, "wb") as handle:  # a file object: NumPy adds no suffix
                 np.savez_compressed(handle, **arrays)
-                handle.flush()
-                os.fsync(handle.fileno())  # on disk before the rename makes it visible
 
         return atomic_write(path, write)
 
