@@ -3,8 +3,6 @@ and the results table, and rows of a replaced expert never enter a figure or a c
 
 import csv
 
-import numpy as np
-
 from ifo_kit import load_expert
 from ifo_kit.demos import load_demos, record_demos
 from ifo_kit.imitation import train_imitator
@@ -19,8 +17,7 @@ def test_fingerprint_names_the_parameters():
     expert = load_expert(ENV)
     assert len(expert.fingerprint) == 12 and expert.fingerprint == shipped_expert(ENV)
     assert load_expert(ENV).fingerprint == expert.fingerprint  # stable across loads
-    with np.errstate(all="ignore"):
-        expert.obs_mean = expert.obs_mean + 1e-3
+    expert.obs_mean = expert.obs_mean + 1e-3  # other statistics: another expert
     assert expert.fingerprint != shipped_expert(ENV)
     assert shipped_expert("Hopper-v5") not in (None, shipped_expert(ENV))
 
