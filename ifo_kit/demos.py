@@ -72,12 +72,16 @@ class VideoDemos:
         frames_per_step: k, frames rendered per control step (``envs.RenderSubsteps``).
         expert: the fingerprint of the expert filmed (``Expert.fingerprint``; "" when
             unknown): provenance for the results table, not data a method learns from.
+        camera: the camera the expert was filmed with, as ``dataclasses.asdict`` of a
+            ``CameraSpec``, when it was not the domain's (``record_demos(camera=...)``);
+            ``None`` = the domain's camera. Provenance, like ``expert``.
     """
 
     env_id: str
     videos: list[np.ndarray]
     frames_per_step: int = 1
     expert: str = ""
+    camera: dict | None = None
 
     @property
     def n_episodes(self) -> int:
@@ -125,7 +129,7 @@ class DemoSet:
 
     def video_only(self) -> VideoDemos:
         return VideoDemos(self.env_id, list(self.videos), self.frames_per_step,
-                          str(self.meta.get("expert", "")))
+                          str(self.meta.get("expert", "")), self.meta.get("camera"))
 
     def subset(self, n_episodes: int) -> DemoSet:
         """The first ``n_episodes`` episodes."""

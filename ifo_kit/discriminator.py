@@ -25,8 +25,9 @@ negative wherever the imitator looks like itself, so ending an episode is neithe
 nor charged by the sign of the reward.
 
 Options (all off by default, so the default is the paper): spectral normalisation of
-every layer, a gradient penalty, random-shift augmentation, and a replay of older
-imitator stacks.
+every layer, a gradient penalty, random-shift augmentation, a random change of view and
+lighting (for an expert filmed from another camera), and a replay of older imitator
+stacks.
 """
 
 from __future__ import annotations
@@ -77,6 +78,10 @@ class DiscriminatorConfig:
             interpolates of expert and imitator stacks (Gulrajani et al. 2017); 0 = off.
         random_shift: pixels of random-shift augmentation (pad, random crop; Kostrikov et
             al. 2020) applied to both classes during training; 0 = off.
+        view_augment: random zoom (+-20 %), translation (+-4 px at 64x64), brightness
+            (+-0.15) and contrast (x0.7-1.3) per stack, the same for its four frames,
+            applied to both classes during training (``random_view``): a D that cannot
+            tell viewpoints or lighting apart by small changes. Off by default.
         replay_size: imitator stacks kept from earlier iterations; half of each imitator
             batch is drawn from them; 0 = off (only the latest rollout, as the paper).
         reward_form: "neg_log_d" (the paper's r = -log D, always positive) or "logit"
@@ -92,6 +97,7 @@ class DiscriminatorConfig:
     spectral_norm: bool = False
     gradient_penalty: float = 0.0
     random_shift: int = 0
+    view_augment: bool = False
     replay_size: int = 0
     reward_form: str = "neg_log_d"
 
@@ -164,6 +170,38 @@ def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> 
     return padded[batch, channel, rows, cols]
 
 
+def random_view(images: torch.Tensor, generator: torch.Generator, zoom: float = 0.2,
+                shift: float = 0.125, brightness: float = 0.15,
+                contrast: float = 0.3) -> torch.Tensor:
+    """A random small change of viewpoint and lighting per sample.
+
+    Args:
+        images: (N, C, H, W) float in [0, 1]; the C frames of a sample share one change.
+        zoom: scale factors are drawn from [1 - zoom, 1 + zoom] (>1 = closer).
+        shift: translation as a fraction of the half-width (0.125 = 4 px at 64).
+        brightness: offset drawn from [-brightness, brightness] (image units).
+        contrast: gain about the sample's mean, drawn from [1 - contrast, 1 + contrast].
+    Returns:
+        (N, C, H, W) float in [0, 1]; borders are filled by repeating the edge.
+    """
+    n = images.shape[0]
+
+    def uniform(half_width):
+        return (torch.rand(n, generator=generator) * 2 - 1) * half_width
+
+    scale = 1.0 + uniform(zoom)
+    theta = torch.zeros(n, 2, 3)
+    theta[:, 0, 0] = theta[:, 1, 1] = 1.0 / scale  # sampling grid shrinks = zoom in
+    theta[:, 0, 2], theta[:, 1, 2] = uniform(shift), uniform(shift)
+    grid = F.affine_grid(theta, list(images.shape), align_corners=False)
+    warped = F.grid_sample(images, grid, mode="bilinear", padding_mode="border",
+                           align_corners=False)
+    mean = warped.mean(dim=(1, 2, 3), keepdim=True)
+    gain = (1.0 + uniform(contrast)).view(n, 1, 1, 1)
+    offset = uniform(brightness).view(n, 1, 1, 1)
+    return ((warped - mean) * gain + mean + offset).clamp(0.0, 1.0)
+
+
 class DiscriminatorTrainer:
     """Owns D, its optimiser, the optional replay and the training schedule.
 
@@ -192,6 +230,8 @@ class DiscriminatorTrainer:
         x = StackDiscriminator.to_input(x)
         if self.config.random_shift:
             x = random_shift(x, self.config.random_shift, self.generator)
+        if self.config.view_augment:
+            x = random_view(x, self.generator)
         return x
 
     def _imitator_batch(self, imitator: np.ndarray, size: int) -> np.ndarray:

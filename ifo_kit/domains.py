@@ -24,7 +24,7 @@ EPISODE_ENDS = ("failure", "goal", "time_limit")
 
 @dataclasses.dataclass(frozen=True)
 class CameraSpec:
-    """Where the 64x64 camera looks.
+    """Where the 64x64 camera looks, and the robot's colour as it films it.
 
     Attributes:
         track_body: body id whose subtree centre of mass the camera follows
@@ -33,6 +33,9 @@ class CameraSpec:
         distance: camera distance from the look-at point (m).
         elevation: degrees; negative looks down.
         azimuth: degrees; 90 looks along +y, i.e. a side view of motion along x.
+        robot_rgb: RGB in [0, 1] given to every geom but the floor, i.e. a change of
+            appearance, not of viewpoint (rendering only; physics is untouched);
+            ``None`` = the model's own colours.
     """
 
     track_body: int | None = 1
@@ -40,6 +43,7 @@ class CameraSpec:
     distance: float = 2.5
     elevation: float = -10.0
     azimuth: float = 90.0
+    robot_rgb: tuple[float, float, float] | None = None
 
 
 @dataclasses.dataclass(frozen=True)

@@ -91,8 +91,8 @@ class GrayscaleVideo(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def __init__(self, env: gym.Env, size: int = FRAME_SIZE,
                  camera: CameraSpec | dict | None = None):
-        if isinstance(camera, dict):
-            camera = CameraSpec(**{**camera, "lookat": tuple(camera.get("lookat", (0, 0, 0)))})
+        if isinstance(camera, dict):  # as env.spec stores it: tuples became lists
+            camera = CameraSpec(**_tuple_fields(camera))
         # recorded as plain data, so env.spec stays JSON-serialisable
         gym.utils.RecordConstructorArgs.__init__(
             self, size=size, camera=None if camera is None else dataclasses.asdict(camera))
@@ -296,7 +296,8 @@ def resolve_camera(env_id: str, camera: CameraSpec | dict | None) -> CameraSpec:
             :class:`~ifo_kit.domains.CameraSpec` = that camera; a dict = the domain's
             camera with these fields replaced, e.g. ``{"azimuth": 135, "elevation":
             -20}`` (keys: ``track_body``, ``lookat``, ``distance``, ``elevation``,
-            ``azimuth``; ``lookat`` takes effect with ``track_body=None``, a fixed camera).
+            ``azimuth``, ``robot_rgb``; ``lookat`` takes effect with ``track_body=None``,
+            a fixed camera).
     """
     default = get_spec(env_id).camera
     if camera is None or isinstance(camera, CameraSpec):
@@ -308,9 +309,16 @@ def resolve_camera(env_id: str, camera: CameraSpec | dict | None) -> CameraSpec:
     unknown = sorted(set(camera) - fields)
     if unknown:
         raise ValueError(f"unknown camera field(s) {unknown}; CameraSpec has {sorted(fields)}")
-    if "lookat" in camera:
-        camera = dict(camera, lookat=tuple(float(v) for v in camera["lookat"]))
-    return dataclasses.replace(default, **camera)
+    return dataclasses.replace(default, **_tuple_fields(camera))
+
+
+def _tuple_fields(camera: dict) -> dict:
+    """``camera`` with its vector fields as float tuples (JSON gives lists)."""
+    camera = dict(camera)
+    for key in ("lookat", "robot_rgb"):
+        if camera.get(key) is not None:
+            camera[key] = tuple(float(v) for v in camera[key])
+    return camera
 
 
 def _make_base(env_id: str, gym_kwargs: dict) -> gym.Env:

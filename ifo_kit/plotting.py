@@ -338,3 +338,105 @@ def plot_aggregate(table, methods=METHODS, n_demos: int | None = None,
     fig.text(0.01, 0.01, "domains: " + ", ".join(result.domains), fontsize=7, color="gray")
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     return fig, result
+
+
+#: the remedy's bars in the viewpoint figures
+VIEW_AUGMENT_COLORS = {False: "tab:gray", True: "tab:cyan"}
+
+
+def plot_viewpoint_study(study):
+    """The viewpoint study (``ifo_kit.viewpoint.run_study``) as two bar panels per camera
+    change: D's reward margin (nats per step) and the fraction of the perfect imitator's
+    stacks D calls expert, without and with ``view_augment``; bars are means over seeds
+    with standard-error whiskers, dots the seeds.
+
+    Returns:
+        the matplotlib Figure.
+    """
+    import matplotlib.pyplot as plt
+
+    views = list(dict.fromkeys(study["view"]))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.4))
+    panels = [("reward_margin", "reward margin: perfect imitator - random\n(nats per step)"),
+              ("called_expert", "perfect imitator's stacks\nD calls expert (fraction)")]
+    width = 0.38
+    for ax, (column, label) in zip(axes, panels):
+        for j, augment in enumerate((False, True)):
+            rows = study[study["view_augment"].astype(bool) == augment]
+            if rows.empty:
+                continue
+            x = np.arange(len(views)) + (j - 0.5) * width
+            groups = [rows.loc[rows["view"] == v, column].astype(float) for v in views]
+            means = [g.mean() if len(g) else np.nan for g in groups]
+            errors = [g.sem() if len(g) > 1 else 0.0 for g in groups]
+            ax.bar(x, means, width, yerr=errors, capsize=3, color=VIEW_AUGMENT_COLORS[augment],
+                   label="with view_augment" if augment else "default D", gid=f"{column}-{augment}")
+            for xi, g in zip(x, groups):
+                ax.plot(np.full(len(g), xi), g, "k.", ms=3)
+        ax.axhline(0.0, color="black", lw=0.6)
+        ax.set_xticks(range(len(views)), views)
+        ax.set(ylabel=label, xlabel="how the expert was filmed (the imitator: always 'matched')")
+    axes[1].set_ylim(0, 1.05)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=2, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 0.92))
+    return fig
+
+
+def plot_viewpoint_scores(rows, survival: float | None = None):
+    """Normalised scores of imitation runs on the same domain and budget, one bar per arm
+    (``rows``: columns ``arm`` and ``normalized_score``, one row per seed), seeds as dots,
+    the survival level as a line.
+
+    Returns:
+        the matplotlib Figure.
+    """
+    import matplotlib.pyplot as plt
+
+    arms = list(dict.fromkeys(rows["arm"]))
+    fig, ax = plt.subplots(figsize=(6.5, 3.2))
+    for k, arm in enumerate(arms):
+        scores = rows.loc[rows["arm"] == arm, "normalized_score"].astype(float)
+        ax.bar(k, scores.mean(), 0.6, yerr=scores.sem() if len(scores) > 1 else 0.0,
+               capsize=4, color="tab:blue" if "augment" not in arm else "tab:cyan", gid=arm)
+        ax.plot(np.full(len(scores), k), scores, "k.", ms=5)
+    if survival is not None:
+        ax.axhline(survival, label=SURVIVAL_LABEL, **SURVIVAL_STYLE)
+        ax.legend(fontsize=8)
+    ax.set_xticks(range(len(arms)), arms, fontsize=8)
+    ax.set(ylabel="normalised score (expert = 1)")
+    fig.tight_layout()
+    return fig
+
+
+def plot_discriminator_curves(curves, arms: dict[str, str], window: int = 5):
+    """D's accuracy on imitator stacks and the learned reward's spread per iteration, one
+    line per arm (mean over its seeds, smoothed over ``window`` iterations), from
+    ``ifo_kit.study.collect_curves``.
+
+    Args:
+        arms: label -> ``variant`` of the runs to draw, e.g. ``{"default": ""}``.
+    Returns:
+        the matplotlib Figure.
+    """
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.3), sharex=True)
+    panels = [("acc_imitator", "D right on the imitator's stacks\n(fraction, during training)"),
+              ("reward_std", "spread of the learned reward\n(std over the rollout)")]
+    for k, (label, variant) in enumerate(arms.items()):
+        runs = curves[curves["variant"] == variant]
+        if runs.empty:
+            continue
+        mean = runs.groupby("env_steps")[[c for c, _ in panels]].mean()
+        seeds = runs["seed"].nunique()
+        for ax, (column, _) in zip(axes, panels):
+            smooth = mean[column].rolling(window, min_periods=1).mean()
+            ax.plot(mean.index, smooth, color=f"C{k}", label=f"{label} ({seeds} seeds)",
+                    gid=f"{column}-{variant}")
+    for ax, (_, ylabel) in zip(axes, panels):
+        ax.set(xlabel="env steps", ylabel=ylabel)
+    axes[0].axhline(0.5, color="gray", lw=0.6, ls="--")  # chance: D cannot tell
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    return fig

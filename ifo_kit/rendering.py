@@ -56,6 +56,8 @@ class MujocoFrameRenderer:
                 # size[2] is the spacing of the plane's render grid (visual only):
                 # one cell per plane instead of ~100k small quads on Hopper.
                 model.geom_size[geom][2] = max(model.geom_size[geom][:2].max(), 1.0)
+        if camera.robot_rgb is not None:
+            recolor_robot(model, camera.robot_rgb)
         try:
             self._renderer = mujoco.Renderer(model, size, size)
         except Exception as exc:  # GL context creation failed
@@ -84,6 +86,26 @@ class MujocoFrameRenderer:
 
     def close(self) -> None:
         self._renderer.close()
+
+
+def recolor_robot(model, rgb) -> None:
+    """Give every geom but the floor plane(s) colour ``rgb`` (in place, visual only).
+
+    A geom with a material is drawn in its material's colour, so those materials are
+    recoloured too (on the gymnasium MuJoCo models the floor has a material of its own).
+    """
+    import mujoco
+
+    rgb = np.asarray(rgb, dtype=np.float32)
+    if rgb.shape != (3,) or not np.all((rgb >= 0) & (rgb <= 1)):
+        raise ValueError(f"robot_rgb must be 3 numbers in [0, 1], got {rgb.tolist()}")
+    plane = model.geom_type == mujoco.mjtGeom.mjGEOM_PLANE
+    floor_materials = set(model.geom_matid[plane].tolist())
+    for geom in np.flatnonzero(~plane):
+        model.geom_rgba[geom, :3] = rgb
+        material = int(model.geom_matid[geom])
+        if material >= 0 and material not in floor_materials:
+            model.mat_rgba[material, :3] = rgb
 
 
 class MountainCarFrameRenderer:

@@ -42,6 +42,8 @@ from pathlib import Path
 from ifo_kit.runs import atomic_write_text
 
 SHIPPED_TABLE = Path(__file__).parent / "results" / "comparison.csv"
+#: the discriminator study's runs (Hopper, 200k env steps): D options and camera changes
+STUDY_TABLE = Path(__file__).parent / "results" / "discriminator_study.csv"
 
 COLUMNS = ("env_id", "method", "n_demos", "seed", "steps", "profile", "control",
            "fixed_horizon", "status", "normalized_score", "normalized_score_stderr",
@@ -63,12 +65,40 @@ def variant_of(record: dict) -> str:
     epochs = disc.get("epochs_per_iteration", defaults.epochs_per_iteration)
     if epochs != defaults.epochs_per_iteration:
         parts.append(f"disc_epochs={epochs:g}")
-    for option in ("spectral_norm", "gradient_penalty", "random_shift", "replay_size"):
+    if disc.get("learning_rate", defaults.learning_rate) != defaults.learning_rate:
+        parts.append(f"disc_lr={disc['learning_rate']:g}")
+    if disc.get("steps_per_iteration") is not None:
+        parts.append(f"disc_steps={disc['steps_per_iteration']}")
+    for option in ("spectral_norm", "gradient_penalty", "random_shift", "view_augment",
+                   "replay_size"):
         if disc.get(option, getattr(defaults, option)) != getattr(defaults, option):
             parts.append(f"{option}={disc[option]}")
     if config.get("render_substeps", 1) != 1:
         parts.append(f"render_substeps={config['render_substeps']}")
+    if record.get("expert_camera"):
+        parts.append(f"expert_camera={camera_change(record['env_id'], record['expert_camera'])}")
     return ";".join(parts)
+
+
+def camera_change(env_id: str, camera: dict) -> str:
+    """The fields of ``camera`` (a ``CameraSpec`` as a dict) that differ from the domain's
+    camera, e.g. ``"azimuth:60,distance:3.2,robot_rgb:1/1/1"``."""
+    import dataclasses
+
+    from ifo_kit.domains import get_spec
+
+    default = dataclasses.asdict(get_spec(env_id).camera)
+    parts = []
+    for key, value in camera.items():
+        if key in default and _plain(value) != _plain(default[key]):
+            shown = "/".join(f"{v:g}" for v in value) if isinstance(value, (list, tuple)) \
+                else (f"{value:g}" if isinstance(value, (int, float)) else str(value))
+            parts.append(f"{key}:{shown}")
+    return ",".join(parts) or "domain"
+
+
+def _plain(value):
+    return [float(v) for v in value] if isinstance(value, (list, tuple)) else value
 
 
 def record_to_row(record: dict, steps_budget: int | None = None, status: str = "ok",

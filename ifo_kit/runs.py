@@ -194,7 +194,8 @@ def result_record(config: ImitationConfig, n_demos: int, profile: str, evaluatio
                   learning_curve: list, **extra) -> dict:
     """The ``result.json`` record every method writes (schema in ``ifo_kit.imitation``).
 
-    Pass ``expert=demo_expert(demos)`` so the row says which expert made the demos."""
+    Pass ``expert=demo_expert(demos)`` so the row says which expert made the demos, and
+    ``expert_camera=demo_camera(demos)`` so a run on video from another camera is a variant."""
     scores = np.asarray(safe_score(config.env_id, evaluation.returns))
     return {
         "env_id": config.env_id, "method": config.method, "n_demos": n_demos,
@@ -217,6 +218,15 @@ def demo_expert(demos) -> str:
     if expert is None:
         expert = (getattr(demos, "meta", None) or {}).get("expert", "")
     return str(expert or "")
+
+
+def demo_camera(demos) -> dict | None:
+    """The camera that filmed ``demos`` when it was not the domain's (``VideoDemos.camera``,
+    ``DemoSet.meta["camera"]``), else ``None``."""
+    camera = getattr(demos, "camera", None)
+    if camera is None:
+        camera = (getattr(demos, "meta", None) or {}).get("camera")
+    return camera or None
 
 
 # ---------------------------------------------------------------------------- RNG state

@@ -29,6 +29,10 @@ def test_train_accepts_every_method_and_names_variants():
     assert variant_of({"config": config}) == (
         "reward_form=logit;disc_epochs=1;random_shift=4;render_substeps=5")
     assert variant_of({"config": {"disc": {}, "render_substeps": 1}}) == ""
+    # D's learning rate and a fixed step schedule are arms of the discriminator study
+    assert variant_of({"config": {"disc": {"learning_rate": 1e-4,
+                                           "steps_per_iteration": 8}}}) == (
+        "disc_lr=0.0001;disc_steps=8")
 
 
 def _subcommands(parser):

@@ -2,8 +2,14 @@ import numpy as np
 import pytest
 import torch
 
-from ifo_kit.discriminator import (DiscriminatorConfig, DiscriminatorTrainer,
-                                   StackDiscriminator, discriminator_loss, random_shift)
+from ifo_kit.discriminator import (
+    DiscriminatorConfig,
+    DiscriminatorTrainer,
+    StackDiscriminator,
+    discriminator_loss,
+    random_shift,
+    random_view,
+)
 
 
 def _stacks(rng, n, level):
@@ -67,7 +73,8 @@ def test_chunked_reward_equals_one_pass():
 
 
 @pytest.mark.parametrize("option", [{}, {"spectral_norm": True}, {"gradient_penalty": 1.0},
-                                    {"random_shift": 4}, {"replay_size": 256}])
+                                    {"random_shift": 4}, {"view_augment": True},
+                                    {"replay_size": 256}])
 def test_training_separates_expert_from_imitator(option):
     rng = np.random.default_rng(0)
     expert, imitator = _stacks(rng, 256, "expert"), _stacks(rng, 256, "imitator")
@@ -109,6 +116,20 @@ def test_random_shift_moves_content_and_keeps_shape():
     assert shifted.shape == (16, 4, 64, 64)
     assert torch.allclose(shifted.sum(dim=(1, 2, 3)), image.sum())  # the square stays whole
     assert len({tuple(torch.nonzero(s[0])[0].tolist()) for s in shifted}) > 1
+
+
+def test_random_view_changes_each_stack_as_one_and_keeps_the_range():
+    rng = np.random.default_rng(0)
+    stacks = torch.from_numpy(rng.random((32, 4, 64, 64), dtype=np.float32))
+    stacks[:, 1:] = stacks[:, :1]  # four equal frames: they must stay equal
+    viewed = random_view(stacks, torch.Generator().manual_seed(0))
+    assert viewed.shape == stacks.shape and viewed.min() >= 0 and viewed.max() <= 1
+    torch.testing.assert_close(viewed[:, 1:], viewed[:, :1].expand(-1, 3, -1, -1))
+    assert (viewed - stacks).abs().mean() > 0.05  # it moved the pixels
+    # with every range 0 it is the identity (up to interpolation at pixel centres)
+    still = random_view(stacks, torch.Generator().manual_seed(0), zoom=0, shift=0,
+                        brightness=0, contrast=0)
+    torch.testing.assert_close(still, stacks, atol=1e-5, rtol=0)
 
 
 def test_rejects_bad_expert_stacks():

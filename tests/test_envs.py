@@ -236,6 +236,25 @@ def test_camera_override_changes_the_frame_and_the_default_is_the_domains():
         (np.abs(default.astype(int) - background) > 20).sum()
 
 
+def test_robot_colour_changes_the_robot_not_the_floor_nor_the_physics():
+    env_id = "Hopper-v5"
+    default_env = make_env(env_id, seed=0)
+    white_env = make_env(env_id, seed=0, camera={"robot_rgb": (1.0, 1.0, 1.0)})
+    black_env = make_env(env_id, seed=0, camera={"robot_rgb": [0.0, 0.0, 0.0]})  # JSON lists too
+    default, white, black = (e.render().astype(int) for e in (default_env, white_env, black_env))
+    changed = np.abs(white - black) > 5
+    assert changed.sum() > 20, "the robot's pixels change with its colour"
+    assert changed[-8:].sum() == 0, "the floor in the bottom rows does not"
+    assert white[changed].mean() > default[changed].mean() > black[changed].mean()
+    action = np.full(default_env.action_space.shape, 0.3, dtype=np.float32)
+    np.testing.assert_array_equal(default_env.step(action)[0], white_env.step(action)[0])
+    rebuilt = gym.make(gym.envs.registration.EnvSpec.from_json(white_env.spec.to_json()))
+    rebuilt.reset(seed=0)
+    assert rebuilt.get_wrapper_attr("camera").robot_rgb == (1.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match="robot_rgb must be 3 numbers"):
+        make_env(env_id, camera={"robot_rgb": (2.0, 0.0, 0.0)}).render()
+
+
 def test_camera_override_is_checked():
     with pytest.raises(ValueError, match="unknown camera field"):
         make_env("Hopper-v5", camera={"zoom": 2})

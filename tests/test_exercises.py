@@ -9,6 +9,9 @@ from ifo_kit import exercises
 from ifo_kit.exercises import EXERCISES, ExerciseNotDone, WrongAnswer, check
 from ifo_kit.exercises.solutions import SOLUTIONS
 
+#: the exercises answered with a value (a set), not a function
+VALUE_ANSWERS = ("05.video_only_policies", "06.viewpoint_fields")
+
 #: what a notebook hands the checks that need its runs
 CONTEXT = {"05.video_only_policies": {"declared": {"proprio": "state", "gaifo": "pixels",
                                                    "bco": "pixels", "tcn": "pixels",
@@ -36,6 +39,10 @@ LIKELY_SLIPS = {
     "04.survival_return": lambda c, gamma, T: c * T,
     "05.iqm": lambda scores: float(np.mean(scores)),
     "05.video_only_policies": {"proprio", "gaifo", "bco", "tcn"},
+    # the margin of D's probabilities, not of the reward -log D
+    "06.reward_margin": lambda p, r: (torch.sigmoid(torch.as_tensor(p)).mean()
+                                      - torch.sigmoid(torch.as_tensor(r)).mean()).item(),
+    "06.viewpoint_fields": {"distance", "elevation", "azimuth", "robot_rgb"},
 }
 
 
@@ -56,14 +63,14 @@ def test_check_accepts_the_reference_solution(key, capsys):
 
 @pytest.mark.parametrize("key", sorted(EXERCISES))
 def test_check_rejects_the_stub(key):
-    answer = ... if key == "05.video_only_policies" else stub
+    answer = ... if key in VALUE_ANSWERS else stub
     with pytest.raises(ExerciseNotDone, match=f"Exercise {key} is yours to write"):
         check(key, answer, **CONTEXT.get(key, {}))
 
 
 @pytest.mark.parametrize("key", sorted(EXERCISES))
 def test_check_rejects_zero_and_the_likeliest_slip(key):
-    wrong = set() if key == "05.video_only_policies" else returns_zero
+    wrong = set() if key in VALUE_ANSWERS else returns_zero
     for answer in (wrong, LIKELY_SLIPS[key]):
         with pytest.raises(WrongAnswer, match="expected"):
             check(key, answer, **CONTEXT.get(key, {}))

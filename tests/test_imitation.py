@@ -279,3 +279,4 @@ def test_constant_reward_control_pays_the_sign_of_how_episodes_end(env_id, sign,
                    control="constant-reward", **{**TINY, "eval_episodes": 1})
     log = pd.read_csv(tmp_path / "logs" / "progress.csv")
     assert log["imitation/learned_reward_mean"].tolist() == [sign]  # every step, raw
+    assert log["imitation/learned_reward_std"].tolist() == [0.0]  # a constant has no spread

@@ -116,3 +116,33 @@ def test_learning_curve_lines_bands_and_colours():
     assert (vertices[:, 1].min(), vertices[:, 1].max()) == pytest.approx((-0.1, 1.1))
     assert [t.get_text() for t in ax.get_legend().get_texts()] == ["gaifo", "mine"]
     assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_title()) == ("epoch", "loss", "t")
+
+
+def test_viewpoint_and_discriminator_figures_draw_every_condition():
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    from ifo_kit.plotting import (plot_discriminator_curves, plot_viewpoint_scores,
+                                  plot_viewpoint_study)
+
+    study = pd.DataFrame([{"view": v, "view_augment": a, "seed": s, "called_expert": 0.5,
+                           "reward_margin": 1.0 + s} for v in ("matched", "all")
+                          for a in (False, True) for s in (0, 1)])
+    fig = plot_viewpoint_study(study)
+    bars = {p.get_gid() for ax in fig.axes for p in ax.patches}
+    assert bars == {f"{c}-{a}" for c in ("reward_margin", "called_expert") for a in (False, True)}
+    heights = [p.get_height() for p in fig.axes[0].patches]
+    assert heights == [1.5] * 4  # mean over the two seeds
+    plt.close(fig)
+    scores = pd.DataFrame({"arm": ["matched", "matched", "moved"], "normalized_score": [0.4, 0.6, 0.3]})
+    fig = plot_viewpoint_scores(scores, survival=0.29)
+    ax = fig.axes[0]
+    assert [p.get_height() for p in ax.patches] == pytest.approx([0.5, 0.3])
+    assert any(line.get_ydata()[0] == 0.29 for line in ax.lines if line.get_linestyle() == ":")
+    plt.close(fig)
+    curves = pd.DataFrame([{"variant": v, "seed": 0, "env_steps": 2048 * i, "iteration": i,
+                            "acc_imitator": 0.9, "reward_std": 0.1} for v in ("", "gp")
+                           for i in range(1, 5)])
+    fig = plot_discriminator_curves(curves, {"default": "", "GP": "gp", "absent": "x"})
+    assert {line.get_gid() for line in fig.axes[1].lines} == {"reward_std-", "reward_std-gp"}
+    plt.close(fig)

@@ -54,3 +54,20 @@ def test_rows_of_a_replaced_expert_are_stale_everywhere(tmp_path):
     assert survival_runs(table).empty
     cells = comparison_table(table)
     assert cells["mean"].tolist() == [0.9]  # only the shipped expert's three seeds
+
+
+def test_video_from_another_camera_is_a_variant_named_by_its_change(tmp_path):
+    from ifo_kit.results import variant_of
+    from ifo_kit.runs import demo_camera
+
+    expert = load_expert(ENV)
+    demos = record_demos(expert, ENV, 1, seed=0, progress=False,
+                         camera={"azimuth": 60.0, "robot_rgb": (1.0, 1.0, 1.0)})
+    demos.save(tmp_path / "side.npz")
+    video = load_demos(tmp_path / "side.npz", env_id=ENV).video_only()
+    assert video.camera["azimuth"] == 60.0 and demo_camera(video) == video.camera
+    assert demo_camera(record_demos(expert, ENV, 1, seed=0, progress=False).video_only()) is None
+    record = train_imitator(ENV, video, steps=256, seed=0, out_dir=tmp_path / "run",
+                            ppo_overrides={"n_steps": 256, "batch_size": 64},
+                            eval_episodes=1, curve_episodes=1, progress_bar=False)
+    assert variant_of(record) == "expert_camera=azimuth:60,robot_rgb:1/1/1"

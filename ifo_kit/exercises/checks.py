@@ -157,3 +157,39 @@ def _video_only_policies(answer, declared: dict) -> str:
         raise WrongAnswer(f"expected the set {sorted(expected)}, got {answer!r}; "
                           f"what each policy reads: {declared}")
     return f"{sorted(expected)} read pixels; the paper's method reads proprioception."
+
+
+# ----------------------------------------------------------------------------- notebook 06
+
+@exercise("06.reward_margin", "given D's logits (high = imitator) on the perfect imitator's "
+          "stacks and on the random policy's, return mean(-log D) of the first minus that "
+          "of the second.")
+def _reward_margin(fn) -> str:
+    import torch
+
+    from ifo_kit.discriminator import reward_from_logits
+
+    rng = np.random.default_rng(6)
+    for perfect, random in [(rng.normal(-3, 1, 50), rng.normal(3, 1, 80)),
+                            (rng.normal(2, 1, 20), rng.normal(2, 1, 30)),
+                            (np.array([-40.0, 0.0]), np.array([40.0]))]:
+        expected = (reward_from_logits(torch.as_tensor(perfect)).mean()
+                    - reward_from_logits(torch.as_tensor(random)).mean()).item()
+        expect_close(_as_numpy(fn(perfect, random)), expected,
+                     f"margin for logits {np.round(perfect[:3], 2).tolist()}... vs "
+                     f"{np.round(random[:3], 2).tolist()}...", rtol=1e-5)
+    return ("a D that calls both videos 'imitator' alike gives a margin near 0: "
+            "PPO then has nothing to climb.")
+
+
+@exercise("06.viewpoint_fields", "give the set of CameraSpec fields that move the camera "
+          "(not the robot's appearance).")
+def _viewpoint_fields(answer) -> str:
+    import dataclasses
+
+    from ifo_kit.domains import CameraSpec
+
+    expected = {f.name for f in dataclasses.fields(CameraSpec)} - {"robot_rgb"}
+    if not isinstance(answer, (set, frozenset)) or set(answer) != expected:
+        raise WrongAnswer(f"expected the set {sorted(expected)}, got {answer!r}")
+    return "robot_rgb changes what is filmed, the other fields where it is filmed from."

@@ -58,6 +58,12 @@ def iqm(scores):
     return sum(middle) / len(middle)
 
 
+def reward_margin(perfect_logits, random_logits):
+    def neg_log_d(logits):  # -log D = -log sigmoid(logit) = softplus(-logit)
+        return np.logaddexp(0.0, -np.asarray(logits, dtype=float))
+    return neg_log_d(perfect_logits).mean() - neg_log_d(random_logits).mean()
+
+
 SOLUTIONS = {
     "01.normalized_score": normalized_score,
     "01.stderr": stderr,
@@ -70,4 +76,6 @@ SOLUTIONS = {
     "04.survival_return": survival_return,
     "05.iqm": iqm,
     "05.video_only_policies": {"gaifo", "bco", "tcn"},
+    "06.reward_margin": reward_margin,
+    "06.viewpoint_fields": {"track_body", "lookat", "distance", "elevation", "azimuth"},
 }

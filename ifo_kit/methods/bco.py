@@ -354,7 +354,8 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     """
     from ifo_kit.envs import make_env
     from ifo_kit.evaluation import evaluate
-    from ifo_kit.runs import atomic_write, atomic_write_json, demo_expert, result_record, safe_score
+    from ifo_kit.runs import (atomic_write, atomic_write_json, demo_camera, demo_expert,
+                              result_record, safe_score)
 
     if config.control is not None:
         raise ValueError("BCO has no learned reward, so the survival-bias controls do not "
@@ -404,7 +405,8 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
                           seed=900_000)
     record = result_record(config, video.n_episodes, profile, evaluation, env_steps,
                            options.iterations + 1, time.time() - start, curve,
-                           expert=demo_expert(video))
+                           expert=demo_expert(video),
+                           expert_camera=demo_camera(video))
     atomic_write_json(out_dir / "result.json", record)
     return record
 

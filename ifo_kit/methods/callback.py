@@ -149,6 +149,8 @@ class RewardRelabelCallback(BaseCallback):
             self.logger.record(f"disc/{key}", value)
         self.logger.record("imitation/iteration", self.iteration + 1)
         self.logger.record("imitation/learned_reward_mean", float(learned.mean()))
+        # the spread is what PPO learns from: a saturated D pays every stack the same
+        self.logger.record("imitation/learned_reward_std", float(learned.std()))
         if self.learned_returns:
             self.logger.record("imitation/learned_return_mean",
                                float(np.mean(self.learned_returns)))

@@ -18,7 +18,7 @@ from ifo_kit.domains import get_spec
 from ifo_kit.logs import IterationLog
 from ifo_kit.rewards import VIDEO_KEYS, ConstantReward, DiscriminatorReward, constant_reward_sign
 from ifo_kit.runs import (ImitationConfig, atomic_write_json, check_same_run, config_dict,
-                          demo_expert, load_checkpoint, result_record, rng_state,
+                          demo_camera, demo_expert, load_checkpoint, result_record, rng_state,
                           run_identity, save_checkpoint, set_rng_state)
 
 CHECKPOINT = "checkpoint.pt"
@@ -293,6 +293,7 @@ def finish(run: RunState, demos, out_dir: Path, profile: str, timings: dict,
         # Seconds of this session's model.learn, split: the loop itself (capture, D,
         # PPO, checkpoints) is learn - curve_eval.
         timings={**timings, **run.relabel.timings}, expert=demo_expert(demos),
+        expert_camera=demo_camera(demos),
         **({"finished_early": True} if finish_early else {}))
     atomic_write_json(out_dir / "result.json", record)
     learner.venv.close()

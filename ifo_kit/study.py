@@ -1,0 +1,114 @@
+"""The discriminator study: which option of D keeps its reward informative.
+
+Each *arm* is the method with one change to D (``DiscriminatorConfig`` fields, set with
+``python -m ifo_kit train --disc-option KEY=VALUE`` or ``--reward-form``), run on the same
+domain, demos, budget and seeds. Its runs are rows of a results table (``variant`` names
+the change) and each run's ``logs/progress.csv`` holds D's statistics per iteration:
+
+* ``acc_imitator``: the fraction of the latest rollout's stacks D called imitator while it
+  trained on them. Near 1 for most of a run is the sign of a saturated D, whose reward
+  no longer ranks the imitator's behaviours.
+* ``reward_std``: the spread of the learned reward over the rollout (before scaling). PPO
+  learns from differences of reward; a spread near 0 teaches nothing.
+
+:func:`collect_curves` gathers those per iteration, :func:`study_table` summarises each arm
+(score mean and standard error over seeds, D's statistics over the last quarter of training).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+#: arm -> the ``variant`` string its rows carry (``results.variant_of``), in display order
+ARMS = {
+    "default (the paper's D)": "",
+    "random shift 4 px": "random_shift=4",
+    "gradient penalty 10": "gradient_penalty=10.0",
+    "spectral norm": "spectral_norm=True",
+    "D learning rate 1e-4": "disc_lr=0.0001",
+    "reward -logit D": "reward_form=logit",
+}
+
+#: per-iteration columns of ``progress.csv`` the study reads -> its own names
+CURVE_COLUMNS = {"imitation/iteration": "iteration", "time/total_timesteps": "env_steps",
+                 "disc/acc_expert": "acc_expert", "disc/acc_imitator": "acc_imitator",
+                 "imitation/learned_reward_mean": "reward_mean",
+                 "imitation/learned_reward_std": "reward_std"}
+
+
+def read_curve(run_dir: str | Path) -> pd.DataFrame:
+    """One run's D statistics per iteration (columns of :data:`CURVE_COLUMNS`' values);
+    ``reward_std`` is NaN for logs written before the kit logged it."""
+    log = pd.read_csv(Path(run_dir) / "logs" / "progress.csv")
+    missing = [c for c in CURVE_COLUMNS if c not in log and c != "imitation/learned_reward_std"]
+    if missing:
+        raise ValueError(f"{run_dir}: progress.csv has no column(s) {missing}")
+    curve = log.reindex(columns=list(CURVE_COLUMNS)).rename(columns=CURVE_COLUMNS)
+    return curve.dropna(subset=["iteration"]).astype(float)
+
+
+def collect_curves(runs: dict[tuple[str, int], str | Path]) -> pd.DataFrame:
+    """``{(variant, seed): run_dir}`` -> one tidy frame with ``variant`` and ``seed``."""
+    frames = [read_curve(path).assign(variant=variant, seed=seed)
+              for (variant, seed), path in runs.items()]
+    return pd.concat(frames, ignore_index=True)
+
+
+def last_quarter(curves: pd.DataFrame) -> pd.DataFrame:
+    """Per (variant, seed): the mean of D's statistics over the last quarter of iterations."""
+    def tail(run):
+        cut = run["iteration"].max() * 0.75
+        return run.loc[run["iteration"] > cut,
+                       ["acc_expert", "acc_imitator", "reward_std"]].mean()
+    return curves.groupby(["variant", "seed"]).apply(tail, include_groups=False).reset_index()
+
+
+def study_table(rows: pd.DataFrame, curves: pd.DataFrame | None = None,
+                arms: dict[str, str] = ARMS) -> pd.DataFrame:
+    """One row per arm: seeds, normalised score mean and standard error over seeds, the
+    difference from the default arm's mean, and (with ``curves``) D's accuracy on
+    imitator stacks and the reward's spread over the last quarter of training.
+
+    Args:
+        rows: results rows of the study (one domain, budget and demo count), ``status`` ok.
+        curves: :func:`collect_curves` of the same runs.
+    """
+    rows = rows.assign(variant=rows["variant"].fillna(""))
+    tails = last_quarter(curves) if curves is not None else None
+    default = rows.loc[rows["variant"] == "", "normalized_score"].astype(float)
+    out = []
+    for arm, variant in arms.items():
+        scores = rows.loc[rows["variant"] == variant].sort_values("seed")
+        score = scores["normalized_score"].astype(float)
+        entry = {"arm": arm, "variant": variant, "n_seeds": len(score),
+                 "seeds": ",".join(str(int(s)) for s in scores["seed"]),
+                 "mean": score.mean() if len(score) else np.nan,
+                 "stderr": score.sem() if len(score) > 1 else np.nan,
+                 "vs_default": score.mean() - default.mean() if len(score) else np.nan}
+        if tails is not None:
+            mine = tails[tails["variant"] == variant]
+            entry["d_acc_imitator_last_quarter"] = mine["acc_imitator"].mean()
+            entry["reward_std_last_quarter"] = mine["reward_std"].mean()
+        out.append(entry)
+    return pd.DataFrame(out)
+
+
+def study_markdown(table: pd.DataFrame) -> str:
+    """:func:`study_table` as a Markdown table (the README's)."""
+    lines = ["| arm | seeds | score mean ± SE | vs default | D acc. on imitator, last quarter "
+             "| reward spread (std), last quarter |", "|---|---|---|---|---|---|"]
+    for _, r in table.iterrows():
+        se = f" ± {r['stderr']:.3f}" if np.isfinite(r["stderr"]) else ""
+        acc = r.get("d_acc_imitator_last_quarter", np.nan)
+        spread = r.get("reward_std_last_quarter", np.nan)
+        if not r["n_seeds"]:
+            lines.append(f"| {r['arm']} | - | not run | - | - | - |")
+            continue
+        lines.append(f"| {r['arm']} | {r['seeds']} | {r['mean']:.3f}{se} | "
+                     f"{r['vs_default']:+.3f} | "
+                     f"{'-' if not np.isfinite(acc) else f'{acc:.2f}'} | "
+                     f"{'-' if not np.isfinite(spread) else f'{spread:.3f}'} |")
+    return "\n".join(lines)

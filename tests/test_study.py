@@ -1,0 +1,52 @@
+"""The discriminator study's bookkeeping: D's statistics per iteration from a run's log,
+their last quarter, and one summary row per arm."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ifo_kit.study import collect_curves, last_quarter, read_curve, study_markdown, study_table
+from synthetic_tables import run
+
+
+def _write_log(run_dir, acc_imitator, reward_std):
+    (run_dir / "logs").mkdir(parents=True)
+    n = len(acc_imitator)
+    pd.DataFrame({"disc/loss": np.ones(n), "disc/acc_expert": np.full(n, 0.9),
+                  "disc/acc_imitator": acc_imitator, "imitation/iteration": np.arange(1, n + 1),
+                  "imitation/learned_reward_mean": np.ones(n),
+                  "imitation/learned_reward_std": reward_std,
+                  "time/total_timesteps": 2048 * np.arange(1, n + 1)}).to_csv(
+        run_dir / "logs" / "progress.csv", index=False)
+    return run_dir
+
+
+def test_last_quarter_averages_only_the_end_of_training(tmp_path):
+    # D saturates in the second half of the default run, not in the arm's
+    default = _write_log(tmp_path / "a", np.r_[np.full(4, 0.6), np.full(4, 1.0)], np.full(8, 0.5))
+    arm = _write_log(tmp_path / "b", np.full(8, 0.7), np.r_[np.full(6, 0.1), 0.3, 0.5])
+    curves = collect_curves({("", 0): default, ("gradient_penalty=10.0", 0): arm})
+    assert len(curves) == 16 and set(curves["variant"]) == {"", "gradient_penalty=10.0"}
+    tail = last_quarter(curves).set_index("variant")
+    assert tail.loc["", "acc_imitator"] == pytest.approx(1.0)  # iterations 7 and 8
+    assert tail.loc["gradient_penalty=10.0", "reward_std"] == pytest.approx(0.4)
+
+
+def test_study_table_gives_mean_stderr_and_difference_from_the_default():
+    rows = pd.DataFrame([run("Hopper-v5", "proprio", 10, s, v) for s, v in enumerate([0.2, 0.4, 0.6])]
+                        + [{**run("Hopper-v5", "proprio", 10, s, v), "variant": "spectral_norm=True"}
+                           for s, v in enumerate([0.5, 0.7, 0.9])])
+    table = study_table(rows, arms={"default": "", "SN": "spectral_norm=True", "GP": "gp"})
+    sn = table.set_index("arm").loc["SN"]
+    assert sn["n_seeds"] == 3 and sn["seeds"] == "0,1,2"
+    assert sn["mean"] == pytest.approx(0.7) and sn["stderr"] == pytest.approx(0.2 / np.sqrt(3))
+    assert sn["vs_default"] == pytest.approx(0.3)
+    text = study_markdown(table)
+    assert "| SN | 0,1,2 | 0.700 ± 0.115 | +0.300 |" in text and "| GP | - | not run |" in text
+
+
+def test_a_log_without_d_statistics_is_refused(tmp_path):
+    (tmp_path / "logs").mkdir()
+    pd.DataFrame({"time/total_timesteps": [2048]}).to_csv(tmp_path / "logs" / "progress.csv")
+    with pytest.raises(ValueError, match="no column"):
+        read_curve(tmp_path)
