@@ -7,7 +7,7 @@ over its own proprioceptive state, rewarded by a CNN discriminator over 4-frame 
 The public API, importable from here (each name is loaded on first use, so
 ``import ifo_kit`` stays cheap)::
 
-    from ifo_kit import (make_env, load_expert, record_demos, load_demos,
+    from ifo_kit import (make_env, load_expert, load_imitator, record_demos, load_demos,
                          train_imitator, ImitationConfig, DiscriminatorConfig, METHODS)
 """
 
@@ -30,6 +30,7 @@ _EXPORTS = {
     "Expert": "ifo_kit.experts",
     "load_expert": "ifo_kit.experts",
     "train_expert": "ifo_kit.experts",
+    "load_imitator": "ifo_kit.imitators",
     "DemoSet": "ifo_kit.demos",
     "DemoFormatError": "ifo_kit.demos",
     "record_demos": "ifo_kit.demos",

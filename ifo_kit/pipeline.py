@@ -21,6 +21,7 @@ NOTEBOOKS = (
     "03_discriminator.ipynb",
     "04_proprioceptive_ppo.ipynb",
     "05_baseline_comparison.ipynb",
+    "06_viewpoint_mismatch.ipynb",
 )
 
 #: Wall-clock limit (s) for any one notebook cell, per profile.

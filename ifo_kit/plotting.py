@@ -340,15 +340,16 @@ def plot_aggregate(table, methods=METHODS, n_demos: int | None = None,
     return fig, result
 
 
-#: the remedy's bars in the viewpoint figures
-VIEW_AUGMENT_COLORS = {False: "tab:gray", True: "tab:cyan"}
+#: the bars of each remedy in the viewpoint figures (``ifo_kit.viewpoint.REMEDIES``)
+REMEDY_COLORS = {"none": "tab:gray", "view_augment": "tab:cyan",
+                 "random_imitator_camera": "tab:olive"}
 
 
 def plot_viewpoint_study(study):
     """The viewpoint study (``ifo_kit.viewpoint.run_study``) as two bar panels per camera
     change: D's reward margin (nats per step) and the fraction of the perfect imitator's
-    stacks D calls expert, without and with ``view_augment``; bars are means over seeds
-    with standard-error whiskers, dots the seeds.
+    stacks D calls expert, one bar per remedy; bars are means over seeds with
+    standard-error whiskers, dots the seeds.
 
     Returns:
         the matplotlib Figure.
@@ -356,30 +357,30 @@ def plot_viewpoint_study(study):
     import matplotlib.pyplot as plt
 
     views = list(dict.fromkeys(study["view"]))
-    fig, axes = plt.subplots(1, 2, figsize=(11, 3.4))
+    remedies = [r for r in REMEDY_COLORS if r in set(study["remedy"])]
+    fig, axes = plt.subplots(1, 2, figsize=(12, 3.6))
     panels = [("reward_margin", "reward margin: perfect imitator - random\n(nats per step)"),
               ("called_expert", "perfect imitator's stacks\nD calls expert (fraction)")]
-    width = 0.38
+    width = 0.8 / max(len(remedies), 1)
     for ax, (column, label) in zip(axes, panels):
-        for j, augment in enumerate((False, True)):
-            rows = study[study["view_augment"].astype(bool) == augment]
-            if rows.empty:
-                continue
-            x = np.arange(len(views)) + (j - 0.5) * width
+        for j, remedy in enumerate(remedies):
+            rows = study[study["remedy"] == remedy]
+            x = np.arange(len(views)) + (j - (len(remedies) - 1) / 2) * width
             groups = [rows.loc[rows["view"] == v, column].astype(float) for v in views]
             means = [g.mean() if len(g) else np.nan for g in groups]
             errors = [g.sem() if len(g) > 1 else 0.0 for g in groups]
-            ax.bar(x, means, width, yerr=errors, capsize=3, color=VIEW_AUGMENT_COLORS[augment],
-                   label="with view_augment" if augment else "default D", gid=f"{column}-{augment}")
+            ax.bar(x, means, width, yerr=errors, capsize=3, color=REMEDY_COLORS[remedy],
+                   label=remedy, gid=f"{column}-{remedy}")
             for xi, g in zip(x, groups):
                 ax.plot(np.full(len(g), xi), g, "k.", ms=3)
         ax.axhline(0.0, color="black", lw=0.6)
         ax.set_xticks(range(len(views)), views)
-        ax.set(ylabel=label, xlabel="how the expert was filmed (the imitator: always 'matched')")
+        ax.set(ylabel=label, xlabel="how the expert was filmed")
     axes[1].set_ylim(0, 1.05)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=2, fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0, 1, 0.92))
+    fig.legend(handles, labels, loc="upper center", ncol=len(remedies), fontsize=8,
+               frameon=False, title="remedy", title_fontsize=8)
+    fig.tight_layout(rect=(0, 0, 1, 0.88))
     return fig
 
 

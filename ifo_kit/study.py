@@ -29,8 +29,12 @@ ARMS = {
     "gradient penalty 10": "gradient_penalty=10.0",
     "spectral norm": "spectral_norm=True",
     "D learning rate 1e-4": "disc_lr=0.0001",
+    "gradient penalty + lr 1e-4": "disc_lr=0.0001;gradient_penalty=10.0",
     "reward -logit D": "reward_form=logit",
 }
+
+#: D's statistics per iteration of the shipped study's runs (:func:`collect_curves`)
+STUDY_CURVES = Path(__file__).resolve().parent / "results" / "discriminator_study_curves.csv"
 
 #: per-iteration columns of ``progress.csv`` the study reads -> its own names
 CURVE_COLUMNS = {"imitation/iteration": "iteration", "time/total_timesteps": "env_steps",

@@ -18,9 +18,12 @@ Two numbers per run, on the perfect imitator's stacks (higher is better for both
   random policy (nats per step). It is the signal PPO climbs; near 0 or below it means D
   pays for the camera, not for the behaviour.
 
-The remedy measured beside it is ``DiscriminatorConfig(view_augment=True)``: small random
-changes of zoom, position, brightness and contrast of every training stack, so that D
-cannot use small differences of view and lighting (:func:`ifo_kit.discriminator.random_view`).
+Two remedies are measured beside it (:data:`REMEDIES`): ``DiscriminatorConfig(view_augment=True)``,
+small random changes of zoom, position, brightness and contrast of every training stack
+(:func:`ifo_kit.discriminator.random_view`); and filming the imitator's own video from a
+random camera per episode (:func:`random_camera`), so that no camera belongs to one class
+only. For the second the perfect imitator is filmed from random cameras too, as the
+imitator would be.
 """
 
 from __future__ import annotations
@@ -45,7 +48,19 @@ VIEWS = {
             "robot_rgb": (1.0, 1.0, 1.0)},
 }
 
-COLUMNS = ("env_id", "view", "view_augment", "seed", "d_steps", "expert_episodes",
+#: what is done against the mismatch: nothing; augment D's input over small changes of
+#: view and lighting (``DiscriminatorConfig.view_augment``); or film the imitator's own
+#: video (D's imitator class, and the video it is rewarded on) from a random camera per
+#: episode drawn from :data:`CAMERA_RANGE` (the learner owns its renderer).
+REMEDIES = ("none", "view_augment", "random_imitator_camera")
+
+#: the range of the imitator's random cameras: it must contain the expert's camera, which
+#: is all a user has to know about it (here: within 45 degrees of a side view, 5-35
+#: degrees from above, 2-4 m away, any light robot colour)
+CAMERA_RANGE = {"azimuth": (45.0, 135.0), "elevation": (-35.0, -5.0), "distance": (2.0, 4.0),
+                "robot_rgb": (0.4, 1.0)}
+
+COLUMNS = ("env_id", "view", "remedy", "seed", "d_steps", "expert_episodes",
            "called_expert", "reward_margin", "train_acc_expert", "train_acc_imitator",
            "seconds")
 
@@ -87,6 +102,21 @@ def _stacks(policy, env_id: str, episodes: int, seed: int, camera) -> np.ndarray
     return demos.video_only().stacks()
 
 
+def random_camera(rng: np.random.Generator) -> dict:
+    """One camera drawn uniformly from :data:`CAMERA_RANGE` (a ``make_env`` override)."""
+    camera = {key: float(rng.uniform(*CAMERA_RANGE[key]))
+              for key in ("azimuth", "elevation", "distance")}
+    camera["robot_rgb"] = tuple(float(v) for v in rng.uniform(*CAMERA_RANGE["robot_rgb"], 3))
+    return camera
+
+
+def _stacks_random_cameras(policy, env_id: str, episodes: int, seed: int) -> np.ndarray:
+    """Like :func:`_stacks`, each episode filmed from its own :func:`random_camera`."""
+    rng = np.random.default_rng(seed)
+    return np.concatenate([_stacks(policy, env_id, 1, seed + i, random_camera(rng))
+                           for i in range(episodes)])
+
+
 def margin_of(model, perfect: np.ndarray, random: np.ndarray) -> dict:
     """``called_expert`` and ``reward_margin`` (see the module doc) of a trained D.
 
@@ -99,17 +129,18 @@ def margin_of(model, perfect: np.ndarray, random: np.ndarray) -> dict:
             "reward_margin": float(model.reward(perfect).mean() - model.reward(random).mean())}
 
 
-def run_study(env_id: str = "Hopper-v5", views=("matched", "all"), augment=(False, True),
-              seeds=(0,), size: StudySize | str = "quick", expert=None,
-              progress: bool = True) -> pd.DataFrame:
-    """Train one D per (seed, view, augment) and measure it; one row each (``COLUMNS``).
+def run_study(env_id: str = "Hopper-v5", views=("matched", "all"),
+              remedies=("none", "view_augment"), seeds=(0,), size: StudySize | str = "quick",
+              expert=None, progress: bool = True) -> pd.DataFrame:
+    """Train one D per (seed, view, remedy) and measure it; one row each (``COLUMNS``).
 
-    The imitator-view videos (training and held-out) are filmed once per seed and shared
-    by every view, so the views differ only in how the expert was filmed.
+    The imitator's videos (training and held-out) are filmed once per seed (and once more
+    from random cameras for ``"random_imitator_camera"``) and shared by every view, so the
+    views differ only in how the expert was filmed.
 
     Args:
         views: names in :data:`VIEWS`.
-        augment: values of ``view_augment`` to try.
+        remedies: names in :data:`REMEDIES`.
         size: a :class:`StudySize` or a profile name (:data:`SIZES`).
         expert: the policy to film; default the shipped expert of ``env_id``.
     """
@@ -120,36 +151,41 @@ def run_study(env_id: str = "Hopper-v5", views=("matched", "all"), augment=(Fals
     from ifo_kit.evaluation import RandomPolicy
     from ifo_kit.experts import load_expert
 
-    unknown = sorted(set(views) - set(VIEWS))
-    if unknown:
-        raise ValueError(f"unknown view(s) {unknown}; choose from {sorted(VIEWS)}")
+    for given, known, what in ((views, VIEWS, "view"), (remedies, REMEDIES, "remedy")):
+        unknown = sorted(set(given) - set(known))
+        if unknown:
+            raise ValueError(f"unknown {what}(s) {unknown}; choose from {sorted(known)}")
     size = SIZES[size] if isinstance(size, str) else size
     expert = expert if expert is not None else load_expert(env_id)
-    rows = []
-    jobs = [(s, v, a) for s in seeds for v in views for a in augment]
-    bar = tqdm(jobs, desc="viewpoint study", disable=not progress)
-    filmed = {}
-    for seed, view, aug in bar:
-        if seed not in filmed:  # disjoint episode seeds: train, held-out, per class
+    rows, filmed = [], {}
+
+    def imitator_side(seed: int, randomised: bool) -> dict:
+        """The imitator-camera videos of one seed: disjoint episode seeds per use."""
+        if (seed, randomised) not in filmed:
             probe = gym.make(env_id)
             random_policy = RandomPolicy(probe.action_space, seed=seed)
             probe.close()
             base = 1_000_000 * (seed + 1)
-            filmed[seed] = {
-                "train_random": _stacks(random_policy, env_id, size.random_episodes, base, None),
-                "perfect": _stacks(expert, env_id, size.test_expert_episodes, base + 10_000, None),
-                "test_random": _stacks(random_policy, env_id, size.test_random_episodes,
-                                       base + 20_000, None)}
-        data = filmed[seed]
-        key = (seed, view)
-        if key not in filmed:
-            filmed[key] = _stacks(expert, env_id, size.expert_episodes,
-                                  1_000_000 * (seed + 1) + 30_000, VIEWS[view])
+            film = (_stacks_random_cameras if randomised
+                    else lambda p, e, n, s: _stacks(p, e, n, s, None))
+            filmed[(seed, randomised)] = {
+                "train_random": film(random_policy, env_id, size.random_episodes, base),
+                "perfect": film(expert, env_id, size.test_expert_episodes, base + 10_000),
+                "test_random": film(random_policy, env_id, size.test_random_episodes,
+                                    base + 20_000)}
+        return filmed[(seed, randomised)]
+
+    jobs = [(s, v, r) for s in seeds for v in views for r in remedies]
+    for seed, view, remedy in tqdm(jobs, desc="viewpoint study", disable=not progress):
+        data = imitator_side(seed, remedy == "random_imitator_camera")
+        if (seed, view) not in filmed:
+            filmed[(seed, view)] = _stacks(expert, env_id, size.expert_episodes,
+                                           1_000_000 * (seed + 1) + 30_000, VIEWS[view])
         start = time.time()
-        trainer = DiscriminatorTrainer(filmed[key], DiscriminatorConfig(view_augment=aug),
-                                       seed=seed)
+        config = DiscriminatorConfig(view_augment=remedy == "view_augment")
+        trainer = DiscriminatorTrainer(filmed[(seed, view)], config, seed=seed)
         stats = trainer.update(data["train_random"], steps=size.d_steps)
-        rows.append({"env_id": env_id, "view": view, "view_augment": bool(aug), "seed": seed,
+        rows.append({"env_id": env_id, "view": view, "remedy": remedy, "seed": seed,
                      "d_steps": size.d_steps, "expert_episodes": size.expert_episodes,
                      **margin_of(trainer.model, data["perfect"], data["test_random"]),
                      "train_acc_expert": stats["acc_expert"],
@@ -159,37 +195,42 @@ def run_study(env_id: str = "Hopper-v5", views=("matched", "all"), augment=(Fals
 
 
 def summarize(study: pd.DataFrame) -> pd.DataFrame:
-    """Mean and standard error over seeds of each (view, view_augment)."""
-    grouped = study.groupby(["view", "view_augment"], sort=False)
+    """Mean and standard error over seeds of each (view, remedy)."""
+    grouped = study.groupby(["view", "remedy"], sort=False)
     out = grouped[["called_expert", "reward_margin"]].agg(["mean", "sem", "count"])
     out.columns = [f"{a}_{b}" for a, b in out.columns]
     return out.reset_index()
 
 
 def main(argv=None) -> None:
-    """``python -m ifo_kit.viewpoint``: the study, one seed at a time, appended to a CSV
-    (a finished seed is never rerun, so an interrupted study resumes)."""
+    """``python -m ifo_kit.viewpoint``: the study, one (seed, remedy) at a time, appended to
+    a CSV; those already in it are not rerun, so an interrupted study resumes."""
     import torch
 
     from ifo_kit.runs import atomic_write_text
 
-    parser = argparse.ArgumentParser(prog="python -m ifo_kit.viewpoint", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m ifo_kit.viewpoint",
+                                     description=__doc__.split("\n")[0])
     parser.add_argument("--env", default="Hopper-v5")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--views", nargs="+", default=list(VIEWS), choices=list(VIEWS))
+    parser.add_argument("--remedies", nargs="+", default=list(REMEDIES), choices=REMEDIES)
     parser.add_argument("--size", default="full", choices=sorted(SIZES))
     parser.add_argument("--out", default=str(SHIPPED_STUDY))
     args = parser.parse_args(argv)
     torch.set_num_threads(1)  # one small CNN: more threads only contend
     out = Path(args.out)
     done = pd.read_csv(out) if out.exists() else pd.DataFrame(columns=list(COLUMNS))
+    finished = set(zip(done["seed"].astype(int), done["remedy"]))
     for seed in args.seeds:
-        if seed in set(done["seed"].astype(int)):
-            continue
-        rows = run_study(args.env, views=args.views, seeds=(seed,), size=args.size)
-        done = pd.concat([done, rows], ignore_index=True) if len(done) else rows
-        atomic_write_text(out, done.to_csv(index=False))
-        print(summarize(done).to_string(index=False), flush=True)
+        for remedy in args.remedies:
+            if (seed, remedy) in finished:
+                continue
+            rows = run_study(args.env, views=args.views, remedies=(remedy,), seeds=(seed,),
+                             size=args.size)
+            done = pd.concat([done, rows], ignore_index=True) if len(done) else rows
+            atomic_write_text(out, done.to_csv(index=False))
+            print(summarize(done).to_string(index=False), flush=True)
 
 
 if __name__ == "__main__":

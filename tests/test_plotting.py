@@ -125,12 +125,13 @@ def test_viewpoint_and_discriminator_figures_draw_every_condition():
     from ifo_kit.plotting import (plot_discriminator_curves, plot_viewpoint_scores,
                                   plot_viewpoint_study)
 
-    study = pd.DataFrame([{"view": v, "view_augment": a, "seed": s, "called_expert": 0.5,
+    remedies = ("none", "view_augment")
+    study = pd.DataFrame([{"view": v, "remedy": r, "seed": s, "called_expert": 0.5,
                            "reward_margin": 1.0 + s} for v in ("matched", "all")
-                          for a in (False, True) for s in (0, 1)])
+                          for r in remedies for s in (0, 1)])
     fig = plot_viewpoint_study(study)
     bars = {p.get_gid() for ax in fig.axes for p in ax.patches}
-    assert bars == {f"{c}-{a}" for c in ("reward_margin", "called_expert") for a in (False, True)}
+    assert bars == {f"{c}-{r}" for c in ("reward_margin", "called_expert") for r in remedies}
     heights = [p.get_height() for p in fig.axes[0].patches]
     assert heights == [1.5] * 4  # mean over the two seeds
     plt.close(fig)
