@@ -49,12 +49,14 @@ def load_imitator(env_id: str):
 
 
 def install_imitator(run_dir: str | os.PathLike, command: str,
-                     destination: str | os.PathLike = IMITATOR_DIR) -> Path:
+                     destination: str | os.PathLike = IMITATOR_DIR, note: str = "") -> Path:
     """Copy a finished run's policy into ``destination/<env id>/`` with its provenance.
 
     Args:
         run_dir: a ``python -m ifo_kit train`` folder with ``result.json`` and ``policy/``.
         command: the command line that made the run (written into meta.json).
+        note: how the run was chosen, e.g. "the best seed of its arm" (selection matters:
+            a best-of-n run overstates what one run of the method scores).
     Returns:
         the imitator's folder.
     Raises:
@@ -74,6 +76,7 @@ def install_imitator(run_dir: str | os.PathLike, command: str,
         atomic_write(target / name, lambda tmp, source=source: shutil.copyfile(source, tmp))
     meta = {key: record.get(key) for key in META_KEYS if key in record}
     meta.update(variant=variant_of(record), command=command, expert=record.get("expert", ""),
-                note="an imitator: learned from the expert's video alone, not an expert")
+                note=("an imitator: learned from the expert's video alone, not an expert. "
+                      + note).strip())
     atomic_write_json(target / "meta.json", meta)
     return target
