@@ -73,13 +73,17 @@ def last_quarter(curves: pd.DataFrame) -> pd.DataFrame:
 def study_table(rows: pd.DataFrame, curves: pd.DataFrame | None = None,
                 arms: dict[str, str] = ARMS) -> pd.DataFrame:
     """One row per arm: seeds, normalised score mean and standard error over seeds, the
-    difference from the default arm's mean, and (with ``curves``) D's accuracy on
-    imitator stacks and the reward's spread over the last quarter of training.
+    difference from the default arm's mean with its 95% Welch-t interval and outcome
+    (``results.compare_means``: "win" only when the whole interval is above 0), and (with
+    ``curves``) D's accuracy on imitator stacks and the reward's spread over the last
+    quarter of training.
 
     Args:
         rows: results rows of the study (one domain, budget and demo count), ``status`` ok.
         curves: :func:`collect_curves` of the same runs.
     """
+    from ifo_kit.results import compare_means
+
     rows = rows.assign(variant=rows["variant"].fillna(""))
     tails = last_quarter(curves) if curves is not None else None
     default = rows.loc[rows["variant"] == "", "normalized_score"].astype(float)
@@ -91,7 +95,12 @@ def study_table(rows: pd.DataFrame, curves: pd.DataFrame | None = None,
                  "seeds": ",".join(str(int(s)) for s in scores["seed"]),
                  "mean": score.mean() if len(score) else np.nan,
                  "stderr": score.sem() if len(score) > 1 else np.nan,
-                 "vs_default": score.mean() - default.mean() if len(score) else np.nan}
+                 "vs_default": score.mean() - default.mean() if len(score) else np.nan,
+                 "ci_low": np.nan, "ci_high": np.nan, "outcome": ""}
+        if len(score) and variant != "" and len(default):
+            # the kit's rule for a claim: a win needs the whole Welch-t interval above 0
+            effect = compare_means(score.tolist(), default.tolist(), arm)
+            entry.update(ci_low=effect.ci_low, ci_high=effect.ci_high, outcome=effect.outcome)
         if tails is not None:
             mine = tails[tails["variant"] == variant]
             entry["d_acc_imitator_last_quarter"] = mine["acc_imitator"].mean()
@@ -102,8 +111,8 @@ def study_table(rows: pd.DataFrame, curves: pd.DataFrame | None = None,
 
 def study_markdown(table: pd.DataFrame) -> str:
     """:func:`study_table` as a Markdown table (the README's)."""
-    lines = ["| arm | seeds | score mean ± SE | vs default | D acc. on imitator, last quarter "
-             "| reward spread (std), last quarter |", "|---|---|---|---|---|---|"]
+    lines = ["| arm | seeds | score mean ± SE | vs default (95% CI) | D acc. on imitator, "
+             "last quarter | reward spread (std), last quarter |", "|---|---|---|---|---|---|"]
     for _, r in table.iterrows():
         se = f" ± {r['stderr']:.3f}" if np.isfinite(r["stderr"]) else ""
         acc = r.get("d_acc_imitator_last_quarter", np.nan)
@@ -111,8 +120,10 @@ def study_markdown(table: pd.DataFrame) -> str:
         if not r["n_seeds"]:
             lines.append(f"| {r['arm']} | - | not run | - | - | - |")
             continue
-        lines.append(f"| {r['arm']} | {r['seeds']} | {r['mean']:.3f}{se} | "
-                     f"{r['vs_default']:+.3f} | "
+        versus = f"{r['vs_default']:+.3f}"
+        if np.isfinite(r.get("ci_low", np.nan)):
+            versus += f" [{r['ci_low']:+.2f}, {r['ci_high']:+.2f}] {r['outcome']}"
+        lines.append(f"| {r['arm']} | {r['seeds']} | {r['mean']:.3f}{se} | {versus} | "
                      f"{'-' if not np.isfinite(acc) else f'{acc:.2f}'} | "
                      f"{'-' if not np.isfinite(spread) else f'{spread:.3f}'} |")
     return "\n".join(lines)

@@ -41,8 +41,12 @@ def test_study_table_gives_mean_stderr_and_difference_from_the_default():
     assert sn["n_seeds"] == 3 and sn["seeds"] == "0,1,2"
     assert sn["mean"] == pytest.approx(0.7) and sn["stderr"] == pytest.approx(0.2 / np.sqrt(3))
     assert sn["vs_default"] == pytest.approx(0.3)
+    # Welch: SE of the difference 0.163, df 4, t 2.776 -> +-0.453: the interval holds 0
+    assert sn["ci_low"] == pytest.approx(0.3 - 2.776 * 0.2 * np.sqrt(2 / 3), abs=1e-3)
+    assert sn["outcome"] == "undecidable"
     text = study_markdown(table)
-    assert "| SN | 0,1,2 | 0.700 ± 0.115 | +0.300 |" in text and "| GP | - | not run |" in text
+    assert "| SN | 0,1,2 | 0.700 ± 0.115 | +0.300 [-0.15, +0.75] undecidable |" in text
+    assert "| GP | - | not run |" in text
 
 
 def test_a_log_without_d_statistics_is_refused(tmp_path):
