@@ -72,7 +72,7 @@ class StudySize:
     Attributes:
         expert_episodes: expert episodes filmed from the changed view (D's expert class).
         random_episodes: random-policy episodes filmed from the imitator's view for
-            training (a Hopper random episode lasts about 20 steps).
+            training (a random Hopper episode lasts 23 steps on average).
         test_expert_episodes: held-out expert episodes from the imitator's view.
         test_random_episodes: held-out random-policy episodes from the imitator's view.
         d_steps: gradient steps of D.
