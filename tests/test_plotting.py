@@ -135,7 +135,8 @@ def test_viewpoint_and_discriminator_figures_draw_every_condition():
     heights = [p.get_height() for p in fig.axes[0].patches]
     assert heights == [1.5] * 4  # mean over the two seeds
     plt.close(fig)
-    scores = pd.DataFrame({"arm": ["matched", "matched", "moved"], "normalized_score": [0.4, 0.6, 0.3]})
+    scores = pd.DataFrame({"arm": ["matched", "matched", "moved"],
+                           "normalized_score": [0.4, 0.6, 0.3]})
     fig = plot_viewpoint_scores(scores, survival=0.29)
     ax = fig.axes[0]
     assert [p.get_height() for p in ax.patches] == pytest.approx([0.5, 0.3])

@@ -33,9 +33,10 @@ def test_last_quarter_averages_only_the_end_of_training(tmp_path):
 
 
 def test_study_table_gives_mean_stderr_and_difference_from_the_default():
-    rows = pd.DataFrame([run("Hopper-v5", "proprio", 10, s, v) for s, v in enumerate([0.2, 0.4, 0.6])]
-                        + [{**run("Hopper-v5", "proprio", 10, s, v), "variant": "spectral_norm=True"}
-                           for s, v in enumerate([0.5, 0.7, 0.9])])
+    default = [run("Hopper-v5", "proprio", 10, s, v) for s, v in enumerate([0.2, 0.4, 0.6])]
+    arm = [{**run("Hopper-v5", "proprio", 10, s, v), "variant": "spectral_norm=True"}
+           for s, v in enumerate([0.5, 0.7, 0.9])]
+    rows = pd.DataFrame(default + arm)
     table = study_table(rows, arms={"default": "", "SN": "spectral_norm=True", "GP": "gp"})
     sn = table.set_index("arm").loc["SN"]
     assert sn["n_seeds"] == 3 and sn["seeds"] == "0,1,2"
