@@ -80,48 +80,6 @@ def variant_of(record: dict) -> str:
     return ";".join(parts)
 
 
-#: the order of a variant's parts, as :func:`variant_of` writes them
-VARIANT_ORDER = ("reward_form", "disc_epochs", "disc_lr", "disc_steps", "spectral_norm",
-                 "gradient_penalty", "random_shift", "view_augment", "replay_size",
-                 "render_substeps", "expert_camera")
-
-#: methods whose reward is a discriminator trained with ``DiscriminatorConfig`` (BCO, TCN
-#: and the constant-reward control train none, so a change of D's defaults leaves them be)
-DISCRIMINATOR_METHODS = ("proprio", "gaifo", "gail", "gaifo-state")
-
-
-def relabel_after_default_change(table, old: str, new: str):
-    """Rows written before a default of ``DiscriminatorConfig`` changed, relabelled so that
-    ``variant`` is again relative to the defaults of the kit.
-
-    Args:
-        table: a results table.
-        old: the variant part the old default is written as now, e.g. ``"disc_lr=0.0003"``.
-        new: the part the new default was written as before, e.g. ``"disc_lr=0.0001"``.
-    Returns:
-        a copy: on rows of :data:`DISCRIMINATOR_METHODS` (not the constant-reward control),
-        ``new`` is removed (it is the default now); a row with no part for that field gains
-        ``old`` (it ran with the old default, so it is a variant now).
-    """
-    key = old.split("=")[0]
-    if new.split("=")[0] != key or key not in VARIANT_ORDER:
-        raise ValueError(f"{old!r} and {new!r} must name the same variant field")
-    table = table.copy()
-    uses_d = table["method"].isin(DISCRIMINATOR_METHODS) & (table["control"].fillna("")
-                                                          != SURVIVAL_CONTROL)
-
-    def relabel(variant: str) -> str:
-        parts = [p for p in (variant or "").split(";") if p]
-        if new in parts:
-            parts.remove(new)
-        elif not any(p.split("=")[0] == key for p in parts):
-            parts.append(old)
-        return ";".join(sorted(parts, key=lambda p: VARIANT_ORDER.index(p.split("=")[0])))
-
-    table.loc[uses_d, "variant"] = table.loc[uses_d, "variant"].fillna("").map(relabel)
-    return table
-
-
 def camera_change(env_id: str, camera: dict) -> str:
     """The fields of ``camera`` (a ``CameraSpec`` as a dict) that differ from the domain's
     camera, e.g. ``"azimuth:60,distance:3.2,robot_rgb:1/1/1"``."""

@@ -69,26 +69,3 @@ def test_a_variant_is_its_own_run_and_old_tables_gain_the_column(tmp_path):
     assert len(df) == 3 and table.read_text().startswith("env_id,method")
     assert list(df["variant"]) == ["", "", "reward_form=logit"]
     assert df.loc[0, "env_id"] == "Hopper-v5"  # the old row survived the rewrite
-
-
-def test_a_changed_default_relabels_the_rows_that_used_a_discriminator():
-    import pandas as pd
-
-    from ifo_kit.results import relabel_after_default_change
-
-    table = pd.DataFrame({
-        "method": ["proprio", "proprio", "proprio", "gail", "bco", "proprio"],
-        "control": ["", "", "", "", "", "constant-reward"],
-        "variant": ["", "disc_lr=0.0001", "disc_lr=0.0001;gradient_penalty=10.0",
-                    "gradient_penalty=10.0", "", ""]})
-    out = relabel_after_default_change(table, old="disc_lr=0.0003", new="disc_lr=0.0001")
-    assert out["variant"].tolist() == [
-        "disc_lr=0.0003",            # ran with the old default: now a variant
-        "",                          # ran with the new one: now the default
-        "gradient_penalty=10.0",
-        "disc_lr=0.0003;gradient_penalty=10.0",  # in variant_of's order
-        "",                          # BCO trains no D
-        ""]                          # nor does the constant-reward control
-    assert table["variant"].iloc[0] == ""  # the input is not modified
-    with pytest.raises(ValueError, match="same variant field"):
-        relabel_after_default_change(table, "disc_lr=0.0003", "random_shift=4")
