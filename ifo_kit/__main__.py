@@ -305,7 +305,9 @@ def _cmd_compare(args) -> int:
 
     table = _results_table(args)
     rows = run_grid(args.env, args.methods, args.demos, _seeds(args.seeds), args.steps,
-                    table, args.out, args.profile, progress=not args.no_progress)
+                    table, args.out, args.profile, progress=not args.no_progress,
+                    controls=args.controls, budget=args.budget,
+                    eval_episodes=args.eval_episodes)
     failed = [r for r in rows if r["status"] == "failed"]
     print(f"{len(rows)} rows appended to {table}; {len(failed)} failed")
     for r in failed:
@@ -320,7 +322,9 @@ def _cmd_sweep(args) -> int:
     table = _results_table(args)
     summary = sweep(args.env, args.methods, args.demos, _seeds(args.seeds), args.steps,
                     table, args.out, args.profile, args.address, args.cpus_per_run,
-                    args.max_retries, progress=not args.no_progress)
+                    args.max_retries, progress=not args.no_progress,
+                    controls=args.controls, budget=args.budget,
+                    eval_episodes=args.eval_episodes)
     print(f"sweep: {summary['total']} cells, {summary['skipped']} already done, "
           f"{summary['ok']} ok, {summary['failed']} failed, {summary['seconds']} s; "
           f"table: {table}")
@@ -452,7 +456,14 @@ def _add_train(sub) -> None:
 def _add_grid_options(p, default_env: list[str], default_demos: list[int],
                       default_seeds: list[str], default_profile: str, default_out: str) -> None:
     """The options ``compare`` and ``sweep`` share: the grid, the budget, the folders."""
+    from ifo_kit.compare import BUDGETS
+    from ifo_kit.domains import DOMAINS
     from ifo_kit.methods import METHODS
+    from ifo_kit.runs import CONTROLS
+
+    CONTROL_NAMES = [c for c in CONTROLS if c]
+    lessons = ", ".join(f"{spec.lesson_steps // 1000}k {env_id}"
+                        for env_id, spec in DOMAINS.items())
 
     p.add_argument("--env", "--envs", "--domains", nargs="+", type=_env_id, default=default_env,
                    help=f"domains (default: {' '.join(default_env)}); --envs and --domains "
@@ -465,9 +476,18 @@ def _add_grid_options(p, default_env: list[str], default_demos: list[int],
                    help=f"seeds, as ranges or lists, e.g. 0-9 or 0 3 7 or 0,3,7 "
                    f"(default: {' '.join(default_seeds)})")
     p.add_argument("--steps", type=_positive_int, default=None,
-                   help="env steps per run (default: the profile's budget)")
+                   help="env steps per run (default: the domain's --budget)")
+    p.add_argument("--budget", default="profile", choices=BUDGETS,
+                   help="the budget per domain when --steps is not given: 'profile' (the "
+                   "profile's imitation budget, default) or 'lesson' (the comparison's "
+                   f"lesson budget: {lessons})")
+    p.add_argument("--controls", nargs="+", default=[], choices=CONTROL_NAMES,
+                   metavar="CONTROL", help="controls to run beside the methods, one run per "
+                   f"domain and seed ({' '.join(CONTROL_NAMES)}; default: none)")
     p.add_argument("--profile", default=default_profile, choices=_profiles(),
-                   help=f"budget table (default {default_profile})")
+                   help=f"budget table and evaluation episodes (default {default_profile})")
+    p.add_argument("--eval-episodes", type=_positive_int, default=None,
+                   help="evaluation episodes per run (default: the profile's)")
     p.add_argument("--out", "--runs", default=default_out, type=_folder,
                    help=f"the grid's folder: one run folder per cell, and results.csv "
                    f"(default {default_out}); --runs is the old spelling")

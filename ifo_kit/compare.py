@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import traceback
 from pathlib import Path
+from typing import NamedTuple
 
 from ifo_kit.results import append_rows, load_results, record_to_row
 from ifo_kit.runs import atomic_write_text
@@ -51,18 +52,40 @@ def _seed_part(part: str) -> list[int]:
     return list(range(lo, hi + 1))
 
 
-def cell_dir(runs_dir, env_id: str, method: str, n_demos: int, seed: int, steps: int) -> Path:
-    return Path(runs_dir) / env_id / f"{method}_demos{n_demos}_seed{seed}_steps{steps}"
+#: Budgets a grid can take per domain: "profile" (the profile's imitation budget) or
+#: "lesson" (``DomainSpec.lesson_steps``, the comparison's lesson budget).
+BUDGETS = ("profile", "lesson")
+
+
+class Cell(NamedTuple):
+    """One run of the grid. ``control`` is "" for the method itself, else a control of
+    ``runs.CONTROLS`` (e.g. "constant-reward", run with the method "proprio")."""
+
+    env_id: str
+    method: str
+    n_demos: int
+    seed: int
+    steps: int
+    control: str = ""
+
+
+def cell_dir(runs_dir, env_id: str, method: str, n_demos: int, seed: int, steps: int,
+             control: str = "") -> Path:
+    name = f"{method}_demos{n_demos}_seed{seed}_steps{steps}"
+    return Path(runs_dir) / env_id / (f"{control}_{name}" if control else name)
 
 
 def run_cell(env_id: str, method: str, n_demos: int, seed: int, steps: int, runs_dir,
              profile: str = "quick", method_options: dict | None = None,
-             progress: bool = False) -> dict:
+             progress: bool = False, control: str = "",
+             eval_episodes: int | None = None) -> dict:
     """One cell: record demos from the shipped expert, train, return the record. A
     finished cell (``result.json`` present) is read back, not rerun.
 
     Args:
         progress: show the training progress bar (demo recording never shows one).
+        control: "" (the method) or a control of ``runs.CONTROLS``.
+        eval_episodes: evaluation episodes at the end; ``None`` = the profile's.
     """
     import torch
 
@@ -71,46 +94,76 @@ def run_cell(env_id: str, method: str, n_demos: int, seed: int, steps: int, runs
     from ifo_kit.imitation import train_imitator
 
     torch.set_num_threads(1)
-    run_dir = cell_dir(runs_dir, env_id, method, n_demos, seed, steps)
+    run_dir = cell_dir(runs_dir, env_id, method, n_demos, seed, steps, control)
     result_path = run_dir / "result.json"
     if result_path.exists():
         return json.loads(result_path.read_text())
     demos = record_demos(load_expert(env_id), env_id, n_demos, seed=100_000, progress=False)
+    extra = {"control": control} if control else {}
+    if eval_episodes is not None:
+        extra["eval_episodes"] = int(eval_episodes)
     return train_imitator(env_id, demos, method=method, steps=steps, seed=seed,
                           out_dir=run_dir, profile=profile, progress_bar=progress,
-                          method_options=method_options or {})
+                          method_options=method_options or {}, **extra)
 
 
-def grid_cells(domains, methods, demo_counts, seeds, steps, profile):
-    """[(env_id, method, n_demos, seed, steps budget)] in a fixed order.
+def grid_cells(domains, methods, demo_counts, seeds, steps, profile, controls=(),
+               budget: str = "profile") -> list[Cell]:
+    """Every cell of the grid, in a fixed order: the methods' cells, then the controls'.
+
+    Args:
+        steps: env steps of every run; ``None`` = the domain's ``budget``.
+        controls: controls to run beside the methods, one cell per domain and seed, with
+            the method "proprio" and the largest demo count (a constant reward reads no
+            video, but the run records its demos like any other).
+        budget: "profile" (the profile's imitation budget) or "lesson"
+            (``DomainSpec.lesson_steps``); ignored when ``steps`` is given.
 
     Raises:
         ValueError: an empty axis (no domain, method, demo count or seed): a grid that
-            would run nothing is a mistake, not a finished grid.
+            would run nothing is a mistake, not a finished grid; an unknown control or
+            budget.
     """
     from ifo_kit.domains import get_spec
+    from ifo_kit.runs import CONTROLS
 
     axes = {"domains": domains, "methods": methods, "demo counts": demo_counts,
             "seeds": seeds}
     empty = [name for name, values in axes.items() if not len(values)]
     if empty:
         raise ValueError(f"the grid is empty: no {' and no '.join(empty)}")
+    unknown = [c for c in controls if c not in CONTROLS or c is None]
+    if unknown:
+        raise ValueError(f"unknown control(s) {unknown}; choose from "
+                         f"{[c for c in CONTROLS if c]}")
+    if budget not in BUDGETS:
+        raise ValueError(f"unknown budget {budget!r}; choose one of {BUDGETS}")
 
-    return [(d, m, n, s, steps or get_spec(d).steps("imitation", profile))
-            for d in domains for m in methods for n in demo_counts for s in seeds]
+    def budget_of(env_id):
+        if steps:
+            return int(steps)
+        spec = get_spec(env_id)
+        return spec.lesson_steps if budget == "lesson" else spec.steps("imitation", profile)
+
+    cells = [Cell(d, m, n, s, budget_of(d))
+             for d in domains for m in methods for n in demo_counts for s in seeds]
+    cells += [Cell(d, "proprio", max(demo_counts), s, budget_of(d), c)
+              for d in domains for c in controls for s in seeds]
+    return cells
 
 
 def finished_cells(table) -> set:
-    """Grid cells (env_id, method, n_demos, seed, steps) with an "ok" row of the method
-    as the grid runs it: no control, no variant, no fixed horizon. A control's or a
-    variant's row of the same cell is another run (``results.RUN_KEY``) and does not
-    count as the cell done."""
+    """Grid cells (env_id, method, n_demos, seed, steps, control) with an "ok" row of the
+    run as the grid runs it: no variant, no fixed horizon. A variant's row of the same
+    cell is another run (``results.RUN_KEY``) and does not count as the cell done, nor
+    does a control's row count for the method's cell."""
     if not Path(table).exists():
         return set()
     rows = load_results(table)
-    default = ((rows["status"] == "ok") & (rows["control"] == "") & (rows["variant"] == "")
+    default = ((rows["status"] == "ok") & (rows["variant"] == "")
                & ~rows["fixed_horizon"].map(_is_true))
-    return {(r.env_id, r.method, int(r.n_demos), int(r.seed), int(r.steps))
+    return {Cell(r.env_id, r.method, int(r.n_demos), int(r.seed), int(r.steps),
+                 str(r.control or ""))
             for r in rows[default].itertuples()}
 
 
@@ -119,37 +172,42 @@ def _is_true(value) -> bool:
     return str(value).strip().lower() in ("true", "1", "1.0")
 
 
-def failed_row(cell, profile: str, error: BaseException) -> dict:
-    env_id, method, n_demos, seed, steps = cell
-    return record_to_row({"env_id": env_id, "method": method, "n_demos": n_demos,
-                          "seed": seed, "profile": profile}, steps, status="failed",
+def failed_row(cell: Cell, profile: str, error: BaseException) -> dict:
+    cell = Cell(*cell)
+    return record_to_row({"env_id": cell.env_id, "method": cell.method,
+                          "n_demos": cell.n_demos, "seed": cell.seed, "profile": profile,
+                          "control": cell.control or None}, cell.steps, status="failed",
                          error=f"{type(error).__name__}: {error}")
 
 
 def run_grid(domains, methods, demo_counts, seeds, steps: int | None, table: str,
              runs_dir: str = "runs/compare", profile: str = "quick",
-             method_options: dict | None = None, progress: bool = True) -> list[dict]:
+             method_options: dict | None = None, progress: bool = True, controls=(),
+             budget: str = "profile", eval_episodes: int | None = None) -> list[dict]:
     """Run every cell of the grid in this process; returns the rows appended to ``table``.
 
     Args:
+        controls, budget: as in :func:`grid_cells`.
+        eval_episodes: evaluation episodes per run; ``None`` = the profile's.
         progress: show the grid's progress bar (one step per cell).
     """
     from tqdm.auto import tqdm
 
     done = finished_cells(table)
     rows = []
-    for cell in tqdm(grid_cells(domains, methods, demo_counts, seeds, steps, profile),
+    for cell in tqdm(grid_cells(domains, methods, demo_counts, seeds, steps, profile,
+                                controls, budget),
                      desc="grid", disable=not progress):
         if cell in done:
             continue
-        env_id, method, n_demos, seed, budget = cell
         try:
-            record = run_cell(env_id, method, n_demos, seed, budget, runs_dir, profile,
-                              (method_options or {}).get(method, {}))
-            row = record_to_row(record, budget)
+            record = run_cell(*cell[:5], runs_dir, profile,
+                              (method_options or {}).get(cell.method, {}),
+                              control=cell.control, eval_episodes=eval_episodes)
+            row = record_to_row(record, cell.steps)
         except Exception as exc:  # recorded, and the grid goes on
             row = failed_row(cell, profile, exc)
-            run_dir = cell_dir(runs_dir, env_id, method, n_demos, seed, budget)
+            run_dir = cell_dir(runs_dir, *cell)
             run_dir.mkdir(parents=True, exist_ok=True)
             atomic_write_text(run_dir / "error.txt", traceback.format_exc())
         append_rows([row], table)

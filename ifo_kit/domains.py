@@ -64,6 +64,10 @@ class DomainSpec:
             expert's (``ppo``); e.g. longer rollouts so each discriminator update sees
             more of the imitator's video.
         expert_seed: the seed of the shipped expert.
+        lesson_steps: the comparison grid's env steps per run ("lesson budget"): small
+            enough that every method x 3 seeds finishes on a 2-core machine in a few days
+            of compute (``python -m ifo_kit sweep --budget lesson``); the full-budget runs
+            of the method are kept beside it.
         episode_end: how an episode ends before the time limit, one of
             :data:`EPISODE_ENDS`: ``"failure"`` (the agent falls: a longer episode is a
             better one), ``"goal"`` (the agent reaches the goal: a shorter episode is a
@@ -84,6 +88,7 @@ class DomainSpec:
     fixed_horizon_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
     imitation_ppo: dict[str, Any] = dataclasses.field(default_factory=dict)
     expert_seed: int = 0
+    lesson_steps: int = 200_000
     episode_end: str = "time_limit"
 
     def __post_init__(self):
@@ -112,6 +117,7 @@ DOMAINS: dict[str, DomainSpec] = {
         expert_steps={"quick": 20_000, "full": 20_000, "paper": 20_000},
         imitation_steps={"quick": 20_000, "full": 200_000, "paper": 200_000},
         expert_seed=1,  # seed 0 never reached the goal in 20k steps (return -0.02)
+        lesson_steps=100_000,
         episode_end="goal",  # the car reaches the flag
     ),
     "InvertedPendulum-v5": DomainSpec(
@@ -126,6 +132,9 @@ DOMAINS: dict[str, DomainSpec] = {
         imitation_ppo={"n_steps": 512},
         expert_steps={"quick": 50_000, "full": 150_000, "paper": 150_000},
         imitation_steps={"quick": 60_000, "full": 100_000, "paper": 200_000},
+        # Every method and the constant-reward control reach the ceiling by 30k steps:
+        # a longer budget adds compute, not information (the learning-speed figure does).
+        lesson_steps=30_000,
         episode_end="failure",  # the pole falls
     ),
     "InvertedDoublePendulum-v5": DomainSpec(

@@ -32,13 +32,19 @@ __all__ = ["parse_seeds", "sweep"]  # parse_seeds lives in compare: one parser f
 def sweep(domains, methods, demo_counts, seeds, steps: int | None, table: str,
           runs_dir: str = "runs/sweep", profile: str = "quick", address: str | None = None,
           cpus_per_run: float = 1, max_retries: int = 2, progress: bool = True,
-          num_cpus: int | None = None) -> dict:
-    """Run the grid as Ray tasks; returns a summary {total, skipped, ok, failed, seconds}."""
+          num_cpus: int | None = None, controls=(), budget: str = "profile",
+          eval_episodes: int | None = None) -> dict:
+    """Run the grid as Ray tasks; returns a summary {total, skipped, ok, failed, seconds}.
+
+    ``controls`` and ``budget`` are those of :func:`ifo_kit.compare.grid_cells`: e.g.
+    ``controls=("constant-reward",), budget="lesson"`` runs the survival level beside the
+    methods at every domain's lesson budget; ``eval_episodes`` (``None``: the profile's)
+    sets every run's evaluation episodes."""
     import ray
     from tqdm.auto import tqdm
 
     start = time.time()
-    cells = grid_cells(domains, methods, demo_counts, seeds, steps, profile)
+    cells = grid_cells(domains, methods, demo_counts, seeds, steps, profile, controls, budget)
     done = finished_cells(table)
     todo = [c for c in cells if c not in done]
     summary = {"total": len(cells), "skipped": len(cells) - len(todo), "ok": 0, "failed": 0}
@@ -53,7 +59,8 @@ def sweep(domains, methods, demo_counts, seeds, steps: int | None, table: str,
                  runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
     task = ray.remote(run_cell).options(num_cpus=cpus_per_run, max_retries=max_retries,
                                         retry_exceptions=True)
-    pending = {task.remote(*cell[:4], cell[4], os.path.abspath(runs_dir), profile): cell
+    pending = {task.remote(*cell[:5], os.path.abspath(runs_dir), profile,
+                           control=cell.control, eval_episodes=eval_episodes): cell
                for cell in todo}
     bar = tqdm(total=len(todo), desc="sweep", disable=not progress)
     try:
@@ -61,7 +68,7 @@ def sweep(domains, methods, demo_counts, seeds, steps: int | None, table: str,
             ready, _ = ray.wait(list(pending), num_returns=1)
             cell = pending.pop(ready[0])
             try:
-                row = record_to_row(ray.get(ready[0]), cell[4])
+                row = record_to_row(ray.get(ready[0]), cell.steps)
                 summary["ok"] += 1
             except Exception as exc:  # retries exhausted: record it and go on
                 row = failed_row(cell, profile, exc)

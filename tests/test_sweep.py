@@ -54,11 +54,11 @@ def test_an_empty_grid_is_an_error():
 
 
 def test_a_variant_or_control_row_does_not_mark_the_default_cell_done(tmp_path):
-    from ifo_kit.compare import finished_cells
+    from ifo_kit.compare import Cell, finished_cells
     from ifo_kit.results import append_record
 
     table = tmp_path / "results.csv"
-    cell = ("InvertedPendulum-v5", "proprio", 1, 0, 512)
+    cell = Cell("InvertedPendulum-v5", "proprio", 1, 0, 512)
     record = {"env_id": cell[0], "method": cell[1], "n_demos": 1, "seed": 0,
               "normalized_score": 0.5, "config": {"disc": {}, "render_substeps": 1}}
     variant = {**record, "config": {"disc": {"reward_form": "logit"}, "render_substeps": 1}}
@@ -69,4 +69,55 @@ def test_a_variant_or_control_row_does_not_mark_the_default_cell_done(tmp_path):
     assert len(load_results(table)) == 3
     assert cell not in finished_cells(table)
     append_record(record, table, steps_budget=512)
-    assert finished_cells(table) == {cell}
+    assert finished_cells(table) == {cell, cell._replace(control="random-video")}
+
+
+def test_the_lesson_budget_is_per_domain_and_steps_override_it():
+    from ifo_kit.compare import grid_cells
+
+    cells = grid_cells(["InvertedPendulum-v5", "MountainCarContinuous-v0", "Hopper-v5"],
+                       ["proprio"], [10], [0], None, "full", budget="lesson")
+    assert [c.steps for c in cells] == [30_000, 100_000, 200_000]
+    profile = grid_cells(["InvertedPendulum-v5"], ["proprio"], [10], [0], None, "full")
+    assert profile[0].steps == 100_000  # the full profile's imitation budget
+    fixed = grid_cells(["Hopper-v5"], ["proprio"], [10], [0], 4096, "full", budget="lesson")
+    assert fixed[0].steps == 4096
+    with pytest.raises(ValueError, match="unknown budget 'huge'"):
+        grid_cells(["Hopper-v5"], ["proprio"], [10], [0], None, "full", budget="huge")
+
+
+def test_controls_add_one_cell_per_domain_and_seed_with_the_largest_demo_count():
+    from ifo_kit.compare import grid_cells
+
+    cells = grid_cells(["Hopper-v5", "Walker2d-v5"], ["gaifo", "bco"], [1, 10], [0, 1],
+                       None, "full", controls=["constant-reward"], budget="lesson")
+    controls = [c for c in cells if c.control]
+    assert len(cells) == 2 * 2 * 2 * 2 + 2 * 2
+    assert {(c.env_id, c.seed) for c in controls} == {(d, s) for d in ("Hopper-v5", "Walker2d-v5")
+                                                      for s in (0, 1)}
+    assert all(c.method == "proprio" and c.n_demos == 10 and c.control == "constant-reward"
+               for c in controls)
+    with pytest.raises(ValueError, match="unknown control"):
+        grid_cells(["Hopper-v5"], ["proprio"], [1], [0], None, "full", controls=["alive"])
+
+
+def test_a_control_cell_runs_the_control_and_its_row_says_so(tmp_path):
+    """One grid, the method's cell and a constant-reward control's, 3 evaluation episodes."""
+    from ifo_kit.compare import finished_cells, run_grid
+    from ifo_kit.results import load_results
+
+    table = tmp_path / "results.csv"
+    rows = run_grid(["InvertedPendulum-v5"], ["proprio"], [1], [0], 512, str(table),
+                    str(tmp_path / "runs"), "quick", progress=False,
+                    controls=["constant-reward"], eval_episodes=3)
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    assert [int(r["eval_episodes"]) for r in rows] == [3, 3]
+    assert [r["control"] for r in rows] == ["", "constant-reward"]
+    assert load_results(table)["control"].tolist() == ["", "constant-reward"]
+    assert {c.control for c in finished_cells(table)} == {"", "constant-reward"}
+    assert (tmp_path / "runs" / "InvertedPendulum-v5"
+            / "constant-reward_proprio_demos1_seed0_steps512" / "result.json").exists()
+    # rerun: both cells are done, nothing runs again
+    assert run_grid(["InvertedPendulum-v5"], ["proprio"], [1], [0], 512, str(table),
+                    str(tmp_path / "runs"), "quick", progress=False,
+                    controls=["constant-reward"]) == []
