@@ -206,22 +206,61 @@ def _disc_options(pairs: list[str]) -> dict:
     Raises:
         UsageError: not KEY=VALUE, an unknown KEY, or a VALUE of the wrong type.
     """
-    import dataclasses
-
     from ifo_kit.discriminator import DiscriminatorConfig
 
-    fields = {f.name: f.default for f in dataclasses.fields(DiscriminatorConfig)}
+    return _key_values("--disc-option", DiscriminatorConfig, pairs)
+
+
+def _key_values(flag: str, cls, pairs: list[str]) -> dict:
+    """KEY=VALUE strings -> {field: value} of dataclass ``cls``, cast like the defaults.
+
+    Raises:
+        UsageError: naming ``flag``: not KEY=VALUE, an unknown KEY, or a bad VALUE.
+    """
+    import dataclasses
+
+    fields = {f.name: f.default for f in dataclasses.fields(cls)}
     options = {}
     for pair in pairs:
         key, sep, value = pair.partition("=")
         if not sep or key not in fields:
-            raise UsageError(f"--disc-option expects KEY=VALUE with KEY one of "
+            raise UsageError(f"{flag} expects KEY=VALUE with KEY one of "
                              f"{sorted(fields)}, got {pair!r}")
         try:
             options[key] = _cast_like(fields[key], value)
         except ValueError:
-            raise UsageError(f"--disc-option {pair!r}: {value!r} is not a valid "
+            raise UsageError(f"{flag} {pair!r}: {value!r} is not a valid "
                              f"{type(fields[key]).__name__} for {key}") from None
+    return options
+
+
+#: the options class of each method that has one (``ImitationConfig.method_options``)
+METHOD_OPTIONS = {"tcn": "ifo_kit.methods.tcn:TCNOptions",
+                  "bco": "ifo_kit.methods.bco:BCOOptions",
+                  "proprio-sac": "ifo_kit.methods.proprio_sac:SACOptions"}
+
+
+def _method_options(method: str, pairs: list[str]) -> dict:
+    """["learning_starts=1000"] -> the method's options (``tcn.TCNOptions``,
+    ``bco.BCOOptions``, ``proprio_sac.SACOptions``), each value cast to the field's type.
+
+    Raises:
+        UsageError: a method without options, not KEY=VALUE, an unknown KEY, a bad VALUE.
+    """
+    import importlib
+
+    if not pairs:
+        return {}
+    if method not in METHOD_OPTIONS:
+        raise UsageError(f"--method-option: {method} has no options (methods with options: "
+                         f"{', '.join(METHOD_OPTIONS)})")
+    module, name = METHOD_OPTIONS[method].split(":")
+    cls = getattr(importlib.import_module(module), name)
+    options = _key_values("--method-option", cls, pairs)
+    try:
+        cls.from_dict(options)  # the class's own checks, before anything runs
+    except ValueError as error:
+        raise UsageError(f"--method-option: {error}") from None
     return options
 
 
@@ -269,6 +308,9 @@ def _train_overrides(args) -> dict:
         from ifo_kit.discriminator import DiscriminatorConfig
 
         overrides["disc"] = DiscriminatorConfig(**disc_options)
+    method_options = _method_options(args.method, args.method_option)
+    if method_options:
+        overrides["method_options"] = method_options
     return overrides
 
 
@@ -300,9 +342,29 @@ def _results_table(args) -> str:
     return args.results or str(Path(args.out) / "results.csv")
 
 
+def _print_plan(args) -> int:
+    """``--dry-run``: print what the grid would run, per domain and method; run nothing."""
+    import pandas as pd
+
+    from ifo_kit.compare import grid_cells, grid_plan
+
+    table = _results_table(args)
+    cells = grid_cells(args.env, args.methods, args.demos, _seeds(args.seeds), args.steps,
+                       args.profile, args.controls, args.budget)
+    plan = grid_plan(cells, table)
+    with pd.option_context("display.max_rows", None, "display.width", 200,
+                           "display.max_colwidth", 60):
+        print(plan.to_string(index=False))
+    print(f"{plan['cells'].sum()} cells: {plan['done'].sum()} done in {table}, "
+          f"{plan['todo'].sum()} to run")
+    return 0
+
+
 def _cmd_compare(args) -> int:
     from ifo_kit.compare import run_grid
 
+    if args.dry_run:
+        return _print_plan(args)
     table = _results_table(args)
     rows = run_grid(args.env, args.methods, args.demos, _seeds(args.seeds), args.steps,
                     table, args.out, args.profile, progress=not args.no_progress,
@@ -319,6 +381,8 @@ def _cmd_compare(args) -> int:
 def _cmd_sweep(args) -> int:
     from ifo_kit.sweep import sweep
 
+    if args.dry_run:
+        return _print_plan(args)
     table = _results_table(args)
     summary = sweep(args.env, args.methods, args.demos, _seeds(args.seeds), args.steps,
                     table, args.out, args.profile, args.address, args.cpus_per_run,
@@ -434,6 +498,10 @@ def _add_train(sub) -> None:
                    "envs that end at a goal")
     p.add_argument("--disc-epochs", type=_positive_float, default=None,
                    help="discriminator epochs per iteration (default 0.25)")
+    p.add_argument("--method-option", action="append", default=[], metavar="KEY=VALUE",
+                   help="an option of the method (repeatable): tcn (e.g. tcn_steps=300), "
+                   "bco (e.g. iterations=2), proprio-sac (e.g. learning_starts=5000, "
+                   "disc_every=1000, disc_epochs=1.0, absorbing=false)")
     p.add_argument("--disc-option", action="append", default=[], metavar="KEY=VALUE",
                    help="a DiscriminatorConfig field, e.g. random_shift=4, "
                    "gradient_penalty=10, spectral_norm=true (repeatable)")
@@ -458,7 +526,7 @@ def _add_grid_options(p, default_env: list[str], default_demos: list[int],
     """The options ``compare`` and ``sweep`` share: the grid, the budget, the folders."""
     from ifo_kit.compare import BUDGETS
     from ifo_kit.domains import DOMAINS
-    from ifo_kit.methods import METHODS
+    from ifo_kit.methods import COMPARISON_METHODS, METHODS
     from ifo_kit.runs import CONTROLS
 
     CONTROL_NAMES = [c for c in CONTROLS if c]
@@ -468,8 +536,11 @@ def _add_grid_options(p, default_env: list[str], default_demos: list[int],
     p.add_argument("--env", "--envs", "--domains", nargs="+", type=_env_id, default=default_env,
                    help=f"domains (default: {' '.join(default_env)}); --envs and --domains "
                    "are old spellings")
-    p.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS,
-                   metavar="METHOD", help=f"methods (default: all: {' '.join(METHODS)})")
+    p.add_argument("--methods", nargs="*", default=list(COMPARISON_METHODS), choices=METHODS,
+                   metavar="METHOD", help="methods (default: the paper's comparison: "
+                   f"{' '.join(COMPARISON_METHODS)}; also: "
+                   f"{' '.join(m for m in METHODS if m not in COMPARISON_METHODS)}); "
+                   "none at all (a bare --methods) runs only the --controls")
     p.add_argument("--demos", type=_positive_int, nargs="+", default=default_demos,
                    help=f"numbers of demo videos (default: {' '.join(map(str, default_demos))})")
     p.add_argument("--seeds", nargs="+", default=default_seeds,
@@ -494,6 +565,8 @@ def _add_grid_options(p, default_env: list[str], default_demos: list[int],
     p.add_argument("--results", default=None, type=_table,
                    help="the results table (CSV) to append to (default: OUT/results.csv)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    p.add_argument("--dry-run", action="store_true",
+                   help="print the cells per domain and method, done and to run; run nothing")
 
 
 def _add_compare(sub) -> None:

@@ -120,15 +120,17 @@ def grid_cells(domains, methods, demo_counts, seeds, steps, profile, controls=()
             (``DomainSpec.lesson_steps``); ignored when ``steps`` is given.
 
     Raises:
-        ValueError: an empty axis (no domain, method, demo count or seed): a grid that
-            would run nothing is a mistake, not a finished grid; an unknown control or
-            budget.
+        ValueError: an empty axis (no domain, demo count or seed, or no method and no
+            control): a grid that would run nothing is a mistake, not a finished grid; an
+            unknown control or budget.
     """
     from ifo_kit.domains import get_spec
     from ifo_kit.runs import CONTROLS
 
     axes = {"domains": domains, "methods": methods, "demo counts": demo_counts,
             "seeds": seeds}
+    if len(controls):  # a grid of controls alone is a grid
+        del axes["methods"]
     empty = [name for name, values in axes.items() if not len(values)]
     if empty:
         raise ValueError(f"the grid is empty: no {' and no '.join(empty)}")
@@ -165,6 +167,34 @@ def finished_cells(table) -> set:
     return {Cell(r.env_id, r.method, int(r.n_demos), int(r.seed), int(r.steps),
                  str(r.control or ""))
             for r in rows[default].itertuples()}
+
+
+def grid_plan(cells, table):
+    """What a grid would run: one row per (domain, method or control), with the cells of
+    the grid, those already done in ``table`` and those left to run.
+
+    Returns:
+        DataFrame with columns env_id, run ("method" or "control: method"), steps, cells,
+        done, todo, and the seeds still to run.
+    """
+    import pandas as pd
+
+    done = finished_cells(table)
+    rows = {}
+    for cell in cells:
+        name = f"{cell.control}: {cell.method}" if cell.control else cell.method
+        entry = rows.setdefault((cell.env_id, name, cell.steps),
+                                {"cells": 0, "done": 0, "todo_seeds": []})
+        entry["cells"] += 1
+        if cell in done:
+            entry["done"] += 1
+        else:
+            entry["todo_seeds"].append(f"{cell.seed}" + ("" if cell.control else
+                                                         f"/{cell.n_demos}d"))
+    return pd.DataFrame(
+        [{"env_id": env_id, "run": name, "steps": steps, "cells": e["cells"], "done": e["done"],
+          "todo": e["cells"] - e["done"], "to run (seed/demos)": " ".join(e["todo_seeds"])}
+         for (env_id, name, steps), e in rows.items()])
 
 
 def _is_true(value) -> bool:

@@ -13,7 +13,7 @@ import io
 
 import numpy as np
 
-from ifo_kit.methods import METHODS, PRIVILEGED_METHODS
+from ifo_kit.methods import COMPARISON_METHODS, PRIVILEGED_METHODS
 from ifo_kit.results import SURVIVAL_CONTROL, published_runs
 
 
@@ -61,10 +61,12 @@ def show_video(frames, fps: int = 30, upscale: int = 4, max_frames: int = 300):
 
 
 METHOD_LABELS = {"proprio": "proprio (paper)", "gaifo": "GAIfO", "bco": "BCO", "tcn": "TCN",
-                 "gail": "GAIL (oracle: s, a)", "gaifo-state": "GAIfO-state (oracle: s, s')"}
+                 "gail": "GAIL (oracle: s, a)", "gaifo-state": "GAIfO-state (oracle: s, s')",
+                 "proprio-sac": "proprio-sac (SAC)"}
 #: one colour per method in every panel of every figure (matplotlib's tab10 colours)
 METHOD_COLORS = {"proprio": "tab:blue", "gaifo": "tab:orange", "bco": "tab:green",
-                 "tcn": "tab:red", "gail": "tab:purple", "gaifo-state": "tab:brown"}
+                 "tcn": "tab:red", "gail": "tab:purple", "gaifo-state": "tab:brown",
+                 "proprio-sac": "tab:cyan"}
 #: hatch of the oracles' bars: they read the expert's states (and GAIL its actions)
 ORACLE_HATCH = "//"
 #: the survival level: what the constant-reward control earns by staying alive
@@ -162,7 +164,7 @@ def _draw_cell_bars(ax, rows, methods, counts, width):
                     va="bottom", fontsize=6)
 
 
-def plot_score_by_demos(table, methods=METHODS, domains=None, budgets: dict | None = None,
+def plot_score_by_demos(table, methods=COMPARISON_METHODS, domains=None, budgets: dict | None = None,
                         ncols: int = 3):
     """The paper's Figure 3: normalised score by number of demonstration videos, one panel
     per domain.
@@ -302,7 +304,7 @@ def plot_learning_speed(table, env_id: str = "InvertedPendulum-v5",
     return fig
 
 
-def plot_aggregate(table, methods=METHODS, n_demos: int | None = None,
+def plot_aggregate(table, methods=COMPARISON_METHODS, n_demos: int | None = None,
                    n_resamples: int = 2000):
     """Interquartile mean of normalised scores per method with 95% stratified-bootstrap
     intervals (strata = domains), over the domains every method ran, with the runs per

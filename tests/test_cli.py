@@ -17,10 +17,28 @@ def test_disc_options_are_cast_to_the_fields_types():
         _disc_options(["shift=4"])
 
 
+def test_method_options_are_cast_and_checked_by_the_methods_own_class():
+    from ifo_kit.__main__ import _method_options
+
+    assert _method_options("proprio-sac", ["learning_starts=1000", "absorbing=false",
+                                           "net_arch=64,64", "disc_epochs=0.5"]) == {
+        "learning_starts": 1000, "absorbing": False, "net_arch": (64, 64), "disc_epochs": 0.5}
+    assert _method_options("tcn", ["tcn_steps=50"]) == {"tcn_steps": 50}
+    assert _method_options("proprio", []) == {}
+    with pytest.raises(UsageError, match="proprio has no options"):
+        _method_options("proprio", ["x=1"])
+    with pytest.raises(UsageError, match="KEY one of"):
+        _method_options("proprio-sac", ["learningstarts=1"])
+    with pytest.raises(UsageError, match="not a valid int"):
+        _method_options("proprio-sac", ["learning_starts=soon"])
+    with pytest.raises(UsageError, match="gamma"):
+        _method_options("proprio-sac", ["gamma=1.5"])
+
+
 def test_train_accepts_every_method_and_names_variants():
     parser = build_parser()
     # the names a user types, spelled out here: a renamed method must fail this test
-    for method in ("proprio", "gaifo", "bco", "tcn", "gail", "gaifo-state"):
+    for method in ("proprio", "gaifo", "bco", "tcn", "gail", "gaifo-state", "proprio-sac"):
         args = parser.parse_args(["train", "--env", "Hopper-v5", "--method", method,
                                   "--out", "x"])
         assert args.method == method
@@ -87,6 +105,33 @@ def test_compare_seeds_take_ranges_and_lists_as_sweeps_do():
     for command in ("compare", "sweep"):
         args = parser.parse_args([command, "--seeds", "0-2", "7", "3,5"])
         assert _seeds(args.seeds) == [0, 1, 2, 7, 3, 5]
+
+
+def test_the_grid_takes_a_budget_controls_and_evaluation_episodes():
+    parser = build_parser()
+    for command in ("compare", "sweep"):
+        args = parser.parse_args([command, "--methods", "--controls", "constant-reward",
+                                  "--budget", "lesson", "--eval-episodes", "50"])
+        assert (args.methods, args.controls, args.budget, args.eval_episodes) == (
+            [], ["constant-reward"], "lesson", 50)
+        args = parser.parse_args([command])
+        assert (args.controls, args.budget, args.eval_episodes) == ([], "profile", None)
+        for bad in (["--budget", "huge"], ["--controls", "alive"], ["--eval-episodes", "0"]):
+            with pytest.raises(UsageError, match=bad[0]):
+                parser.parse_args([command, *bad])
+
+
+def test_a_dry_run_prints_the_plan_and_runs_nothing(tmp_path, capsys):
+    from ifo_kit.__main__ import main
+
+    out = tmp_path / "grid"
+    assert main(["sweep", "--env", "InvertedPendulum-v5", "--methods", "proprio", "--demos",
+                 "1", "10", "--seeds", "0-2", "--controls", "constant-reward", "--budget",
+                 "lesson", "--out", str(out), "--dry-run"]) == 0
+    printed = capsys.readouterr().out
+    assert "9 cells: 0 done" in printed and "9 to run" in printed
+    assert "constant-reward: proprio" in printed and "30000" in printed
+    assert not out.exists()
 
 
 def test_compare_end_to_end_writes_its_table_inside_out(tmp_path, capsys):

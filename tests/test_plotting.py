@@ -10,7 +10,7 @@ import pytest  # noqa: E402
 from matplotlib.colors import to_rgba  # noqa: E402
 
 from ifo_kit.domains import PAPER_DOMAINS  # noqa: E402
-from ifo_kit.methods import METHODS  # noqa: E402
+from ifo_kit.methods import COMPARISON_METHODS as METHODS  # noqa: E402
 from ifo_kit.plotting import (METHOD_COLORS, ORACLE_HATCH, SURVIVAL_LABEL,  # noqa: E402
                               learning_curve, plot_aggregate, plot_learning_speed,
                               plot_score_by_demos)

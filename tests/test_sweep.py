@@ -97,6 +97,12 @@ def test_controls_add_one_cell_per_domain_and_seed_with_the_largest_demo_count()
                                                       for s in (0, 1)}
     assert all(c.method == "proprio" and c.n_demos == 10 and c.control == "constant-reward"
                for c in controls)
+    alone = grid_cells(["Hopper-v5"], [], [10], [0, 1], None, "full",
+                       controls=["constant-reward"], budget="lesson")
+    assert [(c.method, c.control, c.seed) for c in alone] == [
+        ("proprio", "constant-reward", 0), ("proprio", "constant-reward", 1)]
+    with pytest.raises(ValueError, match="the grid is empty: no methods"):
+        grid_cells(["Hopper-v5"], [], [10], [0], None, "full")
     with pytest.raises(ValueError, match="unknown control"):
         grid_cells(["Hopper-v5"], ["proprio"], [1], [0], None, "full", controls=["alive"])
 
@@ -121,3 +127,22 @@ def test_a_control_cell_runs_the_control_and_its_row_says_so(tmp_path):
     assert run_grid(["InvertedPendulum-v5"], ["proprio"], [1], [0], 512, str(table),
                     str(tmp_path / "runs"), "quick", progress=False,
                     controls=["constant-reward"]) == []
+
+
+def test_the_plan_counts_done_and_remaining_cells_per_domain_and_method(tmp_path):
+    from ifo_kit.compare import grid_cells, grid_plan
+    from ifo_kit.results import append_record
+
+    table = tmp_path / "results.csv"
+    record = {"env_id": "Hopper-v5", "method": "proprio", "n_demos": 10, "seed": 1,
+              "normalized_score": 0.3, "config": {"disc": {}, "render_substeps": 1}}
+    append_record(record, table, steps_budget=200_000)
+    append_record({**record, "control": "constant-reward", "seed": 0}, table,
+                  steps_budget=200_000)
+    cells = grid_cells(["Hopper-v5"], ["proprio"], [1, 10], [0, 1], None, "full",
+                       controls=["constant-reward"], budget="lesson")
+    plan = grid_plan(cells, table).set_index("run")
+    assert plan.loc["proprio", ["cells", "done", "todo"]].tolist() == [4, 1, 3]
+    assert plan.loc["proprio", "to run (seed/demos)"] == "0/1d 1/1d 0/10d"
+    assert plan.loc["constant-reward: proprio", ["cells", "done", "todo"]].tolist() == [2, 1, 1]
+    assert plan.loc["constant-reward: proprio", "to run (seed/demos)"] == "1"

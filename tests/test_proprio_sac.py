@@ -1,0 +1,157 @@
+"""proprio-sac: the frame replay rebuilds the rollout's stacks, rewards come from the
+current D at sample time, terminal transitions get the absorbing value, and a tiny
+InvertedPendulum run learns above random and resumes from its checkpoint."""
+
+import numpy as np
+import pytest
+
+from ifo_kit.methods.proprio_sac import (FrameReplayBuffer, SACOptions, absorbing_stack,
+                                         expert_reference)
+
+ENV = "InvertedPendulum-v5"
+
+
+def fill(buffer_size: int, steps: int, seed: int = 0):
+    """A FrameReplayBuffer fed ``steps`` random-policy transitions through a VecEnv (auto
+    resets, episodes of 5-25 steps), and the stacks the env handed out, per step."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from ifo_kit.envs import make_env
+
+    venv = DummyVecEnv([lambda: make_env(ENV, capture=True)])
+    venv.seed(seed)
+    venv.action_space.seed(seed)
+    buffer = FrameReplayBuffer(buffer_size, venv.observation_space, venv.action_space)
+    obs, seen, episode_ends = venv.reset(), [], 0
+    for _ in range(steps):
+        action = np.array([venv.action_space.sample()])
+        next_obs, reward, done, infos = venv.step(action)
+        stored_next = infos[0]["terminal_observation"][None] if done[0] else next_obs
+        buffer.add(obs, stored_next, action, reward, done, infos)
+        seen.append(infos[0]["frame_stack"].copy())
+        episode_ends += int(done[0])
+        obs = next_obs
+    venv.close()
+    return buffer, seen, episode_ends
+
+
+def test_the_replay_rebuilds_every_stack_the_rollout_saw_across_episode_ends():
+    buffer, seen, episode_ends = fill(buffer_size=1000, steps=120)
+    assert episode_ends >= 3  # random InvertedPendulum episodes end within a few dozen steps
+    slots = np.arange(120)
+    assert buffer.valid(slots).all()
+    np.testing.assert_array_equal(buffer.stacks(slots), np.stack(seen))
+    # the first stack of an episode is clamped to its first frame, as frame_stacks does
+    starts = np.nonzero(buffer.frame_index[:120] == 1)[0]
+    assert len(starts) == buffer.n_episodes >= 4
+    first = buffer.stacks(starts)
+    assert (first[:, 0] == first[:, 2]).all()
+
+
+def test_a_wrapped_replay_rebuilds_what_it_still_holds_and_forgets_old_first_frames():
+    buffer, seen, _ = fill(buffer_size=50, steps=130)
+    slots = np.arange(50)
+    order = (buffer.pos + slots) % 50           # oldest to newest
+    valid = buffer.valid(order)
+    assert valid[3:].all() and valid.sum() >= 47  # at most the 3 oldest have lost frames
+    newest_first = np.stack(seen[-50:])
+    np.testing.assert_array_equal(buffer.stacks(order[valid]), newest_first[valid])
+    held = set(buffer.episode[buffer.episode >= 0].tolist())
+    assert set(buffer.first_frames) <= held   # no first frame of a forgotten episode
+    assert buffer.latest(20).tolist() == order[-20:].tolist()
+
+
+def test_rewards_come_from_the_current_discriminator_when_sampled():
+    from ifo_kit.discriminator import DiscriminatorConfig, DiscriminatorTrainer
+    from ifo_kit.rewards import DiscriminatorReward
+
+    buffer, seen, _ = fill(buffer_size=1000, steps=200)
+    expert = np.stack(seen[:100])[:, ::-1].copy()  # any other stacks will do as "expert"
+    reward_model = DiscriminatorReward(DiscriminatorTrainer(expert, DiscriminatorConfig(
+        steps_per_iteration=20), seed=0))
+
+    def reward_fn(stacks):
+        return reward_model.reward({"frame_stack": stacks, "frame_index": np.zeros(len(stacks))})
+
+    buffer.reward_fn, buffer.absorbing = reward_fn, False
+    indices = np.arange(0, 200, 7)
+    before = buffer._get_samples(indices).rewards.numpy().ravel()
+    np.testing.assert_allclose(before, reward_fn(buffer.stacks(indices)), rtol=1e-6)
+    reward_model.update({"frame_stack": np.stack(seen[100:])})   # D learns ...
+    after = buffer._get_samples(indices).rewards.numpy().ravel()
+    np.testing.assert_allclose(after, reward_fn(buffer.stacks(indices)), rtol=1e-6)
+    assert np.abs(after - before).max() > 1e-3                  # ... and the pay changes
+    # what SB3 stored (here the env's reward, 1 a step) is never what the learner gets
+    assert not np.allclose(after, buffer.rewards[indices, 0])
+
+
+def test_terminal_transitions_get_the_absorbing_value_and_time_limits_do_not():
+    buffer, _, _ = fill(buffer_size=1000, steps=60)
+    buffer.reward_fn = lambda stacks: np.where(stacks.reshape(len(stacks), -1).max(1) == 0,
+                                               0.5, 1.0).astype(np.float32)
+    assert buffer.absorbing_reward() == 0.5  # x_abs is the all-black stack
+    for _ in range(3000):
+        buffer.update_absorbing_value()
+    value = buffer.absorbing_value
+    assert 0 < value < 0.5 / (1 - buffer.gamma)       # learned from 0, towards r_abs/(1-g)
+    terminal = np.nonzero(buffer.terminal(np.arange(60)))[0]
+    other = np.nonzero(~buffer.terminal(np.arange(60)))[0]
+    assert len(terminal) >= 2
+    rewards = buffer.transition_rewards(np.arange(60))
+    np.testing.assert_allclose(rewards[terminal], 1.0 + buffer.gamma * value, rtol=1e-6)
+    np.testing.assert_allclose(rewards[other], 1.0)
+    buffer.timeouts[terminal[0], 0] = 1.0    # the same end, now a time limit: no absorbing
+    assert not buffer.terminal([terminal[0]])[0]
+    assert buffer.transition_rewards([terminal[0]])[0] == pytest.approx(1.0)
+
+
+def test_the_fixed_point_of_the_absorbing_value_is_r_abs_over_one_minus_gamma():
+    buffer, _, _ = fill(buffer_size=100, steps=10)
+    buffer.reward_fn = lambda stacks: np.full(len(stacks), 0.2, np.float32)
+    buffer.tau = 0.5
+    for _ in range(5000):
+        buffer.update_absorbing_value()
+    assert buffer.absorbing_value == pytest.approx(0.2 / (1 - buffer.gamma), rel=1e-3)
+
+
+def test_expert_reference_adds_an_absorbing_stack_per_demo_that_ended_early():
+    from ifo_kit.demos import VideoDemos
+
+    short = np.random.default_rng(0).integers(0, 255, (31, 64, 64), dtype=np.uint8)
+    full = np.random.default_rng(1).integers(0, 255, (1001, 64, 64), dtype=np.uint8)
+    stacks = expert_reference(VideoDemos(ENV, [short, full]))
+    assert stacks.shape == (30 + 1000 + 1, 4, 64, 64)
+    np.testing.assert_array_equal(stacks[-1], absorbing_stack())
+
+
+def test_options_are_checked():
+    with pytest.raises(ValueError, match="unknown SACOptions key"):
+        SACOptions.from_dict({"batchsize": 64})
+    with pytest.raises(ValueError, match="gamma"):
+        SACOptions(gamma=1.0)
+    with pytest.raises(ValueError, match="n_envs=2"):
+        fill_space = __import__("gymnasium").spaces.Box(-1, 1, (3,))
+        FrameReplayBuffer(10, fill_space, fill_space, n_envs=2)
+
+
+def test_a_tiny_run_learns_above_random_and_resumes_from_its_checkpoint(tmp_path):
+    from ifo_kit.demos import record_demos
+    from ifo_kit.envs import make_env
+    from ifo_kit.evaluation import RandomPolicy, evaluate
+    from ifo_kit.experts import load_expert
+    from ifo_kit.imitation import train_imitator
+
+    demos = record_demos(load_expert(ENV), ENV, 2, seed=100_000, progress=False)
+    options = {"learning_starts": 1000, "disc_every": 500, "checkpoint_every": 1000}
+    common = dict(method="proprio-sac", seed=0, out_dir=tmp_path, progress_bar=False,
+                  eval_episodes=10, curve_points=4, method_options=options)
+    first = train_imitator(ENV, demos, steps=2000, **common)
+    assert (tmp_path / "checkpoint.pt").exists() and first["env_steps"] == 2000
+    record = train_imitator(ENV, demos, steps=4000, **common)       # resumes at 2000
+    assert record["env_steps"] == 4000 and record["method"] == "proprio-sac"
+    assert [p["env_steps"] for p in record["learning_curve"]][:4] == [500, 1000, 1500, 2000]
+    random = evaluate(RandomPolicy(make_env(ENV).action_space, seed=0), ENV, 10, seed=900_000)
+    assert record["return_mean"] > 2 * random.mean, (record["return_mean"], random.mean)
+    assert record["iterations"] == 7  # D updates at 1000, 1500, ..., 4000
+    with pytest.raises(ValueError, match="belongs to a run"):
+        train_imitator(ENV, demos, steps=5000, **{**common, "seed": 1})
