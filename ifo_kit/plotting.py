@@ -164,8 +164,8 @@ def _draw_cell_bars(ax, rows, methods, counts, width):
                     va="bottom", fontsize=6)
 
 
-def plot_score_by_demos(table, methods=COMPARISON_METHODS, domains=None, budgets: dict | None = None,
-                        ncols: int = 3):
+def plot_score_by_demos(table, methods=COMPARISON_METHODS, domains=None,
+                        budgets: dict | None = None, ncols: int = 3):
     """The paper's Figure 3: normalised score by number of demonstration videos, one panel
     per domain.
 
