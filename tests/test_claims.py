@@ -169,19 +169,23 @@ def test_a_flat_line_at_the_ceiling_is_undecidable(tmp_path):
 # --- the shipped table -----------------------------------------------------------------
 
 def test_shipped_table_no_longer_counts_a_flat_line_or_ties():
-    """The shipped InvertedPendulum grid: proprio scores 1.0 at 1 and 5 demos, as do GAIfO
-    and both oracles. The old checker said "more demos help: True" on the +0.000 change
-    and counted the ties with GAIfO as wins."""
+    """The shipped InvertedPendulum grid (30k steps, 3 seeds): proprio scores 1.0 with 1
+    and 10 demos, as do GAIfO and TCN. The old checker said "more demos help: True" on
+    the +0.000 change and counted ties with GAIfO as wins; only BCO's 0.015 is a strict
+    loss to proprio, one pair of three, so the claim stays undecidable."""
     claims = paper_claims(load_results())
     demos = claims[DEMOS]
     assert demos.verdict == UNDECIDED
-    (flat,) = demos.evidence
-    assert flat.label.startswith("InvertedPendulum-v5") and flat.effect == 0.0
-    assert "ceiling" in flat.reason
+    ip = [e for e in demos.evidence if e.label.startswith("InvertedPendulum-v5")]
+    assert len(ip) == 1 and ip[0].effect == 0.0 and "ceiling" in ip[0].reason
     beats = claims[BEATS]
-    assert beats.verdict == UNDECIDED and beats.counts["win"] == 0
-    ties = [e for e in beats.evidence if e.label.endswith("- gaifo")]
-    assert len(ties) == 2 and all("ceiling" in e.reason for e in ties)
+    assert beats.verdict == UNDECIDED
+    ip_pairs = [e for e in beats.evidence if e.label.startswith("InvertedPendulum-v5")]
+    ties = [e for e in ip_pairs if not e.label.endswith("- bco")]
+    assert len(ties) == 2 and all("ceiling" in e.reason and e.outcome == UNDECIDED
+                                  for e in ties)
+    (bco,) = [e for e in ip_pairs if e.label.endswith("- bco")]
+    assert bco.outcome == "win" and bco.ci_low > 0.9
     verdict, summary = claims[FASTER]  # unpacks as (verdict, summary)
     assert verdict in (HELD, NOT_HELD, UNDECIDED) and "iterations to 0.95" in summary
 
