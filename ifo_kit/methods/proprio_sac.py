@@ -37,7 +37,10 @@ Three details make a video reward work off-policy:
    x_abs is a stack of four black frames ("the episode is over"). D learns what it is
    worth: it trains on x_abs as an imitator sample for each terminal transition of the
    imitator, and as an expert sample for each demo that ended before the time limit
-   (where the expert's episodes end at a goal).
+   (where the expert's episodes end at a goal). Pitfall: with r = -log D >= 0 and an
+   expert that never falls, D learns x_abs is the imitator's, r_abs -> 0, and surviving
+   is still paid, as under PPO; the absorbing state removes the bias where the reward can
+   take either sign (``disc.reward_form="logit"``) or where the expert's episodes end.
 
    DAC learns Q(x_abs, .) with the critic, from zero like every other value. Using the
    converged r_abs / (1 - gamma) from the first update instead would make ending look
