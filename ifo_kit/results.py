@@ -657,13 +657,17 @@ def comparison_markdown(table) -> str:
     """The comparison table as Markdown, one section per (domain, budget): each method's
     score (mean ± standard error over seeds), seeds, and margin over the survival level.
 
+    A results table's survival levels measured where no method has run yet (same domain
+    and budget) are listed after the methods' sections, so a control is never hidden.
+
     Args:
         table: a results table (``load_results``) or a ``comparison_table`` frame.
     """
     from ifo_kit.methods import PRIVILEGED_METHODS
 
     frame = table if "margin" in table else comparison_table(table)
-    if frame.empty:
+    alone = [] if "margin" in table else _survival_without_methods(table, frame)
+    if frame.empty and not alone:
         return "No published runs.\n"
 
     sections = []
@@ -683,7 +687,22 @@ def comparison_markdown(table) -> str:
             lines.append(f"| {name} | {row['n_demos']} | {row['n_seeds']} | "
                          f"{_pm(row['mean'], row['stderr'])} | {margin} |")
         sections.append("\n".join(lines))
+    for env_id, steps, rows in alone:
+        mean, stderr, n = mean_and_stderr(rows["normalized_score"])
+        sections.append(f"**{env_id}**, {steps:,} env steps. Survival level: "
+                        f"{_pm(mean, stderr)} ({n} constant-reward run(s)); no method has "
+                        "run at this budget yet.")
     return "\n\n".join(sections) + "\n"
+
+
+def _survival_without_methods(table, frame) -> list:
+    """[(env_id, steps, control rows)] of the survival levels at a (domain, budget) that
+    ``frame`` (the methods' comparison) has no row for, in the paper's domain order."""
+    measured = {(e, int(s)) for e, s in zip(frame["env_id"], frame["steps"])}
+    found = [(env_id, int(steps), rows)
+             for (env_id, steps), rows in survival_runs(table).groupby(["env_id", "steps"])
+             if (env_id, int(steps)) not in measured]
+    return sorted(found, key=lambda item: (_domain_order(item[0]), item[1]))
 
 
 # ---------------------------------------------------------------------------------------

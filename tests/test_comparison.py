@@ -54,6 +54,19 @@ def test_comparison_markdown_has_a_section_per_domain_and_budget(hopper_table):
     assert comparison_markdown(comparison_table(hopper_table)) == text
 
 
+def test_a_survival_level_without_methods_is_listed_not_dropped(tmp_path):
+    rows = (seeds(HOPPER, "proprio", [0.5, 0.6, 0.7])
+            + seeds("InvertedDoublePendulum-v5", "proprio", [0.98, 0.94],
+                    control="constant-reward", steps=200_000))
+    text = comparison_markdown(make_table(tmp_path, rows))
+    assert text.index("**Hopper-v5**") < text.index("**InvertedDoublePendulum-v5**")
+    assert ("**InvertedDoublePendulum-v5**, 200,000 env steps. Survival level: 0.960 ± 0.020 "
+            "(2 constant-reward run(s)); no method has run at this budget yet.") in text
+    only_controls = make_table(tmp_path / "controls", rows[3:])
+    assert comparison_table(only_controls).empty
+    assert "no method has run" in comparison_markdown(only_controls)
+
+
 def test_an_empty_table_has_an_empty_comparison(tmp_path):
     empty = load_results(tmp_path / "missing.csv")
     assert comparison_table(empty).empty
