@@ -131,7 +131,10 @@ def append_rows(rows: list[dict], path: str | os.PathLike) -> None:
     with _locked(path):
         existing = path.read_text() if path.exists() else ""
         buffer = io.StringIO()
-        writer = csv.DictWriter(buffer, fieldnames=COLUMNS, extrasaction="ignore")
+        # "\n" as the rows already there (read_text translates line ends): one style of
+        # line end in the file, so a diff shows only the rows that changed
+        writer = csv.DictWriter(buffer, fieldnames=COLUMNS, extrasaction="ignore",
+                                lineterminator="\n")
         if existing and existing.split("\n", 1)[0] != ",".join(COLUMNS):
             # a table written by an older kit: rewrite it with today's columns
             old_rows = list(csv.DictReader(io.StringIO(existing)))

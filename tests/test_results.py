@@ -20,6 +20,8 @@ def test_append_and_load_round_trip(tmp_path):
     df = load_results(table)
     assert list(df["seed"]) == [0, 1] and (df["status"] == "ok").all()
     assert df.loc[0, "learning_curve"] == "[[1, 512, 0.5]]"
+    # one line end throughout, so a diff of a shipped table shows only the new rows
+    assert b"\r" not in table.read_bytes() and table.read_bytes().count(b"\n") == 3
 
 
 def _writer(args):
