@@ -201,22 +201,25 @@ class FrameReplayBuffer(ReplayBuffer):
     def stacks(self, indices) -> np.ndarray:
         """(B, 4, H, W) uint8: the stacks (o_{t-2}, o_{t-1}, o_t, o_{t+1}) of the
         transitions at slots ``indices``, as the rollout's ``info["frame_stack"]``."""
-        indices = np.asarray(indices, dtype=np.int64)
-        newest = self.frame_index[indices]
-        numbers = np.maximum(newest[:, None] + STACK_FRAMES[None, :], 0)  # (B, 4)
-        slots = (indices[:, None] - (newest[:, None] - numbers)) % self.buffer_size
+        indices, numbers, slots = self._stack_slots(indices)
         out = self.frames[slots]
         for row, column in zip(*np.nonzero(numbers == 0)):
             out[row, column] = self.first_frames[int(self.episode[indices[row]])]
         return out
 
-    def valid(self, indices) -> np.ndarray:
-        """(B,) bool: the stack of each slot can be rebuilt (its earlier frames have not
-        been overwritten: only the oldest few slots of a full buffer can fail)."""
+    def _stack_slots(self, indices):
+        """(indices, numbers, slots): each stack's frame numbers (B, 4), clamped at 0,
+        and the slots that hold those frames (meaningful where the number is > 0)."""
         indices = np.asarray(indices, dtype=np.int64)
         newest = self.frame_index[indices]
         numbers = np.maximum(newest[:, None] + STACK_FRAMES[None, :], 0)
         slots = (indices[:, None] - (newest[:, None] - numbers)) % self.buffer_size
+        return indices, numbers, slots
+
+    def valid(self, indices) -> np.ndarray:
+        """(B,) bool: the stack of each slot can be rebuilt (its earlier frames have not
+        been overwritten: only the oldest few slots of a full buffer can fail)."""
+        indices, numbers, slots = self._stack_slots(indices)
         episode = self.episode[indices]
         same = (self.episode[slots] == episode[:, None]) | (numbers == 0)
         has_first = np.array([int(e) in self.first_frames for e in episode])
@@ -329,8 +332,7 @@ class DiscriminatorSchedule(BaseCallback):
             stacks = np.concatenate([stacks, np.repeat(absorbing_stack(buffer.frame_shape)[None],
                                                        n_terminal, axis=0)])
         self.last_stats = self.reward_model.update({"frame_stack": stacks})
-        rewards = self.reward_model.reward({"frame_stack": stacks,
-                                            "frame_index": np.zeros(len(stacks), np.int64)})
+        rewards = buffer.reward_fn(stacks)  # the updated D's pay, for the logs
         self.updates += 1
         self.seconds += time.perf_counter() - start
         for key, value in self.last_stats.items():
