@@ -234,12 +234,6 @@ def _key_values(flag: str, cls, pairs: list[str]) -> dict:
     return options
 
 
-#: the options class of each method that has one (``ImitationConfig.method_options``)
-METHOD_OPTIONS = {"tcn": "ifo_kit.methods.tcn:TCNOptions",
-                  "bco": "ifo_kit.methods.bco:BCOOptions",
-                  "proprio-sac": "ifo_kit.methods.proprio_sac:SACOptions"}
-
-
 def _method_options(method: str, pairs: list[str]) -> dict:
     """["learning_starts=1000"] -> the method's options (``tcn.TCNOptions``,
     ``bco.BCOOptions``, ``proprio_sac.SACOptions``), each value cast to the field's type.
@@ -247,15 +241,14 @@ def _method_options(method: str, pairs: list[str]) -> dict:
     Raises:
         UsageError: a method without options, not KEY=VALUE, an unknown KEY, a bad VALUE.
     """
-    import importlib
+    from ifo_kit.methods import OPTIONS_CLASSES, options_class
 
     if not pairs:
         return {}
-    if method not in METHOD_OPTIONS:
+    cls = options_class(method)
+    if cls is None:
         raise UsageError(f"--method-option: {method} has no options (methods with options: "
-                         f"{', '.join(METHOD_OPTIONS)})")
-    module, name = METHOD_OPTIONS[method].split(":")
-    cls = getattr(importlib.import_module(module), name)
+                         f"{', '.join(OPTIONS_CLASSES)})")
     options = _key_values("--method-option", cls, pairs)
     try:
         cls.from_dict(options)  # the class's own checks, before anything runs

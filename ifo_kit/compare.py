@@ -10,6 +10,7 @@ a cell with n demos uses the first n, so more demos always extend fewer.
 from __future__ import annotations
 
 import json
+import re
 import traceback
 from pathlib import Path
 from typing import NamedTuple
@@ -70,8 +71,12 @@ class Cell(NamedTuple):
 
 
 def cell_dir(runs_dir, env_id: str, method: str, n_demos: int, seed: int, steps: int,
-             control: str = "") -> Path:
+             control: str = "", variant: str = "") -> Path:
+    """The cell's run folder; a variant (``methods.options_variant``) gets its own, so it
+    never reads back, or resumes, the default run of the same cell."""
     name = f"{method}_demos{n_demos}_seed{seed}_steps{steps}"
+    if variant:
+        name += "_" + re.sub(r"[^A-Za-z0-9.=_-]+", "-", variant)
     return Path(runs_dir) / env_id / (f"{control}_{name}" if control else name)
 
 
@@ -93,8 +98,11 @@ def run_cell(env_id: str, method: str, n_demos: int, seed: int, steps: int, runs
     from ifo_kit.experts import load_expert
     from ifo_kit.imitation import train_imitator
 
+    from ifo_kit.methods import options_variant
+
     torch.set_num_threads(1)
-    run_dir = cell_dir(runs_dir, env_id, method, n_demos, seed, steps, control)
+    run_dir = cell_dir(runs_dir, env_id, method, n_demos, seed, steps, control,
+                       options_variant(method, method_options))
     result_path = run_dir / "result.json"
     if result_path.exists():
         return json.loads(result_path.read_text())
@@ -154,24 +162,38 @@ def grid_cells(domains, methods, demo_counts, seeds, steps, profile, controls=()
     return cells
 
 
-def finished_cells(table) -> set:
+def finished_cells(table, variants: dict | None = None) -> set:
     """Grid cells (env_id, method, n_demos, seed, steps, control) with an "ok" row of the
-    run as the grid runs it: no variant, no fixed horizon. A variant's row of the same
-    cell is another run (``results.RUN_KEY``) and does not count as the cell done, nor
-    does a control's row count for the method's cell."""
+    run as the grid runs it: the method's variant in ``variants`` (method -> variant, from
+    ``methods.options_variant``; ``""``, the defaults, for a method not in it), no fixed
+    horizon. Another variant's row of the same cell is another run (``results.RUN_KEY``)
+    and does not count as the cell done, nor does a control's row count for the method's
+    cell."""
     if not Path(table).exists():
         return set()
+    variants = variants or {}
     rows = load_results(table)
-    default = ((rows["status"] == "ok") & (rows["variant"] == "")
+    wanted = rows["method"].map(lambda method: variants.get(method, ""))
+    default = ((rows["status"] == "ok") & (rows["variant"] == wanted)
                & ~rows["fixed_horizon"].map(_is_true))
     return {Cell(r.env_id, r.method, int(r.n_demos), int(r.seed), int(r.steps),
                  str(r.control or ""))
             for r in rows[default].itertuples()}
 
 
-def grid_plan(cells, table):
+def grid_variants(method_options: dict | None) -> dict:
+    """method -> its variant under ``method_options`` (method -> options), for
+    :func:`finished_cells`."""
+    from ifo_kit.methods import options_variant
+
+    return {method: options_variant(method, options)
+            for method, options in (method_options or {}).items()}
+
+
+def grid_plan(cells, table, variants: dict | None = None):
     """What a grid would run: one row per (domain, method or control), with the cells of
-    the grid, those already done in ``table`` and those left to run.
+    the grid, those already done in ``table`` (of each method's variant in ``variants``,
+    as in :func:`finished_cells`) and those left to run.
 
     Returns:
         DataFrame with columns env_id, run ("method" or "control: method"), steps, cells,
@@ -179,7 +201,7 @@ def grid_plan(cells, table):
     """
     import pandas as pd
 
-    done = finished_cells(table)
+    done = finished_cells(table, variants)
     rows = {}
     for cell in cells:
         name = f"{cell.control}: {cell.method}" if cell.control else cell.method
@@ -202,11 +224,16 @@ def _is_true(value) -> bool:
     return str(value).strip().lower() in ("true", "1", "1.0")
 
 
-def failed_row(cell: Cell, profile: str, error: BaseException) -> dict:
+def failed_row(cell: Cell, profile: str, error: BaseException,
+               method_options: dict | None = None) -> dict:
+    """The table row of a cell whose run raised ``error`` (its variant named, as an ok
+    row's would be)."""
     cell = Cell(*cell)
     return record_to_row({"env_id": cell.env_id, "method": cell.method,
                           "n_demos": cell.n_demos, "seed": cell.seed, "profile": profile,
-                          "control": cell.control or None}, cell.steps, status="failed",
+                          "control": cell.control or None,
+                          "config": {"method_options": method_options or {}}},
+                         cell.steps, status="failed",
                          error=f"{type(error).__name__}: {error}")
 
 
@@ -223,21 +250,23 @@ def run_grid(domains, methods, demo_counts, seeds, steps: int | None, table: str
     """
     from tqdm.auto import tqdm
 
-    done = finished_cells(table)
+    method_options = method_options or {}
+    variants = grid_variants(method_options)  # checks every method's options up front
+    done = finished_cells(table, variants)
     rows = []
     for cell in tqdm(grid_cells(domains, methods, demo_counts, seeds, steps, profile,
                                 controls, budget),
                      desc="grid", disable=not progress):
         if cell in done:
             continue
+        options = method_options.get(cell.method, {})
         try:
-            record = run_cell(*cell[:5], runs_dir, profile,
-                              (method_options or {}).get(cell.method, {}),
+            record = run_cell(*cell[:5], runs_dir, profile, options,
                               control=cell.control, eval_episodes=eval_episodes)
             row = record_to_row(record, cell.steps)
         except Exception as exc:  # recorded, and the grid goes on
-            row = failed_row(cell, profile, exc)
-            run_dir = cell_dir(runs_dir, *cell)
+            row = failed_row(cell, profile, exc, options)
+            run_dir = cell_dir(runs_dir, *cell, variants.get(cell.method, ""))
             run_dir.mkdir(parents=True, exist_ok=True)
             atomic_write_text(run_dir / "error.txt", traceback.format_exc())
         append_rows([row], table)

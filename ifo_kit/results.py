@@ -53,11 +53,14 @@ COLUMNS = ("env_id", "method", "n_demos", "seed", "steps", "profile", "control",
 
 def variant_of(record: dict) -> str:
     """The run's departures from the method's defaults that change what it learns, e.g.
-    ``"reward_form=logit"``; ``""`` for the method as published. Part of a run's key, so a
-    variant never replaces the default run's row."""
+    ``"reward_form=logit"`` (D's options), ``"alpha=0.5"`` (the method's own options,
+    ``method_options``) or ``"ppo.n_steps=512"`` (PPO settings over the domain table's);
+    ``""`` for the method as published. Part of a run's key, so a variant never replaces
+    the default run's row."""
     config = record.get("config") or {}
     parts = []
     from ifo_kit.discriminator import DiscriminatorConfig
+    from ifo_kit.methods import options_class
 
     disc, defaults = config.get("disc") or {}, DiscriminatorConfig()
     if disc.get("reward_form", defaults.reward_form) != defaults.reward_form:
@@ -73,6 +76,11 @@ def variant_of(record: dict) -> str:
                    "replay_size"):
         if disc.get(option, getattr(defaults, option)) != getattr(defaults, option):
             parts.append(f"{option}={disc[option]}")
+    options = options_class(record.get("method", ""))
+    if options is not None:
+        parts += options.departures(config.get("method_options"))
+    parts += [f"ppo.{key}={value}" for key, value in
+              sorted((config.get("ppo_overrides") or {}).items())]
     if config.get("render_substeps", 1) != 1:
         parts.append(f"render_substeps={config['render_substeps']}")
     if record.get("expert_camera"):

@@ -51,6 +51,17 @@ def test_train_accepts_every_method_and_names_variants():
     assert variant_of({"config": {"disc": {"learning_rate": 1e-4,
                                            "steps_per_iteration": 8}}}) == (
         "disc_lr=0.0001;disc_steps=8")
+    # a method's own options and PPO settings change what it learns: they name a variant
+    # (epochs=30 is the default; BCO(alpha)'s rounds resolve to 3 and are named)
+    assert variant_of({"method": "bco", "config": {"method_options": {
+        "alpha": 0.5, "epochs": 30}}}) == "alpha=0.5;iterations=3"
+    assert variant_of({"method": "proprio-sac", "config": {"method_options": {
+        "net_arch": [64, 64], "absorbing": False}}}) == "net_arch=64/64;absorbing=False"
+    # checkpoint spacing is bookkeeping, and JSON's lists equal the defaults' tuples
+    assert variant_of({"method": "proprio-sac", "config": {"method_options": {
+        "checkpoint_every": 1000, "net_arch": [256, 256]}}}) == ""
+    assert variant_of({"method": "proprio", "config": {"ppo_overrides": {
+        "n_steps": 512, "batch_size": 64}}}) == "ppo.batch_size=64;ppo.n_steps=512"
 
 
 def _subcommands(parser):

@@ -20,7 +20,8 @@ def test_install_copies_the_policy_with_its_provenance(tmp_path):
     folder = install_imitator(tmp_path / "run", "python -m ifo_kit train ...", tmp_path / "shipped")
     meta = json.loads((folder / "meta.json").read_text())
     assert folder.name == ENV and set(META_KEYS) <= set(meta)
-    assert meta["normalized_score"] == record["normalized_score"] and meta["variant"] == ""
+    assert meta["normalized_score"] == record["normalized_score"]
+    assert meta["variant"] == "ppo.batch_size=64;ppo.n_steps=256"  # the tiny PPO, named
     assert "not an expert" in meta["note"]
     installed, trained = load_expert(folder), load_expert(tmp_path / "run" / "policy")
     obs = demos.privileged.states[0][:5]

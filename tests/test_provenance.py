@@ -70,4 +70,5 @@ def test_video_from_another_camera_is_a_variant_named_by_its_change(tmp_path):
     record = train_imitator(ENV, video, steps=256, seed=0, out_dir=tmp_path / "run",
                             ppo_overrides={"n_steps": 256, "batch_size": 64},
                             eval_episodes=1, curve_episodes=1, progress_bar=False)
-    assert variant_of(record) == "expert_camera=azimuth:60,robot_rgb:1/1/1"
+    assert variant_of(record) == ("ppo.batch_size=64;ppo.n_steps=256;"
+                                  "expert_camera=azimuth:60,robot_rgb:1/1/1")

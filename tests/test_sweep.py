@@ -72,6 +72,30 @@ def test_a_variant_or_control_row_does_not_mark_the_default_cell_done(tmp_path):
     assert finished_cells(table) == {cell, cell._replace(control="random-video")}
 
 
+def test_a_run_with_method_options_is_its_own_cell_row_and_folder(tmp_path):
+    from ifo_kit.compare import Cell, cell_dir, finished_cells, grid_variants
+    from ifo_kit.results import append_record
+
+    table = tmp_path / "results.csv"
+    cell = Cell("InvertedPendulum-v5", "tcn", 10, 0, 512)
+    record = {"env_id": cell.env_id, "method": "tcn", "n_demos": 10, "seed": 0,
+              "normalized_score": 0.5, "config": {"method_options": {"tcn_steps": 100}}}
+    append_record(record, table, steps_budget=512)
+    variants = grid_variants({"tcn": {"tcn_steps": 100}, "bco": {}})
+    assert variants == {"tcn": "tcn_steps=100", "bco": ""}
+    assert load_results(table)["variant"].tolist() == ["tcn_steps=100"]
+    assert cell not in finished_cells(table)  # not the default run
+    assert finished_cells(table, variants) == {cell}
+    assert cell not in finished_cells(table, grid_variants({"tcn": {"tcn_steps": 50}}))
+    # its own folder, so it never reads back the default run's result.json
+    assert cell_dir("runs", *cell, "tcn_steps=100") != cell_dir("runs", *cell)
+    assert cell_dir("runs", *cell, "net_arch=64/64").parent == cell_dir("runs", *cell).parent
+    with pytest.raises(ValueError, match="gaifo has no options"):
+        grid_variants({"gaifo": {"tcn_steps": 100}})
+    with pytest.raises(ValueError, match="unknown TCNOptions key"):
+        grid_variants({"tcn": {"tcn_step": 100}})
+
+
 def test_the_lesson_budget_is_per_domain_and_steps_override_it():
     from ifo_kit.compare import grid_cells
 

@@ -15,3 +15,35 @@ METHODS = COMPARISON_METHODS + OFF_POLICY_METHODS
 def module_name(method: str) -> str:
     """``"gaifo-state"`` -> ``"ifo_kit.methods.gaifo_state"``."""
     return f"ifo_kit.methods.{method.replace('-', '_')}"
+
+#: the options class of each method that has one (``ImitationConfig.method_options``)
+OPTIONS_CLASSES = {"tcn": "ifo_kit.methods.tcn:TCNOptions",
+                   "bco": "ifo_kit.methods.bco:BCOOptions",
+                   "proprio-sac": "ifo_kit.methods.proprio_sac:SACOptions"}
+
+
+def options_class(method: str):
+    """The method's ``MethodOptions`` subclass, or ``None`` for a method without options
+    (imported on demand: a method's module imports torch)."""
+    import importlib
+
+    if method not in OPTIONS_CLASSES:
+        return None
+    module, name = OPTIONS_CLASSES[method].split(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def options_variant(method: str, options: dict | None = None) -> str:
+    """The part of a run's ``variant`` (``results.variant_of``) that ``options`` make,
+    e.g. ``"alpha=0.5;epochs=3"``; ``""`` for the defaults.
+
+    Raises:
+        ValueError: options for a method that has none, or keys its class refuses.
+    """
+    cls = options_class(method)
+    if cls is None:
+        if options:
+            raise ValueError(f"{method} has no options (methods with options: "
+                             f"{', '.join(OPTIONS_CLASSES)}), got {sorted(options)}")
+        return ""
+    return ";".join(cls.departures(options))

@@ -98,6 +98,8 @@ def absorbing_stack(frame_shape=(64, 64)) -> np.ndarray:
 class SACOptions(MethodOptions):
     """Settings of ``proprio-sac`` (``ImitationConfig.method_options``)."""
 
+    BOOKKEEPING = ("checkpoint_every",)
+
     #: transitions the replay buffer keeps (frames are allocated lazily)
     buffer_size: int = 1_000_000
     #: env steps of a uniform random policy before the first update (of D and of SAC)
