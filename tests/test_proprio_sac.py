@@ -114,6 +114,27 @@ def test_the_fixed_point_of_the_absorbing_value_is_r_abs_over_one_minus_gamma():
     assert buffer.absorbing_value == pytest.approx(0.2 / (1 - buffer.gamma), rel=1e-3)
 
 
+def test_r_abs_is_computed_once_per_discriminator_and_again_after_it_changes():
+    buffer, _, _ = fill(buffer_size=100, steps=30)
+    calls, pay = [], {"abs": 0.2}
+
+    def reward_fn(stacks):
+        calls.append(len(stacks))
+        black = stacks.reshape(len(stacks), -1).max(1) == 0
+        return np.where(black, pay["abs"], 1.0).astype(np.float32)
+
+    buffer.reward_fn = reward_fn
+    for _ in range(5):
+        buffer.sample(8)
+    assert calls.count(1) == 1            # one forward on x_abs for five gradient steps
+    pay["abs"] = 0.7                      # D learns ...
+    assert buffer.absorbing_reward() == pytest.approx(0.2)  # ... unseen until told
+    buffer.reward_changed()
+    assert buffer.absorbing_reward() == pytest.approx(0.7) and calls.count(1) == 2
+    buffer.reward_fn = lambda stacks: np.zeros(len(stacks), np.float32)  # a new D
+    assert buffer.absorbing_reward() == 0.0
+
+
 def test_expert_reference_adds_an_absorbing_stack_per_demo_that_ended_early():
     from ifo_kit.demos import VideoDemos
 

@@ -153,7 +153,8 @@ class FrameReplayBuffer(ReplayBuffer):
     ``absorbing``, ``gamma * absorbing_value`` where the episode terminated (``dones``
     and not a time limit, SB3's ``timeouts``). Each :meth:`sample` (one per SAC gradient
     step) first moves ``absorbing_value`` one step towards r_abs / (1 - gamma), at the
-    target critics' rate ``tau``.
+    target critics' rate ``tau``. r_abs is computed once per D: whoever changes what
+    ``reward_fn`` pays (a D update, loading D's weights) calls :meth:`reward_changed`.
     """
 
     def __init__(self, buffer_size, observation_space, action_space, device="cpu",
@@ -177,7 +178,22 @@ class FrameReplayBuffer(ReplayBuffer):
         self.gamma, self.absorbing, self.tau = float(gamma), bool(absorbing), float(tau)
         #: V_abs, the absorbing state's value (reward units x steps), learned from 0
         self.absorbing_value = 0.0
-        self.reward_fn = None
+        self._reward_fn, self._absorbing_reward = None, None
+
+    @property
+    def reward_fn(self):
+        """stacks (B, 4, H, W) uint8 -> (B,) float32: what every sampled transition is
+        paid (the current D's reward; its sign and form are ``DiscriminatorConfig``'s)."""
+        return self._reward_fn
+
+    @reward_fn.setter
+    def reward_fn(self, fn) -> None:
+        self._reward_fn = fn
+        self.reward_changed()
+
+    def reward_changed(self) -> None:
+        """Forget the cached r_abs: ``reward_fn`` pays differently from now on."""
+        self._absorbing_reward = None
 
     # ------------------------------------------------------------------ storing
     def add(self, obs, next_obs, action, reward, done, infos) -> None:
@@ -224,7 +240,9 @@ class FrameReplayBuffer(ReplayBuffer):
         indices, numbers, slots = self._stack_slots(indices)
         episode = self.episode[indices]
         same = (self.episode[slots] == episode[:, None]) | (numbers == 0)
-        has_first = np.array([int(e) in self.first_frames for e in episode])
+        # episodes whose o_0 is kept form one contiguous range (the oldest are forgotten)
+        oldest_kept = next(iter(self.first_frames)) if self.first_frames else self.n_episodes
+        has_first = (episode >= oldest_kept) & (episode < self.n_episodes)
         return same.all(axis=1) & (has_first | (numbers > 0).all(axis=1)) & (episode >= 0)
 
     def latest(self, n: int) -> np.ndarray:
@@ -253,8 +271,12 @@ class FrameReplayBuffer(ReplayBuffer):
         return self._get_samples(indices, env=env)
 
     def absorbing_reward(self) -> float:
-        """r_abs: the current ``reward_fn`` of the absorbing stack x_abs."""
-        return float(self.reward_fn(absorbing_stack(self.frame_shape)[None])[0])
+        """r_abs: the current ``reward_fn`` of the absorbing stack x_abs (one D forward per
+        D, not per gradient step: cached until :meth:`reward_changed`)."""
+        if self._absorbing_reward is None:
+            self._absorbing_reward = float(
+                self.reward_fn(absorbing_stack(self.frame_shape)[None])[0])
+        return self._absorbing_reward
 
     def update_absorbing_value(self) -> float:
         """One fixed-point step V_abs <- (1 - tau) V_abs + tau (r_abs + gamma V_abs)."""
@@ -334,6 +356,7 @@ class DiscriminatorSchedule(BaseCallback):
             stacks = np.concatenate([stacks, np.repeat(absorbing_stack(buffer.frame_shape)[None],
                                                        n_terminal, axis=0)])
         self.last_stats = self.reward_model.update({"frame_stack": stacks})
+        buffer.reward_changed()
         rewards = buffer.reward_fn(stacks)  # the updated D's pay, for the logs
         self.updates += 1
         self.seconds += time.perf_counter() - start
@@ -512,6 +535,7 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
         load_sac_state(model, checkpoint["sac"])
         buffer.load_state_dict(checkpoint["replay"])
         reward_model.load_state_dict(checkpoint["reward_model"])
+        buffer.reward_changed()
         schedule.updates = int(checkpoint["iteration"])
         curve.extend(checkpoint["curve"])
         log.rows.extend(checkpoint["log_rows"])
