@@ -61,6 +61,32 @@ class RandomPolicy:
         return self.action_space.sample(), None
 
 
+class ZeroActionPolicy:
+    """The all-zeros action at every step: "doing nothing", the level a clone of
+    uninformative labels sits at (BCO's floor), beside the random policy's 0.0."""
+
+    def __init__(self, action_space):
+        self.action = np.zeros(action_space.shape, action_space.dtype)
+
+    def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
+        """SB3's ``predict`` contract: (zeros of the action's shape, None)."""
+        return self.action.copy(), None
+
+
+def zero_action_level(env_id: str, n_episodes: int = 50, seed: int = 0) -> tuple[float, float]:
+    """(mean, standard error) of the normalised score of :class:`ZeroActionPolicy`
+    over ``n_episodes`` (deterministic: the spread comes from the reset states)."""
+    from ifo_kit.envs import make_env
+
+    env = make_env(env_id)
+    action_space = env.action_space
+    env.close()
+    scores = normalized_score(env_id, evaluate(ZeroActionPolicy(action_space), env_id,
+                                               n_episodes, seed).returns)
+    return float(np.mean(scores)), (float(np.std(scores, ddof=1) / math.sqrt(len(scores)))
+                                    if len(scores) > 1 else 0.0)
+
+
 def evaluate(policy, env_id: str, n_episodes: int = 100, seed: int = 0,
              deterministic: bool = True, env_kwargs: dict | None = None) -> EvalResult:
     """Run ``n_episodes`` full episodes of ``policy`` on the true reward.

@@ -31,3 +31,20 @@ def test_evaluate_is_seeded_and_counts_episodes():
     np.testing.assert_array_equal(a.returns, b.returns)
     with pytest.raises(ValueError):
         evaluate(RandomPolicy(env.action_space), "InvertedPendulum-v5", 0)
+
+
+def test_doing_nothing_has_its_own_level_on_each_kind_of_domain():
+    from ifo_kit.evaluation import ZeroActionPolicy, load_references, zero_action_level
+
+    env = make_env("Hopper-v5")
+    action, _ = ZeroActionPolicy(env.action_space).predict(np.zeros(11))
+    assert action.shape == (3,) and not action.any()
+    # MountainCar: no action costs nothing and never reaches the flag, return exactly 0,
+    # which normalises above 0 because the random policy pays for its actions
+    ref = load_references()["MountainCarContinuous-v0"]
+    mean, stderr = zero_action_level("MountainCarContinuous-v0", n_episodes=2)
+    assert mean == pytest.approx(-ref.random_return / (ref.expert_return - ref.random_return))
+    assert stderr == 0.0
+    # InvertedPendulum: an unpushed pole falls, a little later than under random pushes
+    mean, stderr = zero_action_level("InvertedPendulum-v5", n_episodes=20)
+    assert 0.005 < mean < 0.05 and stderr > 0
