@@ -5,8 +5,8 @@ import torch
 
 from ifo_kit import frame_stacks, make_env
 from ifo_kit.methods.bco import (BCOOptions, MultiScaleExploration, StackRegressor, collect,
-                                 exploration_policy, fit, label_demos, policy_inputs,
-                                 split_tail)
+                                 exploration_policy, fit, label_demos, label_quality,
+                                 policy_inputs, split_tail)
 from ifo_kit.nets import batched_inference
 
 ENV = "InvertedPendulum-v5"
@@ -124,3 +124,8 @@ def test_inverse_dynamics_labels_held_out_expert_transitions():
     correlation = np.corrcoef(labels[:, 0], true)[0, 1]
     assert correlation > 0.08, correlation
     assert labels.std() < 3 * true.std(), (labels.std(), true.std())
+    quality = label_quality(model, demos)  # the same measurement, as the kit reports it
+    assert quality["transitions"] == 2000
+    assert quality["correlation"][0] == pytest.approx(correlation)
+    assert quality["label_std"][0] == pytest.approx(labels.std(), rel=1e-5)
+    assert quality["true_std"][0] == pytest.approx(true.std(), rel=1e-5)

@@ -157,7 +157,7 @@ def test_tcn_runs_end_to_end_with_a_nonnegative_reward(video, tmp_path):
     assert all(value is None or value >= 0 for value in learned)
 
 
-def test_bco_runs_end_to_end(video, tmp_path):
+def test_bco_runs_end_to_end(video, demo_set, tmp_path):
     record = train_imitator(ENV, video, method="bco", steps=600, seed=0, out_dir=tmp_path,
                             method_options={"alpha": 0.5, "iterations": 1, "epochs": 2},
                             eval_episodes=3, curve_episodes=1, progress_bar=False)
@@ -171,6 +171,12 @@ def test_bco_runs_end_to_end(video, tmp_path):
     obs, _ = env.reset(seed=0)
     action, _ = policy.predict(obs)
     assert action.shape == (1,) and -3 <= action[0] <= 3
+    # its inverse model is kept too, and can be checked against privileged actions
+    from ifo_kit.methods.bco import label_quality, load_inverse_dynamics
+
+    quality = label_quality(load_inverse_dynamics(tmp_path), demo_set)
+    assert quality["transitions"] == sum(len(a) for a in demo_set.privileged.actions)
+    assert quality["correlation"].shape == (1,) and np.isfinite(quality["correlation"]).all()
 
 
 def test_resuming_someone_elses_run_is_refused(video, tmp_path):

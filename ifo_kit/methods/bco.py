@@ -412,8 +412,39 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
 
 
 def load_bco_policy(run_dir) -> PixelPolicy:
-    """The cloned policy of a finished BCO run folder (tensors and lists only are read:
-    ``weights_only=True``)."""
+    """The cloned policy of a finished BCO run folder."""
+    return PixelPolicy(_load_model(run_dir, "policy"))
+
+
+def load_inverse_dynamics(run_dir) -> StackRegressor:
+    """The inverse dynamics model M of a finished BCO run folder (its last fit)."""
+    return _load_model(run_dir, "inverse_dynamics")
+
+
+def label_quality(inverse_dynamics: StackRegressor, demos) -> dict:
+    """How well M labels an expert's transitions, against the expert's true actions.
+
+    Args:
+        demos: a ``DemoSet`` *with* privileged actions (a diagnostic: BCO itself never
+            reads them), ideally episodes M's run did not label.
+
+    Returns:
+        {"correlation": (act_dim,) Pearson r of label and true action per dimension,
+        "true_std", "label_std": (act_dim,), "mean_abs_error": (act_dim,), all numpy
+        arrays, and "transitions": N}.
+    """
+    _, labels = label_demos(inverse_dynamics, demos.videos)
+    true = np.concatenate(demos.privileged.actions).reshape(len(labels), -1)
+    correlation = np.array([np.corrcoef(labels[:, k], true[:, k])[0, 1]
+                            for k in range(true.shape[1])])
+    return {"correlation": correlation, "true_std": true.std(axis=0),
+            "label_std": labels.std(axis=0), "mean_abs_error": np.abs(labels - true).mean(axis=0),
+            "transitions": len(labels)}
+
+
+def _load_model(run_dir, name: str) -> StackRegressor:
+    """``name`` ("policy" or "inverse_dynamics") of a run's ``policy.pt``, in eval mode
+    (tensors and lists only are read: ``weights_only=True``)."""
     path = Path(run_dir) / "policy.pt"
     try:
         state = torch.load(path, weights_only=True)
@@ -423,6 +454,6 @@ def load_bco_policy(run_dir) -> PixelPolicy:
                          "written by an older kit version must be retrained)") from exc
     model = StackRegressor(np.asarray(state["low"], np.float32),
                            np.asarray(state["high"], np.float32))
-    model.load_state_dict(state["policy"])
+    model.load_state_dict(state[name])
     model.eval()
-    return PixelPolicy(model)
+    return model
