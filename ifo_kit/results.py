@@ -277,16 +277,25 @@ def published_runs(table):
 SURVIVAL_CONTROL = "constant-reward"
 
 
-def survival_runs(table):
+#: the policy of the survival-level control: the method's MLP over the state
+SURVIVAL_POLICY_METHOD = "proprio"
+
+
+def survival_runs(table, method: str = SURVIVAL_POLICY_METHOD):
     """Finished runs of the constant-reward control (reward +1 per step where episodes end
     on failure, -1 where they end at a goal; no discriminator, no demonstration): what a
     policy earns by the episode's length alone. Its score is the domain's survival level.
     The control watches no video, but its score is normalised by the shipped expert's
-    return, so its rows are stale too when that expert is replaced."""
+    return, so its rows are stale too when that expert is replaced.
+
+    Args:
+        method: whose policy ran the control: "proprio" (the state MLP: the survival level
+            every figure and margin uses) or, e.g., "gaifo" (its CNN over frames: what a
+            pixel policy learns to earn in the same budget, reported beside GAIfO)."""
     table = _current(table)
     variant = table["variant"].fillna("") if "variant" in table else ""
     return table[(table["status"] == "ok") & (table["control"].fillna("") == SURVIVAL_CONTROL)
-                 & (variant == "")]
+                 & (variant == "") & (table["method"] == method)]
 
 
 # ---------------------------------------------------------------------------------------

@@ -23,7 +23,9 @@ def hopper_table(tmp_path):
             # another budget: the control above does not apply to it
             + seeds(HOPPER, "proprio", [0.9], steps=1_000_000)
             + seeds(HOPPER, "proprio", [0.0, 0.0, 0.0], variant="disc_epochs=1")
-            + seeds(HOPPER, "proprio", [0.1, 0.1, 0.1], control="random-video"))
+            + seeds(HOPPER, "proprio", [0.1, 0.1, 0.1], control="random-video")
+            # the control run with GAIfO's CNN policy: not the survival level
+            + seeds(HOPPER, "gaifo", [0.05], control="constant-reward"))
     return make_table(tmp_path, rows)
 
 
@@ -35,7 +37,8 @@ def test_comparison_table_puts_each_score_beside_its_survival_level(hopper_table
     proprio = frame.iloc[0]
     assert proprio["mean"] == pytest.approx(0.6) and proprio["n_seeds"] == 3
     assert proprio["stderr"] == pytest.approx(0.1 / np.sqrt(3))
-    # the survival level is the constant-reward control's, never the random-video one's
+    # the survival level is the constant-reward control's with the state policy, never
+    # the random-video one's nor a pixel policy's
     assert proprio["survival"] == pytest.approx(0.29) and proprio["survival_n"] == 3
     assert proprio["margin"] == pytest.approx(0.31)
     assert proprio["margin_stderr"] == pytest.approx(np.hypot(0.1, 0.01) / np.sqrt(3))
@@ -52,6 +55,16 @@ def test_comparison_markdown_has_a_section_per_domain_and_budget(hopper_table):
     assert "**Hopper-v5**, 1,000,000 env steps. Survival level: not measured" in text
     assert "| proprio | 10 | 1 | 0.900 | n/a |" in text
     assert comparison_markdown(comparison_table(hopper_table)) == text
+
+
+def test_a_pixel_policy_control_is_kept_apart_from_the_survival_level(hopper_table):
+    from ifo_kit.results import survival_runs
+
+    assert set(survival_runs(hopper_table)["method"]) == {"proprio"}
+    pixel = survival_runs(hopper_table, method="gaifo")
+    assert pixel["normalized_score"].tolist() == [0.05]
+    gaifo = comparison_table(hopper_table).query("method == 'gaifo'").iloc[0]
+    assert gaifo["survival"] == pytest.approx(0.29) and gaifo["survival_n"] == 3
 
 
 def test_a_survival_level_without_methods_is_listed_not_dropped(tmp_path):
