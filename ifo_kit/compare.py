@@ -97,7 +97,6 @@ def run_cell(env_id: str, method: str, n_demos: int, seed: int, steps: int, runs
     from ifo_kit.demos import record_demos
     from ifo_kit.experts import load_expert
     from ifo_kit.imitation import train_imitator
-
     from ifo_kit.methods import options_variant
 
     torch.set_num_threads(1)
