@@ -81,10 +81,9 @@ def zero_action_level(env_id: str, n_episodes: int = 50, seed: int = 0) -> tuple
     env = make_env(env_id)
     action_space = env.action_space
     env.close()
-    scores = normalized_score(env_id, evaluate(ZeroActionPolicy(action_space), env_id,
-                                               n_episodes, seed).returns)
-    return float(np.mean(scores)), (float(np.std(scores, ddof=1) / math.sqrt(len(scores)))
-                                    if len(scores) > 1 else 0.0)
+    result = evaluate(ZeroActionPolicy(action_space), env_id, n_episodes, seed)
+    scores = EvalResult(normalized_score(env_id, result.returns), result.lengths)
+    return scores.mean, scores.stderr
 
 
 def evaluate(policy, env_id: str, n_episodes: int = 100, seed: int = 0,
