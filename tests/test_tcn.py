@@ -8,8 +8,8 @@ import pytest
 import torch
 
 from ifo_kit.demos import VideoDemos
-from ifo_kit.methods.tcn import (REWARD_RANGES, TCNOptions, TCNReward, reward_from_sq_distance,
-                                 sample_triplets, triplet_loss)
+from ifo_kit.methods.tcn import (REWARD_RANGES, TCNOptions, TCNReward, fair_reward_form,
+                                 reward_from_sq_distance, sample_triplets, triplet_loss)
 
 ENV = "InvertedPendulum-v5"
 
@@ -22,10 +22,10 @@ def _moving_square_video(length=40):
     return frames
 
 
-def _tcn_reward(**options):
-    video = VideoDemos(ENV, [_moving_square_video()])
-    config = SimpleNamespace(seed=0, method_options={"tcn_steps": 30, "negative_gap": 8,
-                                                     **options})
+def _tcn_reward(env_id=ENV, **options):
+    video = VideoDemos(env_id, [_moving_square_video()])
+    config = SimpleNamespace(env_id=env_id, seed=0,
+                             method_options={"tcn_steps": 30, "negative_gap": 8, **options})
     return TCNReward(video, config), video
 
 
@@ -53,7 +53,7 @@ def test_triplet_loss_is_zero_when_negatives_are_far():
 
 
 def test_options_refuse_unknown_keys_and_bad_values():
-    assert TCNOptions.from_dict({}).reward_form == "similarity"
+    assert TCNOptions.from_dict({}).reward_form == "auto"
     assert TCNOptions.from_dict({"tcn_steps": 7}).tcn_steps == 7
     with pytest.raises(ValueError, match=r"unknown TCNOptions key\(s\) \['tcn_step'\].*"
                                          r"valid keys: \[.*'tcn_steps'"):
@@ -93,6 +93,32 @@ def test_reward_never_pays_for_ending_an_episode_early():
     old, _ = _tcn_reward(reward_form="neg_sq_distance")
     old_prefixes = np.cumsum(discounts * old.reward(batch))
     assert old_prefixes[0] > old_prefixes[-1]  # falling at once would have paid more
+
+
+def test_auto_picks_the_sign_that_fits_how_episodes_end():
+    # >= 0 where ending early is failing (or never happens), <= 0 where it is arriving
+    assert {env: fair_reward_form(env) for env in
+            ("InvertedPendulum-v5", "Hopper-v5", "HalfCheetah-v5", "MountainCarContinuous-v0")} \
+        == {"InvertedPendulum-v5": "similarity", "Hopper-v5": "similarity",
+            "HalfCheetah-v5": "similarity", "MountainCarContinuous-v0": "neg_sq_distance"}
+    assert _tcn_reward()[0].reward_form == "similarity"
+    # an explicit form is kept on any domain
+    assert _tcn_reward(reward_form="neg_sq_distance")[0].reward_form == "neg_sq_distance"
+
+
+def test_where_episodes_end_at_a_goal_the_reward_pays_for_arriving_sooner():
+    """MountainCar: every reward is <= 0, so ending the episode (reaching the flag) at any
+    step returns at least what going on from there returns; a reward >= 0 would pay the
+    car to never arrive."""
+    reward_model, video = _tcn_reward("MountainCarContinuous-v0")
+    assert reward_model.reward_form == "neg_sq_distance"
+    rng = np.random.default_rng(0)
+    frames = np.concatenate([rng.integers(0, 256, (30, 64, 64), dtype=np.uint8),
+                             video.videos[0]])
+    rewards = reward_model.reward(_batch(frames, np.arange(1, len(frames) + 1)))
+    assert (rewards <= 0).all() and reward_model.reward_range == (-4.0, 0.0)
+    returns_of_prefixes = np.cumsum(0.99 ** np.arange(len(rewards)) * rewards)
+    assert (np.diff(returns_of_prefixes) <= 0).all()
 
 
 def test_reward_is_highest_on_the_time_aligned_demo_frame():

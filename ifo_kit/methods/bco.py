@@ -63,8 +63,11 @@ Label quality, measured on 3 held-out episodes of the shipped InvertedPendulum e
 
 The labels now have the expert's scale and track its actions a little, but carry a
 seed-dependent constant offset (0.004 and -0.089 above) larger than the expert's
-actions (a likely cause, not measured: the motion a force of ~0.001 adds in one step
-is far below one pixel at 64x64). On InvertedPendulum a clone of such labels does not beat doing nothing:
+actions. The cause, measured with :func:`ifo_kit.visibility.action_visibility` on the same
+three episodes: on 84% of the expert's transitions the next frame is pixel for pixel the
+one a zero action gives, so no inverse model can read those actions from the video, and M
+returns what its exploration data did in frames like these. On InvertedPendulum a clone
+of such labels does not beat doing nothing:
 ``python -m ifo_kit train --env InvertedPendulum-v5 --method bco --demos 1 --steps 10000
 --seed 0 --eval-episodes 20`` scored 0.0129 +- 0.0007 and BCO(alpha) with the same
 budget and demo (``method_options={"alpha": 0.5, "iterations": 2}``) 0.0187 +- 0.0013,
@@ -80,6 +83,9 @@ Pitfalls
   to M, not to pi.
 - Label bias: on states unlike D_explore's, M can be wrong by a constant; the clone then
   reproduces the bias at every step.
+- Invisible actions: where an action does not change the next frame (most of the
+  InvertedPendulum expert's transitions, ``visibility.action_visibility``), no inverse
+  model can label it; check that before tuning M.
 - BCO has no learned reward, so the survival-bias controls do not apply to it.
 
 Options: :class:`BCOOptions` (``config.method_options``). The total env interaction

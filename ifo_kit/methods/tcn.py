@@ -24,9 +24,9 @@ index, each demo clamped to its last frame), averaged over the K demos::
     d_t^2 = (1/K) sum_k || f(o_{t+1}) - f(o^{(k)}_{t+1}) ||^2          in [0, 4]
     r_t   = 1 - d_t^2 / 4  =  (1/K) sum_k (1 + cos_k) / 2              in [0, 1]
 
-Why this form (``reward_form="similarity"``, the default): every per-step reward is
->= 0, so no episode earns more by ending early; a return can only grow with the episode's
-length. The form of Sermanet et al., ``r_t = -d_t^2`` (``reward_form="neg_sq_distance"``,
+Why this form (``reward_form="similarity"``, the default where episodes end on failure or
+at the time limit): every per-step reward is >= 0, so no episode earns more by ending
+early; a return can only grow with the episode's length. The form of Sermanet et al., ``r_t = -d_t^2`` (``reward_form="neg_sq_distance"``,
 in [-4, 0]), is never positive: where episodes end on failure (InvertedPendulum,
 Hopper, Walker2d) it pays the agent to fall as soon as it can (the kit's shipped
 results table: a normalised score of -0.003 in all four InvertedPendulum runs with it,
@@ -39,6 +39,12 @@ learned return per episode climbed from -4.8 to -0.05: it learned to fall at onc
 differ by an affine map, 1 - d^2/4 = 1 + (-d^2)/4, so on fixed-length episodes
 (HalfCheetah) they order policies alike. Like -log D, the similarity form also pays for
 surviving; read its scores beside the survival level.
+
+Where episodes end at a goal (MountainCar: the car reaches the flag) the same argument
+runs the other way: a reward >= 0 pays for *never* arriving, so there the default
+(``reward_form="auto"``, :func:`fair_reward_form`) is the never-positive -d^2, which, like
+the constant-reward control's -1 per step, pays for arriving soon. The sign follows
+``DomainSpec.episode_end``, as the control's does (``rewards.CONSTANT_REWARD_SIGN``).
 
 Pseudocode
 ----------
@@ -75,6 +81,18 @@ from ifo_kit.nets import batched_inference, nature_cnn, to_unit_float
 #: "neg_sq_distance": r = -d^2, high = like the demo, never positive (Sermanet et al.)
 REWARD_RANGES = {"similarity": (0.0, 1.0), "neg_sq_distance": (-4.0, 0.0)}
 
+#: the form whose sign does not pay for the wrong episode ending, per
+#: ``DomainSpec.episode_end``: >= 0 where ending early is failing, <= 0 where it is arriving
+FAIR_REWARD_FORM = {"failure": "similarity", "time_limit": "similarity",
+                    "goal": "neg_sq_distance"}
+
+
+def fair_reward_form(env_id: str) -> str:
+    """The reward form ``reward_form="auto"`` picks on ``env_id`` (see FAIR_REWARD_FORM)."""
+    from ifo_kit.domains import get_spec
+
+    return FAIR_REWARD_FORM[get_spec(env_id).episode_end]
+
 
 def reward_from_sq_distance(sq_distance: torch.Tensor, form: str = "similarity") -> torch.Tensor:
     """Reward of squared distances between unit embeddings (d^2 in [0, 4]); see
@@ -104,12 +122,14 @@ class TCNOptions(MethodOptions):
     batch_size: int = 64
     #: Adam step size of the embedding
     learning_rate: float = 3e-4
-    #: "similarity" (r = 1 - d^2/4, in [0, 1]) or "neg_sq_distance" (r = -d^2, in [-4, 0])
-    reward_form: str = "similarity"
+    #: "similarity" (r = 1 - d^2/4, in [0, 1]), "neg_sq_distance" (r = -d^2, in [-4, 0]),
+    #: or "auto": the one whose sign fits how the domain's episodes end (fair_reward_form)
+    reward_form: str = "auto"
 
     def __post_init__(self):
-        self._require(self.reward_form in REWARD_RANGES, f"reward_form must be one of "
-                      f"{list(REWARD_RANGES)}, got {self.reward_form!r}")
+        forms = ["auto", *REWARD_RANGES]
+        self._require(self.reward_form in forms,
+                      f"reward_form must be one of {forms}, got {self.reward_form!r}")
         self._require(min(self.embedding_dim, self.tcn_steps, self.positive_window,
                           self.negative_gap, self.batch_size) >= 1,
                       "embedding_dim, tcn_steps, positive_window, negative_gap and "
@@ -210,7 +230,10 @@ class TCNReward:
 
     def __init__(self, reference, config):
         self.options = TCNOptions.from_dict(config.method_options)
-        self.reward_range = REWARD_RANGES[self.options.reward_form]
+        #: the form in use: the option, or for "auto" the domain's fair one
+        self.reward_form = (fair_reward_form(config.env_id) if self.options.reward_form == "auto"
+                            else self.options.reward_form)
+        self.reward_range = REWARD_RANGES[self.reward_form]
         self.model, self.losses = train_embedding(reference.videos, self.options, config.seed)
         self.demo_embeddings = embed_demos(self.model, reference.videos)
 
@@ -229,7 +252,7 @@ class TCNReward:
     def reward(self, batch) -> np.ndarray:
         """(N,) float32 in ``self.reward_range``; higher = closer to the demos."""
         return reward_from_sq_distance(self.sq_distance(batch),
-                                       self.options.reward_form).numpy().astype(np.float32)
+                                       self.reward_form).numpy().astype(np.float32)
 
     def state_dict(self) -> dict:
         return {"model": self.model.state_dict(), "demo_embeddings": self.demo_embeddings,
