@@ -286,3 +286,28 @@ def test_constant_reward_control_pays_the_sign_of_how_episodes_end(env_id, sign,
     log = pd.read_csv(tmp_path / "logs" / "progress.csv")
     assert log["imitation/learned_reward_mean"].tolist() == [sign]  # every step, raw
     assert log["imitation/learned_reward_std"].tolist() == [0.0]  # a constant has no spread
+
+
+@pytest.mark.parametrize("option", [
+    {"spectral_norm": True}, {"gradient_penalty": 10.0}, {"random_shift": 4},
+    {"view_augment": True}, {"replay_size": 512}, {"reward_form": "logit"},
+    {"learning_rate": 1e-4}, {"steps_per_iteration": 3},
+])
+def test_a_tiny_run_completes_with_each_discriminator_option(option, video, tmp_path):
+    """Two PPO iterations of the method with one D option: the run finishes, its record
+    carries the option (so the results table sees a variant), and D trained and was
+    logged every iteration."""
+    from ifo_kit.discriminator import DiscriminatorConfig
+
+    record = train_imitator(ENV, video, steps=512, seed=0, out_dir=tmp_path,
+                            disc=DiscriminatorConfig(**option), **TINY)
+    assert record["iterations"] == 2 and record["env_steps"] == 512
+    assert np.isfinite(record["normalized_score"])
+    for key, value in option.items():
+        assert record["config"]["disc"][key] == value
+    import pandas as pd
+
+    log = pd.read_csv(tmp_path / "logs" / "progress.csv")
+    assert len(log) == 2 and np.isfinite(log["disc/loss"]).all()
+    assert log["disc/acc_imitator"].between(0, 1).all()
+    assert np.isfinite(log["imitation/learned_reward_mean"]).all()
