@@ -443,3 +443,36 @@ def plot_discriminator_curves(curves, arms: dict[str, str], window: int = 5):
     axes[0].legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def plot_score_against_d_statistics(runs, arms: dict[str, str], n_permutations: int = 10_000):
+    """Each run's final score against D's accuracy on imitator stacks and the reward's
+    spread over its last quarter of training (``ifo_kit.study.run_statistics``), one colour
+    per arm; each panel's title gives Spearman's rho over the drawn runs and its
+    permutation p-value (``study.rank_correlation``).
+
+    Args:
+        runs: ``study.run_statistics`` frame.
+        arms: label -> ``variant`` of the runs to draw.
+    Returns:
+        the matplotlib Figure.
+    """
+    import matplotlib.pyplot as plt
+
+    from ifo_kit.study import rank_correlation
+
+    drawn = runs[runs["variant"].isin(list(arms.values()))]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), sharey=True)
+    panels = [("acc_imitator", "D right on the imitator's stacks, last quarter"),
+              ("reward_std", "spread of the learned reward, last quarter")]
+    for ax, (column, xlabel) in zip(axes, panels):
+        for k, (label, variant) in enumerate(arms.items()):
+            mine = drawn[drawn["variant"] == variant]
+            ax.scatter(mine[column], mine["normalized_score"], s=22, color=f"C{k}",
+                       label=f"{label} ({len(mine)})", gid=f"{column}-{variant}")
+        rho, p = rank_correlation(drawn[column], drawn["normalized_score"], n_permutations)
+        ax.set(xlabel=xlabel, title=f"{len(drawn)} runs: Spearman rho {rho:+.2f}, p = {p:.2f}")
+    axes[0].set_ylabel("normalised score")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig

@@ -13,6 +13,9 @@ the change) and each run's ``logs/progress.csv`` holds D's statistics per iterat
 
 :func:`collect_curves` gathers those per iteration, :func:`study_table` summarises each arm
 (score mean and standard error over seeds, D's statistics over the last quarter of training).
+:func:`run_statistics` puts every run's score beside its own D statistics, and
+:func:`rank_correlation` asks whether a statistic predicts the score across runs (a
+permutation test on Spearman's rank correlation).
 """
 
 from __future__ import annotations
@@ -107,6 +110,50 @@ def study_table(rows: pd.DataFrame, curves: pd.DataFrame | None = None,
             entry["reward_std_last_quarter"] = mine["reward_std"].mean()
         out.append(entry)
     return pd.DataFrame(out)
+
+
+def run_statistics(rows: pd.DataFrame, curves: pd.DataFrame) -> pd.DataFrame:
+    """One row per run: ``variant``, ``seed``, ``normalized_score`` and D's statistics over
+    its last quarter of training (:func:`last_quarter`), for the runs in both frames.
+
+    Raises:
+        ValueError: a (variant, seed) with more than one results row.
+    """
+    scores = rows.assign(variant=rows["variant"].fillna(""))[["variant", "seed",
+                                                              "normalized_score"]]
+    scores = scores.astype({"seed": int, "normalized_score": float})
+    if scores.duplicated(["variant", "seed"]).any():
+        raise ValueError("more than one results row for a (variant, seed); pass one study")
+    tails = last_quarter(curves).astype({"seed": int})
+    return scores.merge(tails, on=["variant", "seed"], how="inner")
+
+
+def rank_correlation(x, y, n_permutations: int = 10_000, seed: int = 0) -> tuple[float, float]:
+    """Spearman's rank correlation of ``x`` and ``y`` and its two-sided permutation p-value
+    (the share of random pairings of the ranks with |rho| at least as large).
+
+    Args:
+        x, y: (n,) paired values, n >= 3, without NaN (ties get average ranks).
+
+    Returns:
+        (rho in [-1, 1], p in (0, 1]).
+    """
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if x.shape != y.shape or x.ndim != 1 or len(x) < 3:
+        raise ValueError(f"need two (n,) arrays with n >= 3, got {x.shape} and {y.shape}")
+    if np.isnan(x).any() or np.isnan(y).any():
+        raise ValueError("rank_correlation got NaN; drop those runs first")
+    rank_x = pd.Series(x).rank().to_numpy() - (len(x) + 1) / 2
+    rank_y = pd.Series(y).rank().to_numpy() - (len(y) + 1) / 2
+    norm = np.sqrt((rank_x ** 2).sum() * (rank_y ** 2).sum())
+    if norm == 0:
+        raise ValueError("rank_correlation needs values that are not all equal")
+    rho = float(rank_x @ rank_y / norm)
+    rng = np.random.default_rng(seed)
+    shuffled = np.stack([rng.permutation(rank_y) for _ in range(n_permutations)])
+    null = shuffled @ rank_x / norm
+    p = (1 + np.sum(np.abs(null) >= abs(rho) - 1e-12)) / (1 + n_permutations)
+    return rho, float(p)
 
 
 def study_markdown(table: pd.DataFrame) -> str:

@@ -148,3 +148,22 @@ def test_viewpoint_and_discriminator_figures_draw_every_condition():
     fig = plot_discriminator_curves(curves, {"default": "", "GP": "gp", "absent": "x"})
     assert {line.get_gid() for line in fig.axes[1].lines} == {"reward_std-", "reward_std-gp"}
     plt.close(fig)
+
+
+def test_score_against_d_statistics_draws_each_arm_and_names_the_correlation():
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    from ifo_kit.plotting import plot_score_against_d_statistics
+
+    runs = pd.DataFrame({"variant": ["", "", "", "gp", "gp", "other"], "seed": [0, 1, 2, 0, 1, 0],
+                         "normalized_score": [0.1, 0.2, 0.3, 0.4, 0.5, 0.9],
+                         "acc_imitator": [0.9, 0.8, 0.7, 0.6, 0.5, 0.1],
+                         "reward_std": [0.1, 0.2, 0.3, 0.4, 0.5, 0.0]})
+    fig = plot_score_against_d_statistics(runs, {"default": "", "GP": "gp"}, n_permutations=200)
+    left, right = fig.axes
+    assert {c.get_gid() for c in left.collections} == {"acc_imitator-", "acc_imitator-gp"}
+    assert sum(len(c.get_offsets()) for c in right.collections) == 5  # "other" is not drawn
+    assert "5 runs" in left.get_title() and "rho -1.00" in left.get_title()
+    assert "rho +1.00" in right.get_title()
+    plt.close(fig)

@@ -5,7 +5,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ifo_kit.study import collect_curves, last_quarter, read_curve, study_markdown, study_table
+from ifo_kit.study import (collect_curves, last_quarter, rank_correlation, read_curve,
+                           run_statistics, study_markdown, study_table)
 from synthetic_tables import run
 
 
@@ -55,3 +56,38 @@ def test_a_log_without_d_statistics_is_refused(tmp_path):
     pd.DataFrame({"time/total_timesteps": [2048]}).to_csv(tmp_path / "logs" / "progress.csv")
     with pytest.raises(ValueError, match="no column"):
         read_curve(tmp_path)
+
+
+def test_run_statistics_puts_each_runs_score_beside_its_own_d_statistics():
+    curves = pd.DataFrame({"variant": [""] * 8 + ["x"] * 4, "seed": [0] * 4 + [1] * 4 + [0] * 4,
+                           "iteration": [1, 2, 3, 4] * 3,
+                           "acc_expert": 0.5, "acc_imitator": [0, 0, 0, 0.9, 0, 0, 0, 0.7,
+                                                               0, 0, 0, 0.2],
+                           "reward_std": 1.0})
+    rows = pd.DataFrame({"variant": [None, None, "x"], "seed": [0, 1, 0],
+                         "normalized_score": [0.1, 0.2, 0.3]})
+    runs = run_statistics(rows, curves).sort_values(["variant", "seed"])
+    assert runs[["variant", "seed"]].values.tolist() == [["", 0], ["", 1], ["x", 0]]
+    np.testing.assert_allclose(runs["acc_imitator"], [0.9, 0.7, 0.2])  # last quarter only
+    np.testing.assert_allclose(runs["normalized_score"], [0.1, 0.2, 0.3])
+    with pytest.raises(ValueError, match="more than one"):
+        run_statistics(pd.concat([rows, rows]), curves)
+
+
+def test_rank_correlation_and_its_permutation_p_value():
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=30)
+    rho, p = rank_correlation(x, np.exp(x))          # monotone: ranks agree exactly
+    assert rho == pytest.approx(1.0) and p < 0.001
+    rho, p = rank_correlation(x, -x ** 3)
+    assert rho == pytest.approx(-1.0) and p < 0.001
+    rho, p = rank_correlation(x, rng.normal(size=30))  # independent
+    assert abs(rho) < 0.4 and p > 0.05
+    # ties get average ranks: the same rho as pandas' Spearman
+    a, b = np.array([1, 2, 2, 3, 5.0]), np.array([2, 1, 4, 4, 9.0])
+    expected = pd.DataFrame({"a": a, "b": b}).corr(method="spearman").loc["a", "b"]
+    assert rank_correlation(a, b, n_permutations=100)[0] == pytest.approx(expected)
+    with pytest.raises(ValueError, match="n >= 3"):
+        rank_correlation([1, 2], [1, 2])
+    with pytest.raises(ValueError, match="NaN"):
+        rank_correlation([1, 2, np.nan], [1, 2, 3])
