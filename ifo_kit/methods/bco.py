@@ -86,6 +86,9 @@ Pitfalls
 - Invisible actions: where an action does not change the next frame (most of the
   InvertedPendulum expert's transitions, ``visibility.action_visibility``), no inverse
   model can label it; check that before tuning M.
+- Uncovered states: where random exploration never reaches the expert's states (Hopper),
+  even an inverse model that reads the state labels the expert poorly
+  (``inverse_bound.state_inverse_bound``); only BCO(alpha)'s rounds bring such states.
 - BCO has no learned reward, so the survival-bias controls do not apply to it.
 
 Options: :class:`BCOOptions` (``config.method_options``). The total env interaction
