@@ -309,7 +309,9 @@ def plot_aggregate(table, methods=COMPARISON_METHODS, n_demos: int | None = None
     """Interquartile mean of normalised scores per method with 95% stratified-bootstrap
     intervals (strata = domains), over the domains every method ran, with the runs per
     domain shown (``ifo_kit.results.aggregate`` says which domains and runs enter, and
-    prints why others do not).
+    prints why others do not), and the same aggregate of the constant-reward control as a
+    dotted line with its interval shaded (the survival level; absent where the control
+    lacks runs).
 
     Raises:
         ValueError: no domain has at least ``MIN_SEEDS`` runs of every method.
@@ -337,6 +339,12 @@ def plot_aggregate(table, methods=COMPARISON_METHODS, n_demos: int | None = None
     ax.title.set_fontsize(9)
     ax.invert_yaxis()  # the first method on top
     ax.axvline(1.0, **EXPERT_STYLE)
+    if result.survival is not None:  # the reference every method is read against
+        centre, (lo, hi) = result.survival
+        ax.axvspan(lo, hi, color="gray", alpha=0.15, lw=0, gid="survival-ci")
+        ax.axvline(centre, color="gray", ls=":", lw=1.5, gid="survival-level",
+                   label=f"survival level (constant reward): {centre:.2f}")
+        ax.legend(fontsize=7, loc="lower right")
     fig.text(0.01, 0.01, "domains: " + ", ".join(result.domains), fontsize=7, color="gray")
     fig.tight_layout(rect=(0, 0.05, 1, 1))
     return fig, result

@@ -38,6 +38,7 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import ClassVar
 
 from ifo_kit.runs import atomic_write_text
 
@@ -743,6 +744,10 @@ class Aggregate:
         iqm: {method: interquartile mean over its ``runs_per_stratum * len(domains)`` runs}.
         ci: {method: (low, high)}, the stratified-bootstrap ``CONFIDENCE`` interval.
         excluded: why each left-out domain or run was left out.
+        survival: (IQM, (low, high)) of the constant-reward control (:func:`survival_runs`)
+            over the same domains, budgets and runs per domain: the aggregate's survival
+            level, drawn beside the methods and never counted as one; ``None`` where a
+            domain lacks that many control runs (``excluded`` says which).
     """
 
     methods: tuple[str, ...]
@@ -753,14 +758,23 @@ class Aggregate:
     iqm: dict
     ci: dict
     excluded: tuple[str, ...]
+    survival: tuple[float, tuple[float, float]] | None = None
+
+    #: the label of the survival level's row in :meth:`to_frame`
+    SURVIVAL_LABEL: ClassVar[str] = "survival level (constant-reward control)"
 
     def to_frame(self):
-        """One row per method: method, IQM, CI low, CI high, domains, runs per domain."""
+        """One row per method: method, IQM, CI low, CI high, domains, runs per domain;
+        then the survival level's row, when there is one."""
         import pandas as pd
 
-        return pd.DataFrame([{"method": m, "IQM": self.iqm[m], "CI low": self.ci[m][0],
-                              "CI high": self.ci[m][1], "domains": len(self.domains),
-                              "runs per domain": self.runs_per_stratum} for m in self.methods])
+        entries = [(m, self.iqm[m], self.ci[m]) for m in self.methods]
+        if self.survival is not None:
+            entries.append((self.SURVIVAL_LABEL, self.survival[0], self.survival[1]))
+        return pd.DataFrame([{"method": m, "IQM": centre, "CI low": ci[0], "CI high": ci[1],
+                              "domains": len(self.domains),
+                              "runs per domain": self.runs_per_stratum}
+                             for m, centre, ci in entries])
 
 
 def _largest_shared_demos(rows, methods) -> int:
@@ -845,5 +859,20 @@ def aggregate(table, methods, n_demos: int | None = None, n_resamples: int = 200
         centre[method] = iqm(scores)
         interval[method] = bootstrap_ci(scores, n_resamples=n_resamples,
                                         confidence=CONFIDENCE, seed=seed, strata=strata)
+    survival = None
+    control = survival_runs(table)
+    cells = {env_id: control[(control["env_id"] == env_id) & (control["steps"] == budget)]
+             .sort_values("seed").head(per_stratum) for env_id, budget in steps.items()}
+    short = [env_id for env_id, cell in cells.items() if len(cell) < per_stratum]
+    if short:
+        excluded.append(f"survival level not aggregated: fewer than {per_stratum} control "
+                        f"runs at the aggregated budget in {short}")
+        if verbose:
+            print(f"aggregate: {excluded[-1]}")
+    else:
+        scores = [float(x) for cell in cells.values() for x in cell["normalized_score"]]
+        strata = [env_id for env_id in cells for _ in range(per_stratum)]
+        survival = (iqm(scores), bootstrap_ci(scores, n_resamples=n_resamples,
+                                              confidence=CONFIDENCE, seed=seed, strata=strata))
     return Aggregate(methods, tuple(steps), n_demos, steps, per_stratum, centre, interval,
-                     tuple(excluded))
+                     tuple(excluded), survival)

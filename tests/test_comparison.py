@@ -106,6 +106,31 @@ def test_aggregate_iqm_and_stratified_interval(tmp_path):
     assert result.ci["gaifo"] == pytest.approx((0.15, 0.15))
     frame = result.to_frame()
     assert list(frame["runs per domain"]) == [4, 4] and list(frame["domains"]) == [2, 2]
+    assert result.survival is None  # no control runs in this table
+    assert any("survival level not aggregated" in reason for reason in result.excluded)
+
+
+def test_aggregate_puts_the_survival_level_beside_the_methods(tmp_path):
+    hopper_control, cheetah_control = [0.29, 0.28, 0.30, 0.31], [0.02, 0.0, 0.01, 0.03]
+    rows = (seeds(HOPPER, "proprio", [0.1, 0.5, 0.6, 0.9])
+            + seeds(CHEETAH, "proprio", [0.3, 0.35, 0.4, 1.0])
+            + seeds(HOPPER, "proprio", hopper_control, control="constant-reward")
+            + seeds(CHEETAH, "proprio", cheetah_control, control="constant-reward")
+            # another budget's control and a pixel policy's control never enter
+            + seeds(HOPPER, "proprio", [0.9] * 4, control="constant-reward", steps=100_000)
+            + seeds(HOPPER, "gaifo", [0.9] * 4, control="constant-reward"))
+    result = aggregate(make_table(tmp_path, rows), ("proprio",), n_resamples=300)
+    centre, interval = result.survival
+    assert centre == pytest.approx(iqm(hopper_control + cheetah_control))
+    assert interval == pytest.approx(bootstrap_ci(
+        hopper_control + cheetah_control, n_resamples=300, strata=[HOPPER] * 4 + [CHEETAH] * 4))
+    frame = result.to_frame()
+    assert frame["method"].tolist() == ["proprio", result.SURVIVAL_LABEL]
+    assert frame["IQM"].iloc[-1] == pytest.approx(centre)
+    # three control runs where the methods have four: the level is not aggregated
+    thin = aggregate(make_table(tmp_path / "thin", rows[:8] + rows[8:11] + rows[12:16]),
+                     ("proprio",), n_resamples=50)
+    assert thin.survival is None
 
 
 def test_a_stratum_with_fewer_than_three_runs_is_excluded_not_bootstrapped(tmp_path, capsys):

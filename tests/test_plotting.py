@@ -99,6 +99,15 @@ def test_aggregate_figure_shows_runs_per_stratum(table, capsys):
     texts = [t.get_text() for t in fig.axes[0].texts]
     assert texts == ["n = 3 runs x 2 domains"] * 3
     assert "3 runs per domain" in fig.axes[0].get_title()
+    # HalfCheetah has no control runs here, so no survival level is drawn
+    assert result.survival is None
+    assert not [ln for ln in fig.axes[0].lines if ln.get_gid() == "survival-level"]
+    plt.close(fig)
+    hopper = table[table["env_id"] == HOPPER]
+    fig, result = plot_aggregate(hopper, methods=("proprio", "gail"), n_resamples=100)
+    (level,) = [ln for ln in fig.axes[0].lines if ln.get_gid() == "survival-level"]
+    assert np.allclose(level.get_xdata(), 0.29) and result.survival[0] == pytest.approx(0.29)
+    plt.close(fig)
     with pytest.raises(ValueError, match="fewer than 3 runs"):
         plot_aggregate(table.iloc[[0, 3, 6]], methods=("proprio",), n_resamples=10)
 
