@@ -78,7 +78,9 @@ def _transitions(env_id: str, policy, seed: int, steps: int | None = None,
         while (steps is None or len(states) < steps) and (episodes is None or episode < episodes):
             action = np.asarray(policy.predict(obs)[0], np.float32)  # experts: deterministic
             next_obs, _, terminated, truncated, _ = env.step(action)
-            states.append(obs), actions.append(action.reshape(-1)), next_states.append(next_obs)
+            states.append(obs)
+            actions.append(action.reshape(-1))
+            next_states.append(next_obs)
             obs = next_obs
             if terminated or truncated:  # s_{t+1} above is the true last state, not a reset's
                 episode += 1

@@ -152,7 +152,9 @@ def action_visibility(policy, env_id: str, n_episodes: int = 3, seed: int = 0,
             obs, _ = env.reset(seed=seed + episode)
             simulator = _SimulatorState(base)  # after a reset: MountainCar has no state before
             frame = env.render().astype(np.int16)
-            for _ in range(max_steps or 10**9):
+            steps = 0
+            while max_steps is None or steps < max_steps:
+                steps += 1
                 action, _ = policy.predict(obs, deterministic=True)
                 action = np.asarray(action, dtype=env.action_space.dtype).reshape(
                     env.action_space.shape)
