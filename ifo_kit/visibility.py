@@ -9,9 +9,9 @@ The check, along a policy's own episodes: from the simulator state ``s_t``, step
 the policy's action ``a_t`` and once with a reference action ``a_ref`` (zero: "doing
 nothing"), render both next frames, compare them::
 
-    invisible share   = share of t with  frame(s_t, a_t) == frame(s_t, a_ref)  (all 4096 uint8 pixels)
-    action change     = mean_t mean_pixels |frame(s_t, a_t) - frame(s_t, a_ref)|   (gray levels, 0-255)
-    step change       = mean_t mean_pixels |o_{t+1} - o_t|                          (gray levels)
+    invisible share = share of t with frame(s_t, a_t) == frame(s_t, a_ref)  (all 4096 pixels)
+    action change   = mean_t mean_pixels |frame(s_t, a_t) - frame(s_t, a_ref)|  (gray, 0-255)
+    step change     = mean_t mean_pixels |o_{t+1} - o_t|                         (gray, 0-255)
 
 ``action change / step change`` says how much of a frame's change from one step to the
 next the action itself makes; the rest is the motion the state already carried.

@@ -26,9 +26,10 @@ index, each demo clamped to its last frame), averaged over the K demos::
 
 Why this form (``reward_form="similarity"``, the default where episodes end on failure or
 at the time limit): every per-step reward is >= 0, so no episode earns more by ending
-early; a return can only grow with the episode's length. The form of Sermanet et al., ``r_t = -d_t^2`` (``reward_form="neg_sq_distance"``,
-in [-4, 0]), is never positive: where episodes end on failure (InvertedPendulum,
-Hopper, Walker2d) it pays the agent to fall as soon as it can (the kit's shipped
+early; a return can only grow with the episode's length. The form of Sermanet et al.,
+``r_t = -d_t^2`` (``reward_form="neg_sq_distance"``, in [-4, 0]), is never positive:
+where episodes end on failure (InvertedPendulum, Hopper, Walker2d) it pays the agent to
+fall as soon as it can (the kit's shipped
 results table: a normalised score of -0.003 in all four InvertedPendulum runs with it,
 i.e. returns below the random policy's 5.23). Measured at a tiny budget, 2 expert
 videos, seed 0 (``train_imitator("InvertedPendulum-v5", video, method="tcn", steps=2048,
