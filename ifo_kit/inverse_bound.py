@@ -70,11 +70,11 @@ class InverseBound:
     expert_transitions: int
 
 
-def _transitions(env_id: str, policy, seed: int, steps: int | None = None,
-                 episodes: int | None = None):
-    """(s_t, a_t, s_{t+1}) of ``policy`` (``predict(obs) -> (action, _)``), as float32
-    arrays; episodes are reset with seeds ``seed, seed + 1, ...``; stops after ``steps``
-    transitions or ``episodes`` episodes. Calls ``policy.new_episode()`` at each reset."""
+def _transitions(env_id: str, policy, steps: int, seed: int):
+    """``steps`` transitions (s_t, a_t, s_{t+1}) of ``policy`` (``predict(obs) -> (action,
+    _)``), as float32 arrays; episodes are reset with seeds ``seed, seed + 1, ...`` and
+    ``policy.new_episode()`` is called at each reset (as ``bco.collect`` does, without
+    rendering)."""
     from ifo_kit.envs import make_env
 
     env = make_env(env_id)
@@ -82,8 +82,8 @@ def _transitions(env_id: str, policy, seed: int, steps: int | None = None,
     obs, _ = env.reset(seed=seed)
     episode = 0
     try:
-        while (steps is None or len(states) < steps) and (episodes is None or episode < episodes):
-            action = np.asarray(policy.predict(obs)[0], np.float32)  # experts: deterministic
+        while len(states) < steps:
+            action = np.asarray(policy.predict(obs)[0], np.float32)
             next_obs, _, terminated, truncated, _ = env.step(action)
             states.append(obs)
             actions.append(action.reshape(-1))
@@ -112,13 +112,15 @@ def state_inverse_bound(expert, env_id: str, exploration: str = "multiscale",
         env_id: the domain.
         exploration: ``BCOOptions.exploration`` ("multiscale", BCO's default, or "uniform").
         steps: exploration transitions.
-        n_expert_episodes: expert episodes labelled, reset seeds ``expert_seed, ...``.
+        n_expert_episodes: expert episodes labelled (``record_demos``, reset seeds
+            ``expert_seed, expert_seed + 1, ...``).
         seed: seeds the exploration and the model.
         epochs: passes of Adam (minibatches of 256) over the exploration data.
 
     Returns:
         :class:`InverseBound`.
     """
+    from ifo_kit.demos import record_demos
     from ifo_kit.envs import make_env
     from ifo_kit.methods.bco import BCOOptions, exploration_policy
 
@@ -126,9 +128,12 @@ def state_inverse_bound(expert, env_id: str, exploration: str = "multiscale",
     low, high = env.action_space.low, env.action_space.high
     env.close()
     policy = exploration_policy(BCOOptions(exploration=exploration), low, high, seed)
-    states, actions, next_states = _transitions(env_id, policy, seed, steps=steps)
-    e_states, e_actions, e_next = _transitions(env_id, expert, expert_seed,
-                                               episodes=n_expert_episodes)
+    states, actions, next_states = _transitions(env_id, policy, steps, seed)
+    # the expert's episodes as the kit records demos (the privileged part: states, actions)
+    demos = record_demos(expert, env_id, n_expert_episodes, seed=expert_seed, progress=False)
+    e_states = np.concatenate([s[:-1] for s in demos.privileged.states]).astype(np.float32)
+    e_next = np.concatenate([s[1:] for s in demos.privileged.states]).astype(np.float32)
+    e_actions = np.concatenate(demos.privileged.actions)
 
     def features(s, s_next):  # (N, 2 * obs_dim): the state and its change
         return np.concatenate([s, s_next - s], axis=1)

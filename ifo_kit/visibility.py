@@ -31,8 +31,8 @@ ENV, n_episodes=3, seed=123)``):
     HalfCheetah-v5                 0.56         0.000           366               0.31
 
 On InvertedPendulum the expert's next frame is the zero action's, pixel for pixel, on
-five transitions in six; on MountainCar on two in three (a full push moves the car by
-less than a pixel in one step). There the expert's actions cannot be read from one
+five transitions in six; on MountainCar on two in three (what one step of full throttle
+adds to the car's position is mostly under a pixel). There the expert's actions cannot be read from one
 transition of video, so BCO's labels are the exploration data's bias, not the expert's
 actions. On the locomotion domains every action shows, but on Hopper and Walker2d it makes
 1-3% of a frame's change per step: a small signal beside the moving floor and body, which
@@ -135,6 +135,7 @@ def action_visibility(policy, env_id: str, n_episodes: int = 3, seed: int = 0,
         ValueError: ``n_episodes`` < 1, or a reference action of the wrong shape.
     """
     from ifo_kit.envs import make_env
+    from ifo_kit.evaluation import ZeroActionPolicy
 
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
@@ -142,7 +143,7 @@ def action_visibility(policy, env_id: str, n_episodes: int = 3, seed: int = 0,
     try:
         base = env.unwrapped
         if reference_action is None:
-            reference_action = np.zeros(env.action_space.shape, env.action_space.dtype)
+            reference_action = ZeroActionPolicy(env.action_space).action
         reference_action = np.asarray(reference_action, dtype=env.action_space.dtype)
         if reference_action.shape != env.action_space.shape:
             raise ValueError(f"reference_action must have shape {env.action_space.shape}, "

@@ -28,14 +28,15 @@ def test_hoppers_expert_states_lie_outside_random_exploration():
 
 
 def test_transitions_keep_the_true_last_state_of_each_episode():
-    class Push:
+    class Push:  # topples the pendulum within a few steps
         def predict(self, obs, deterministic=True):
             return np.array([3.0], np.float32), None
 
-    states, actions, next_states = _transitions("InvertedPendulum-v5", Push(), seed=0,
-                                                episodes=2)
-    assert len(states) == len(actions) == len(next_states) > 2
-    # within an episode s_{t+1} is the next row's s_t; across the reset it is not
-    same = np.all(next_states[:-1] == states[1:], axis=1)
-    assert same.sum() == len(states) - 2  # one break per episode end (the last is dropped)
-    assert (actions == 3.0).all()
+    states, actions, next_states = _transitions("InvertedPendulum-v5", Push(), 60, seed=0)
+    assert len(states) == len(actions) == len(next_states) == 60 and (actions == 3.0).all()
+    # within an episode s_{t+1} is the next row's s_t; at an episode's end it is the fallen
+    # state (pole angle beyond 0.2 rad), and the next row starts from a fresh reset
+    ends = np.flatnonzero(np.any(next_states[:-1] != states[1:], axis=1))
+    assert len(ends) >= 2
+    assert (np.abs(next_states[ends, 1]) > 0.2).all()
+    assert (np.abs(states[ends + 1]) <= 0.01 + 1e-6).all()  # reset noise is +-0.01

@@ -82,17 +82,14 @@ from ifo_kit.nets import batched_inference, nature_cnn, to_unit_float
 #: "neg_sq_distance": r = -d^2, high = like the demo, never positive (Sermanet et al.)
 REWARD_RANGES = {"similarity": (0.0, 1.0), "neg_sq_distance": (-4.0, 0.0)}
 
-#: the form whose sign does not pay for the wrong episode ending, per
-#: ``DomainSpec.episode_end``: >= 0 where ending early is failing, <= 0 where it is arriving
-FAIR_REWARD_FORM = {"failure": "similarity", "time_limit": "similarity",
-                    "goal": "neg_sq_distance"}
-
-
 def fair_reward_form(env_id: str) -> str:
-    """The reward form ``reward_form="auto"`` picks on ``env_id`` (see FAIR_REWARD_FORM)."""
-    from ifo_kit.domains import get_spec
+    """The reward form ``reward_form="auto"`` picks on ``env_id``: the one whose sign is the
+    constant-reward control's there (``rewards.constant_reward_sign``), so it does not pay
+    for the wrong episode ending: "similarity" (>= 0) where ending early is failing (or
+    never happens), "neg_sq_distance" (<= 0) where it is arriving at a goal."""
+    from ifo_kit.rewards import constant_reward_sign
 
-    return FAIR_REWARD_FORM[get_spec(env_id).episode_end]
+    return "similarity" if constant_reward_sign(env_id) > 0 else "neg_sq_distance"
 
 
 def reward_from_sq_distance(sq_distance: torch.Tensor, form: str = "similarity") -> torch.Tensor:
