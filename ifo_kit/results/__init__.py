@@ -1,0 +1,60 @@
+"""Every run is data: one tidy table of result records, and the statistics on top of it.
+
+The package's modules, each with one job:
+
+- ``records``: the table's rows (``COLUMNS``), appended atomically, and ``load_results``.
+  The kit's own measured comparison ships beside them as ``results/comparison.csv``
+  (``SHIPPED_TABLE``).
+- ``selection``: which rows count: ``stale_rows`` (made with a replaced expert),
+  ``published_runs`` (the methods as published) and ``survival_runs`` (the constant-reward
+  control, whose score is a domain's survival level).
+- ``uncertainty``: statistics over seeds (runs), never over evaluation episodes:
+  ``mean_and_stderr``, Welch-t ``compare_means``, ``iqm`` and ``bootstrap_ci``.
+- ``claims``: ``paper_claims``, the paper's three claims, each "held", "did not hold" or
+  "undecidable", with the effects, intervals and seed counts behind the verdict.
+- ``per_domain``: ``comparison_table`` / ``comparison_markdown``: per (domain, budget,
+  method, demos) the mean score and its standard error beside the survival level and the
+  margin over it.
+- ``aggregation``: ``aggregate``, the interquartile mean with stratified bootstrap
+  intervals over the domains every compared method ran, refusing strata with fewer than
+  ``MIN_SEEDS`` runs.
+
+Everything public is importable from ``ifo_kit.results`` itself.
+"""
+
+from ifo_kit.results.aggregation import Aggregate, aggregate
+from ifo_kit.results.claims import (HELD, HOLD_SHARE, NOT_HELD, ClaimVerdict,
+                                    claim_beats_baselines, claim_learns_faster,
+                                    claim_more_demos_help, first_reach, paper_claims,
+                                    verdict_of)
+from ifo_kit.results.per_domain import (COMPARISON_COLUMNS, comparison_markdown,
+                                        comparison_table)
+from ifo_kit.results.records import (COLUMNS, RUN_KEY, SHIPPED_TABLE, STUDY_TABLE,
+                                     append_record, append_rows, camera_change, curve_of,
+                                     load_results, record_to_row, variant_of)
+from ifo_kit.results.selection import (SURVIVAL_CONTROL, SURVIVAL_POLICY_METHOD,
+                                       published_runs, shipped_expert, stale_rows,
+                                       survival_runs)
+from ifo_kit.results.uncertainty import (CEILING_TOLERANCE, CONFIDENCE, LOSS, MIN_SEEDS,
+                                         UNDECIDED, WIN, Effect, bootstrap_ci, compare_means,
+                                         iqm, mean_and_stderr, t_quantile)
+
+__all__ = [
+    # records
+    "COLUMNS", "RUN_KEY", "SHIPPED_TABLE", "STUDY_TABLE", "append_record", "append_rows",
+    "camera_change", "curve_of", "load_results", "record_to_row", "variant_of",
+    # selection
+    "SURVIVAL_CONTROL", "SURVIVAL_POLICY_METHOD", "published_runs", "shipped_expert",
+    "stale_rows", "survival_runs",
+    # uncertainty
+    "CEILING_TOLERANCE", "CONFIDENCE", "LOSS", "MIN_SEEDS", "UNDECIDED", "WIN", "Effect",
+    "bootstrap_ci", "compare_means", "iqm", "mean_and_stderr", "t_quantile",
+    # claims
+    "HELD", "HOLD_SHARE", "NOT_HELD", "ClaimVerdict", "claim_beats_baselines",
+    "claim_learns_faster", "claim_more_demos_help", "first_reach", "paper_claims",
+    "verdict_of",
+    # per domain
+    "COMPARISON_COLUMNS", "comparison_markdown", "comparison_table",
+    # aggregation
+    "Aggregate", "aggregate",
+]

@@ -1,0 +1,176 @@
+"""Uncertainty over seeds: means with standard errors, Welch-t effects, IQM and bootstrap.
+
+Every statistic here is over runs (seeds), never over evaluation episodes.
+
+Why the bootstrap is written here rather than taken from ``rliable`` (the field's library
+for these statistics): rliable 1.2.0, its latest release, requires ``arch<8``, and arch
+7.x fails at import under the pinned pandas 3 (``deprecate_kwarg`` changed signature), so
+it does not install beside the pinned stack. ``rliable.library.StratifiedBootstrap``
+resamples runs within each task, which is what ``bootstrap_ci(..., strata=...)`` does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+#: fewest seeds (runs) a cell needs before the kit states an uncertainty for it: below
+#: this, a standard error over seeds is too unreliable to decide anything.
+MIN_SEEDS = 3
+#: confidence level of every interval the kit reports
+CONFIDENCE = 0.95
+#: a mean normalised score at or above ``1 - CEILING_TOLERANCE`` imitates the expert fully;
+#: when both sides of a comparison are there, the domain cannot tell them apart.
+CEILING_TOLERANCE = 0.02
+
+
+def mean_and_stderr(values) -> tuple[float, float, int]:
+    """Mean, standard error of the mean (``std(ddof=1) / sqrt(n)``) and ``n`` of ``values``
+    (NaNs dropped). The standard error is NaN for fewer than 2 values."""
+    import numpy as np
+
+    values = np.asarray(values, dtype=float)
+    values = values[~np.isnan(values)]
+    n = len(values)
+    mean = float(values.mean()) if n else float("nan")
+    stderr = float(values.std(ddof=1) / np.sqrt(n)) if n > 1 else float("nan")
+    return mean, stderr, n
+
+
+def _t_two_sided_coverage(t: float, df: int) -> float:
+    """P(|T| <= t) for Student's t with integer ``df`` (Abramowitz & Stegun 26.7.3-4)."""
+    theta = math.atan(t / math.sqrt(df))
+    sin, cos2 = math.sin(theta), math.cos(theta) ** 2
+    if df % 2 == 1:  # odd: 2/pi (theta + sin cos (1 + 2/3 cos^2 + 2*4/(3*5) cos^4 + ...))
+        term, series = 1.0, 1.0 if df > 1 else 0.0
+        for k in range(1, (df - 1) // 2):
+            term *= cos2 * (2 * k) / (2 * k + 1)
+            series += term
+        return 2 / math.pi * (theta + sin * math.cos(theta) * series)
+    term, series = 1.0, 1.0  # even: sin (1 + 1/2 cos^2 + 1*3/(2*4) cos^4 + ...)
+    for k in range(1, df // 2):
+        term *= cos2 * (2 * k - 1) / (2 * k)
+        series += term
+    return sin * series
+
+
+def t_quantile(confidence: float, df: float) -> float:
+    """Half-width multiplier of a two-sided Student-t interval: ``t`` with
+    ``P(|T_df| <= t) = confidence``. A fractional ``df`` (Welch) is rounded down, which
+    widens the interval a little (the conservative side). E.g. ``t_quantile(0.95, 2)``
+    is 4.303, ``t_quantile(0.95, 10)`` is 2.228."""
+    df = max(int(df + 1e-9), 1)  # the tolerance keeps a float 3.9999999 at 4
+    lo, hi = 0.0, 1e7
+    for _ in range(200):  # bisection: the coverage grows monotonically with t
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if _t_two_sided_coverage(mid, df) < confidence else (lo, mid)
+    return (lo + hi) / 2
+
+
+def iqm(values) -> float:
+    """Interquartile mean: the mean of the middle 50% (Agarwal et al. 2021)."""
+    import numpy as np
+
+    values = np.sort(np.asarray(values, dtype=float))
+    n = len(values)
+    if n == 0:
+        return float("nan")
+    lo, hi = int(np.floor(0.25 * n)), int(np.ceil(0.75 * n))
+    return float(values[lo:hi].mean()) if hi > lo else float(values.mean())
+
+
+def bootstrap_ci(values, statistic=iqm, n_resamples: int = 2000, confidence: float = 0.95,
+                 seed: int = 0, strata=None) -> tuple[float, float]:
+    """Percentile bootstrap confidence interval of ``statistic``; with ``strata`` (one
+    label per value, e.g. the domain) each resample draws within every stratum."""
+    import numpy as np
+
+    values = np.asarray(values, dtype=float)
+    rng = np.random.default_rng(seed)
+    groups = [np.arange(len(values))] if strata is None else [
+        np.flatnonzero(np.asarray(strata) == s) for s in dict.fromkeys(strata)]
+    stats = []
+    for _ in range(n_resamples):
+        index = np.concatenate([rng.choice(g, size=len(g)) for g in groups])
+        stats.append(statistic(values[index]))
+    alpha = (1 - confidence) / 2
+    return float(np.quantile(stats, alpha)), float(np.quantile(stats, 1 - alpha))
+
+
+WIN, LOSS, UNDECIDED = "win", "loss", "undecidable"
+
+
+@dataclass(frozen=True)
+class Effect:
+    """One comparison behind a claim: ``effect = mean(a) - mean(b)`` over seeds, with a
+    Welch-t confidence interval.
+
+    Attributes:
+        label: what is compared, e.g. ``"Hopper-v5, 300000 steps, 10 demos: proprio - gaifo"``.
+        effect: mean(a) - mean(b), in the unit of the samples (normalised score, iterations).
+        ci_low, ci_high: the ``CONFIDENCE`` interval of the effect (NaN when none is stated).
+        n_a, n_b: seeds on each side.
+        outcome: ``"win"`` (the whole interval is above 0), ``"loss"`` (the whole interval is
+            below 0) or ``"undecidable"``.
+        reason: why an outcome is undecidable (at the ceiling, too few seeds, the interval
+            contains 0), "" otherwise.
+    """
+
+    label: str
+    effect: float
+    ci_low: float
+    ci_high: float
+    n_a: int
+    n_b: int
+    outcome: str
+    reason: str = ""
+
+    def describe(self) -> str:
+        """One line: label, effect, interval, seeds, outcome (and why)."""
+        interval = ("no CI" if math.isnan(self.ci_low) else
+                    f"{CONFIDENCE:.0%} CI [{self.ci_low:+.3f}, {self.ci_high:+.3f}]")
+        why = f" ({self.reason})" if self.reason else ""
+        return (f"{self.label}: {self.effect:+.3f}, {interval}, n = {self.n_a} vs "
+                f"{self.n_b} -> {self.outcome}{why}")
+
+
+def compare_means(a, b, label: str, ceiling: float | None = None) -> Effect:
+    """Is ``mean(a)`` above ``mean(b)`` beyond the uncertainty over seeds?
+
+    Args:
+        a, b: per-seed values of the two sides (e.g. normalised scores).
+        label: names the comparison in reports.
+        ceiling: when given and both means are at or above ``ceiling - CEILING_TOLERANCE``,
+            the comparison is undecidable: both sides reached what the domain can show.
+
+    Returns:
+        An ``Effect``. ``"win"``/``"loss"`` only when each side has at least ``MIN_SEEDS``
+        seeds and the Welch-t interval of the difference excludes 0; a tie is never a win.
+    """
+    import numpy as np
+
+    mean_a, se_a, n_a = mean_and_stderr(a)
+    mean_b, se_b, n_b = mean_and_stderr(b)
+    effect = mean_a - mean_b
+
+    def undecided(reason, low=float("nan"), high=float("nan")):
+        return Effect(label, effect, low, high, n_a, n_b, UNDECIDED, reason)
+
+    if ceiling is not None and min(mean_a, mean_b) >= ceiling - CEILING_TOLERANCE:
+        return undecided(f"both at the ceiling: means >= {ceiling - CEILING_TOLERANCE:.2f}")
+    if min(n_a, n_b) < MIN_SEEDS:
+        return undecided(f"fewer than {MIN_SEEDS} seeds on a side")
+    var_a, var_b = se_a ** 2, se_b ** 2
+    if var_a + var_b == 0:  # every seed scored the same on both sides
+        outcome = WIN if effect > 0 else LOSS if effect < 0 else UNDECIDED
+        return Effect(label, effect, effect, effect, n_a, n_b, outcome,
+                      "" if effect else "identical scores")
+    # Welch-Satterthwaite degrees of freedom of the difference of two means
+    df = (var_a + var_b) ** 2 / (var_a ** 2 / (n_a - 1) + var_b ** 2 / (n_b - 1))
+    half = t_quantile(CONFIDENCE, df) * float(np.sqrt(var_a + var_b))
+    low, high = effect - half, effect + half
+    if low > 0:
+        return Effect(label, effect, low, high, n_a, n_b, WIN)
+    if high < 0:
+        return Effect(label, effect, low, high, n_a, n_b, LOSS)
+    return undecided("the CI contains 0", low, high)
