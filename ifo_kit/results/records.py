@@ -137,6 +137,7 @@ def append_rows(rows: list[dict], path: str | os.PathLike) -> None:
 
 
 def append_record(record: dict, path: str | os.PathLike, steps_budget: int | None = None) -> None:
+    """Append one ``result.json`` record to the table at ``path`` (``record_to_row``)."""
     append_rows([record_to_row(record, steps_budget)], path)
 
 
@@ -172,4 +173,5 @@ def load_results(*paths, deduplicate: bool = True):
 
 
 def curve_of(row) -> list[tuple[int, int, float]]:
+    """A row's learning curve: ``[(iteration, env_steps, normalized_return), ...]``."""
     return [tuple(point) for point in json.loads(row["learning_curve"] or "[]")]
