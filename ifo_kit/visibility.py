@@ -32,9 +32,9 @@ ENV, n_episodes=3, seed=123)``):
 
 On InvertedPendulum the expert's next frame is the zero action's, pixel for pixel, on
 five transitions in six; on MountainCar on two in three (what one step of full throttle
-adds to the car's position is mostly under a pixel). There the expert's actions cannot be read from one
-transition of video, so BCO's labels are the exploration data's bias, not the expert's
-actions. On the locomotion domains every action shows, but on Hopper and Walker2d it makes
+adds to the car's position is mostly under a pixel). There the expert's actions cannot
+be read from one transition of video, so BCO's labels are the exploration data's bias,
+not the expert's actions. On the locomotion domains every action shows, but on Hopper and Walker2d it makes
 1-3% of a frame's change per step: a small signal beside the moving floor and body, which
 an inverse model has to find. HalfCheetah's actions are the most visible (31%).
 
