@@ -84,9 +84,13 @@ class DiscriminatorReward:
 
     def __init__(self, trainer: DiscriminatorTrainer):
         self.trainer = trainer
+        #: changes each time D's weights do (an update, a load): what a cache of rewards
+        #: keys on (``proprio_sac.FrameReplayBuffer.reward_version``)
+        self.version = 0
 
     def update(self, batch) -> dict:
         """Algorithm 1, line 6: gradient steps on the imitator's stacks vs the expert's."""
+        self.version += 1
         return self.trainer.update(batch["frame_stack"])
 
     def reward(self, batch) -> np.ndarray:
@@ -97,6 +101,7 @@ class DiscriminatorReward:
         return self.trainer.state_dict()
 
     def load_state_dict(self, state: dict) -> None:
+        self.version += 1
         replay = state.get("replay")
         self.trainer.load_state_dict(
             {**state, "replay": None if replay is None else np.asarray(replay)})

@@ -11,6 +11,7 @@ the change) and each run's ``logs/progress.csv`` holds D's statistics per iterat
 * ``reward_std``: the spread of the learned reward over the rollout (before scaling). PPO
   learns from differences of reward; a spread near 0 teaches nothing.
 
+:func:`shipped_study` reads the kit's own study of one domain (Hopper; HalfCheetah),
 :func:`collect_curves` gathers those per iteration, :func:`study_table` summarises each arm
 (score mean and standard error over seeds, D's statistics over the last quarter of training).
 :func:`run_statistics` puts every run's score beside its own D statistics, and
@@ -46,6 +47,28 @@ CURVE_COLUMNS = {"imitation/iteration": "iteration", "time/total_timesteps": "en
                  "imitation/learned_reward_std": "reward_std"}
 
 
+def shipped_study(env_id: str = "Hopper-v5", steps: int = 200_000
+                  ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The kit's own study on one domain: its results rows (10 demos, ``steps`` env steps,
+    status ok, the arms of :data:`ARMS` only) and D's statistics per iteration of the same
+    domain's runs (:data:`STUDY_CURVES`).
+
+    Raises:
+        ValueError: the shipped study has no rows for ``env_id`` at ``steps``.
+    """
+    from ifo_kit.results import STUDY_TABLE, load_results
+
+    rows = load_results(STUDY_TABLE)
+    rows = rows[(rows["env_id"] == env_id) & (rows["steps"] == steps) & (rows["n_demos"] == 10)
+                & (rows["control"] == "") & (rows["status"] == "ok")
+                & rows["variant"].isin(list(ARMS.values()))]
+    if rows.empty:
+        raise ValueError(f"the shipped discriminator study has no {env_id} rows at {steps} "
+                         f"env steps")
+    curves = pd.read_csv(STUDY_CURVES, keep_default_na=False)
+    return rows.reset_index(drop=True), curves[curves["env_id"] == env_id]
+
+
 def read_curve(run_dir: str | Path) -> pd.DataFrame:
     """One run's D statistics per iteration (columns of :data:`CURVE_COLUMNS`' values);
     ``reward_std`` is NaN for logs written before the kit logged it."""
@@ -73,6 +96,21 @@ def last_quarter(curves: pd.DataFrame) -> pd.DataFrame:
     return curves.groupby(["variant", "seed"]).apply(tail, include_groups=False).reset_index()
 
 
+def one_domain(rows: pd.DataFrame, curves: pd.DataFrame) -> pd.DataFrame:
+    """``curves`` cut to the domain of ``rows`` (the shipped curves hold every domain's
+    study; a run is known by variant and seed only within its domain).
+
+    Raises:
+        ValueError: ``rows`` span more than one domain.
+    """
+    if "env_id" not in curves or "env_id" not in rows:
+        return curves
+    domains = rows["env_id"].unique()
+    if len(domains) > 1:
+        raise ValueError(f"a study is one domain's; these rows hold {sorted(domains)}")
+    return curves[curves["env_id"].isin(domains)]
+
+
 def study_table(rows: pd.DataFrame, curves: pd.DataFrame | None = None,
                 arms: dict[str, str] = ARMS) -> pd.DataFrame:
     """One row per arm: seeds, normalised score mean and standard error over seeds, the
@@ -83,12 +121,13 @@ def study_table(rows: pd.DataFrame, curves: pd.DataFrame | None = None,
 
     Args:
         rows: results rows of the study (one domain, budget and demo count), ``status`` ok.
-        curves: :func:`collect_curves` of the same runs.
+        curves: :func:`collect_curves` of the same runs (with ``env_id``: any domains, cut
+            to the rows' by :func:`one_domain`).
     """
     from ifo_kit.results import compare_means
 
     rows = rows.assign(variant=rows["variant"].fillna(""))
-    tails = last_quarter(curves) if curves is not None else None
+    tails = last_quarter(one_domain(rows, curves)) if curves is not None else None
     default = rows.loc[rows["variant"] == "", "normalized_score"].astype(float)
     out = []
     for arm, variant in arms.items():
@@ -117,14 +156,15 @@ def run_statistics(rows: pd.DataFrame, curves: pd.DataFrame) -> pd.DataFrame:
     its last quarter of training (:func:`last_quarter`), for the runs in both frames.
 
     Raises:
-        ValueError: a (variant, seed) with more than one results row.
+        ValueError: a (variant, seed) with more than one results row, or rows of more than
+            one domain.
     """
     scores = rows.assign(variant=rows["variant"].fillna(""))[["variant", "seed",
                                                               "normalized_score"]]
     scores = scores.astype({"seed": int, "normalized_score": float})
     if scores.duplicated(["variant", "seed"]).any():
         raise ValueError("more than one results row for a (variant, seed); pass one study")
-    tails = last_quarter(curves).astype({"seed": int})
+    tails = last_quarter(one_domain(rows, curves)).astype({"seed": int})
     return scores.merge(tails, on=["variant", "seed"], how="inner")
 
 

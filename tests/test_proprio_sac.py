@@ -85,6 +85,40 @@ def test_rewards_come_from_the_current_discriminator_when_sampled():
     assert not np.allclose(after, buffer.rewards[indices, 0])
 
 
+def test_with_a_reward_version_each_slot_is_paid_once_per_discriminator():
+    buffer, _, _ = fill(buffer_size=50, steps=50)   # full: the next add overwrites slot 0
+    asked, scale, version = [], [1.0], [0]
+
+    def reward_fn(stacks):
+        asked.append(len(stacks))
+        return scale[0] * stacks.reshape(len(stacks), -1).mean(1).astype(np.float32)
+
+    buffer.reward_fn, buffer.absorbing = reward_fn, False
+    buffer.reward_version = lambda: version[0]
+    indices = np.array([0, 5, 0, 7, 5])
+    first = buffer.transition_rewards(indices)
+    np.testing.assert_allclose(first, scale[0] * buffer.stacks(indices).reshape(5, -1).mean(1),
+                               rtol=1e-6)
+    assert asked == [3]                               # three distinct slots, one D call
+    np.testing.assert_array_equal(buffer.transition_rewards(indices[:2]), first[:2])
+    assert asked == [3]                               # the same D: all of them cached
+    scale[0], version[0] = 2.0, 1                     # D is updated ...
+    np.testing.assert_allclose(buffer.transition_rewards(indices), 2 * first, rtol=1e-6)
+    assert asked == [3, 3]                            # ... and every slot is paid afresh
+    # a new transition in slot 0 (a white frame) is paid for what it shows, not the old one
+    last = buffer.buffer_size - 1
+    index = 1 if buffer.dones[last, 0] else int(buffer.frame_index[last]) + 1
+    white = np.full((4, *buffer.frame_shape), 255, np.uint8)
+    obs = buffer.next_observations[last]
+    buffer.add(obs, obs, buffer.actions[last], np.zeros(1), np.zeros(1),
+               [{"frame_stack": white, "frame_index": index}])
+    assert buffer.valid([0]).all()
+    new = buffer.transition_rewards(np.array([0, 5]))
+    assert asked == [3, 3, 1]
+    assert new[0] == pytest.approx(2 * buffer.stacks([0]).mean()) and new[0] > 2 * first[0]
+    assert new[1] == 2 * first[1]
+
+
 def test_terminal_transitions_get_the_absorbing_value_and_time_limits_do_not():
     buffer, _, _ = fill(buffer_size=1000, steps=60)
     buffer.reward_fn = lambda stacks: np.where(stacks.reshape(len(stacks), -1).max(1) == 0,

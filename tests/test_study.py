@@ -91,3 +91,33 @@ def test_rank_correlation_and_its_permutation_p_value():
         rank_correlation([1, 2], [1, 2])
     with pytest.raises(ValueError, match="NaN"):
         rank_correlation([1, 2, np.nan], [1, 2, 3])
+
+
+def test_curves_of_another_domain_do_not_enter_a_domains_table():
+    # the same (variant, seed) in two domains' studies: D saturated on HalfCheetah only
+    curves = pd.DataFrame({"env_id": ["Hopper-v5"] * 4 + ["HalfCheetah-v5"] * 4,
+                           "variant": "", "seed": 0, "iteration": [1, 2, 3, 4] * 2,
+                           "acc_expert": 0.5, "acc_imitator": [0.5] * 4 + [1.0] * 4,
+                           "reward_std": 1.0})
+    hopper = pd.DataFrame([run("Hopper-v5", "proprio", 10, 0, 0.3)])
+    table = study_table(hopper, curves, arms={"default": ""})
+    assert table.loc[0, "d_acc_imitator_last_quarter"] == pytest.approx(0.5)
+    assert run_statistics(hopper, curves)["acc_imitator"].tolist() == [0.5]
+    both = pd.concat([hopper, pd.DataFrame([run("HalfCheetah-v5", "proprio", 10, 0, 0.1)])])
+    with pytest.raises(ValueError, match="one domain"):
+        study_table(both, curves)
+
+
+def test_the_shipped_study_is_read_one_domain_at_a_time():
+    from ifo_kit.study import ARMS, shipped_study
+
+    rows, curves = shipped_study("Hopper-v5")
+    assert set(rows["env_id"]) == {"Hopper-v5"} and set(curves["env_id"]) == {"Hopper-v5"}
+    assert set(rows["variant"]) <= set(ARMS.values()) and (rows["steps"] == 200_000).all()
+    seeds = rows.groupby("variant")["seed"].nunique()
+    assert seeds[""] >= 10 and seeds.min() >= 3              # every arm with 3 seeds or more
+    assert not rows.duplicated(["variant", "seed"]).any()
+    # every run of the table has its D statistics
+    assert len(run_statistics(rows, curves)) == len(rows)
+    with pytest.raises(ValueError, match="no Walker2d-v5 rows"):
+        shipped_study("Walker2d-v5")

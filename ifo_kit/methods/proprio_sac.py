@@ -22,6 +22,9 @@ Three details make a video reward work off-policy:
 
        r_t = -log D(x_t)                 (the paper's reward; ``disc.reward_form``)
 
+   D changes only when it is updated (every ``disc_every`` env steps), so each slot's
+   reward is computed once per D and reused for its later draws (``reward_cache``).
+
 3. **Absorbing states for terminal transitions (DAC).** Where an episode ends because
    the agent failed (a fall, not the time limit), SAC's target ``y = r_t`` says that
    ending is worth exactly nothing more, which a reward of fixed sign turns into a bias
@@ -98,7 +101,7 @@ def absorbing_stack(frame_shape=(64, 64)) -> np.ndarray:
 class SACOptions(MethodOptions):
     """Settings of ``proprio-sac`` (``ImitationConfig.method_options``)."""
 
-    BOOKKEEPING = ("checkpoint_every",)
+    BOOKKEEPING = ("checkpoint_every", "reward_cache")
 
     #: transitions the replay buffer keeps (frames are allocated lazily)
     buffer_size: int = 1_000_000
@@ -128,6 +131,9 @@ class SACOptions(MethodOptions):
     absorbing: bool = True
     #: env steps between checkpoints (the replay buffer included: about 4 KB a step)
     checkpoint_every: int = 25_000
+    #: pay each replay slot once per D (``FrameReplayBuffer.reward_version``) instead of
+    #: at every draw: the same rewards, fewer forward passes of D
+    reward_cache: bool = True
 
     def __post_init__(self):
         self.net_arch = tuple(int(width) for width in self.net_arch)
@@ -155,6 +161,12 @@ class FrameReplayBuffer(ReplayBuffer):
     step) first moves ``absorbing_value`` one step towards r_abs / (1 - gamma), at the
     target critics' rate ``tau``. r_abs is computed once per D: whoever changes what
     ``reward_fn`` pays (a D update, loading D's weights) calls :meth:`reward_changed`.
+
+    With ``reward_version`` set (() -> int, e.g. the reward model's update count), a
+    slot's reward is also computed once per D and reused while the version stays the
+    same: between two D updates SAC draws each slot many times (1,000 gradient steps of
+    256 draw 256,000 slots, from a buffer of 100,000 about 92,000 distinct ones), and D's
+    forward pass is most of a gradient step's time. Without it every draw asks D again.
     """
 
     def __init__(self, buffer_size, observation_space, action_space, device="cpu",
@@ -179,6 +191,14 @@ class FrameReplayBuffer(ReplayBuffer):
         #: V_abs, the absorbing state's value (reward units x steps), learned from 0
         self.absorbing_value = 0.0
         self._reward_fn, self._absorbing_reward = None, None
+        #: () -> int, changes whenever ``reward_fn`` pays differently (None: no caching)
+        self.reward_version = None
+        self._seen_version = None
+        # per slot: its reward under D number ``_cached_under`` (-1: none); D number
+        # ``_generation`` counts reward_changed() calls
+        self._generation = 0
+        self._cached_reward = np.zeros(self.buffer_size, np.float32)
+        self._cached_under = np.full(self.buffer_size, -1, np.int64)
 
     @property
     def reward_fn(self):
@@ -192,8 +212,18 @@ class FrameReplayBuffer(ReplayBuffer):
         self.reward_changed()
 
     def reward_changed(self) -> None:
-        """Forget the cached r_abs: ``reward_fn`` pays differently from now on."""
+        """Forget the cached rewards (r_abs and, with ``reward_version``, each slot's):
+        ``reward_fn`` pays differently from now on."""
         self._absorbing_reward = None
+        self._generation += 1
+
+    def _follow_version(self) -> None:
+        """reward_changed() if ``reward_version`` says D has changed since last asked."""
+        if self.reward_version is not None:
+            version = self.reward_version()
+            if version != self._seen_version:
+                self._seen_version = version
+                self.reward_changed()
 
     # ------------------------------------------------------------------ storing
     def add(self, obs, next_obs, action, reward, done, infos) -> None:
@@ -209,6 +239,7 @@ class FrameReplayBuffer(ReplayBuffer):
         self.frames[slot] = stack[-1]
         self.frame_index[slot] = index
         self.episode[slot] = self.n_episodes - 1
+        self._cached_under[slot] = -1  # a new transition: its reward is not known yet
         super().add(obs, next_obs, action, reward, done, infos)
         if self.full:  # forget the o_0 of episodes with no transition left
             oldest = int(self.episode[self.pos])
@@ -273,6 +304,7 @@ class FrameReplayBuffer(ReplayBuffer):
     def absorbing_reward(self) -> float:
         """r_abs: the current ``reward_fn`` of the absorbing stack x_abs (one D forward per
         D, not per gradient step: cached until :meth:`reward_changed`)."""
+        self._follow_version()
         if self._absorbing_reward is None:
             self._absorbing_reward = float(
                 self.reward_fn(absorbing_stack(self.frame_shape)[None])[0])
@@ -295,7 +327,16 @@ class FrameReplayBuffer(ReplayBuffer):
         if self.reward_fn is None:
             raise RuntimeError("FrameReplayBuffer.reward_fn is not set: nothing pays the "
                                "transitions")
-        rewards = np.asarray(self.reward_fn(self.stacks(indices)), dtype=np.float32)
+        indices = np.asarray(indices, dtype=np.int64)
+        if self.reward_version is None:
+            rewards = np.asarray(self.reward_fn(self.stacks(indices)), dtype=np.float32)
+        else:
+            self._follow_version()
+            unknown = np.unique(indices[self._cached_under[indices] != self._generation])
+            if len(unknown):  # D's forward only for slots it has not paid yet
+                self._cached_reward[unknown] = self.reward_fn(self.stacks(unknown))
+                self._cached_under[unknown] = self._generation
+            rewards = self._cached_reward[indices]
         if self.absorbing:
             rewards = rewards + self.terminal(indices) * np.float32(
                 self.gamma * self.absorbing_value)
@@ -325,6 +366,8 @@ class FrameReplayBuffer(ReplayBuffer):
         self.pos, self.full = int(state["pos"]), bool(state["full"])
         self.n_episodes = int(state["n_episodes"])
         self.absorbing_value = float(state["absorbing_value"])
+        self._cached_under[:] = -1
+        self.reward_changed()
 
 
 class DiscriminatorSchedule(BaseCallback):
@@ -528,6 +571,8 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
                                     "frame_index": np.zeros(len(stacks), np.int64)})
 
     buffer.reward_fn = reward_fn
+    if options.reward_cache:  # D changes only in its updates (and when loaded)
+        buffer.reward_version = lambda: getattr(reward_model, "version", 0)
     schedule = DiscriminatorSchedule(reward_model, options.disc_every,
                                      options.learning_starts, options.absorbing)
     curve, log = [], IterationLog()
