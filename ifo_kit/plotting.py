@@ -429,9 +429,14 @@ def plot_discriminator_curves(curves, arms: dict[str, str], window: int = 5):
         arms: label -> ``variant`` of the runs to draw, e.g. ``{"default": ""}``.
     Returns:
         the matplotlib Figure.
+    Raises:
+        ValueError: ``curves`` of more than one domain (``study.shipped_study`` gives one).
     """
     import matplotlib.pyplot as plt
 
+    if "env_id" in curves and curves["env_id"].nunique() > 1:
+        raise ValueError(f"plot one domain's study at a time; these curves hold "
+                         f"{sorted(curves['env_id'].unique())}")
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.3), sharex=True)
     panels = [("acc_imitator", "D right on the imitator's stacks\n(fraction, during training)"),
               ("reward_std", "spread of the learned reward\n(std over the rollout)")]

@@ -157,6 +157,10 @@ def test_viewpoint_and_discriminator_figures_draw_every_condition():
     fig = plot_discriminator_curves(curves, {"default": "", "GP": "gp", "absent": "x"})
     assert {line.get_gid() for line in fig.axes[1].lines} == {"reward_std-", "reward_std-gp"}
     plt.close(fig)
+    two_domains = pd.concat([curves.assign(env_id="Hopper-v5"),
+                             curves.assign(env_id="HalfCheetah-v5")])
+    with pytest.raises(ValueError, match="one domain"):
+        plot_discriminator_curves(two_domains, {"default": ""})
 
 
 def test_score_against_d_statistics_draws_each_arm_and_names_the_correlation():
