@@ -61,7 +61,8 @@ def test_a_wrapped_replay_rebuilds_what_it_still_holds_and_forgets_old_first_fra
     assert buffer.latest(20).tolist() == order[-20:].tolist()
 
 
-def test_rewards_come_from_the_current_discriminator_when_sampled():
+@pytest.mark.parametrize("cached", [False, True])
+def test_rewards_come_from_the_current_discriminator_when_sampled(cached):
     from ifo_kit.discriminator import DiscriminatorConfig, DiscriminatorTrainer
     from ifo_kit.rewards import DiscriminatorReward
 
@@ -74,6 +75,8 @@ def test_rewards_come_from_the_current_discriminator_when_sampled():
         return reward_model.reward({"frame_stack": stacks, "frame_index": np.zeros(len(stacks))})
 
     buffer.reward_fn, buffer.absorbing = reward_fn, False
+    if cached:  # as proprio-sac's run wires it: the cache follows D's own update count
+        buffer.reward_version = lambda: reward_model.version
     indices = np.arange(0, 200, 7)
     before = buffer._get_samples(indices).rewards.numpy().ravel()
     np.testing.assert_allclose(before, reward_fn(buffer.stacks(indices)), rtol=1e-6)

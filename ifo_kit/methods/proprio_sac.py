@@ -367,8 +367,7 @@ class FrameReplayBuffer(ReplayBuffer):
         self.pos, self.full = int(state["pos"]), bool(state["full"])
         self.n_episodes = int(state["n_episodes"])
         self.absorbing_value = float(state["absorbing_value"])
-        self._cached_under[:] = -1
-        self.reward_changed()
+        self.reward_changed()  # a new generation: no cached reward is taken as current
 
 
 class DiscriminatorSchedule(BaseCallback):
