@@ -35,6 +35,7 @@ ARMS = {
     "D learning rate 1e-4": "disc_lr=0.0001",
     "gradient penalty + lr 1e-4": "disc_lr=0.0001;gradient_penalty=10.0",
     "reward -logit D": "reward_form=logit",
+    "random shift + -logit D": "reward_form=logit;random_shift=4",
 }
 
 #: D's statistics per iteration of the shipped study's runs (:func:`collect_curves`)

@@ -5,8 +5,8 @@ InvertedPendulum run learns above random and resumes from its checkpoint."""
 import numpy as np
 import pytest
 
-from ifo_kit.methods.proprio_sac import (FrameReplayBuffer, SACOptions, absorbing_stack,
-                                         expert_reference)
+from ifo_kit.methods.proprio_sac import (AbsorbingReward, FrameReplayBuffer, SACOptions,
+                                         absorbing_reward_at_optimum, expert_termination_rate)
 
 ENV = "InvertedPendulum-v5"
 
@@ -124,9 +124,9 @@ def test_with_a_reward_version_each_slot_is_paid_once_per_discriminator():
 
 def test_terminal_transitions_get_the_absorbing_value_and_time_limits_do_not():
     buffer, _, _ = fill(buffer_size=1000, steps=60)
-    buffer.reward_fn = lambda stacks: np.where(stacks.reshape(len(stacks), -1).max(1) == 0,
-                                               0.5, 1.0).astype(np.float32)
-    assert buffer.absorbing_reward() == 0.5  # x_abs is the all-black stack
+    buffer.reward_fn = lambda stacks: np.ones(len(stacks), np.float32)
+    buffer.absorbing_reward_fn = lambda: 0.5
+    assert buffer.absorbing_reward() == 0.5
     for _ in range(3000):
         buffer.update_absorbing_value()
     value = buffer.absorbing_value
@@ -145,6 +145,7 @@ def test_terminal_transitions_get_the_absorbing_value_and_time_limits_do_not():
 def test_the_fixed_point_of_the_absorbing_value_is_r_abs_over_one_minus_gamma():
     buffer, _, _ = fill(buffer_size=100, steps=10)
     buffer.reward_fn = lambda stacks: np.full(len(stacks), 0.2, np.float32)
+    buffer.absorbing_reward_fn = lambda: 0.2
     buffer.tau = 0.5
     for _ in range(5000):
         buffer.update_absorbing_value()
@@ -155,31 +156,63 @@ def test_r_abs_is_computed_once_per_discriminator_and_again_after_it_changes():
     buffer, _, _ = fill(buffer_size=100, steps=30)
     calls, pay = [], {"abs": 0.2}
 
-    def reward_fn(stacks):
-        calls.append(len(stacks))
-        black = stacks.reshape(len(stacks), -1).max(1) == 0
-        return np.where(black, pay["abs"], 1.0).astype(np.float32)
+    def absorbing_reward_fn():
+        calls.append(1)
+        return pay["abs"]
 
-    buffer.reward_fn = reward_fn
+    buffer.reward_fn = lambda stacks: np.ones(len(stacks), np.float32)
+    buffer.absorbing_reward_fn = absorbing_reward_fn
     for _ in range(5):
         buffer.sample(8)
-    assert calls.count(1) == 1            # one forward on x_abs for five gradient steps
+    assert len(calls) == 1                # asked once for five gradient steps
     pay["abs"] = 0.7                      # D learns ...
     assert buffer.absorbing_reward() == pytest.approx(0.2)  # ... unseen until told
     buffer.reward_changed()
-    assert buffer.absorbing_reward() == pytest.approx(0.7) and calls.count(1) == 2
-    buffer.reward_fn = lambda stacks: np.zeros(len(stacks), np.float32)  # a new D
-    assert buffer.absorbing_reward() == 0.0
+    assert buffer.absorbing_reward() == pytest.approx(0.7) and len(calls) == 2
+    buffer.absorbing_reward_fn = None
+    buffer.reward_changed()
+    with pytest.raises(RuntimeError, match="absorbing_reward_fn is not set"):
+        buffer.absorbing_reward()
 
 
-def test_expert_reference_adds_an_absorbing_stack_per_demo_that_ended_early():
+@pytest.mark.parametrize("form", ["neg_log_d", "logit"])
+def test_ending_pays_the_worst_real_stack_when_only_the_imitator_ends(form):
+    real = np.array([-2.0, 0.1, 0.4, 3.0]) if form == "logit" else np.array([0.01, 0.1, 0.4, 3.0])
+    # an expert that never fails (Hopper's): D is sure x_abs is the imitator's
+    assert absorbing_reward_at_optimum(0.01, 0.0, real, form) == real.min()
+    # demos that end at a goal and an imitator that never arrives: ending is the expert's
+    assert absorbing_reward_at_optimum(0.0, 0.001, real, form) == real.max()
+
+
+def test_with_both_ending_r_abs_is_the_reward_at_the_optimal_logit_held_in_range():
+    import math
+
+    real = np.array([-5.0, 5.0])
+    # p_i = 2 p_e: D*(x_abs) = 2/3, logit log 2
+    assert absorbing_reward_at_optimum(0.02, 0.01, real, "logit") == pytest.approx(-math.log(2))
+    assert absorbing_reward_at_optimum(0.02, 0.01, np.array([0.0, 5.0]), "neg_log_d") == (
+        pytest.approx(math.log(1.5)))     # softplus(-log 2)
+    assert absorbing_reward_at_optimum(0.02, 0.01, np.array([0.0, 0.1]), "neg_log_d") == 0.1
+    assert absorbing_reward_at_optimum(0.0, 0.0, real, "logit") == 0.0  # D cannot tell
+
+
+def test_absorbing_reward_reads_terminations_from_the_buffer_and_pays_its_worst_stack():
+    buffer, _, episode_ends = fill(buffer_size=1000, steps=120)
+    buffer.reward_fn = lambda stacks: stacks.reshape(len(stacks), -1).mean(1).astype(np.float32)
+    expert = np.full((5, 4, 64, 64), 255, np.uint8)     # pays 255, more than any rendered stack
+    absorbing = AbsorbingReward(buffer, expert, 0.0, "neg_log_d", window=50)
+    assert absorbing.p_imitator() == pytest.approx(episode_ends / 120)
+    window = buffer.stacks(buffer.latest(50))
+    assert absorbing() == pytest.approx(buffer.reward_fn(window).min())
+
+
+def test_the_expert_termination_rate_counts_demos_that_ended_early():
     from ifo_kit.demos import VideoDemos
 
     short = np.random.default_rng(0).integers(0, 255, (31, 64, 64), dtype=np.uint8)
     full = np.random.default_rng(1).integers(0, 255, (1001, 64, 64), dtype=np.uint8)
-    stacks = expert_reference(VideoDemos(ENV, [short, full]))
-    assert stacks.shape == (30 + 1000 + 1, 4, 64, 64)
-    np.testing.assert_array_equal(stacks[-1], absorbing_stack())
+    assert expert_termination_rate(VideoDemos(ENV, [short, full])) == pytest.approx(1 / 1030)
+    assert expert_termination_rate(VideoDemos(ENV, [full])) == 0.0
 
 
 def test_options_are_checked():
@@ -211,5 +244,11 @@ def test_a_tiny_run_learns_above_random_and_resumes_from_its_checkpoint(tmp_path
     random = evaluate(RandomPolicy(make_env(ENV).action_space, seed=0), ENV, 10, seed=900_000)
     assert record["return_mean"] > 2 * random.mean, (record["return_mean"], random.mean)
     assert record["iterations"] == 7  # D updates at 1000, 1500, ..., 4000
+    # the expert never falls, so ending an episode pays no more than D's worst real stack
+    log = __import__("pandas").read_csv(tmp_path / "logs" / "progress.csv")
+    updates = log.dropna(subset=["imitation/absorbing_reward"])
+    assert len(updates) >= 3  # logged at episode ends: updates between two share a row
+    assert (updates["imitation/absorbing_reward"]
+            <= updates["imitation/learned_reward_mean"]).all()
     with pytest.raises(ValueError, match="belongs to a run"):
         train_imitator(ENV, demos, steps=5000, **{**common, "seed": 1})

@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 from ifo_kit.methods import COMPARISON_METHODS
-from ifo_kit.results import SHIPPED_TABLE, aggregate, comparison_markdown, load_results, paper_claims
+from ifo_kit.results import (SHIPPED_TABLE, aggregate, comparison_markdown, load_results,
+                             paper_claims)
 from ifo_kit.study import shipped_study, study_markdown, study_table
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text()

@@ -29,21 +29,37 @@ Three details make a video reward work off-policy:
    the agent failed (a fall, not the time limit), SAC's target ``y = r_t`` says that
    ending is worth exactly nothing more, which a reward of fixed sign turns into a bias
    (a positive reward pays surviving, a negative one pays falling). DAC instead sends
-   the episode into an absorbing state x_abs that loops on itself, with its own learned
-   reward r_abs = -log D(x_abs). Its value is r_abs / (1 - gamma), so a terminal
-   transition's target becomes::
+   the episode into an absorbing state x_abs that loops on itself, with its own reward
+   r_abs, the discriminator's pay for "the episode is over". Its value is
+   r_abs / (1 - gamma), so a terminal transition's target becomes::
 
        y_t = r_t + gamma * r_abs / (1 - gamma)          (terminal; not a time limit;
                                                          the converged value, see below)
        y_t = r_t + gamma * (min_i Q'_i(s', a') - alpha log pi(a'|s'))   (otherwise)
 
-   x_abs is a stack of four black frames ("the episode is over"). D learns what it is
-   worth: it trains on x_abs as an imitator sample for each terminal transition of the
-   imitator, and as an expert sample for each demo that ended before the time limit
-   (where the expert's episodes end at a goal). Pitfall: with r = -log D >= 0 and an
-   expert that never falls, D learns x_abs is the imitator's, r_abs -> 0, and surviving
-   is still paid, as under PPO; the absorbing state removes the bias where the reward can
-   take either sign (``disc.reward_form="logit"``) or where the expert's episodes end.
+   **What D pays x_abs.** x_abs is one point, so the D that minimises D's loss there is
+   known in closed form (for the balanced loss of :func:`discriminator_loss`)::
+
+       D*(x_abs) = P(imitator | x_abs) = p_i / (p_i + p_e)
+       p_i = terminations / transitions of the imitator (the whole replay buffer)
+       p_e = demos that ended before their time limit / expert stacks
+
+   and r_abs is D's reward at that logit, log(p_i / p_e), held inside the range D pays
+   the real stacks of its latest window and of the expert: ending an episode is never
+   worth more than D's best real stack, nor less than its worst
+   (:func:`absorbing_reward_at_optimum`). With an expert that never fails (p_e = 0) and an
+   imitator that does, r_abs is D's smallest pay of a real stack: falling is never paid
+   more than the worst state, whatever the reward's sign. Under the paper's
+   ``-log D >= 0`` that removes no survival bonus (ending still stops a positive pay, as
+   under PPO); under the sign-neutral ``-logit`` it makes ending the worst outcome.
+
+   Pitfall (measured): DAC *learns* D's output on x_abs, and a CNN given x_abs as four
+   black frames could not. Its output on an all-zero input moves only through the
+   network's biases, by at most about the learning rate per Adam step, while x_abs was
+   under 1% of each batch. On Hopper at 100k steps D's r_abs stayed at 0.19-0.73, above
+   the mean pay of the imitator's own stacks in 93 of 95 D updates: falling paid more
+   than living, and over the second half of training episodes lasted 107-174 steps.
+   The closed form has no such lag.
 
    DAC learns Q(x_abs, .) with the critic, from zero like every other value. Using the
    converged r_abs / (1 - gamma) from the first update instead would make ending look
@@ -54,13 +70,17 @@ Three details make a video reward work off-policy:
 
        V_abs <- (1 - tau) V_abs + tau (r_abs + gamma V_abs);    y_t = r_t + gamma V_abs
 
+   The constant-reward control pays nothing after the episode ends (r_abs = 0): its
+   survival level is the constant paid while alive.
+
 Pseudocode::
 
-    D_phi <- random; replay <- {}; tau_e <- expert stacks (+ x_abs per terminated demo)
+    D_phi <- random; replay <- {}; tau_e <- expert stacks; p_e <- demos ended early / stacks
     for env step n = 1 .. N:
         a ~ pi(s) (uniform for the first learning_starts steps); step; replay.add(frame)
         if n % disc_every == 0 and n >= learning_starts:
-            update D on the last disc_every transitions' stacks (+ x_abs per terminal)
+            update D on the last disc_every transitions' stacks
+            r_abs <- D's reward at logit log(p_i / p_e), clipped to D's real pay
         if n >= learning_starts and n % train_freq == 0:
             draw a minibatch; rebuild its stacks; r <- -log D(x) (+ absorbing value)
             SAC update of the critics, the actor and the entropy temperature
@@ -90,11 +110,68 @@ from ifo_kit.methods.options import MethodOptions
 #: frame numbers of a stack relative to its newest frame's number t+1: o_{t-2} .. o_{t+1}
 STACK_FRAMES = np.array([-3, -2, -1, 0])
 CHECKPOINT = "checkpoint.pt"
+#: expert stacks whose pay (with the latest window's) bounds r_abs
+ABSORBING_EXPERT_SAMPLE = 1024
 
 
-def absorbing_stack(frame_shape=(64, 64)) -> np.ndarray:
-    """The absorbing state's stack x_abs: (4, H, W) uint8 zeros (black frames)."""
-    return np.zeros((len(STACK_FRAMES), *frame_shape), np.uint8)
+def absorbing_reward_at_optimum(p_imitator: float, p_expert: float, real_rewards,
+                                reward_form: str) -> float:
+    """r_abs: D's reward for the absorbing state at D's optimum there, bounded by its pay
+    of real stacks.
+
+    Args:
+        p_imitator: the fraction of the imitator's transitions that end in termination
+            (each is followed by x_abs).
+        p_expert: the same for the expert's stacks (demos that ended before the limit).
+        real_rewards: D's rewards of real stacks (imitator's and expert's), any shape.
+        reward_form: ``DiscriminatorConfig.reward_form`` of D.
+    Returns:
+        the reward at logit log(p_imitator / p_expert) (D = P(imitator)), clipped to
+        [min, max] of ``real_rewards``: the minimum when only the imitator's episodes
+        end, the maximum when only the expert's do.
+    """
+    from ifo_kit.discriminator import reward_from_logits
+
+    real = np.asarray(real_rewards, dtype=np.float64)
+    low, high = float(real.min()), float(real.max())
+    if p_imitator > 0 and p_expert == 0:
+        return low    # logit +inf: "certainly the imitator" pays least (both forms)
+    if p_expert > 0 and p_imitator == 0:
+        return high
+    logit = np.log(p_imitator / p_expert) if p_imitator > 0 else 0.0  # neither: D can't tell
+    pay = float(reward_from_logits(torch.tensor(logit, dtype=torch.float64), reward_form))
+    return min(max(pay, low), high)
+
+
+class AbsorbingReward:
+    """() -> r_abs under the current D (:func:`absorbing_reward_at_optimum`), the
+    buffer's ``absorbing_reward_fn``.
+
+    Args:
+        buffer: the run's :class:`FrameReplayBuffer` (its terminations give p_i; its
+            latest ``window`` transitions and ``expert_stacks`` give D's range of pay).
+        expert_stacks: (N, 4, H, W) uint8, a sample of the expert's stacks.
+        expert_terminated: the fraction p_e of the expert's stacks that end a demo before
+            its time limit.
+        reward_form: D's reward form.
+        window: transitions of the latest D window whose pay bounds r_abs.
+    """
+
+    def __init__(self, buffer, expert_stacks: np.ndarray, expert_terminated: float,
+                 reward_form: str, window: int):
+        self.buffer, self.expert_stacks = buffer, expert_stacks
+        self.p_expert, self.reward_form, self.window = float(expert_terminated), reward_form, window
+
+    def p_imitator(self) -> float:
+        size = self.buffer.size()
+        return float(self.buffer.terminal(np.arange(size)).mean()) if size else 0.0
+
+    def __call__(self) -> float:
+        stacks = self.buffer.stacks(self.buffer.latest(self.window))
+        real = np.concatenate([self.buffer.reward_fn(stacks),
+                               self.buffer.reward_fn(self.expert_stacks)])
+        return absorbing_reward_at_optimum(self.p_imitator(), self.p_expert, real,
+                                           self.reward_form)
 
 
 @dataclass
@@ -159,8 +236,9 @@ class FrameReplayBuffer(ReplayBuffer):
     ``absorbing``, ``gamma * absorbing_value`` where the episode terminated (``dones``
     and not a time limit, SB3's ``timeouts``). Each :meth:`sample` (one per SAC gradient
     step) first moves ``absorbing_value`` one step towards r_abs / (1 - gamma), at the
-    target critics' rate ``tau``. r_abs is computed once per D: whoever changes what
-    ``reward_fn`` pays (a D update, loading D's weights) calls :meth:`reward_changed`.
+    target critics' rate ``tau``; r_abs comes from ``absorbing_reward_fn`` (() -> float,
+    :class:`AbsorbingReward` for D), once per D: whoever changes what ``reward_fn`` pays
+    (a D update, loading D's weights) calls :meth:`reward_changed`.
 
     With ``reward_version`` set (() -> int, e.g. the reward model's update count), a
     slot's reward is also computed once per D and reused while the version stays the
@@ -192,6 +270,8 @@ class FrameReplayBuffer(ReplayBuffer):
         #: V_abs, the absorbing state's value (reward units x steps), learned from 0
         self.absorbing_value = 0.0
         self._reward_fn, self._absorbing_reward = None, None
+        #: () -> r_abs, the absorbing state's reward under the current reward_fn
+        self.absorbing_reward_fn = None
         #: () -> int, changes whenever ``reward_fn`` pays differently (None: no caching)
         self.reward_version = None
         self._seen_version = None
@@ -303,12 +383,14 @@ class FrameReplayBuffer(ReplayBuffer):
         return self._get_samples(indices, env=env)
 
     def absorbing_reward(self) -> float:
-        """r_abs: the current ``reward_fn`` of the absorbing stack x_abs (one D forward per
-        D, not per gradient step: cached until :meth:`reward_changed`)."""
+        """r_abs from ``absorbing_reward_fn``, asked once per D (not per gradient step:
+        cached until :meth:`reward_changed`)."""
+        if self.absorbing_reward_fn is None:
+            raise RuntimeError("FrameReplayBuffer.absorbing_reward_fn is not set: nothing "
+                               "says what the absorbing state pays")
         self._follow_version()
         if self._absorbing_reward is None:
-            self._absorbing_reward = float(
-                self.reward_fn(absorbing_stack(self.frame_shape)[None])[0])
+            self._absorbing_reward = float(self.absorbing_reward_fn())
         return self._absorbing_reward
 
     def update_absorbing_value(self) -> float:
@@ -372,7 +454,7 @@ class FrameReplayBuffer(ReplayBuffer):
 
 class DiscriminatorSchedule(BaseCallback):
     """Every ``every`` env steps from ``learning_starts`` on: D's update on the stacks of
-    the latest ``every`` transitions (with x_abs for each terminal one), and the logs.
+    the latest ``every`` transitions, and the logs.
 
     Attributes:
         updates: D updates so far (a run's "iterations").
@@ -394,10 +476,7 @@ class DiscriminatorSchedule(BaseCallback):
         buffer = self.model.replay_buffer
         indices = buffer.latest(self.every)
         stacks = buffer.stacks(indices)
-        n_terminal = int(buffer.terminal(indices).sum()) if self.absorbing else 0
-        if n_terminal:
-            stacks = np.concatenate([stacks, np.repeat(absorbing_stack(buffer.frame_shape)[None],
-                                                       n_terminal, axis=0)])
+        n_terminal = int(buffer.terminal(indices).sum())
         self.last_stats = self.reward_model.update({"frame_stack": stacks})
         buffer.reward_changed()
         rewards = buffer.reward_fn(stacks)  # the updated D's pay, for the logs
@@ -456,19 +535,16 @@ def make_sac(config, options: SACOptions, venv, buffer_kwargs: dict):
                device="cpu", verbose=0)
 
 
-def expert_reference(video) -> np.ndarray:
-    """D's expert stacks: every demo stack, plus x_abs once per demo that ended before
-    its time limit (terminated: e.g. the car reached the flag)."""
+def expert_termination_rate(video) -> float:
+    """p_e: demos that ended before their time limit (terminated: e.g. the car reached the
+    flag) per expert stack (one stack per transition)."""
     import gymnasium as gym
 
-    stacks = video.stacks()
     limit = gym.spec(video.env_id).max_episode_steps
     k = video.frames_per_step
     terminated = sum(1 for v in video.videos if limit and (len(v) - 1) // k < limit)
-    if terminated:
-        stacks = np.concatenate([stacks, np.repeat(absorbing_stack(stacks.shape[2:])[None],
-                                                   terminated, axis=0)])
-    return stacks
+    transitions = sum((len(v) - 1) // k for v in video.videos)
+    return terminated / transitions if transitions else 0.0
 
 
 def sac_state(model) -> dict:
@@ -550,8 +626,9 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
         reward_model = ConstantReward(constant_reward_sign(config.env_id))
     else:
         disc = dataclasses.replace(config.disc, epochs_per_iteration=options.disc_epochs)
-        reward_model = DiscriminatorReward(DiscriminatorTrainer(
-            expert_reference(video), disc, seed=config.seed))
+        expert_stacks = video.stacks()
+        reward_model = DiscriminatorReward(DiscriminatorTrainer(expert_stacks, disc,
+                                                                seed=config.seed))
     env_kwargs = {}
     if config.fixed_horizon:
         from ifo_kit.domains import get_spec
@@ -571,6 +648,15 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
                                     "frame_index": np.zeros(len(stacks), np.int64)})
 
     buffer.reward_fn = reward_fn
+    if config.control == "constant-reward":
+        buffer.absorbing_reward_fn = lambda: 0.0   # the pay stops when the episode ends
+    else:
+        sample = np.random.default_rng(config.seed).choice(
+            len(expert_stacks), size=min(len(expert_stacks), ABSORBING_EXPERT_SAMPLE),
+            replace=False)
+        buffer.absorbing_reward_fn = AbsorbingReward(
+            buffer, expert_stacks[np.sort(sample)], expert_termination_rate(video),
+            config.disc.reward_form, options.disc_every)
     if options.reward_cache:  # D changes only in its updates (and when loaded)
         buffer.reward_version = lambda: getattr(reward_model, "version", 0)
     schedule = DiscriminatorSchedule(reward_model, options.disc_every,
