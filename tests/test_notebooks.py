@@ -29,6 +29,14 @@ def test_notebooks_committed_without_outputs():
                 assert not cell["outputs"] and cell["execution_count"] is None, path.name
 
 
+def test_every_cell_has_a_unique_id():
+    # nbformat 4.5 requires cell ids; JupyterLab and nbconvert invent missing ones, so a
+    # notebook without them changes on every save
+    for path in sorted(NOTEBOOK_DIR.glob("*.ipynb")):
+        ids = [cell.get("id") for cell in json.loads(path.read_text())["cells"]]
+        assert all(ids) and len(set(ids)) == len(ids), path.name
+
+
 def test_every_notebook_is_in_the_pipeline():
     assert sorted(p.name for p in NOTEBOOK_DIR.glob("*.ipynb")) == sorted(NOTEBOOKS)
 
