@@ -150,6 +150,32 @@ def test_the_fixed_point_of_the_absorbing_value_is_r_abs_over_one_minus_gamma():
     for _ in range(5000):
         buffer.update_absorbing_value()
     assert buffer.absorbing_value == pytest.approx(0.2 / (1 - buffer.gamma), rel=1e-3)
+    buffer.entropy_cost = 0.3   # each step of the soft value costs alpha E[log pi] = 0.3
+    for _ in range(5000):
+        buffer.update_absorbing_value()
+    assert buffer.absorbing_value == pytest.approx((0.2 - 0.3) / (1 - buffer.gamma), rel=1e-3)
+
+
+def test_the_entropy_cost_is_positive_for_a_narrow_policy_and_negative_for_a_wide_one():
+    import torch
+    from stable_baselines3 import SAC
+
+    from ifo_kit.envs import make_env
+    from ifo_kit.methods.proprio_sac import entropy_cost
+
+    env = make_env(ENV)
+    model = SAC("MlpPolicy", env, seed=0, device="cpu")
+    env.observation_space.seed(0)
+    observations = np.stack([env.observation_space.sample() for _ in range(256)])
+    costs = {}
+    for log_std in (-3.0, -0.2):
+        with torch.no_grad():
+            model.actor.log_std.weight.zero_()
+            model.actor.log_std.bias.fill_(log_std)
+        costs[log_std] = entropy_cost(model, observations)
+    # alpha starts at 1. A std of e^-3 gives log pi of about +1.6; the widest a tanh-squashed
+    # Gaussian gets is uniform on the box, log pi = -log 2, nearly reached at std e^-0.2
+    assert costs[-3.0] > 1.0 and costs[-0.2] < -0.6, costs
 
 
 def test_r_abs_is_computed_once_per_discriminator_and_again_after_it_changes():
@@ -233,7 +259,8 @@ def test_a_tiny_run_learns_above_random_and_resumes_from_its_checkpoint(tmp_path
     from ifo_kit.imitation import train_imitator
 
     demos = record_demos(load_expert(ENV), ENV, 2, seed=100_000, progress=False)
-    options = {"learning_starts": 1000, "disc_every": 500, "checkpoint_every": 1000}
+    options = {"learning_starts": 1000, "disc_every": 500, "checkpoint_every": 1000,
+               "absorbing_entropy": True}
     common = dict(method="proprio-sac", seed=0, out_dir=tmp_path, progress_bar=False,
                   eval_episodes=10, curve_points=4, method_options=options)
     first = train_imitator(ENV, demos, steps=2000, **common)
@@ -250,5 +277,6 @@ def test_a_tiny_run_learns_above_random_and_resumes_from_its_checkpoint(tmp_path
     assert len(updates) >= 3  # logged at episode ends: updates between two share a row
     assert (updates["imitation/absorbing_reward"]
             <= updates["imitation/learned_reward_mean"]).all()
+    assert np.isfinite(updates["imitation/entropy_cost"]).all()  # charged to x_abs too
     with pytest.raises(ValueError, match="belongs to a run"):
         train_imitator(ENV, demos, steps=5000, **{**common, "seed": 1})

@@ -68,7 +68,21 @@ Three details make a video reward work off-policy:
    absorbing value V_abs as one number, learned by the same fixed-point iteration as the
    target critics, one step per SAC gradient step, starting at 0::
 
-       V_abs <- (1 - tau) V_abs + tau (r_abs + gamma V_abs);    y_t = r_t + gamma V_abs
+       V_abs <- (1 - tau) V_abs + tau (r_abs - alpha E[log pi] + gamma V_abs)
+       y_t = r_t + gamma V_abs
+
+   **The entropy term has a sign too.** SAC's soft value charges every step lived
+   alpha log pi(a|s) (a cost, since the temperature is tuned until E[-log pi] = -dim(A),
+   i.e. E[log pi] = +3 on Hopper). DAC's absorbing state has a policy like any state, so
+   its soft value pays that cost too; leaving it out (V_abs = r_abs / (1 - gamma)) makes
+   ending an episode the way to stop paying it. Measured on Hopper (100k steps, the
+   absorbing state without the term): over the second half of training D paid the
+   imitator 0.10-0.14 a step and alpha E[log pi] cost it 0.15-0.18, so every step lived
+   lowered the soft value, and the imitator fell after 100-217 steps. The kit estimates
+   alpha E[log pi] at every D update from the current actor on the latest window's
+   states (:func:`entropy_cost`, ``FrameReplayBuffer.entropy_cost``) under the option
+   ``absorbing_entropy``, so that ending compares r_abs with r. It is off by default
+   until its runs are in: every shipped row ran without it.
 
    The constant-reward control pays nothing after the episode ends (r_abs = 0): its
    survival level is the constant paid while alive.
@@ -206,6 +220,10 @@ class SACOptions(MethodOptions):
     disc_epochs: float = 1.0
     #: DAC's absorbing state for terminal transitions (False: SAC's plain target y = r)
     absorbing: bool = True
+    #: charge the absorbing state SAC's entropy cost alpha E[log pi] per step, as every
+    #: other state's soft value is (False: V_abs = r_abs / (1 - gamma), what the shipped
+    #: rows ran; off until its runs are in)
+    absorbing_entropy: bool = False
     #: env steps between checkpoints (the replay buffer included: about 4 KB a step)
     checkpoint_every: int = 25_000
     #: pay each replay slot once per D (``FrameReplayBuffer.reward_version``) instead of
@@ -269,6 +287,9 @@ class FrameReplayBuffer(ReplayBuffer):
         self.gamma, self.absorbing, self.tau = float(gamma), bool(absorbing), float(tau)
         #: V_abs, the absorbing state's value (reward units x steps), learned from 0
         self.absorbing_value = 0.0
+        #: alpha E[log pi]: what a step costs the soft value in entropy, charged to x_abs
+        #: too (0 until the first estimate)
+        self.entropy_cost = 0.0
         self._reward_fn, self._absorbing_reward = None, None
         #: () -> r_abs, the absorbing state's reward under the current reward_fn
         self.absorbing_reward_fn = None
@@ -394,8 +415,9 @@ class FrameReplayBuffer(ReplayBuffer):
         return self._absorbing_reward
 
     def update_absorbing_value(self) -> float:
-        """One fixed-point step V_abs <- (1 - tau) V_abs + tau (r_abs + gamma V_abs)."""
-        target = self.absorbing_reward() + self.gamma * self.absorbing_value
+        """One fixed-point step V_abs <- (1 - tau) V_abs + tau (r_abs - entropy_cost +
+        gamma V_abs)."""
+        target = self.absorbing_reward() - self.entropy_cost + self.gamma * self.absorbing_value
         self.absorbing_value = (1 - self.tau) * self.absorbing_value + self.tau * target
         return self.absorbing_value
 
@@ -438,7 +460,8 @@ class FrameReplayBuffer(ReplayBuffer):
                 self.first_frames else np.zeros((0, *self.frame_shape), np.uint8),
                 "pos": int(self.pos), "full": bool(self.full),
                 "n_episodes": int(self.n_episodes),
-                "absorbing_value": float(self.absorbing_value)}
+                "absorbing_value": float(self.absorbing_value),
+                "entropy_cost": float(self.entropy_cost)}
 
     def load_state_dict(self, state: dict) -> None:
         for name, array in state["arrays"].items():
@@ -449,7 +472,20 @@ class FrameReplayBuffer(ReplayBuffer):
         self.pos, self.full = int(state["pos"]), bool(state["full"])
         self.n_episodes = int(state["n_episodes"])
         self.absorbing_value = float(state["absorbing_value"])
+        self.entropy_cost = float(state.get("entropy_cost", 0.0))
         self.reward_changed()  # a new generation: no cached reward is taken as current
+
+
+def entropy_cost(model, observations: np.ndarray) -> float:
+    """alpha E[log pi(a|s)] of SAC ``model``'s current actor and temperature, actions drawn
+    from the policy at ``observations`` (N, obs_dim): what one step lived costs the soft
+    value (> 0 once the policy is narrower than a unit-entropy one)."""
+    with torch.no_grad():
+        _, log_prob = model.actor.action_log_prob(
+            torch.as_tensor(observations, dtype=torch.float32))
+        alpha = (model.log_ent_coef.exp() if model.ent_coef_optimizer is not None
+                 else model.ent_coef_tensor)
+    return float(alpha.item() * log_prob.mean().item())
 
 
 class DiscriminatorSchedule(BaseCallback):
@@ -462,10 +498,12 @@ class DiscriminatorSchedule(BaseCallback):
         seconds: time spent updating D in this session.
     """
 
-    def __init__(self, reward_model, every: int, learning_starts: int, absorbing: bool):
+    def __init__(self, reward_model, every: int, learning_starts: int, absorbing: bool,
+                 absorbing_entropy: bool = False):
         super().__init__()
         self.reward_model, self.every = reward_model, every
         self.learning_starts, self.absorbing = learning_starts, absorbing
+        self.absorbing_entropy = absorbing_entropy
         self.updates, self.last_stats, self.seconds = 0, {}, 0.0
 
     def _on_step(self) -> bool:
@@ -488,6 +526,9 @@ class DiscriminatorSchedule(BaseCallback):
         self.logger.record("imitation/learned_reward_mean", float(np.mean(rewards)))
         self.logger.record("imitation/learned_reward_std", float(np.std(rewards)))
         self.logger.record("imitation/terminal_transitions", n_terminal)
+        if self.absorbing and self.absorbing_entropy:
+            buffer.entropy_cost = entropy_cost(self.model, buffer.observations[indices, 0])
+            self.logger.record("imitation/entropy_cost", buffer.entropy_cost)
         if self.absorbing:  # what ending an episode is worth, to the current D
             self.last_stats = {**self.last_stats, "absorbing_reward": buffer.absorbing_reward(),
                                "absorbing_value": buffer.absorbing_value}
@@ -660,7 +701,8 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     if options.reward_cache:  # D changes only in its updates (and when loaded)
         buffer.reward_version = lambda: getattr(reward_model, "version", 0)
     schedule = DiscriminatorSchedule(reward_model, options.disc_every,
-                                     options.learning_starts, options.absorbing)
+                                     options.learning_starts, options.absorbing,
+                                     options.absorbing_entropy)
     curve, log = [], IterationLog()
     if checkpoint is not None:
         load_sac_state(model, checkpoint["sac"])
