@@ -81,8 +81,9 @@ Three details make a video reward work off-policy:
    lowered the soft value, and the imitator fell after 100-217 steps. The kit estimates
    alpha E[log pi] at every D update from the current actor on the latest window's
    states (:func:`entropy_cost`, ``FrameReplayBuffer.entropy_cost``) under the option
-   ``absorbing_entropy``, so that ending compares r_abs with r. It is off by default
-   until its runs are in: every shipped row ran without it.
+   ``absorbing_entropy``, so that ending compares r_abs with r. Measured with it (the same
+   run, seed 0): 0.067 against 0.092 without, the episodes as short as before; the term
+   is consistent, not decisive, and stays off by default.
 
    The constant-reward control pays nothing after the episode ends (r_abs = 0): its
    survival level is the constant paid while alive.
@@ -221,8 +222,8 @@ class SACOptions(MethodOptions):
     #: DAC's absorbing state for terminal transitions (False: SAC's plain target y = r)
     absorbing: bool = True
     #: charge the absorbing state SAC's entropy cost alpha E[log pi] per step, as every
-    #: other state's soft value is (False: V_abs = r_abs / (1 - gamma), what the shipped
-    #: rows ran; off until its runs are in)
+    #: other state's soft value is (False: V_abs = r_abs / (1 - gamma); measured on
+    #: Hopper, the term did not help, README)
     absorbing_entropy: bool = False
     #: env steps between checkpoints (the replay buffer included: about 4 KB a step)
     checkpoint_every: int = 25_000
