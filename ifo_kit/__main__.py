@@ -186,6 +186,18 @@ def _cmd_pipeline(args) -> int:
     return 0
 
 
+def _cmd_report(args) -> int:
+    from ifo_kit.report import README, update_readme
+
+    path = args.readme or README
+    stale = update_readme(path, check=args.check)
+    if not stale:
+        print(f"{path}: every generated block matches the committed tables")
+        return 0
+    print(f"{path}: {'stale' if args.check else 'rewrote'} {', '.join(stale)}")
+    return 1 if args.check else 0
+
+
 def _cmd_references(args) -> int:
     from ifo_kit.evaluation import measure_reference, save_reference
     from ifo_kit.experts import load_expert
@@ -592,6 +604,15 @@ def _add_pipeline(sub) -> None:
     p.set_defaults(func=_cmd_pipeline)
 
 
+def _add_report(sub) -> None:
+    p = sub.add_parser("report", help="rewrite the README's generated result tables")
+    p.add_argument("--readme", default=None, type=Path,
+                   help="the Markdown file to update (default: the kit's README.md)")
+    p.add_argument("--check", action="store_true",
+                   help="change nothing; exit 1 if a block differs from the committed tables")
+    p.set_defaults(func=_cmd_report)
+
+
 def _profiles() -> tuple[str, ...]:
     from ifo_kit.domains import PROFILES
 
@@ -599,7 +620,7 @@ def _profiles() -> tuple[str, ...]:
 
 
 SUBCOMMANDS = (_add_expert, _add_bench, _add_references, _add_train, _add_compare,
-               _add_sweep, _add_pipeline)
+               _add_sweep, _add_pipeline, _add_report)
 
 
 def build_parser() -> argparse.ArgumentParser:

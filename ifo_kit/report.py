@@ -1,0 +1,203 @@
+"""The README's result tables, generated from the committed result tables.
+
+Every table of results in ``README.md`` that the kit can print sits between two markers::
+
+    <!-- begin generated: comparison -->
+    ...what :func:`render_block` ("comparison") returns...
+    <!-- end generated: comparison -->
+
+and the prose around it is written by hand. After a results row lands,
+``python -m ifo_kit report`` rewrites the blocks in place; ``python -m ifo_kit report
+--check`` (and ``tests/test_readme.py``) fails while any block differs from what the
+committed tables give, so a number in the README cannot go stale unnoticed.
+
+Blocks (:data:`BLOCKS`):
+
+- ``grid-status``: cells done per domain of the lesson-budget comparison grid;
+- ``comparison``: ``results.comparison_markdown`` of ``results/comparison.csv``;
+- ``claims``: each of ``results.paper_claims`` with its verdict, counts and evidence;
+- ``aggregate``: ``results.aggregate`` over the comparison methods (IQM and 95% CI);
+- ``study-Hopper-v5``, ``study-HalfCheetah-v5``: the discriminator study's table per domain
+  (``study.study_markdown`` of ``study.shipped_study``).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+#: the kit's README (the repository root's)
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+_BEGIN = "<!-- begin generated: {} -->"
+_END = "<!-- end generated: {} -->"
+_MARKER = re.compile(r"<!-- (begin|end) generated: ([\w.-]+) -->")
+
+
+def grid_status_markdown() -> str:
+    """Per domain of the paper: its lesson budget and the grid's cells done / in all (the
+    method with 1 and 10 demos, the other methods and the constant-reward control with 10;
+    seeds 0-2), counted in the shipped comparison table."""
+    from ifo_kit.compare import grid_cells, grid_plan
+    from ifo_kit.domains import DOMAINS, PAPER_DOMAINS
+    from ifo_kit.methods import COMPARISON_METHODS
+    from ifo_kit.results import SHIPPED_TABLE
+
+    seeds = [0, 1, 2]
+    cells = grid_cells(PAPER_DOMAINS, ["proprio"], [1, 10], seeds, None, "full",
+                       budget="lesson")
+    cells += grid_cells(PAPER_DOMAINS, [m for m in COMPARISON_METHODS if m != "proprio"],
+                        [10], seeds, None, "full", controls=["constant-reward"],
+                        budget="lesson")
+    plan = grid_plan(cells, SHIPPED_TABLE)
+    lines = ["| domain | lesson budget | cells done / of the grid |", "|---|---:|---:|"]
+    for env_id in PAPER_DOMAINS:
+        rows = plan[plan["env_id"] == env_id]
+        lines.append(f"| {env_id} | {DOMAINS[env_id].lesson_steps // 1000}k | "
+                     f"{rows['done'].sum()} / {rows['cells'].sum()} |")
+    return "\n".join(lines)
+
+
+def comparison_block() -> str:
+    """The per-domain comparison tables of the shipped table."""
+    from ifo_kit.results import SHIPPED_TABLE, comparison_markdown, load_results
+
+    return comparison_markdown(load_results(SHIPPED_TABLE))
+
+
+def claim_line(number: int, claim: str, verdict) -> str:
+    """One claim's headline, e.g. ``1. *claim*: **undecidable** (7 win, 0 loss, 10
+    undecidable of 17 compared cells).``"""
+    counts = verdict.counts
+    return (f"{number}. *{claim}*: **{verdict.verdict}** ({counts['win']} win, "
+            f"{counts['loss']} loss, {counts['undecidable']} undecidable of "
+            f"{len(verdict.evidence)} compared cells).")
+
+
+def claims_block() -> str:
+    """The paper's three claims on the shipped table: headline and evidence lines."""
+    from ifo_kit.results import SHIPPED_TABLE, load_results, paper_claims
+
+    lines = []
+    for number, (claim, verdict) in enumerate(paper_claims(load_results(SHIPPED_TABLE)).items(),
+                                              1):
+        lines.append(claim_line(number, claim, verdict))
+        lines += [f"   - {evidence.describe()}" for evidence in verdict.evidence]
+    return "\n".join(lines)
+
+
+def aggregate_row(method: str, iqm: float, low: float, high: float) -> str:
+    """One row of the aggregate's Markdown table."""
+    return f"| {method} | {iqm:.3f} | [{low:.3f}, {high:.3f}] |"
+
+
+def aggregate_block() -> str:
+    """The IQM over the domains every comparison method ran, with what it pooled and left
+    out (the survival level's own note is the table's last row, so it is not repeated)."""
+    from ifo_kit.methods import COMPARISON_METHODS
+    from ifo_kit.results import SHIPPED_TABLE, aggregate, load_results
+
+    agg = aggregate(load_results(SHIPPED_TABLE), COMPARISON_METHODS, verbose=False)
+    notes = "; ".join(r for r in agg.excluded if "survival level" not in r)
+    lines = [f"Domains: {', '.join(agg.domains)} ({agg.runs_per_stratum} runs each per "
+             f"method, {agg.n_demos} demos)." + (f" Notes: {notes}." if notes else ""), "",
+             "| method | IQM | 95% CI |", "|---|---:|---|"]
+    lines += [aggregate_row(r["method"], r["IQM"], r["CI low"], r["CI high"])
+              for _, r in agg.to_frame().iterrows()]
+    return "\n".join(lines)
+
+
+def study_block(env_id: str) -> str:
+    """The discriminator study's table of one domain."""
+    from ifo_kit.study import shipped_study, study_markdown, study_table
+
+    return study_markdown(study_table(*shipped_study(env_id)))
+
+
+#: block name -> the function that prints it
+BLOCKS = {
+    "grid-status": grid_status_markdown,
+    "comparison": comparison_block,
+    "claims": claims_block,
+    "aggregate": aggregate_block,
+    "study-Hopper-v5": lambda: study_block("Hopper-v5"),
+    "study-HalfCheetah-v5": lambda: study_block("HalfCheetah-v5"),
+}
+
+
+def render_block(name: str) -> str:
+    """The current text of block ``name`` (without its markers).
+
+    Raises:
+        ValueError: no such block.
+    """
+    if name not in BLOCKS:
+        raise ValueError(f"unknown generated block {name!r}; known: {', '.join(BLOCKS)}")
+    return BLOCKS[name]().strip("\n")
+
+
+def block_spans(text: str) -> dict[str, tuple[int, int]]:
+    """name -> (start, end) character offsets of each block's content in ``text`` (between
+    the end of its begin marker and the start of its end marker).
+
+    Raises:
+        ValueError: a marker without its partner, nested or repeated blocks.
+    """
+    spans, open_name, open_at = {}, None, 0
+    for match in _MARKER.finditer(text):
+        kind, name = match.groups()
+        if kind == "begin":
+            if open_name is not None:
+                raise ValueError(f"generated block {name!r} begins inside {open_name!r}")
+            if name in spans:
+                raise ValueError(f"generated block {name!r} appears twice")
+            open_name, open_at = name, match.end()
+        else:
+            if name != open_name:
+                raise ValueError(f"'end generated: {name}' without its begin marker")
+            spans[name], open_name = (open_at, match.start()), None
+    if open_name is not None:
+        raise ValueError(f"generated block {open_name!r} has no end marker")
+    return spans
+
+
+def render(text: str, renderers: dict | None = None) -> str:
+    """``text`` with every generated block's content replaced by its current text.
+
+    Args:
+        renderers: name -> callable returning the block's text; default :data:`BLOCKS`
+            (a block the text names but the renderers do not is refused).
+    """
+    renderers = BLOCKS if renderers is None else renderers
+    spans = block_spans(text)
+    unknown = sorted(set(spans) - set(renderers))
+    if unknown:
+        raise ValueError(f"unknown generated block(s) {unknown}; known: {', '.join(renderers)}")
+    out, cursor = [], 0
+    for name, (start, end) in sorted(spans.items(), key=lambda item: item[1]):
+        # blank lines around the content: a Markdown table or list ends before the marker
+        out += [text[cursor:start], "\n\n", renderers[name]().strip("\n"), "\n\n"]
+        cursor = end
+    return "".join(out + [text[cursor:]])
+
+
+def stale_blocks(text: str, renderers: dict | None = None) -> list[str]:
+    """Names of the blocks of ``text`` whose content differs from their current text."""
+    fresh = render(text, renderers)
+    old, new = block_spans(text), block_spans(fresh)
+    return [name for name in old
+            if text[slice(*old[name])] != fresh[slice(*new[name])]]
+
+
+def update_readme(path: str | Path = README, check: bool = False) -> list[str]:
+    """Rewrite the generated blocks of ``path`` (or, with ``check``, only report them).
+
+    Returns:
+        the names of the blocks that were (or, with ``check``, would be) changed.
+    """
+    path = Path(path)
+    text = path.read_text()
+    stale = stale_blocks(text)
+    if stale and not check:
+        path.write_text(render(text))
+    return stale
