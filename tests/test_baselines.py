@@ -129,3 +129,41 @@ def test_inverse_dynamics_labels_held_out_expert_transitions():
     assert quality["correlation"][0] == pytest.approx(correlation)
     assert quality["label_std"][0] == pytest.approx(labels.std(), rel=1e-5)
     assert quality["true_std"][0] == pytest.approx(true.std(), rel=1e-5)
+
+
+def test_frame_differences_are_inputs_only_when_asked():
+    from ifo_kit.methods.bco import with_differences
+
+    frames = torch.zeros(2, 4, 64, 64)
+    frames[:, 2:, 10, 10] = 1.0  # a pixel lights up between the 2nd and 3rd frame
+    x = with_differences(frames)
+    assert x.shape == (2, 7, 64, 64)
+    torch.testing.assert_close(x[:, :4], frames)
+    assert x[:, 5, 10, 10].tolist() == [1.0, 1.0]  # o_2 - o_1
+    assert x[:, [4, 6]].abs().sum() == 0 and x[:, 4:].abs().sum() == 2
+    low, high = np.array([-1.0, -1.0], np.float32), np.array([1.0, 1.0], np.float32)
+    plain, diff = StackRegressor(low, high), StackRegressor(low, high, "frames+differences")
+    assert plain.net[0].in_channels == 4 and diff.net[0].in_channels == 7
+    stacks = np.random.default_rng(0).integers(0, 256, (3, 4, 64, 64), dtype=np.uint8)
+    assert diff(stacks).shape == (3, 2) and diff(stacks).abs().max() <= 1.0
+    with pytest.raises(ValueError, match="inputs"):
+        BCOOptions.from_dict({"inputs": "differences"})
+    with pytest.raises(ValueError, match="inputs"):
+        StackRegressor(low, high, "pixels")
+
+
+def test_a_saved_regressor_loads_with_its_inputs(tmp_path):
+    from ifo_kit.methods.bco import _load_model
+
+    low, high = np.array([-2.0], np.float32), np.array([2.0], np.float32)
+    torch.manual_seed(0)
+    model = StackRegressor(low, high, "frames+differences").eval()
+    options = BCOOptions(inputs="frames+differences").to_dict()
+    torch.save({"policy": model.state_dict(), "inverse_dynamics": model.state_dict(),
+                "low": low.tolist(), "high": high.tolist(), "options": options},
+               tmp_path / "policy.pt")
+    loaded = _load_model(tmp_path, "policy")
+    assert loaded.inputs == "frames+differences"
+    stacks = np.random.default_rng(1).integers(0, 256, (2, 4, 64, 64), dtype=np.uint8)
+    with torch.no_grad():
+        torch.testing.assert_close(loaded(stacks), model(stacks))

@@ -18,7 +18,9 @@ policy saw before acting (``PixelObservation``)::
     cloning            L_pi(theta) = E_t || pi_theta(y^demo_t) - a_hat_t ||^2
 
 Both M and pi are the Nature-DQN CNN (``nets.nature_cnn``) with a tanh head scaled to the
-action box [low, high]. Each is fitted by minibatch MSE for at most ``epochs`` passes,
+action box [low, high]. With ``inputs="frames+differences"`` each also reads its stack's
+three frame differences o_{k+1} - o_k (:func:`with_differences`), where what one action
+changes in the next frame is not buried under the picture that did not change. Each is fitted by minibatch MSE for at most ``epochs`` passes,
 keeping the weights of the epoch with the lowest loss on a held-out tail of its data
 (``validation_fraction``) and stopping after ``patience`` epochs without improvement.
 
@@ -110,6 +112,8 @@ from ifo_kit.methods.options import MethodOptions
 from ifo_kit.nets import batched_inference, nature_cnn, to_unit_float
 
 EXPLORATIONS = ("multiscale", "uniform")
+#: what the CNNs read: the 4-frame stack alone, or the stack and its 3 frame differences
+INPUTS = ("frames", "frames+differences")
 
 
 @dataclass
@@ -140,6 +144,10 @@ class BCOOptions(MethodOptions):
     batch_size: int = 64
     #: Adam step size
     learning_rate: float = 1e-3
+    #: "frames": M and pi read the (4, 64, 64) stack; "frames+differences": the stack and
+    #: its three consecutive differences o_{k+1} - o_k (7 channels), so the small change
+    #: one action makes to the next frame is an input, not something conv1 must find
+    inputs: str = "frames"
 
     def __post_init__(self):
         self._require(self.alpha >= 0, f"alpha must be >= 0, got {self.alpha}")
@@ -155,21 +163,40 @@ class BCOOptions(MethodOptions):
                       "epochs, patience and batch_size must be >= 1")
         self._require(0 <= self.validation_fraction < 1,
                       f"validation_fraction must be in [0, 1), got {self.validation_fraction}")
+        self._require(self.inputs in INPUTS,
+                      f"inputs must be one of {INPUTS}, got {self.inputs!r}")
+
+
+def with_differences(stacks: torch.Tensor) -> torch.Tensor:
+    """(B, 4, H, W) frames in [0, 1] -> (B, 7, H, W): the frames, then o_{k+1} - o_k for
+    k = 0, 1, 2 (in [-1, 1]; 0 wherever nothing moved)."""
+    return torch.cat([stacks, stacks[:, 1:] - stacks[:, :-1]], dim=1)
 
 
 class StackRegressor(nn.Module):
     """CNN: (B, 4, 64, 64) uint8 -> (B, act_dim) actions in [low, high] (tanh-scaled).
-    Used both as the inverse dynamics model and as the cloned policy."""
+    Used both as the inverse dynamics model and as the cloned policy.
 
-    def __init__(self, low: np.ndarray, high: np.ndarray):
+    Args:
+        inputs: ``"frames"`` or ``"frames+differences"`` (:data:`INPUTS`; see
+            :class:`BCOOptions`).
+    """
+
+    def __init__(self, low: np.ndarray, high: np.ndarray, inputs: str = "frames"):
         super().__init__()
+        if inputs not in INPUTS:
+            raise ValueError(f"inputs must be one of {INPUTS}, got {inputs!r}")
         low, high = np.asarray(low, np.float32), np.asarray(high, np.float32)
-        self.net = nature_cnn(4, len(low), hidden=256)
+        self.inputs = inputs
+        self.net = nature_cnn(7 if inputs == "frames+differences" else 4, len(low), hidden=256)
         self.register_buffer("centre", torch.as_tensor((high + low) / 2))
         self.register_buffer("half_range", torch.as_tensor((high - low) / 2))
 
     def forward(self, stacks) -> torch.Tensor:
-        return self.centre + self.half_range * torch.tanh(self.net(to_unit_float(stacks)))
+        x = to_unit_float(stacks)
+        if self.inputs == "frames+differences":
+            x = with_differences(x)
+        return self.centre + self.half_range * torch.tanh(self.net(x))
 
 
 # ----------------------------------------------------------------------------- fitting
@@ -379,7 +406,8 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     explore = int(config.steps / (1 + options.alpha * options.iterations))
     stacks, actions = collect(config.env_id, exploration_policy(options, low, high, config.seed),
                               explore, config.seed)
-    inverse_dynamics, policy_model = StackRegressor(low, high), StackRegressor(low, high)
+    inverse_dynamics = StackRegressor(low, high, options.inputs)
+    policy_model = StackRegressor(low, high, options.inputs)
     fit_args = (options.epochs, options.batch_size, options.learning_rate, rng,
                 options.validation_fraction, options.patience)
     curve, env_steps = [], explore
@@ -462,7 +490,8 @@ def _load_model(run_dir, name: str) -> StackRegressor:
                          f"{str(exc).splitlines()[0] if str(exc) else ''} (a policy.pt "
                          "written by an older kit version must be retrained)") from exc
     model = StackRegressor(np.asarray(state["low"], np.float32),
-                           np.asarray(state["high"], np.float32))
+                           np.asarray(state["high"], np.float32),
+                           state.get("options", {}).get("inputs", "frames"))
     model.load_state_dict(state[name])
     model.eval()
     return model
