@@ -94,23 +94,27 @@ def test_fit_stops_early_when_validation_stops_improving():
     assert len(result.train_losses) == result.best_epoch + 3  # stopped 2 epochs after the best
 
 
-def test_inverse_dynamics_labels_held_out_expert_transitions():
+@pytest.mark.parametrize("options, floor", [
+    (BCOOptions(), 0.08),
+    (BCOOptions(inputs="frames+differences", learning_rate=1e-4), 0.18),
+], ids=["defaults", "frame-differences"])
+def test_inverse_dynamics_labels_held_out_expert_transitions(options, floor):
     """BCO's inverse model, trained only on the kit's multi-scale exploration of
     InvertedPendulum (6,000 steps, 12 epochs), labels the shipped expert's transitions
-    (its privileged actions are read here, for the check only) with a correlation of
-    0.169 (seed 0) and 0.216 (seed 1), measured on 3 expert episodes, and labels whose
-    spread is the expert's (std 0.025 and 0.020 against the true 0.020). The shipped
-    uniform exploration with 10,000 steps and 10 epochs gave a correlation of 0.136 and
-    labels 5x too spread (std 0.107), mean |error| 0.306 against |a| ~ 0.001.
-    Floors: half the lower correlation, 3x the expert's spread."""
+    (its privileged actions are read here, for the check only). With the defaults (frames,
+    Adam 1e-3) the correlation was 0.169 (seed 0) and 0.216 (seed 1) on 3 expert episodes,
+    with labels of the expert's spread (std 0.025 and 0.020 against the true 0.020); with
+    frame differences as inputs and Adam 1e-4, 0.402 and 0.366 on the 2 episodes used here
+    (std 0.027 and 0.026 against 0.024). Uniform exploration with 10,000 steps and 10
+    epochs gave 0.136 and labels 5x too spread. Floors: about half the lower correlation,
+    3x the expert's spread."""
     from ifo_kit import load_expert
     from ifo_kit.demos import record_demos
 
-    options = BCOOptions()
     low, high = np.array([-3.0], np.float32), np.array([3.0], np.float32)
     stacks, actions = collect(ENV, exploration_policy(options, low, high, seed=0), 6000, seed=0)
     torch.manual_seed(0)
-    model = StackRegressor(low, high)
+    model = StackRegressor(low, high, options.inputs)
     result = fit(model, stacks, actions, epochs=12, batch_size=options.batch_size,
                  learning_rate=options.learning_rate, rng=np.random.default_rng(0),
                  validation_fraction=0.1, patience=12)
@@ -122,7 +126,7 @@ def test_inverse_dynamics_labels_held_out_expert_transitions():
         labels, batched_inference(model, np.concatenate([frame_stacks(v) for v in demos.videos])))
     true = np.concatenate(demos.privileged.actions).reshape(-1)
     correlation = np.corrcoef(labels[:, 0], true)[0, 1]
-    assert correlation > 0.08, correlation
+    assert correlation > floor, correlation
     assert labels.std() < 3 * true.std(), (labels.std(), true.std())
     quality = label_quality(model, demos)  # the same measurement, as the kit reports it
     assert quality["transitions"] == 2000

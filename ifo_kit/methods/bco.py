@@ -51,7 +51,12 @@ steps, so neither its action scale nor its upright states are in D_explore. The 
     a_t   ~ clip(N((high + low) / 2, sigma^2), low, high)
 
 so small-action episodes (which also stay near the start state longer) and large-action
-episodes are equally common on a log scale.
+episodes are equally common on a log scale. It suits the two pendulums, whose experts
+act gently (action std 0.008 and 0.28 of the half-range), not the domains whose expert
+acts across the whole box (0.43-0.91: MountainCar and the three locomotion domains):
+there multi-scale exploration spends most of its steps on actions far smaller than the
+expert's, and an inverse model trained on 30k steps of it labelled HalfCheetah's expert
+worse than one trained on uniform actions (below).
 
 Label quality, measured on 3 held-out episodes of the shipped InvertedPendulum expert
 (true actions: mean |a| 0.0013, std 0.020; read for this check only, never by BCO):
@@ -59,13 +64,28 @@ Label quality, measured on 3 held-out episodes of the shipped InvertedPendulum e
 ::
 
     inverse model trained on                       correlation  label std  mean |err|
-    uniform, 10,000 steps, 10 epochs (shipped)         0.136       0.107       0.306
-    multi-scale, 6,000 steps, 12 epochs (seed 0)       0.169       0.025       0.011
-    multi-scale, 6,000 steps, 12 epochs (seed 1)       0.216       0.020       0.090
+    uniform, 10,000 steps, 10 epochs, frames, Adam 1e-3   0.136    0.107       0.306
+    multi-scale, 6,000 steps, 12 epochs, same (seed 0)    0.169    0.025       0.011
+    multi-scale, 6,000 steps, 12 epochs, same (seed 1)    0.216    0.020       0.090
 
-The labels now have the expert's scale and track its actions a little, but carry a
-seed-dependent constant offset (0.004 and -0.089 above) larger than the expert's
-actions. The cause, measured with :func:`ifo_kit.visibility.action_visibility` on the same
+The candidate defaults (``inputs="frames+differences"``, ``learning_rate=1e-4``; the same
+multi-scale exploration, 6,000 steps, 12 epochs; measured on 2 episodes, true std 0.024)
+give a correlation of 0.402 (seed 0) and 0.366 (seed 1), label std 0.027 and 0.026, mean
+|err| 0.020 and 0.020 (``tests/test_baselines.py`` asserts the first). Why, measured
+on HalfCheetah (``collect`` of 30,000 steps of ``exploration_policy(BCOOptions(
+exploration="uniform"), low, high, 0)``, the last tenth held out; 15 epochs of Adam on
+minibatches of 64 after ``torch.manual_seed(0)``; ``label_quality`` on
+``record_demos(load_expert(env_id), env_id, 3, seed=123)``): with Adam 1e-3 on frames
+alone M's output collapsed to a constant
+(validation loss 0.335, the actions' variance); at 1e-4 it learned slowly (0.285) with
+correlations -0.11 to 0.34 over the six actions; with the differences as inputs it
+learned faster (0.270) and every correlation was positive (0.06 to 0.60). On Hopper both
+learned the exploration, but neither labelled the expert (correlations -0.26 to 0.39):
+its expert's states are never reached by random actions (Pitfalls).
+
+The labels have the expert's scale and track its actions a little, but (with frames and
+Adam 1e-3) carry a seed-dependent constant offset (0.004 and -0.089 above) larger than
+the expert's actions. The cause, measured with :func:`ifo_kit.visibility.action_visibility` on the same
 three episodes: on 84% of the expert's transitions the next frame is pixel for pixel the
 one a zero action gives, so no inverse model can read those actions from the video, and M
 returns what its exploration data did in frames like these. On InvertedPendulum a clone
@@ -142,7 +162,9 @@ class BCOOptions(MethodOptions):
     validation_fraction: float = 0.1
     #: transitions per gradient step
     batch_size: int = 64
-    #: Adam step size
+    #: Adam step size (at 1e-3 the pixel inverse model's output collapsed to a constant
+    #: on HalfCheetah, Hopper and Walker2d; 1e-4 is the candidate default, see the module
+    #: docstring)
     learning_rate: float = 1e-3
     #: "frames": M and pi read the (4, 64, 64) stack; "frames+differences": the stack and
     #: its three consecutive differences o_{k+1} - o_k (7 channels), so the small change
