@@ -20,9 +20,10 @@ policy saw before acting (``PixelObservation``)::
 Both M and pi are the Nature-DQN CNN (``nets.nature_cnn``) with a tanh head scaled to the
 action box [low, high]. With ``inputs="frames+differences"`` each also reads its stack's
 three frame differences o_{k+1} - o_k (:func:`with_differences`), where what one action
-changes in the next frame is not buried under the picture that did not change. Each is fitted by minibatch MSE for at most ``epochs`` passes,
-keeping the weights of the epoch with the lowest loss on a held-out tail of its data
-(``validation_fraction``) and stopping after ``patience`` epochs without improvement.
+changes in the next frame is not buried under the picture that did not change. Each is
+fitted by minibatch MSE for at most ``epochs`` passes, keeping the weights of the epoch
+with the lowest loss on a held-out tail of its data (``validation_fraction``) and stopping
+after ``patience`` epochs without improvement.
 
 Pseudocode
 ----------
@@ -71,32 +72,31 @@ Label quality, measured on 3 held-out episodes of the shipped InvertedPendulum e
 The candidate defaults (``inputs="frames+differences"``, ``learning_rate=1e-4``; the same
 multi-scale exploration, 6,000 steps, 12 epochs; measured on 2 episodes, true std 0.024)
 give a correlation of 0.402 (seed 0) and 0.366 (seed 1), label std 0.027 and 0.026, mean
-|err| 0.020 and 0.020 (``tests/test_baselines.py`` asserts the first). Why, measured
-on HalfCheetah (``collect`` of 30,000 steps of ``exploration_policy(BCOOptions(
+|err| 0.020 and 0.020 (``tests/test_baselines.py`` asserts the first). Why, measured on
+HalfCheetah (``collect`` of 30,000 steps of ``exploration_policy(BCOOptions(
 exploration="uniform"), low, high, 0)``, the last tenth held out; 15 epochs of Adam on
 minibatches of 64 after ``torch.manual_seed(0)``; ``label_quality`` on
 ``record_demos(load_expert(env_id), env_id, 3, seed=123)``): with Adam 1e-3 on frames
-alone M's output collapsed to a constant
-(validation loss 0.335, the actions' variance); at 1e-4 it learned slowly (0.285) with
-correlations -0.11 to 0.34 over the six actions; with the differences as inputs it
-learned faster (0.270) and every correlation was positive (0.06 to 0.60). On Hopper both
-learned the exploration, but neither labelled the expert (correlations -0.26 to 0.39):
-its expert's states are never reached by random actions (Pitfalls).
+alone M's output collapsed to a constant (validation loss 0.335, the actions' variance);
+at 1e-4 it learned slowly (0.285) with correlations -0.11 to 0.34 over the six actions;
+with the differences as inputs it learned faster (0.270) and every correlation was
+positive (0.06 to 0.60). On Hopper both learned the exploration, but neither labelled the
+expert (correlations -0.26 to 0.39): its expert's states are never reached by random
+actions (Pitfalls).
 
 The labels have the expert's scale and track its actions a little, but (with frames and
-Adam 1e-3) carry a seed-dependent constant offset (0.004 and -0.089 above) larger than
-the expert's actions. The cause, measured with :func:`ifo_kit.visibility.action_visibility` on the same
-three episodes: on 84% of the expert's transitions the next frame is pixel for pixel the
-one a zero action gives, so no inverse model can read those actions from the video, and M
-returns what its exploration data did in frames like these. On InvertedPendulum a clone
-of such labels does not beat doing nothing:
-``python -m ifo_kit train --env InvertedPendulum-v5 --method bco --demos 1 --steps 10000
---seed 0 --eval-episodes 20`` scored 0.0129 +- 0.0007 and BCO(alpha) with the same
-budget and demo (``method_options={"alpha": 0.5, "iterations": 2}``) 0.0187 +- 0.0013,
-against 0.0192 +- 0.0006 for a zero-action policy (100 episodes): a tie with doing
-nothing at best. (With BCO(alpha) data the validation tail holds the clone's own
-rollouts, so the inverse model's later validation losses are not comparable with the
-first round's.)
+Adam 1e-3) carry a seed-dependent constant offset (0.004 and -0.089 above) larger than the
+expert's actions. The cause, measured with :func:`ifo_kit.visibility.action_visibility` on
+the same three episodes: on 84% of the expert's transitions the next frame is pixel for
+pixel the one a zero action gives, so no inverse model can read those actions from the
+video, and M returns what its exploration data did in frames like these. On
+InvertedPendulum a clone of such labels does not beat doing nothing: ``python -m ifo_kit
+train --env InvertedPendulum-v5 --method bco --demos 1 --steps 10000 --seed 0
+--eval-episodes 20`` scored 0.0129 +- 0.0007 and BCO(alpha) with the same budget and demo
+(``method_options={"alpha": 0.5, "iterations": 2}``) 0.0187 +- 0.0013, against 0.0192 +-
+0.0006 for a zero-action policy (100 episodes): a tie with doing nothing at best. (With
+BCO(alpha) data the validation tail holds the clone's own rollouts, so the inverse model's
+later validation losses are not comparable with the first round's.)
 
 Pitfalls
 --------
