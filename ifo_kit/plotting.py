@@ -452,6 +452,8 @@ def plot_discriminator_curves(curves, arms: dict[str, str], window: int = 5):
                     gid=f"{column}-{variant}")
     for ax, (_, ylabel) in zip(axes, panels):
         ax.set(xlabel="env steps", ylabel=ylabel)
+        # "50k", not "50000": six-digit tick labels run into each other at this width
+        ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: f"{x / 1000:g}k"))
     axes[0].axhline(0.5, color="gray", lw=0.6, ls="--")  # chance: D cannot tell
     axes[0].legend(fontsize=8)
     fig.tight_layout()
