@@ -181,12 +181,16 @@ def render(text: str, renderers: dict | None = None) -> str:
     return "".join(out + [text[cursor:]])
 
 
+def changed_blocks(old: str, new: str) -> list[str]:
+    """Names of the blocks of ``old`` whose content differs in ``new`` (its render)."""
+    old_spans, new_spans = block_spans(old), block_spans(new)
+    return [name for name in old_spans
+            if old[slice(*old_spans[name])] != new[slice(*new_spans[name])]]
+
+
 def stale_blocks(text: str, renderers: dict | None = None) -> list[str]:
     """Names of the blocks of ``text`` whose content differs from their current text."""
-    fresh = render(text, renderers)
-    old, new = block_spans(text), block_spans(fresh)
-    return [name for name in old
-            if text[slice(*old[name])] != fresh[slice(*new[name])]]
+    return changed_blocks(text, render(text, renderers))
 
 
 def update_readme(path: str | Path = README, check: bool = False) -> list[str]:
@@ -197,7 +201,8 @@ def update_readme(path: str | Path = README, check: bool = False) -> list[str]:
     """
     path = Path(path)
     text = path.read_text()
-    stale = stale_blocks(text)
+    fresh = render(text)  # every block printed once: the aggregate bootstraps
+    stale = changed_blocks(text, fresh)
     if stale and not check:
-        path.write_text(render(text))
+        path.write_text(fresh)
     return stale

@@ -277,6 +277,8 @@ def test_a_tiny_run_learns_above_random_and_resumes_from_its_checkpoint(tmp_path
     assert len(updates) >= 3  # logged at episode ends: updates between two share a row
     assert (updates["imitation/absorbing_reward"]
             <= updates["imitation/learned_reward_mean"]).all()
-    assert np.isfinite(updates["imitation/entropy_cost"]).all()  # charged to x_abs too
+    # charged to x_abs too: estimated at every D update (0 would mean never computed)
+    assert np.isfinite(updates["imitation/entropy_cost"]).all()
+    assert (updates["imitation/entropy_cost"] != 0).all()
     with pytest.raises(ValueError, match="belongs to a run"):
         train_imitator(ENV, demos, steps=5000, **{**common, "seed": 1})
