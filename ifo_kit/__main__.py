@@ -305,14 +305,16 @@ def _train_overrides(args) -> dict:
     if args.eval_episodes:
         overrides["eval_episodes"] = args.eval_episodes
     disc_options = _disc_options(args.disc_option)
-    if args.reward_form != "neg_log_d":
+    if args.reward_form is not None:
         disc_options["reward_form"] = args.reward_form
     if args.disc_epochs is not None:
         disc_options["epochs_per_iteration"] = args.disc_epochs
     if disc_options:
-        from ifo_kit.discriminator import DiscriminatorConfig
+        from ifo_kit.discriminator import default_disc_config
 
-        overrides["disc"] = DiscriminatorConfig(**disc_options)
+        # over the domain's D for this method, not the paper's: on HalfCheetah
+        # `--disc-option gradient_penalty=10` keeps random shift and -logit D
+        overrides["disc"] = default_disc_config(args.env, args.method, **disc_options)
     method_options = _method_options(args.method, args.method_option)
     if method_options:
         overrides["method_options"] = method_options
@@ -498,9 +500,10 @@ def _add_train(sub) -> None:
                    "policy's video, or reward 1 per step")
     p.add_argument("--fixed-horizon", action="store_true",
                    help="remove early termination, so survival is not rewarded by itself")
-    p.add_argument("--reward-form", default="neg_log_d", choices=["neg_log_d", "logit"],
+    p.add_argument("--reward-form", default=None, choices=["neg_log_d", "logit"],
                    help="neg_log_d: r = -log D (the paper's); logit: r = -logit(D), for "
-                   "envs that end at a goal")
+                   "envs that end at a goal or never early (default: the domain's: "
+                   "logit for the method on HalfCheetah-v5, neg_log_d elsewhere)")
     p.add_argument("--disc-epochs", type=_positive_float, default=None,
                    help="discriminator epochs per iteration (default 0.25)")
     p.add_argument("--method-option", action="append", default=[], metavar="KEY=VALUE",
@@ -508,8 +511,9 @@ def _add_train(sub) -> None:
                    "bco (e.g. iterations=2), proprio-sac (e.g. learning_starts=5000, "
                    "disc_every=1000, disc_epochs=1.0, absorbing=false)")
     p.add_argument("--disc-option", action="append", default=[], metavar="KEY=VALUE",
-                   help="a DiscriminatorConfig field, e.g. random_shift=4, "
-                   "gradient_penalty=10, spectral_norm=true (repeatable)")
+                   help="a DiscriminatorConfig field over the domain's D, e.g. "
+                   "random_shift=4, gradient_penalty=10, spectral_norm=true (repeatable; "
+                   "the method's D on HalfCheetah-v5 already has random_shift=4)")
     p.add_argument("--render-substeps", type=_positive_int, default=1,
                    help="frames rendered per control step (must divide the env's "
                    "frame_skip; HalfCheetah: 1 or 5)")

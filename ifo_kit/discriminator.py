@@ -60,7 +60,9 @@ def reward_from_logits(logits: torch.Tensor, form: str = "neg_log_d") -> torch.T
 
 @dataclass
 class DiscriminatorConfig:
-    """Architecture and training schedule of D.
+    """Architecture and training schedule of D. The field defaults are the paper's D; a
+    run that asks nothing of D gets :func:`default_disc_config` of its domain and method,
+    which differs from them only for the method on HalfCheetah-v5.
 
     Attributes:
         channels: output channels of the three conv layers (8x8/4, 4x4/2, 3x3/1, as the
@@ -110,6 +112,30 @@ class DiscriminatorConfig:
         """Gradient steps per iteration for a rollout of ``n_imitator`` transitions."""
         return self.steps_per_iteration or max(
             1, math.ceil(self.epochs_per_iteration * n_imitator / self.batch_size))
+
+
+#: the methods whose D starts from the domain's ``DomainSpec.method_disc``: the paper's
+#: method only, the one the discriminator study tuned; GAIfO, TCN, the oracles and
+#: proprio-sac keep the paper's D on every domain
+DOMAIN_TUNED_METHODS = ("proprio",)
+
+
+def default_disc_config(env_id: str, method: str = "proprio", **options) -> DiscriminatorConfig:
+    """The D a run of ``method`` on ``env_id`` gets when nothing is asked of it, with
+    ``options`` (``DiscriminatorConfig`` fields) over it.
+
+    For the paper's method that is the domain's ``method_disc`` over the paper's D (on
+    HalfCheetah-v5: random shift 4 px and ``reward_form="logit"``); for every other
+    method, the paper's D. ``default_disc_config("HalfCheetah-v5", reward_form="neg_log_d",
+    random_shift=0)`` is the paper's D there.
+
+    Raises:
+        TypeError: an option that is not a ``DiscriminatorConfig`` field.
+    """
+    from ifo_kit.domains import get_spec
+
+    tuned = get_spec(env_id).method_disc if method in DOMAIN_TUNED_METHODS else {}
+    return DiscriminatorConfig(**{**tuned, **options})
 
 
 class StackDiscriminator(nn.Module):

@@ -73,6 +73,12 @@ class DomainSpec:
             better one), ``"goal"`` (the agent reaches the goal: a shorter episode is a
             better one), ``"time_limit"`` (never early). Sets the sign of the
             constant-reward control (``rewards.constant_reward_sign``).
+        method_disc: the video discriminator's options for the paper's method
+            (``proprio``) on this domain, as ``DiscriminatorConfig`` fields over its
+            defaults (the paper's D); ``{}`` = the paper's D. Set only where the kit's
+            discriminator study found a decided win over the paper's D on this domain
+            (README); the other methods keep the paper's D
+            (``discriminator.default_disc_config``).
     """
 
     env_id: str
@@ -90,6 +96,7 @@ class DomainSpec:
     expert_seed: int = 0
     lesson_steps: int = 200_000
     episode_end: str = "time_limit"
+    method_disc: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
         if self.episode_end not in EPISODE_ENDS:
@@ -191,6 +198,10 @@ DOMAINS: dict[str, DomainSpec] = {
                  max_grad_norm=0.8, vf_coef=0.58096),
         policy_kwargs=_LOCOMOTION_POLICY,
         episode_end="time_limit",  # no termination: always 1000 steps
+        # the discriminator study's one decided win over the paper's D (6 seeds each,
+        # +0.12 [+0.06, +0.18]); its reward can be negative, which is safe only because
+        # no episode here ends early (on Hopper the same form pays falling)
+        method_disc={"random_shift": 4, "reward_form": "logit"},
     ),
 }
 

@@ -132,7 +132,11 @@ class ImitationConfig:
         method: one of ``ifo_kit.methods.METHODS``; "proprio" is the paper's method.
         steps: env steps of imitation.
         seed: seeds PPO, D, the envs, torch, numpy and Python's ``random``.
-        disc: the discriminator's architecture and schedule.
+        disc: the discriminator's architecture and schedule; ``None`` (the default) =
+            ``discriminator.default_disc_config(env_id, method)``, the domain's D for the
+            paper's method (random shift with ``-logit D`` on HalfCheetah, the paper's D
+            elsewhere) and the paper's D for every other method. Resolved when the config
+            is made, so the run's record always holds the D it trained.
         ppo_overrides: keyword arguments over the domain table's imitation PPO settings.
         scale_rewards: divide learned rewards by a running std of their discounted return.
         fixed_horizon: remove early termination (e.g. ``terminate_when_unhealthy=False``),
@@ -158,7 +162,7 @@ class ImitationConfig:
     method: str = "proprio"
     steps: int = 60_000
     seed: int = 0
-    disc: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
+    disc: DiscriminatorConfig | None = None
     ppo_overrides: dict = field(default_factory=dict)
     scale_rewards: bool = True
     fixed_horizon: bool = False
@@ -169,6 +173,12 @@ class ImitationConfig:
     stop_at_normalized_return: float | None = None
     method_options: dict = field(default_factory=dict)
     render_substeps: int = 1
+
+    def __post_init__(self):
+        if self.disc is None:
+            from ifo_kit.discriminator import default_disc_config
+
+            self.disc = default_disc_config(self.env_id, self.method)
 
 
 def config_dict(config: ImitationConfig) -> dict:

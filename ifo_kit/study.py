@@ -26,17 +26,35 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-#: arm -> the ``variant`` string its rows carry (``results.variant_of``), in display order
+#: arm -> its D, as ``DiscriminatorConfig`` fields over the paper's D, in display order;
+#: the first arm is the one every other is compared with
 ARMS = {
-    "default (the paper's D)": "",
-    "random shift 4 px": "random_shift=4",
-    "gradient penalty 10": "gradient_penalty=10.0",
-    "spectral norm": "spectral_norm=True",
-    "D learning rate 1e-4": "disc_lr=0.0001",
-    "gradient penalty + lr 1e-4": "disc_lr=0.0001;gradient_penalty=10.0",
-    "reward -logit D": "reward_form=logit",
-    "random shift + -logit D": "reward_form=logit;random_shift=4",
+    "the paper's D": {},
+    "random shift 4 px": {"random_shift": 4},
+    "gradient penalty 10": {"gradient_penalty": 10.0},
+    "spectral norm": {"spectral_norm": True},
+    "D learning rate 1e-4": {"learning_rate": 1e-4},
+    "gradient penalty + lr 1e-4": {"gradient_penalty": 10.0, "learning_rate": 1e-4},
+    "reward -logit D": {"reward_form": "logit"},
+    "random shift + -logit D": {"random_shift": 4, "reward_form": "logit"},
 }
+
+
+def arm_variants(env_id: str, arms: dict[str, dict] = ARMS) -> dict[str, str]:
+    """arm -> the ``variant`` its rows carry on ``env_id`` (``results.variant_of``): the
+    arm's departures from the method's default D *on that domain*. On Hopper the paper's
+    D is the default (``""``); on HalfCheetah-v5 the default is random shift with
+    ``-logit D``, so there that arm is ``""`` and the paper's D is
+    ``"reward_form=neg_log_d;random_shift=0"``."""
+    from dataclasses import asdict
+
+    from ifo_kit.discriminator import DiscriminatorConfig
+    from ifo_kit.results import variant_of
+
+    return {arm: variant_of({"env_id": env_id, "method": "proprio",
+                             "config": {"disc": asdict(DiscriminatorConfig(**options))}})
+            for arm, options in arms.items()}
+
 
 #: D's statistics per iteration of the shipped study's runs (:func:`collect_curves`)
 STUDY_CURVES = Path(__file__).resolve().parent / "results" / "discriminator_study_curves.csv"
@@ -51,7 +69,7 @@ CURVE_COLUMNS = {"imitation/iteration": "iteration", "time/total_timesteps": "en
 def shipped_study(env_id: str = "Hopper-v5", steps: int = 200_000
                   ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The kit's own study on one domain: its results rows (10 demos, ``steps`` env steps,
-    status ok, the arms of :data:`ARMS` only) and D's statistics per iteration of the same
+    status ok, the arms of :data:`ARMS` only, by :func:`arm_variants`) and D's statistics per iteration of the same
     domain's runs (:data:`STUDY_CURVES`).
 
     Raises:
@@ -62,7 +80,7 @@ def shipped_study(env_id: str = "Hopper-v5", steps: int = 200_000
     rows = load_results(STUDY_TABLE)
     rows = rows[(rows["env_id"] == env_id) & (rows["steps"] == steps) & (rows["n_demos"] == 10)
                 & (rows["control"] == "") & (rows["status"] == "ok")
-                & rows["variant"].isin(list(ARMS.values()))]
+                & rows["variant"].isin(list(arm_variants(env_id).values()))]
     if rows.empty:
         raise ValueError(f"the shipped discriminator study has no {env_id} rows at {steps} "
                          f"env steps")
@@ -113,23 +131,31 @@ def one_domain(rows: pd.DataFrame, curves: pd.DataFrame) -> pd.DataFrame:
 
 
 def study_table(rows: pd.DataFrame, curves: pd.DataFrame | None = None,
-                arms: dict[str, str] = ARMS) -> pd.DataFrame:
+                arms: dict[str, str] | None = None) -> pd.DataFrame:
     """One row per arm: seeds, normalised score mean and standard error over seeds, the
-    difference from the default arm's mean with its 95% Welch-t interval and outcome
-    (``results.compare_means``: "win" only when the whole interval is above 0), and (with
-    ``curves``) D's accuracy on imitator stacks and the reward's spread over the last
-    quarter of training.
+    difference from the first arm's mean (``vs_first``; the paper's D in :data:`ARMS`)
+    with its 95% Welch-t interval and outcome (``results.compare_means``: "win" only when
+    the whole interval is above 0), and (with ``curves``) D's accuracy on imitator stacks
+    and the reward's spread over the last quarter of training.
 
     Args:
         rows: results rows of the study (one domain, budget and demo count), ``status`` ok.
         curves: :func:`collect_curves` of the same runs (with ``env_id``: any domains, cut
             to the rows' by :func:`one_domain`).
+        arms: arm -> its rows' ``variant``, the first the reference; default
+            :func:`arm_variants` of the rows' domain.
     """
     from ifo_kit.results import compare_means
 
     rows = rows.assign(variant=rows["variant"].fillna(""))
+    if arms is None:
+        domains = rows["env_id"].unique()
+        if len(domains) != 1:
+            raise ValueError(f"a study is one domain's; these rows hold {sorted(domains)}")
+        arms = arm_variants(domains[0])
     tails = last_quarter(one_domain(rows, curves)) if curves is not None else None
-    default = rows.loc[rows["variant"] == "", "normalized_score"].astype(float)
+    reference_variant = next(iter(arms.values()))
+    reference = rows.loc[rows["variant"] == reference_variant, "normalized_score"].astype(float)
     out = []
     for arm, variant in arms.items():
         scores = rows.loc[rows["variant"] == variant].sort_values("seed")
@@ -138,11 +164,11 @@ def study_table(rows: pd.DataFrame, curves: pd.DataFrame | None = None,
                  "seeds": ",".join(str(int(s)) for s in scores["seed"]),
                  "mean": score.mean() if len(score) else np.nan,
                  "stderr": score.sem() if len(score) > 1 else np.nan,
-                 "vs_default": score.mean() - default.mean() if len(score) else np.nan,
+                 "vs_first": score.mean() - reference.mean() if len(score) else np.nan,
                  "ci_low": np.nan, "ci_high": np.nan, "outcome": ""}
-        if len(score) and variant != "" and len(default):
+        if len(score) and variant != reference_variant and len(reference):
             # the kit's rule for a claim: a win needs the whole Welch-t interval above 0
-            effect = compare_means(score.tolist(), default.tolist(), arm)
+            effect = compare_means(score.tolist(), reference.tolist(), arm)
             entry.update(ci_low=effect.ci_low, ci_high=effect.ci_high, outcome=effect.outcome)
         if tails is not None:
             mine = tails[tails["variant"] == variant]
@@ -199,7 +225,8 @@ def rank_correlation(x, y, n_permutations: int = 10_000, seed: int = 0) -> tuple
 
 def study_markdown(table: pd.DataFrame) -> str:
     """:func:`study_table` as a Markdown table (the README's)."""
-    lines = ["| arm | seeds | score mean ± SE | vs default (95% CI) | D acc. on imitator, "
+    first = table["arm"].iloc[0] if len(table) else "the first arm"
+    lines = [f"| arm | seeds | score mean ± SE | vs {first} (95% CI) | D acc. on imitator, "
              "last quarter | reward spread (std), last quarter |", "|---|---|---|---|---|---|"]
     for _, r in table.iterrows():
         se = f" ± {r['stderr']:.3f}" if np.isfinite(r["stderr"]) else ""
@@ -208,7 +235,7 @@ def study_markdown(table: pd.DataFrame) -> str:
         if not r["n_seeds"]:
             lines.append(f"| {r['arm']} | - | not run | - | - | - |")
             continue
-        versus = f"{r['vs_default']:+.3f}"
+        versus = f"{r['vs_first']:+.3f}"
         if np.isfinite(r.get("ci_low", np.nan)):
             versus += f" [{r['ci_low']:+.2f}, {r['ci_high']:+.2f}] {r['outcome']}"
         lines.append(f"| {r['arm']} | {r['seeds']} | {r['mean']:.3f}{se} | {versus} | "

@@ -64,6 +64,50 @@ def test_train_accepts_every_method_and_names_variants():
         "n_steps": 512, "batch_size": 64}}}) == "ppo.batch_size=64;ppo.n_steps=512"
 
 
+def test_the_methods_d_is_the_domains_and_every_other_method_keeps_the_papers():
+    from dataclasses import asdict
+
+    from ifo_kit.__main__ import _train_overrides
+    from ifo_kit.discriminator import DiscriminatorConfig, default_disc_config
+    from ifo_kit.domains import DOMAINS
+    from ifo_kit.runs import ImitationConfig
+
+    paper = DiscriminatorConfig()
+    cheetah = default_disc_config("HalfCheetah-v5")
+    assert (cheetah.random_shift, cheetah.reward_form) == (4, "logit")
+    assert default_disc_config("Hopper-v5") == paper
+    # the oracles refuse random shift, and GAIfO/TCN/SAC were not part of the study
+    for method in ("gaifo", "tcn", "gail", "gaifo-state", "proprio-sac", "bco"):
+        assert default_disc_config("HalfCheetah-v5", method) == paper
+        assert ImitationConfig(env_id="HalfCheetah-v5", method=method).disc == paper
+    assert ImitationConfig(env_id="HalfCheetah-v5").disc == cheetah
+    for env_id in DOMAINS:  # every domain's options are fields of D
+        default_disc_config(env_id)
+    with pytest.raises(TypeError):
+        default_disc_config("Hopper-v5", random_shfit=4)
+
+    parser = build_parser()
+    def disc(*argv):
+        args = parser.parse_args(["train", "--env", "HalfCheetah-v5", "--out", "x", *argv])
+        return _train_overrides(args).get("disc")
+    assert disc() is None                                    # the config resolves it
+    assert disc("--reward-form", "neg_log_d", "--disc-option", "random_shift=0") == paper
+    gp = disc("--disc-option", "gradient_penalty=10")        # over the domain's D
+    assert (gp.gradient_penalty, gp.random_shift, gp.reward_form) == (10.0, 4, "logit")
+    assert disc("--method", "gaifo", "--disc-option", "gradient_penalty=10") == \
+        DiscriminatorConfig(gradient_penalty=10.0)
+
+    # a row's variant is read against its domain's and method's default D
+    def variant(config, **record):
+        return variant_of({"env_id": "HalfCheetah-v5", "method": "proprio",
+                           "config": {"disc": asdict(config)}, **record})
+    assert variant(cheetah) == ""
+    assert variant(paper) == "reward_form=neg_log_d;random_shift=0"
+    assert variant(paper, method="gaifo") == "" and variant(cheetah, method="gaifo") == (
+        "reward_form=logit;random_shift=4")
+    assert variant(paper, control="constant-reward") == ""   # that control trains no D
+
+
 def _subcommands(parser):
     import argparse
 

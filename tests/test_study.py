@@ -5,8 +5,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ifo_kit.study import (collect_curves, last_quarter, rank_correlation, read_curve,
-                           run_statistics, study_markdown, study_table)
+from ifo_kit.study import (ARMS, arm_variants, collect_curves, last_quarter, rank_correlation,
+                           read_curve, run_statistics, study_markdown, study_table)
 from synthetic_tables import run
 
 
@@ -33,7 +33,7 @@ def test_last_quarter_averages_only_the_end_of_training(tmp_path):
     assert tail.loc["gradient_penalty=10.0", "reward_std"] == pytest.approx(0.4)
 
 
-def test_study_table_gives_mean_stderr_and_difference_from_the_default():
+def test_study_table_gives_mean_stderr_and_difference_from_the_first_arm():
     default = [run("Hopper-v5", "proprio", 10, s, v) for s, v in enumerate([0.2, 0.4, 0.6])]
     arm = [{**run("Hopper-v5", "proprio", 10, s, v), "variant": "spectral_norm=True"}
            for s, v in enumerate([0.5, 0.7, 0.9])]
@@ -42,13 +42,40 @@ def test_study_table_gives_mean_stderr_and_difference_from_the_default():
     sn = table.set_index("arm").loc["SN"]
     assert sn["n_seeds"] == 3 and sn["seeds"] == "0,1,2"
     assert sn["mean"] == pytest.approx(0.7) and sn["stderr"] == pytest.approx(0.2 / np.sqrt(3))
-    assert sn["vs_default"] == pytest.approx(0.3)
+    assert sn["vs_first"] == pytest.approx(0.3)
     # Welch: SE of the difference 0.163, df 4, t 2.776 -> +-0.453: the interval holds 0
     assert sn["ci_low"] == pytest.approx(0.3 - 2.776 * 0.2 * np.sqrt(2 / 3), abs=1e-3)
     assert sn["outcome"] == "undecidable"
     text = study_markdown(table)
     assert "| SN | 0,1,2 | 0.700 ± 0.115 | +0.300 [-0.15, +0.75] undecidable |" in text
     assert "| GP | - | not run |" in text
+    assert "vs default (95% CI)" in text.splitlines()[0]
+
+
+def test_the_reference_arm_is_the_first_even_when_it_is_not_the_domains_default():
+    # HalfCheetah: the method's default D (variant "") is the study's winner, and every arm
+    # is still compared with the paper's D, the first arm
+    paper = [{**run("HalfCheetah-v5", "proprio", 10, s, v),
+              "variant": "reward_form=neg_log_d;random_shift=0"}
+             for s, v in enumerate([0.05, 0.07, 0.09])]
+    winner = [run("HalfCheetah-v5", "proprio", 10, s, v) for s, v in enumerate([0.19, 0.2, 0.21])]
+    table = study_table(pd.DataFrame(paper + winner)).set_index("arm")
+    assert table.loc["the paper's D", "vs_first"] == 0 and table.loc["the paper's D", "outcome"] == ""
+    best = table.loc["random shift + -logit D"]
+    assert best["variant"] == "" and best["vs_first"] == pytest.approx(0.13)
+    assert best["outcome"] == "win"
+
+
+def test_arm_variants_read_each_arm_against_the_domains_default_d():
+    hopper, cheetah = arm_variants("Hopper-v5"), arm_variants("HalfCheetah-v5")
+    assert list(hopper) == list(ARMS) == list(cheetah)
+    assert hopper["the paper's D"] == "" and hopper["reward -logit D"] == "reward_form=logit"
+    assert cheetah["random shift + -logit D"] == ""
+    assert cheetah["the paper's D"] == "reward_form=neg_log_d;random_shift=0"
+    assert cheetah["random shift 4 px"] == "reward_form=neg_log_d"
+    assert cheetah["reward -logit D"] == "random_shift=0"
+    # one variant per arm on each domain: no two arms' rows can be mixed
+    assert len(set(hopper.values())) == len(set(cheetah.values())) == len(ARMS)
 
 
 def test_a_log_without_d_statistics_is_refused(tmp_path):
@@ -109,11 +136,12 @@ def test_curves_of_another_domain_do_not_enter_a_domains_table():
 
 
 def test_the_shipped_study_is_read_one_domain_at_a_time():
-    from ifo_kit.study import ARMS, shipped_study
+    from ifo_kit.study import shipped_study
 
     rows, curves = shipped_study("Hopper-v5")
     assert set(rows["env_id"]) == {"Hopper-v5"} and set(curves["env_id"]) == {"Hopper-v5"}
-    assert set(rows["variant"]) <= set(ARMS.values()) and (rows["steps"] == 200_000).all()
+    assert set(rows["variant"]) <= set(arm_variants("Hopper-v5").values())
+    assert (rows["steps"] == 200_000).all()
     seeds = rows.groupby("variant")["seed"].nunique()
     assert seeds[""] >= 10 and seeds.min() >= 3              # every arm with 3 seeds or more
     assert not rows.duplicated(["variant", "seed"]).any()

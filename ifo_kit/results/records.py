@@ -37,14 +37,26 @@ def variant_of(record: dict) -> str:
     """The run's departures from the method's defaults that change what it learns, e.g.
     ``"reward_form=logit"`` (D's options), ``"alpha=0.5"`` (the method's own options,
     ``method_options``) or ``"ppo.n_steps=512"`` (PPO settings over the domain table's);
-    ``""`` for the method as published. Part of a run's key, so a variant never replaces
-    the default run's row."""
+    ``""`` for the method with the kit's defaults. Part of a run's key, so a variant never
+    replaces the default run's row.
+
+    D's options are read against ``discriminator.default_disc_config`` of the run's domain
+    and method: on HalfCheetah-v5 the method's default D is random shift with ``-logit
+    D``, so a run of the method with the paper's D there is the variant
+    ``"reward_form=neg_log_d;random_shift=0"``. The constant-reward control has no D, so
+    D's settings in its record are not part of its variant."""
     config = record.get("config") or {}
     parts = []
-    from ifo_kit.discriminator import DiscriminatorConfig
+    from ifo_kit.discriminator import DiscriminatorConfig, default_disc_config
     from ifo_kit.methods import options_class
 
-    disc, defaults = config.get("disc") or {}, DiscriminatorConfig()
+    disc = config.get("disc") or {}
+    if record.get("control") == "constant-reward":
+        disc = {}  # no D was trained: nothing of D's can make it another run
+    env_id = record.get("env_id") or config.get("env_id")
+    method = record.get("method") or config.get("method") or "proprio"
+    # a record without a domain is read against the paper's D
+    defaults = default_disc_config(env_id, method) if env_id else DiscriminatorConfig()
     if disc.get("reward_form", defaults.reward_form) != defaults.reward_form:
         parts.append(f"reward_form={disc['reward_form']}")
     epochs = disc.get("epochs_per_iteration", defaults.epochs_per_iteration)
