@@ -3,7 +3,9 @@
 Each *arm* is the method with one change to D (``DiscriminatorConfig`` fields, set with
 ``python -m ifo_kit train --disc-option KEY=VALUE`` or ``--reward-form``), run on the same
 domain, demos, budget and seeds. Its runs are rows of a results table (``variant`` names
-the change) and each run's ``logs/progress.csv`` holds D's statistics per iteration:
+the change from the domain's default D, so one arm's variant differs between domains:
+:func:`arm_variants`) and each run's ``logs/progress.csv`` holds D's statistics per
+iteration:
 
 * ``acc_imitator``: the fraction of the latest rollout's stacks D called imitator while it
   trained on them. Near 1 for most of a run is the sign of a saturated D, whose reward
@@ -69,8 +71,8 @@ CURVE_COLUMNS = {"imitation/iteration": "iteration", "time/total_timesteps": "en
 def shipped_study(env_id: str = "Hopper-v5", steps: int = 200_000
                   ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The kit's own study on one domain: its results rows (10 demos, ``steps`` env steps,
-    status ok, the arms of :data:`ARMS` only, by :func:`arm_variants`) and D's statistics per iteration of the same
-    domain's runs (:data:`STUDY_CURVES`).
+    status ok, the arms of :data:`ARMS` only, known by :func:`arm_variants`) and D's
+    statistics per iteration of the same domain's runs (:data:`STUDY_CURVES`).
 
     Raises:
         ValueError: the shipped study has no rows for ``env_id`` at ``steps``.
