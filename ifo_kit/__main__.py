@@ -502,8 +502,8 @@ def _add_train(sub) -> None:
                    help="remove early termination, so survival is not rewarded by itself")
     p.add_argument("--reward-form", default=None, choices=["neg_log_d", "logit"],
                    help="neg_log_d: r = -log D (the paper's); logit: r = -logit(D), for "
-                   "envs that end at a goal or never early (default: the domain's: "
-                   "logit for the method on HalfCheetah-v5, neg_log_d elsewhere)")
+                   "envs that end at a goal or never early (default: the domain's; "
+                   f"the method's D differs from the paper's on {_tuned_domains()})")
     p.add_argument("--disc-epochs", type=_positive_float, default=None,
                    help="discriminator epochs per iteration (default 0.25)")
     p.add_argument("--method-option", action="append", default=[], metavar="KEY=VALUE",
@@ -513,7 +513,7 @@ def _add_train(sub) -> None:
     p.add_argument("--disc-option", action="append", default=[], metavar="KEY=VALUE",
                    help="a DiscriminatorConfig field over the domain's D, e.g. "
                    "random_shift=4, gradient_penalty=10, spectral_norm=true (repeatable; "
-                   "the method's D on HalfCheetah-v5 already has random_shift=4)")
+                   f"the method's D differs from the paper's on {_tuned_domains()})")
     p.add_argument("--render-substeps", type=_positive_int, default=1,
                    help="frames rendered per control step (must divide the env's "
                    "frame_skip; HalfCheetah: 1 or 5)")
@@ -615,6 +615,16 @@ def _add_report(sub) -> None:
     p.add_argument("--check", action="store_true",
                    help="change nothing; exit 1 if a block differs from the committed tables")
     p.set_defaults(func=_cmd_report)
+
+
+def _tuned_domains() -> str:
+    """The domains whose D for the method is not the paper's, with their options, for
+    help texts: read from the domain table, so a new domain default shows up here."""
+    from ifo_kit.domains import DOMAINS
+
+    tuned = [f"{env_id}: " + ", ".join(f"{k}={v}" for k, v in spec.method_disc.items())
+             for env_id, spec in DOMAINS.items() if spec.method_disc]
+    return "; ".join(tuned) or "no domain"
 
 
 def _profiles() -> tuple[str, ...]:

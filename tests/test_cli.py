@@ -108,6 +108,23 @@ def test_the_methods_d_is_the_domains_and_every_other_method_keeps_the_papers():
     assert variant(paper, control="constant-reward") == ""   # that control trains no D
 
 
+def test_train_help_names_every_domain_whose_d_is_not_the_papers(monkeypatch):
+    """The help text reads the domain table, so a new domain default cannot leave it wrong."""
+    from dataclasses import replace
+
+    from ifo_kit import domains
+
+    def train_help():
+        return " ".join(_subcommands(build_parser())["train"].format_help().split())
+
+    assert "HalfCheetah-v5: random_shift=4, reward_form=logit" in train_help()
+    assert "Hopper-v5:" not in train_help()
+    tuned = dict(domains.DOMAINS, **{"Hopper-v5": replace(
+        domains.DOMAINS["Hopper-v5"], method_disc={"gradient_penalty": 10})})
+    monkeypatch.setattr(domains, "DOMAINS", tuned)
+    assert "Hopper-v5: gradient_penalty=10" in train_help()
+
+
 def _subcommands(parser):
     import argparse
 
