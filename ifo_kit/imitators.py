@@ -8,14 +8,19 @@ them, and they never enter the reference returns.
 
     imitator = load_imitator("Hopper-v5")     # .predict(raw_obs) like an expert
     imitator.meta["normalized_score"]
+    clip = side_by_side("Hopper-v5", [load_expert("Hopper-v5"), imitator])   # to watch
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 import os
 import shutil
 from pathlib import Path
+
+import numpy as np
 
 IMITATOR_DIR = Path(__file__).parent / "imitators"
 
@@ -80,3 +85,53 @@ def install_imitator(run_dir: str | os.PathLike, command: str,
                       + note).strip())
     atomic_write_json(target / "meta.json", meta)
     return target
+
+
+@dataclasses.dataclass
+class SideBySide:
+    """The first seconds of one episode per policy, from the same start state, in the
+    kit's view (what D sees), placed left to right.
+
+    Attributes:
+        frames: uint8 array (T, 64, 64 * n_policies): every ``step``-th rendered frame,
+            cut to the shortest episode (an imitator may fall first).
+        fps: playback rate (frames per second) at which the clip runs in real time.
+        returns: each policy's true return over its whole episode, in the given order.
+    """
+
+    frames: np.ndarray
+    fps: int
+    returns: tuple[float, ...]
+
+
+def side_by_side(env_id: str, policies, seconds: float = 3.0, seed: int = 7,
+                 max_fps: int = 25) -> SideBySide:
+    """Run each policy (deterministic) for one episode reset with ``seed`` and put their
+    videos side by side, e.g. ``side_by_side("Hopper-v5", [load_expert("Hopper-v5"),
+    load_imitator("Hopper-v5")])`` and then ``show_video(clip.frames, fps=clip.fps)``.
+
+    Args:
+        policies: anything with ``predict(obs, deterministic)`` over raw observations.
+        seconds: how much simulated time to keep (the env's control step ``dt`` is s).
+        max_fps: keep every ``step``-th frame, ``step = ceil(1 / (dt * max_fps))``, so a
+            fast-stepping env (Hopper, dt = 8 ms) still plays in real time in a small GIF.
+    Raises:
+        ValueError: no policy, or ``seconds`` or ``max_fps`` not positive.
+    """
+    from ifo_kit.demos import record_demos
+    from ifo_kit.envs import make_env
+
+    policies = list(policies)
+    if not policies:
+        raise ValueError("side_by_side needs at least one policy")
+    if seconds <= 0 or max_fps <= 0:
+        raise ValueError(f"seconds and max_fps must be > 0, got {seconds} and {max_fps}")
+    env = make_env(env_id)
+    dt = env.unwrapped.dt
+    env.close()
+    step = math.ceil(1.0 / (dt * max_fps) - 1e-9)
+    runs = [record_demos(policy, env_id, 1, seed=seed, progress=False) for policy in policies]
+    keep = min(int(round(seconds / dt)), *(len(run.videos[0]) for run in runs))
+    frames = np.concatenate([run.videos[0][:keep:step] for run in runs], axis=2)
+    return SideBySide(frames=frames, fps=max(1, round(1.0 / (dt * step))),
+                      returns=tuple(float(run.returns[0]) for run in runs))

@@ -4,7 +4,10 @@ import json
 
 import pytest
 
-from ifo_kit.imitators import META_KEYS, install_imitator, load_imitator, shipped_imitators
+import numpy as np
+
+from ifo_kit.imitators import (META_KEYS, install_imitator, load_imitator, shipped_imitators,
+                               side_by_side)
 from ifo_kit.imitation import train_imitator
 from ifo_kit.demos import record_demos
 from ifo_kit import load_expert
@@ -36,3 +39,26 @@ def test_every_shipped_imitator_loads_and_an_absent_one_is_named():
         assert imitator.meta["env_id"] == env_id and imitator.meta["method"] == "proprio"
     with pytest.raises(FileNotFoundError, match="no imitator shipped for 'Nope-v0'"):
         load_imitator("Nope-v0")
+
+
+class _PushRight:
+    """A policy that pushes the cart at full force: the pole falls within a few steps."""
+
+    def predict(self, obs, deterministic=True):
+        return np.array([3.0], dtype=np.float32), None
+
+
+def test_side_by_side_cuts_to_the_shorter_episode_and_plays_in_real_time():
+    expert = load_expert(ENV)
+    clip = side_by_side(ENV, [expert, _PushRight()], seconds=2.0, seed=3, max_fps=10)
+    alone = [record_demos(p, ENV, 1, seed=3, progress=False) for p in (expert, _PushRight())]
+    fallen = len(alone[1].videos[0])                 # frames of the falling episode
+    assert fallen < 2.0 / 0.04                       # it falls inside the two seconds
+    step = 3                                         # ceil(1 / (0.04 s * 10 fps))
+    assert clip.fps == round(1 / (0.04 * step))
+    assert clip.frames.shape == (len(range(0, fallen, step)), 64, 128)
+    assert clip.frames.dtype == np.uint8
+    assert (clip.frames[:, :, :64] == alone[0].videos[0][:fallen:step]).all()   # expert left
+    assert clip.returns == (alone[0].returns[0], alone[1].returns[0])
+    with pytest.raises(ValueError, match="at least one policy"):
+        side_by_side(ENV, [])
