@@ -18,7 +18,9 @@ Blocks (:data:`BLOCKS`):
 - ``claims``: each of ``results.paper_claims`` with its verdict, counts and evidence;
 - ``aggregate``: ``results.aggregate`` over the comparison methods (IQM and 95% CI);
 - ``study-Hopper-v5``, ``study-HalfCheetah-v5``: the discriminator study's table per domain
-  (``study.study_markdown`` of ``study.shipped_study``).
+  (``study.study_markdown`` of ``study.shipped_study``);
+- ``full-budget``: the method's runs at the full budget, with each domain's target and
+  its verdict (``results.targets.full_budget_markdown`` of ``results/full_budget.csv``).
 """
 
 from __future__ import annotations
@@ -114,6 +116,14 @@ def study_block(env_id: str) -> str:
     return study_markdown(study_table(*shipped_study(env_id)))
 
 
+def full_budget_block() -> str:
+    """The full-budget runs and the targets' verdicts."""
+    from ifo_kit.results import load_results
+    from ifo_kit.results.targets import FULL_BUDGET_TABLE, full_budget_markdown
+
+    return full_budget_markdown(load_results(FULL_BUDGET_TABLE))
+
+
 #: block name -> the function that prints it
 BLOCKS = {
     "grid-status": grid_status_markdown,
@@ -122,6 +132,7 @@ BLOCKS = {
     "aggregate": aggregate_block,
     "study-Hopper-v5": lambda: study_block("Hopper-v5"),
     "study-HalfCheetah-v5": lambda: study_block("HalfCheetah-v5"),
+    "full-budget": full_budget_block,
 }
 
 

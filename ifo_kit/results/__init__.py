@@ -18,6 +18,8 @@ The package's modules, each with one job:
 - ``aggregation``: ``aggregate``, the interquartile mean with stratified bootstrap
   intervals over the domains every compared method ran, refusing strata with fewer than
   ``MIN_SEEDS`` runs.
+- ``targets``: ``TARGETS``, the method's targets at the full budget (the median over three
+  seeds), their verdicts, and ``full_budget_markdown`` of ``results/full_budget.csv``.
 
 Everything public is importable from ``ifo_kit.results`` itself.
 """
@@ -35,6 +37,8 @@ from ifo_kit.results.records import (COLUMNS, RUN_KEY, SHIPPED_TABLE, STUDY_TABL
 from ifo_kit.results.selection import (SURVIVAL_CONTROL, SURVIVAL_POLICY_METHOD,
                                        published_runs, shipped_expert, stale_rows,
                                        survival_runs)
+from ifo_kit.results.targets import (FULL_BUDGET_TABLE, TARGET_SEEDS, TARGETS, Target,
+                                     full_budget_markdown, median_verdict, target_verdict)
 from ifo_kit.results.uncertainty import (CEILING_TOLERANCE, CONFIDENCE, LOSS, MIN_SEEDS,
                                          UNDECIDED, WIN, Effect, bootstrap_ci, compare_means,
                                          iqm, mean_and_stderr, t_quantile)
@@ -57,4 +61,7 @@ __all__ = [
     "COMPARISON_COLUMNS", "comparison_markdown", "comparison_table",
     # aggregation
     "Aggregate", "aggregate",
+    # targets
+    "FULL_BUDGET_TABLE", "TARGET_SEEDS", "TARGETS", "Target", "full_budget_markdown",
+    "median_verdict", "target_verdict",
 ]

@@ -1,0 +1,161 @@
+"""The kit's targets for the paper's method at the full budget, and where its runs stand.
+
+A target is a normalised score (expert 1.0, random 0.0) that the **median over three
+seeds** of the method must reach within a number of env steps, each seed's score taken over
+100 evaluation episodes of the deterministic policy. Where episodes end on failure
+(Hopper, Walker2d) a score can be earned by standing still, so the target also asks for a
+margin over the constant-reward control run on the same budget.
+
+``full_budget_markdown`` prints the README's table of the full-budget runs
+(``results/full_budget.csv``) with each target's verdict, so the verdicts cannot drift
+from the rows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from ifo_kit.results.selection import SURVIVAL_CONTROL
+
+#: the table of the method's runs at the full budget (and a few lever studies beside them)
+FULL_BUDGET_TABLE = Path(__file__).parent / "full_budget.csv"
+
+#: seeds whose median is compared with a target
+TARGET_SEEDS = 3
+
+
+@dataclasses.dataclass(frozen=True)
+class Target:
+    """What the method must reach on one domain.
+
+    Attributes:
+        score: the normalised score the median over seeds must reach.
+        steps: within this many env steps (the domain's full budget).
+        margin: the median must also exceed the constant-reward control's median on the
+            same budget by this much (None where no survival level can be earned).
+    """
+
+    score: float
+    steps: int
+    margin: float | None = None
+
+    def describe(self) -> str:
+        """E.g. ``≥ 0.9 within 1M, and ≥ 0.3 over the control``."""
+        text = f"≥ {self.score:g} within {_steps(self.steps)}"
+        return text + (f", and ≥ {self.margin:g} over the control" if self.margin else "")
+
+
+#: the targets per domain (InvertedPendulum has none: the control reaches the expert)
+TARGETS = {
+    "InvertedDoublePendulum-v5": Target(0.9, 1_000_000),
+    "MountainCarContinuous-v0": Target(0.9, 200_000),
+    "Hopper-v5": Target(0.9, 1_000_000, margin=0.3),
+    "Walker2d-v5": Target(0.8, 1_000_000, margin=0.3),
+    "HalfCheetah-v5": Target(0.7, 1_000_000),
+}
+
+
+def median_verdict(scores, threshold: float, seeds: int = TARGET_SEEDS) -> str:
+    """Whether the median over ``seeds`` seeds reaches ``threshold``, from the seeds run.
+
+    With fewer seeds than ``seeds`` the verdict is decided only when the missing seeds
+    cannot change it: with two of three seeds below the threshold, no third seed lifts the
+    median to it (and the median can be no higher than the larger of the two).
+
+    Returns:
+        "yes", "no, by X" (X = threshold - median), "no, by ≥ X" (decided before all
+        seeds ran; X = threshold - the highest the median can still be), or "open: n of
+        3 seeds".
+    """
+    scores = sorted(float(s) for s in scores)
+    if len(scores) >= seeds:
+        median = float(np.median(scores))
+        return "yes" if median >= threshold else f"no, by {threshold - median:.3f}"
+    needed = seeds // 2 + 1                       # seeds on one side that decide a median
+    below = [s for s in scores if s < threshold]
+    if len(below) >= needed:
+        return f"no, by ≥ {threshold - below[needed - 1]:.3f}"
+    if len(scores) - len(below) >= needed:
+        return "yes"
+    return f"open: {len(scores)} of {seeds} seeds"
+
+
+def target_verdict(env_id: str, method_scores, control_scores=()) -> str:
+    """The verdict of ``env_id``'s target on the method's seeds (and the control's on the
+    same budget where the target asks for a margin); "–" where the domain has no target."""
+    target = TARGETS.get(env_id)
+    if target is None:
+        return "–"
+    verdict = median_verdict(method_scores, target.score)
+    if target.margin is None or verdict != "yes":
+        return verdict
+    if len(control_scores) == 0:
+        return "score: yes; margin: the control was not run on this budget"
+    margin = float(np.median(method_scores)) - float(np.median(control_scores))
+    return "yes" if margin >= target.margin else f"margin: no, by {target.margin - margin:.3f}"
+
+
+def _steps(steps: int) -> str:
+    return f"{steps / 1e6:g}M" if steps >= 1_000_000 else f"{steps // 1000}k"
+
+
+def _run_label(env_id: str, method: str, control: str, variant: str, stale: bool,
+               n_demos: int = 10, fixed_horizon: bool = False) -> str:
+    from ifo_kit.domains import get_spec
+
+    if control:
+        label = f"control: {control}"
+    elif variant:
+        label = f"{method}, `{variant}`"
+    else:
+        label = method + (", the domain's D" if method == "proprio"
+                          and get_spec(env_id).method_disc else "")
+    label += f", {n_demos} demo{'s' * (n_demos != 1)}" if n_demos != 10 else ""
+    label += ", fixed horizon" if fixed_horizon else ""
+    return label + (" (stale: a replaced expert's demos)" if stale else "")
+
+
+def full_budget_markdown(table) -> str:
+    """One line per (domain, run, env steps) of ``table`` (``load_results`` of
+    ``FULL_BUDGET_TABLE``): each seed's score ± its standard error over evaluation
+    episodes, their median, the true return averaged over seeds, and, on the method's own rows at its target's budget, the
+    target's verdict (:func:`target_verdict`)."""
+    from ifo_kit.domains import PAPER_DOMAINS
+
+    rows = table[table["status"] == "ok"].copy()
+    order = {env_id: i for i, env_id in enumerate(PAPER_DOMAINS)}
+    rows["_domain"] = rows["env_id"].map(lambda e: order.get(e, len(order)))
+    rows["_kind"] = (rows["control"] != "").astype(int) * 2 + (rows["variant"] != "")
+    lines = ["| domain | run | env steps | seeds | normalised score per seed (± SE over "
+             "episodes) | median | mean return | target | met? | wall per run |",
+             "|---|---|---:|---:|---|---:|---:|---|---|---|"]
+    rows["fixed_horizon"] = rows["fixed_horizon"].astype(str).str.lower() == "true"
+    keys = ["_domain", "env_id", "stale", "_kind", "method", "control", "variant",
+            "n_demos", "fixed_horizon", "steps"]
+    for (_, env_id, stale, _, method, control, variant, n_demos, fixed_horizon, steps), \
+            group in rows.groupby(keys, sort=True):
+        group = group.sort_values("seed")
+        scores = group["normalized_score"].astype(float)
+        per_seed = ", ".join(f"{s:.3f} ± {e:.3f}" for s, e in
+                             zip(scores, group["normalized_score_stderr"].astype(float)))
+        target = TARGETS.get(env_id)
+        judged = (not stale and not control and not variant and not fixed_horizon
+                  and int(n_demos) == 10 and target is not None and int(steps) <= target.steps)
+        controls = rows[(rows["env_id"] == env_id) & (rows["control"] == SURVIVAL_CONTROL)
+                        & (rows["variant"] == "") & ~rows["stale"].astype(bool)
+                        & (rows["steps"] == steps)]["normalized_score"].astype(float)
+        walls = ", ".join(f"{w / 60:.0f}" for w in group["wall_seconds"].astype(float))
+        label = _run_label(env_id, method, control, variant, bool(stale), int(n_demos),
+                           bool(fixed_horizon))
+        lines.append(
+            f"| {env_id} | {label} | "
+            f"{_steps(int(steps))} | {', '.join(str(int(s)) for s in group['seed'])} | "
+            f"{per_seed} | {float(np.median(scores)):.3f} | "
+            f"{group['return_mean'].astype(float).mean():,.0f} | "
+            f"{target.describe() if judged else '–'} | "
+            f"{target_verdict(env_id, scores.tolist(), controls.tolist()) if judged else '–'}"
+            f" | {walls} min |")
+    return "\n".join(lines)
