@@ -121,18 +121,18 @@ def _run_label(env_id: str, method: str, control: str, variant: str, stale: bool
 def full_budget_markdown(table) -> str:
     """One line per (domain, run, env steps) of ``table`` (``load_results`` of
     ``FULL_BUDGET_TABLE``): each seed's score ± its standard error over evaluation
-    episodes, their median, the true return averaged over seeds, and, on the method's own rows at its target's budget, the
-    target's verdict (:func:`target_verdict`)."""
+    episodes, their median, the true return averaged over seeds and, on the method's own
+    current rows within its target's budget, the target's verdict (:func:`target_verdict`)."""
     from ifo_kit.domains import PAPER_DOMAINS
 
     rows = table[table["status"] == "ok"].copy()
     order = {env_id: i for i, env_id in enumerate(PAPER_DOMAINS)}
     rows["_domain"] = rows["env_id"].map(lambda e: order.get(e, len(order)))
     rows["_kind"] = (rows["control"] != "").astype(int) * 2 + (rows["variant"] != "")
+    rows["fixed_horizon"] = rows["fixed_horizon"].astype(str).str.lower() == "true"
     lines = ["| domain | run | env steps | seeds | normalised score per seed (± SE over "
              "episodes) | median | mean return | target | met? | wall per run |",
              "|---|---|---:|---:|---|---:|---:|---|---|---|"]
-    rows["fixed_horizon"] = rows["fixed_horizon"].astype(str).str.lower() == "true"
     keys = ["_domain", "env_id", "stale", "_kind", "method", "control", "variant",
             "n_demos", "fixed_horizon", "steps"]
     for (_, env_id, stale, _, method, control, variant, n_demos, fixed_horizon, steps), \
