@@ -112,7 +112,7 @@ def side_by_side(env_id: str, policies, seconds: float = 3.0, seed: int = 7,
 
     Args:
         policies: anything with ``predict(obs, deterministic)`` over raw observations.
-        seconds: how much simulated time to keep (the env's control step ``dt`` is s).
+        seconds: simulated time to keep, in seconds (a frame per control step of ``dt`` s).
         max_fps: keep every ``step``-th frame, ``step = ceil(1 / (dt * max_fps))``, so a
             fast-stepping env (Hopper, dt = 8 ms) still plays in real time in a small GIF.
     Raises:
