@@ -141,14 +141,11 @@ def _one_env(args, default: str) -> str:
 # ------------------------------------------------------------------ commands
 
 def _cmd_expert(args) -> int:
-    import torch
-
     from ifo_kit.experts import install_expert, train_expert
 
-    torch.set_num_threads(args.threads)
     expert = train_expert(args.env, steps=args.steps, seed=args.seed, out_dir=args.out,
                           profile=args.profile, eval_episodes=args.eval_episodes,
-                          progress_bar=not args.no_progress)
+                          progress_bar=not args.no_progress, threads=args.threads)
     expert.meta["command"] = "python -m ifo_kit " + shlex.join(sys.argv[1:])
     expert.save(f"{args.out}/expert")
     if args.install:

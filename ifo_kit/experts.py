@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ifo_kit.domains import get_spec
-from ifo_kit.runs import atomic_write, atomic_write_json
+from ifo_kit.runs import atomic_write, atomic_write_json, torch_threads
 
 PRETRAINED_DIR = Path(__file__).parent / "pretrained"
 
@@ -225,7 +225,7 @@ def _no_expert_message(name: str) -> str:
 def train_expert(env_id: str, steps: int | None = None, seed: int | None = None,
                  out_dir: str | os.PathLike | None = None, profile: str = "full",
                  checkpoint_every: int = 50_000, progress_bar: bool = True,
-                 eval_episodes: int = 50, verbose: int = 0) -> Expert:
+                 eval_episodes: int = 50, verbose: int = 0, threads: int = 1) -> Expert:
     """Train a PPO expert on the true reward with the domain table's hyperparameters.
 
     Observations and rewards are normalised with VecNormalize (as RL-Zoo's
@@ -242,20 +242,13 @@ def train_expert(env_id: str, steps: int | None = None, seed: int | None = None,
         out_dir: where checkpoints, ``progress.csv`` and the final expert go; ``None``
             keeps everything in memory except nothing is resumable.
         eval_episodes: deterministic episodes for the return stored in ``meta``.
+        threads: torch CPU threads while training (the caller's count is restored after).
+            A seed repeats only at the same count; 1 is the CLI's default, with which
+            the shipped experts were trained.
 
     Returns:
         the trained :class:`Expert`, with ``meta["return_mean"]``, ``["return_std"]``.
     """
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import CheckpointCallback
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    from ifo_kit.envs import make_env
-    from ifo_kit.evaluation import evaluate
-    from ifo_kit.logs import resumable_csv_logger
-
     from ifo_kit.envs import check_supported_env
 
     check_supported_env(env_id)  # before any folder is made
@@ -266,6 +259,24 @@ def train_expert(env_id: str, steps: int | None = None, seed: int | None = None,
         raise ValueError(f"steps must be positive, got {steps}")
     if seed < 0:
         raise ValueError(f"seed must be >= 0, got {seed}")
+    with torch_threads(threads):
+        return _train_expert(env_id, spec, steps, seed, out_dir, checkpoint_every,
+                             progress_bar, eval_episodes, verbose, threads)
+
+
+def _train_expert(env_id, spec, steps, seed, out_dir, checkpoint_every, progress_bar,
+                  eval_episodes, verbose, threads) -> Expert:
+    """:func:`train_expert` after its arguments are checked, inside its thread count."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import CheckpointCallback
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from ifo_kit.envs import make_env
+    from ifo_kit.evaluation import evaluate
+    from ifo_kit.logs import resumable_csv_logger
+
     torch.manual_seed(seed)
     start = time.time()
 
@@ -301,7 +312,7 @@ def train_expert(env_id: str, steps: int | None = None, seed: int | None = None,
     venv.norm_reward = False
     meta = {"env_id": env_id, "seed": seed, "steps": int(model.num_timesteps),
             "hyperparameters": spec.ppo, "policy_kwargs": spec.policy_kwargs,
-            "train_seconds": round(time.time() - start, 1)}
+            "torch_threads": int(threads), "train_seconds": round(time.time() - start, 1)}
     expert = Expert.from_algorithm(model, venv.obs_rms, venv.clip_obs, venv.epsilon, meta)
     if eval_episodes:
         result = evaluate(expert, env_id, n_episodes=eval_episodes, seed=10_000 + seed)

@@ -35,7 +35,8 @@ import json
 import os
 import random
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -261,6 +262,27 @@ def set_rng_state(state: dict) -> None:
     np.random.set_state((numpy["name"], np.asarray(numpy["keys"], dtype=np.uint32),
                          numpy["position"], numpy["has_gauss"], numpy["cached_gaussian"]))
     torch.set_rng_state(state["torch"])
+
+
+@contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """Run the block with ``n`` torch CPU threads, then restore the caller's count.
+
+    A seed repeats a run only at the same thread count: a matrix product split over two
+    threads sums in another order than over one, and PPO's updates amplify the last-bit
+    difference. A seeded InvertedPendulum expert (seed 0, 20k steps) balances for 1000
+    steps with one thread and falls after 93 with two.
+    """
+    import torch
+
+    if int(n) < 1:
+        raise ValueError(f"threads must be >= 1, got {n}")
+    before = torch.get_num_threads()
+    torch.set_num_threads(int(n))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def _as_tuples(value):

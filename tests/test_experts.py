@@ -3,6 +3,9 @@ import json
 import numpy as np
 import pytest
 
+import torch
+
+import ifo_kit
 from ifo_kit import load_expert, make_env
 from ifo_kit.domains import PAPER_DOMAINS, get_spec
 from ifo_kit.evaluation import load_references, normalized_score
@@ -101,3 +104,22 @@ def test_load_expert_suggests_training_only_for_ids_gymnasium_has():
     with pytest.raises(FileNotFoundError, match="discrete actions") as info:
         load_expert("MountainCar-v0")
     assert "Train one" not in str(info.value)
+
+
+def test_a_seeded_expert_repeats_whatever_thread_count_the_caller_set():
+    # One thread against two already differs in the weights' last bits after 1024 steps
+    # (PPO amplifies them: at 20k steps one seed balances with one thread and falls with
+    # two), so the training must not inherit the caller's count.
+    def weights(caller_threads):
+        torch.set_num_threads(caller_threads)
+        expert = ifo_kit.train_expert("InvertedPendulum-v5", steps=1024, seed=0,
+                                      eval_episodes=0, progress_bar=False)
+        assert torch.get_num_threads() == caller_threads  # restored for the caller
+        assert expert.meta["torch_threads"] == 1
+        return torch.nn.utils.parameters_to_vector(expert.policy.parameters()).detach()
+
+    before = torch.get_num_threads()
+    try:
+        assert torch.equal(weights(2), weights(1))
+    finally:
+        torch.set_num_threads(before)

@@ -1,4 +1,5 @@
-"""ifo_kit.runs: run identity, checkpoints that load with weights_only, RNG state."""
+"""ifo_kit.runs: run identity, checkpoints that load with weights_only, RNG state, thread
+count."""
 
 import random
 
@@ -9,7 +10,7 @@ import torch
 from ifo_kit.demos import VideoDemos
 from ifo_kit.runs import (CheckpointError, ImitationConfig, check_same_run, load_checkpoint,
                           plain_data, rng_state, run_identity, save_checkpoint,
-                          set_rng_state)
+                          set_rng_state, torch_threads)
 
 ENV = "InvertedPendulum-v5"
 
@@ -40,6 +41,21 @@ def test_rng_state_restores_python_numpy_and_torch_draws(tmp_path):
     assert random.random() == expected[0]
     np.testing.assert_array_equal(np.random.rand(3), expected[1])
     assert torch.equal(torch.rand(2), expected[2])
+
+
+def test_torch_threads_sets_the_count_and_restores_the_callers_even_on_error():
+    before = torch.get_num_threads()
+    target = 1 if before != 1 else 2
+    with torch_threads(target):
+        assert torch.get_num_threads() == target
+    assert torch.get_num_threads() == before
+    with pytest.raises(RuntimeError, match="inside"):
+        with torch_threads(target):
+            raise RuntimeError("inside")
+    assert torch.get_num_threads() == before
+    with pytest.raises(ValueError, match="threads must be >= 1"):
+        with torch_threads(0):
+            pass
 
 
 @pytest.mark.parametrize("corruption", ["truncated", "empty", "garbage"])
