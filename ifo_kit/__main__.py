@@ -328,7 +328,8 @@ def _cmd_train(args) -> int:
     record = train_imitator(args.env, _train_demos(args), method=args.method,
                             steps=args.steps, seed=args.seed, out_dir=args.out,
                             profile=args.profile, progress_bar=not args.no_progress,
-                            finish_early=args.finish_early, **overrides)
+                            finish_early=args.finish_early, threads=args.threads,
+                            **overrides)
     print(json.dumps({k: record[k] for k in ("env_id", "method", "n_demos", "seed",
                                              "normalized_score", "normalized_score_stderr",
                                              "eval_episodes", "env_steps", "wall_seconds")}))

@@ -92,26 +92,27 @@ def run_cell(env_id: str, method: str, n_demos: int, seed: int, steps: int, runs
         control: "" (the method) or a control of ``runs.CONTROLS``.
         eval_episodes: evaluation episodes at the end; ``None`` = the profile's.
     """
-    import torch
-
     from ifo_kit.demos import record_demos
     from ifo_kit.experts import load_expert
     from ifo_kit.imitation import train_imitator
     from ifo_kit.methods import options_variant
+    from ifo_kit.runs import torch_threads
 
-    torch.set_num_threads(1)
     run_dir = cell_dir(runs_dir, env_id, method, n_demos, seed, steps, control,
                        options_variant(method, method_options))
     result_path = run_dir / "result.json"
     if result_path.exists():
         return json.loads(result_path.read_text())
-    demos = record_demos(load_expert(env_id), env_id, n_demos, seed=100_000, progress=False)
     extra = {"control": control} if control else {}
     if eval_episodes is not None:
         extra["eval_episodes"] = int(eval_episodes)
-    return train_imitator(env_id, demos, method=method, steps=steps, seed=seed,
-                          out_dir=run_dir, profile=profile, progress_bar=progress,
-                          method_options=method_options or {}, **extra)
+    # One thread for the demos too, as the CLI: a cell repeats only at one thread count.
+    with torch_threads(1):
+        demos = record_demos(load_expert(env_id), env_id, n_demos, seed=100_000,
+                             progress=False)
+        return train_imitator(env_id, demos, method=method, steps=steps, seed=seed,
+                              out_dir=run_dir, profile=profile, progress_bar=progress,
+                              method_options=method_options or {}, threads=1, **extra)
 
 
 def grid_cells(domains, methods, demo_counts, seeds, steps, profile, controls=(),

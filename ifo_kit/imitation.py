@@ -36,7 +36,8 @@ from ifo_kit.domains import get_spec
 # Configs, records and RNG helpers live in ``ifo_kit.runs`` (which the methods import);
 # they are re-exported here so that ``from ifo_kit.imitation import ...`` keeps working.
 from ifo_kit.runs import (CONTROLS, ImitationConfig, atomic_write_json,  # noqa: F401
-                          config_dict, result_record, rng_state, safe_score, set_rng_state)
+                          config_dict, result_record, rng_state, safe_score, set_rng_state,
+                          torch_threads)
 
 
 def _video_demos(demos, env_id: str):
@@ -86,7 +87,7 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
                    seed: int = 0, out_dir: str | os.PathLike | None = None,
                    profile: str = "quick", progress_bar: bool = True,
                    config: ImitationConfig | None = None, finish_early: bool = False,
-                   **config_overrides) -> dict:
+                   threads: int = 1, **config_overrides) -> dict:
     """Imitate ``demos`` on ``env_id`` with ``method``; returns the result record.
 
     Args:
@@ -105,6 +106,9 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
         config: a full :class:`ImitationConfig`; ``config_overrides`` replace its fields.
         finish_early: evaluate the checkpoint in ``out_dir`` as the final policy instead of
             training on (for a run that cannot get the rest of its budget).
+        threads: torch CPU threads for the run; the caller's count is restored after. A
+            seed repeats only at the same count, and 1 is the CLI's default, with which
+            every shipped result was made.
 
     Returns:
         the ``result.json`` record (also written to ``out_dir``).
@@ -152,5 +156,7 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
         raise ValueError("bco has no per-iteration checkpoint to finish from")
     module = importlib.import_module(module_name(config.method))
     extra = {"finish_early": True} if finish_early else {}
-    return module.run(config, video, Path(out_dir), profile=profile,
-                      progress_bar=progress_bar, random_video=_random_policy_video, **extra)
+    with torch_threads(threads):
+        return module.run(config, video, Path(out_dir), profile=profile,
+                          progress_bar=progress_bar, random_video=_random_policy_video,
+                          **extra)

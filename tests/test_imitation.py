@@ -63,6 +63,25 @@ def test_train_writes_a_complete_record(video, tmp_path):
     assert "imitation/learned_reward_mean" in header and "disc/loss" in header
 
 
+def test_a_seeded_run_repeats_whatever_thread_count_the_caller_set(video, tmp_path):
+    # After 512 steps D's learned return already differs in its last bits between one
+    # thread and two, so train_imitator must not inherit the caller's count.
+    import torch
+
+    def learned_returns(caller_threads):
+        torch.set_num_threads(caller_threads)
+        record = train_imitator(ENV, video, steps=512, seed=0,
+                                out_dir=tmp_path / f"caller{caller_threads}", **TINY)
+        assert torch.get_num_threads() == caller_threads  # restored for the caller
+        return [point["learned_return"] for point in record["learning_curve"]]
+
+    before = torch.get_num_threads()
+    try:
+        assert learned_returns(2) == learned_returns(1)
+    finally:
+        torch.set_num_threads(before)
+
+
 def test_rejects_bad_input(video):
     with pytest.raises(ValueError, match="unknown method"):
         train_imitator(ENV, video, method="nope", steps=256)
