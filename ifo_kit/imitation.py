@@ -108,7 +108,7 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
             training on (for a run that cannot get the rest of its budget).
         threads: torch CPU threads for the run; the caller's count is restored after. A
             seed repeats only at the same count, and 1 is the CLI's default, with which
-            every shipped result was made.
+            the shipped results tables were made.
 
     Returns:
         the ``result.json`` record (also written to ``out_dir``).
