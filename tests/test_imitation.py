@@ -3,6 +3,7 @@ import re
 
 import numpy as np
 import pytest
+import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from ifo_kit import make_env
@@ -66,8 +67,6 @@ def test_train_writes_a_complete_record(video, tmp_path):
 def test_a_seeded_run_repeats_whatever_thread_count_the_caller_set(video, tmp_path):
     # After 512 steps D's learned return already differs in its last bits between one
     # thread and two, so train_imitator must not inherit the caller's count.
-    import torch
-
     def learned_returns(caller_threads):
         torch.set_num_threads(caller_threads)
         record = train_imitator(ENV, video, steps=512, seed=0,
