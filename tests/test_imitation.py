@@ -120,8 +120,6 @@ def test_an_interrupted_run_can_be_finished_from_its_checkpoint(video, tmp_path)
 
 
 def test_nan_stops_with_clear_error_and_keeps_last_checkpoint(video, tmp_path, monkeypatch):
-    import torch
-
     train_imitator(ENV, video, steps=512, seed=0, out_dir=tmp_path, **TINY)
     monkeypatch.setattr(StackDiscriminator, "reward",
                         lambda self, stacks, batch_size=1024: np.full(len(stacks), np.nan,
