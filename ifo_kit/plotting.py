@@ -304,6 +304,69 @@ def plot_learning_speed(table, env_id: str = "InvertedPendulum-v5",
     return fig
 
 
+def plot_seed_curves(table, env_ids, steps: int = 1_000_000, method: str = "proprio"):
+    """Every seed's own learning curve at one budget, one panel per domain, beside the
+    constant-reward control's and the domain's target.
+
+    A mean over seeds hides what a run does on the way: here each seed is its own line
+    (the 3-episode evaluations during training), ending in a dot with error bars at its
+    final score (the 100-episode evaluation of the last policy, ± its standard error over
+    episodes). A dot far below its own line's peak is a run that gave back what it had
+    learned, so the final policy summarises it poorly.
+
+    Args:
+        table: a results table (``load_results``); the method's published rows are used
+            (no variants, no stale rows), and ``survival_runs`` for the control.
+        env_ids: the domains, one panel each.
+        steps: the budget the rows were run at (env steps).
+        method: whose runs to draw.
+
+    Returns:
+        The matplotlib Figure. Each seed's line has gid ``"seed-S"``, the control's
+        ``"survival-level"``, the target's ``"target"`` (drawn where the domain has one).
+
+    Raises:
+        ValueError: a domain has no finished run of ``method`` at ``steps``.
+    """
+    import matplotlib.pyplot as plt
+
+    from ifo_kit.results import TARGETS, curve_of, survival_runs
+
+    env_ids = list(env_ids)
+    fig, axes = plt.subplots(1, len(env_ids), figsize=(4.6 * len(env_ids), 3.6),
+                             squeeze=False)
+    runs, controls = published_runs(table), survival_runs(table)
+    for ax, env_id in zip(axes[0], env_ids):
+        rows = runs[(runs["env_id"] == env_id) & (runs["method"] == method)
+                    & (runs["steps"] == steps)].sort_values("seed")
+        if not len(rows):
+            raise ValueError(f"no finished {method} run of {env_id} at {steps} env steps")
+        colors = plt.cm.Blues(np.linspace(0.45, 0.95, len(rows)))
+        for color, (_, row) in zip(colors, rows.iterrows()):
+            curve = np.array(curve_of(row), dtype=float).reshape(-1, 3)
+            ax.plot(curve[:, 1], curve[:, 2], color=color, lw=1.1, gid=f"seed-{row['seed']}",
+                    label=f"seed {row['seed']}")
+            ax.errorbar([steps], [row["normalized_score"]],
+                        yerr=[row["normalized_score_stderr"]], fmt="o", color=color, ms=5)
+        control = controls[(controls["env_id"] == env_id) & (controls["steps"] == steps)]
+        for k, (_, row) in enumerate(control.iterrows()):
+            curve = np.array(curve_of(row), dtype=float).reshape(-1, 3)
+            ax.plot(curve[:, 1], curve[:, 2], gid="survival-level",
+                    label="constant-reward control" if k == 0 else None, **SURVIVAL_STYLE)
+        target = TARGETS.get(env_id)
+        if target is not None and target.steps == steps:
+            ax.axhline(target.score, color="tab:green", ls="-.", lw=1, gid="target",
+                       label=f"target (median of 3 seeds) {target.score:g}")
+        ax.axhline(1.0, **EXPERT_STYLE)
+        ax.set(xlabel="env steps", ylabel="normalised return",
+               title=f"{env_id}, {method} ({steps / 1e6:g}M)" if steps >= 1_000_000
+               else f"{env_id}, {method} ({steps / 1000:g}k)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    return fig
+
+
 def plot_aggregate(table, methods=COMPARISON_METHODS, n_demos: int | None = None,
                    n_resamples: int = 2000):
     """Interquartile mean of normalised scores per method with 95% stratified-bootstrap

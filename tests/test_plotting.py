@@ -13,7 +13,7 @@ from ifo_kit.domains import PAPER_DOMAINS  # noqa: E402
 from ifo_kit.methods import COMPARISON_METHODS as METHODS  # noqa: E402
 from ifo_kit.plotting import (METHOD_COLORS, ORACLE_HATCH, SURVIVAL_LABEL,  # noqa: E402
                               learning_curve, plot_aggregate, plot_learning_speed,
-                              plot_score_by_demos)
+                              plot_score_by_demos, plot_seed_curves)
 from synthetic_tables import make_table, run  # noqa: E402
 
 HOPPER, CHEETAH = "Hopper-v5", "HalfCheetah-v5"
@@ -180,3 +180,38 @@ def test_score_against_d_statistics_draws_each_arm_and_names_the_correlation():
     assert "5 runs" in left.get_title() and "rho -1.00" in left.get_title()
     assert "rho +1.00" in right.get_title()
     plt.close(fig)
+
+
+def test_seed_curves_draw_each_seed_its_final_score_control_and_target(tmp_path):
+    rows = [run(HOPPER, "proprio", 10, seed, 0.5 + 0.1 * seed, steps=10_240, reach=4)
+            for seed in range(3)]
+    rows.append(run(HOPPER, "proprio", 10, 0, 0.9, steps=10_240, reach=1,
+                    variant="random_shift=4"))             # a variant: not the method's
+    rows.append(run(HOPPER, "proprio", 10, 0, 0.28, steps=10_240, reach=1,
+                    control="constant-reward"))
+    rows.append(run(CHEETAH, "proprio", 10, 0, 0.3, steps=10_240, reach=2))
+    table = make_table(tmp_path, rows)
+    fig = plot_seed_curves(table, [HOPPER, CHEETAH], steps=10_240)
+    hopper, cheetah = fig.axes
+    seeds = {ln.get_gid(): ln for ln in hopper.lines if (ln.get_gid() or "").startswith("seed")}
+    assert sorted(seeds) == ["seed-0", "seed-1", "seed-2"]
+    # each seed's curve jumps from 0.2 to its own score, never to the variant's 0.9
+    assert [seeds[f"seed-{s}"].get_ydata()[-1] for s in range(3)] == pytest.approx([0.5, 0.6, 0.7])
+    # the final score is a dot at the budget, one per seed
+    dots = [ln for ln in hopper.lines if ln.get_marker() == "o"]
+    assert sorted(float(d.get_ydata()[0]) for d in dots) == pytest.approx([0.5, 0.6, 0.7])
+    assert all(float(d.get_xdata()[0]) == 10_240 for d in dots)
+    (control,) = [ln for ln in hopper.lines if ln.get_gid() == "survival-level"]
+    assert np.allclose(control.get_ydata(), 0.28)
+    # the target is drawn only where the domain's target is set for this budget
+    assert not [ln for ln in hopper.lines if ln.get_gid() == "target"]
+    assert not [ln for ln in cheetah.lines if ln.get_gid() == "survival-level"]
+    with pytest.raises(ValueError, match="no finished proprio run of Walker2d-v5"):
+        plot_seed_curves(table, ["Walker2d-v5"], steps=10_240)
+
+
+def test_seed_curves_draw_the_target_at_its_budget(tmp_path):
+    table = make_table(tmp_path, [run(HOPPER, "proprio", 10, 0, 0.6, steps=1_000_000)])
+    (ax,) = plot_seed_curves(table, [HOPPER]).axes
+    (target,) = [ln for ln in ax.lines if ln.get_gid() == "target"]
+    assert np.allclose(target.get_ydata(), 0.9)

@@ -18,6 +18,8 @@ The package's modules, each with one job:
 - ``aggregation``: ``aggregate``, the interquartile mean with stratified bootstrap
   intervals over the domains every compared method ran, refusing strata with fewer than
   ``MIN_SEEDS`` runs.
+- ``curves``: ``curve_peaks``, the peak of each run's learning curve beside its final
+  score (what a run gave back on the way).
 - ``targets``: ``TARGETS``, the method's targets at the full budget (the median over three
   seeds), their verdicts, and ``full_budget_markdown`` of ``results/full_budget.csv``.
 
@@ -29,6 +31,7 @@ from ifo_kit.results.claims import (HELD, HOLD_SHARE, NOT_HELD, ClaimVerdict,
                                     claim_beats_baselines, claim_learns_faster,
                                     claim_more_demos_help, first_reach, paper_claims,
                                     verdict_of)
+from ifo_kit.results.curves import PEAK_COLUMNS, curve_peaks
 from ifo_kit.results.per_domain import (COMPARISON_COLUMNS, comparison_markdown,
                                         comparison_table)
 from ifo_kit.results.records import (COLUMNS, RUN_KEY, SHIPPED_TABLE, STUDY_TABLE,
@@ -57,6 +60,8 @@ __all__ = [
     "HELD", "HOLD_SHARE", "NOT_HELD", "ClaimVerdict", "claim_beats_baselines",
     "claim_learns_faster", "claim_more_demos_help", "first_reach", "paper_claims",
     "verdict_of",
+    # curves
+    "PEAK_COLUMNS", "curve_peaks",
     # per domain
     "COMPARISON_COLUMNS", "comparison_markdown", "comparison_table",
     # aggregation

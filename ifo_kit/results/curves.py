@@ -1,0 +1,51 @@
+"""What a run did on its way to its final score: the peak of its learning curve beside the
+score of its last policy.
+
+A row's learning curve holds the short evaluations made during training (3 episodes each
+at the full profile); its ``normalized_score`` is the last policy over many episodes (100
+at the full budget). Where the peak is far above the final score the run gave back what
+it had learned, and its last policy is a poor summary of it. The peak is the largest of
+many noisy short evaluations, so it is biased upward: read it as "reached at least once",
+never as a score.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from ifo_kit.results.records import curve_of
+
+#: the columns of ``curve_peaks``
+PEAK_COLUMNS = ("env_id", "method", "seed", "steps", "peak", "peak_at", "last_point",
+                "final", "final_stderr", "given_back")
+
+
+def curve_peaks(rows) -> pd.DataFrame:
+    """One line per run: the peak of its learning curve and its final score.
+
+    Args:
+        rows: results-table rows (``load_results``), each with a ``learning_curve``.
+
+    Returns:
+        A DataFrame with ``PEAK_COLUMNS``: ``peak`` (the largest normalised return of the
+        curve) and ``peak_at`` (its env steps), ``last_point`` (the curve's last
+        evaluation), ``final`` ± ``final_stderr`` (the row's normalised score and its
+        standard error over episodes) and ``given_back`` = peak - final. A run without a
+        curve gets NaN in the curve's columns.
+    """
+    lines = []
+    for _, row in rows.iterrows():
+        curve = np.array(curve_of(row), dtype=float).reshape(-1, 3)
+        if len(curve):
+            best = int(np.argmax(curve[:, 2]))
+            peak, peak_at, last = curve[best, 2], int(curve[best, 1]), curve[-1, 2]
+        else:
+            peak, peak_at, last = np.nan, pd.NA, np.nan
+        final = float(row["normalized_score"])
+        lines.append({"env_id": row["env_id"], "method": row["method"], "seed": row["seed"],
+                      "steps": row["steps"], "peak": peak, "peak_at": peak_at,
+                      "last_point": last, "final": final,
+                      "final_stderr": float(row["normalized_score_stderr"]),
+                      "given_back": peak - final})
+    return pd.DataFrame(lines, columns=list(PEAK_COLUMNS))

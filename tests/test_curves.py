@@ -1,0 +1,35 @@
+"""curve_peaks: a run's learning-curve peak beside its final score."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ifo_kit.results import PEAK_COLUMNS, curve_peaks, record_to_row
+
+
+def row(curve, final, seed=0):
+    points = [{"iteration": k + 1, "env_steps": 1000 * (k + 1), "normalized_return": v}
+              for k, v in enumerate(curve)]
+    return record_to_row({"env_id": "Hopper-v5", "method": "proprio", "n_demos": 10,
+                          "seed": seed, "profile": "full", "normalized_score": final,
+                          "normalized_score_stderr": 0.02, "learning_curve": points},
+                         steps_budget=1000 * max(len(curve), 1))
+
+
+def test_peak_is_the_curves_best_point_and_given_back_is_peak_minus_final():
+    rows = pd.DataFrame([row([0.1, 0.8, 0.3, 0.4], final=0.35),
+                         row([0.2, 0.5, 0.9], final=0.9, seed=1)])
+    peaks = curve_peaks(rows)
+    assert list(peaks.columns) == list(PEAK_COLUMNS)
+    first, second = peaks.iloc[0], peaks.iloc[1]
+    assert (first["peak"], first["peak_at"], first["last_point"]) == (0.8, 2000, 0.4)
+    assert first["given_back"] == pytest.approx(0.45)
+    assert first["final_stderr"] == pytest.approx(0.02)
+    # a run that ends at its best gives nothing back
+    assert (second["peak_at"], second["given_back"]) == (3000, pytest.approx(0.0))
+
+
+def test_a_run_without_a_curve_has_no_peak():
+    peaks = curve_peaks(pd.DataFrame([row([], final=0.3)]))
+    assert np.isnan(peaks.iloc[0]["peak"]) and np.isnan(peaks.iloc[0]["given_back"])
+    assert peaks.iloc[0]["final"] == pytest.approx(0.3)
