@@ -20,7 +20,9 @@ Blocks (:data:`BLOCKS`):
 - ``study-Hopper-v5``, ``study-HalfCheetah-v5``: the discriminator study's table per domain
   (``study.study_markdown`` of ``study.shipped_study``);
 - ``full-budget``: the method's runs at the full budget, with each domain's target and
-  its verdict (``results.targets.full_budget_markdown`` of ``results/full_budget.csv``).
+  its verdict (``results.targets.full_budget_markdown`` of ``results/full_budget.csv``);
+- ``proprio-sac``: the off-policy route's runs and controls, in the same form
+  (``results/proprio_sac.csv``).
 """
 
 from __future__ import annotations
@@ -124,6 +126,14 @@ def full_budget_block() -> str:
     return full_budget_markdown(load_results(FULL_BUDGET_TABLE))
 
 
+def proprio_sac_block() -> str:
+    """The off-policy route's runs (``--method proprio-sac``) beside its controls."""
+    from ifo_kit.results import PROPRIO_SAC_TABLE, load_results
+    from ifo_kit.results.targets import full_budget_markdown
+
+    return full_budget_markdown(load_results(PROPRIO_SAC_TABLE))
+
+
 #: block name -> the function that prints it
 BLOCKS = {
     "grid-status": grid_status_markdown,
@@ -133,6 +143,7 @@ BLOCKS = {
     "study-Hopper-v5": lambda: study_block("Hopper-v5"),
     "study-HalfCheetah-v5": lambda: study_block("HalfCheetah-v5"),
     "full-budget": full_budget_block,
+    "proprio-sac": proprio_sac_block,
 }
 
 

@@ -4,7 +4,8 @@ The package's modules, each with one job:
 
 - ``records``: the table's rows (``COLUMNS``), appended atomically, and ``load_results``.
   The kit's own measured comparison ships beside them as ``results/comparison.csv``
-  (``SHIPPED_TABLE``).
+  (``SHIPPED_TABLE``), the off-policy route's runs as ``results/proprio_sac.csv``
+  (``PROPRIO_SAC_TABLE``).
 - ``selection``: which rows count: ``stale_rows`` (made with a replaced expert),
   ``published_runs`` (the methods as published) and ``survival_runs`` (the constant-reward
   control, whose score is a domain's survival level).
@@ -34,7 +35,8 @@ from ifo_kit.results.claims import (HELD, HOLD_SHARE, NOT_HELD, ClaimVerdict,
 from ifo_kit.results.curves import PEAK_COLUMNS, curve_peaks
 from ifo_kit.results.per_domain import (COMPARISON_COLUMNS, comparison_markdown,
                                         comparison_table)
-from ifo_kit.results.records import (COLUMNS, RUN_KEY, SHIPPED_TABLE, STUDY_TABLE,
+from ifo_kit.results.records import (COLUMNS, PROPRIO_SAC_TABLE, RUN_KEY, SHIPPED_TABLE,
+                                     STUDY_TABLE,
                                      append_record, append_rows, camera_change, curve_of,
                                      load_results, record_to_row, variant_of)
 from ifo_kit.results.selection import (SURVIVAL_CONTROL, SURVIVAL_POLICY_METHOD,
@@ -48,8 +50,8 @@ from ifo_kit.results.uncertainty import (CEILING_TOLERANCE, CONFIDENCE, LOSS, MI
 
 __all__ = [
     # records
-    "COLUMNS", "RUN_KEY", "SHIPPED_TABLE", "STUDY_TABLE", "append_record", "append_rows",
-    "camera_change", "curve_of", "load_results", "record_to_row", "variant_of",
+    "COLUMNS", "PROPRIO_SAC_TABLE", "RUN_KEY", "SHIPPED_TABLE", "STUDY_TABLE", "append_record",
+    "append_rows", "camera_change", "curve_of", "load_results", "record_to_row", "variant_of",
     # selection
     "SURVIVAL_CONTROL", "SURVIVAL_POLICY_METHOD", "published_runs", "shipped_expert",
     "stale_rows", "survival_runs",

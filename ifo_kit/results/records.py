@@ -26,6 +26,8 @@ from ifo_kit.runs import atomic_write_text
 SHIPPED_TABLE = Path(__file__).parent / "comparison.csv"
 #: the discriminator study's runs (Hopper, 200k env steps): D options and camera changes
 STUDY_TABLE = Path(__file__).parent / "discriminator_study.csv"
+#: the off-policy route's runs (``--method proprio-sac``) and their controls
+PROPRIO_SAC_TABLE = Path(__file__).parent / "proprio_sac.csv"
 
 COLUMNS = ("env_id", "method", "n_demos", "seed", "steps", "profile", "control",
            "fixed_horizon", "status", "normalized_score", "normalized_score_stderr",
