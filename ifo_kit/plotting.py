@@ -309,9 +309,9 @@ def plot_seed_curves(table, env_ids, steps: int = 1_000_000, method: str = "prop
     constant-reward control's and the domain's target.
 
     A mean over seeds hides what a run does on the way: here each seed is its own line
-    (the 3-episode evaluations during training), ending in a dot with error bars at its
-    final score (the 100-episode evaluation of the last policy, ± its standard error over
-    episodes). A dot far below its own line's peak is a run that gave back what it had
+    (the short evaluations during training, 3 episodes each at the full profile), ending
+    in a dot with error bars at its final score (the last policy over ``eval_episodes``
+    episodes, 100 at the full budget, ± its standard error over episodes). A dot far below its own line's peak is a run that gave back what it had
     learned, so the final policy summarises it poorly.
 
     Args:
