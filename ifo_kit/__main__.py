@@ -208,6 +208,76 @@ def _cmd_references(args) -> int:
     return 0
 
 
+def _evaluation_target(args):
+    """(policy, env id, what the policy's own record says of its evaluation or None) for
+    ``evaluate``: a run folder (its ``policy/`` and ``result.json``), a policy folder, a
+    shipped imitator (``--imitator``) or a shipped expert (an env id)."""
+    from ifo_kit.evaluation import FINAL_EVAL_SEED
+    from ifo_kit.experts import load_expert
+    from ifo_kit.imitators import IMITATOR_DIR
+
+    path = Path(args.policy)
+    if args.imitator:
+        path = IMITATOR_DIR / args.policy
+        if not (path / "policy.zip").exists():
+            from ifo_kit.imitators import load_imitator
+            load_imitator(args.policy)  # raises, naming the shipped imitators
+    record = None
+    if (path / "result.json").exists():
+        record = {**json.loads((path / "result.json").read_text()),
+                  "eval_seed": FINAL_EVAL_SEED}
+        if not (path / "policy" / "policy.zip").exists():
+            raise FileNotFoundError(f"{args.policy!r} holds a result.json but no policy/ "
+                                    "folder: this command evaluates state policies (the "
+                                    "pixel methods save policy.pt)")
+        path = path / "policy"
+    if path.is_dir() and not (path / "policy.zip").exists():
+        raise FileNotFoundError(f"{args.policy!r} is a folder with neither a policy.zip (a "
+                                "policy folder) nor a result.json (a run folder)")
+    policy = load_expert(path)  # a policy folder, or an env id's shipped expert
+    meta = policy.meta or {}
+    if record is None and "return_mean" in meta and "eval_episodes" in meta:
+        # an imitator's meta comes from its run (final evaluation); an expert's names its seed
+        record = {**meta, "eval_seed": meta.get("eval_seed", FINAL_EVAL_SEED)}
+    env_id = args.env or meta.get("env_id") or (record or {}).get("env_id")
+    if not env_id:
+        raise UsageError(f"{args.policy!r} does not say its domain: pass --env")
+    return policy, env_id, record
+
+
+def _cmd_evaluate(args) -> int:
+    from ifo_kit.evaluation import episode_summary, evaluate
+
+    policy, env_id, record = _evaluation_target(args)
+    episodes = args.episodes or (record or {}).get("eval_episodes") or 100
+    seed = args.seed if args.seed is not None else (record or {}).get("eval_seed", 0)
+    result = evaluate(policy, env_id, int(episodes), seed=int(seed))
+    summary = episode_summary(result, env_id)
+    if args.json:
+        print(json.dumps({"env_id": env_id, "seed": seed, **summary}))
+        return 0
+    print(f"{env_id}: {summary['n_episodes']} episodes (reset seeds {seed}-"
+          f"{seed + summary['n_episodes'] - 1}), deterministic")
+    print(f"  normalised score {summary['normalized_score']:.3f} ± "
+          f"{summary['normalized_score_stderr']:.3f}   return {summary['return_mean']:,.1f} "
+          f"± {summary['return_stderr']:,.1f}")
+    print(f"  episode length: min {summary['length_min']}, median "
+          f"{summary['length_median']:g}, max {summary['length_max']} (time limit "
+          f"{summary['time_limit']})")
+    print(f"  ended by the env before the time limit: {summary['terminated']} of "
+          f"{summary['n_episodes']}; ran to the time limit: {summary['at_time_limit']}")
+    if record and int(episodes) == int(record["eval_episodes"]) \
+            and int(seed) == int(record["eval_seed"]):
+        # The same resets and a deterministic policy: only float rounding (the saved
+        # normalisation statistics, thread counts) moves the mean, by far less than 0.01%.
+        recorded = float(record["return_mean"])
+        difference = result.mean - recorded
+        same = abs(difference) <= 1e-4 * max(1.0, abs(recorded))
+        print(f"  {'reproduces' if same else 'DIFFERS FROM'} the recorded evaluation: "
+              f"return {recorded:,.3f} recorded, {difference:+.3f} here")
+    return 0
+
+
 def _disc_options(pairs: list[str]) -> dict:
     """["random_shift=4", "spectral_norm=true"] -> DiscriminatorConfig keyword arguments,
     each value cast to the type of the field's default.
@@ -471,6 +541,23 @@ def _add_references(sub) -> None:
     p.set_defaults(func=_cmd_references)
 
 
+def _add_evaluate(sub) -> None:
+    p = sub.add_parser("evaluate", help="evaluate a policy: score, episode lengths, falls")
+    p.add_argument("policy", help="a run folder (train --out), a policy folder, or an env "
+                   "id: its shipped expert (with --imitator: its shipped imitator)")
+    p.add_argument("--imitator", action="store_true",
+                   help="POLICY is an env id: evaluate the kit's shipped imitator of it")
+    p.add_argument("--env", default=None, type=_env_id,
+                   help="the domain, where the policy's folder does not say it")
+    p.add_argument("--episodes", type=_positive_int, default=None,
+                   help="episodes (default: as many as the recorded evaluation, else 100)")
+    p.add_argument("--seed", type=_non_negative_int, default=None,
+                   help="episode i is reset with seed + i (default: the recorded "
+                   "evaluation's, so the command reproduces it; another seed, fresh resets)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_evaluate)
+
+
 def _add_train(sub) -> None:
     from ifo_kit.methods import METHODS
 
@@ -631,8 +718,8 @@ def _profiles() -> tuple[str, ...]:
     return PROFILES
 
 
-SUBCOMMANDS = (_add_expert, _add_bench, _add_references, _add_train, _add_compare,
-               _add_sweep, _add_pipeline, _add_report)
+SUBCOMMANDS = (_add_expert, _add_bench, _add_references, _add_train, _add_evaluate,
+               _add_compare, _add_sweep, _add_pipeline, _add_report)
 
 
 def build_parser() -> argparse.ArgumentParser:

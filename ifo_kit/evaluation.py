@@ -3,6 +3,11 @@
 Normalised score (the paper's metric): ``(R - R_random) / (R_expert - R_random)``, so the
 shipped expert scores 1.0 and a uniformly random policy 0.0. The constants are measured
 by ``python -m ifo_kit references`` and stored in ``pretrained/reference_returns.json``.
+
+How an episode ended matters as much as its return where episodes end on a fall: a score
+near 1.0 on InvertedDoublePendulum is mostly staying up. :class:`EvalResult` keeps, per
+episode, whether it *terminated* (the env ended it: a fall, gymnasium's ``terminated``)
+or ran to the time limit (``truncated``); ``python -m ifo_kit evaluate RUN`` prints both.
 """
 
 from __future__ import annotations
@@ -18,6 +23,10 @@ from ifo_kit.runs import atomic_write_json
 
 REFERENCE_FILE = Path(__file__).parent / "pretrained" / "reference_returns.json"
 
+#: the reset seed of a run's final evaluation: episode i is reset with ``FINAL_EVAL_SEED + i``,
+#: far from the seeds training and the learning curve use, so the score is on unseen resets
+FINAL_EVAL_SEED = 900_000
+
 
 @dataclass
 class EvalResult:
@@ -26,10 +35,13 @@ class EvalResult:
     Attributes:
         returns: (n_episodes,) undiscounted true return of each episode.
         lengths: (n_episodes,) steps of each episode.
+        terminated: (n_episodes,) bool, True where the env ended the episode (a fall, the
+            goal reached) rather than the time limit; ``None`` when not recorded.
     """
 
     returns: np.ndarray
     lengths: np.ndarray
+    terminated: np.ndarray | None = None
 
     @property
     def n_episodes(self) -> int:
@@ -47,6 +59,13 @@ class EvalResult:
     def stderr(self) -> float:
         """Standard error of the mean: std / sqrt(n)."""
         return self.std / math.sqrt(len(self.returns)) if len(self.returns) > 1 else 0.0
+
+    @property
+    def terminated_fraction(self) -> float:
+        """Fraction of episodes the env ended before the time limit (nan if not recorded)."""
+        if self.terminated is None or len(self.terminated) == 0:
+            return float("nan")
+        return float(np.mean(self.terminated))
 
 
 class RandomPolicy:
@@ -82,7 +101,8 @@ def zero_action_level(env_id: str, n_episodes: int = 50, seed: int = 0) -> tuple
     action_space = env.action_space
     env.close()
     result = evaluate(ZeroActionPolicy(action_space), env_id, n_episodes, seed)
-    scores = EvalResult(normalized_score(env_id, result.returns), result.lengths)
+    scores = EvalResult(normalized_score(env_id, result.returns), result.lengths,
+                        result.terminated)
     return scores.mean, scores.stderr
 
 
@@ -101,20 +121,59 @@ def evaluate(policy, env_id: str, n_episodes: int = 100, seed: int = 0,
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
     observation = getattr(policy, "observation", "state")  # what the policy reads
     env = make_env(env_id, observation=observation, **(env_kwargs or {}))
-    returns, lengths = [], []
+    returns, lengths, ended = [], [], []
     for episode in range(n_episodes):
         obs, _ = env.reset(seed=seed + episode)
-        total, steps, done = 0.0, 0, False
-        while not done:
+        total, steps, terminated, truncated = 0.0, 0, False, False
+        while not (terminated or truncated):
             action, _ = policy.predict(obs, deterministic=deterministic)
             obs, reward, terminated, truncated, _ = env.step(action)
             total += float(reward)
             steps += 1
-            done = terminated or truncated
         returns.append(total)
         lengths.append(steps)
+        # a step can be both (a fall on the last allowed step): the env's end wins, it is
+        # what the reward saw
+        ended.append(bool(terminated))
     env.close()
-    return EvalResult(np.array(returns), np.array(lengths))
+    return EvalResult(np.array(returns), np.array(lengths), np.array(ended, dtype=bool))
+
+
+def episode_summary(result: EvalResult, env_id: str) -> dict:
+    """What ``python -m ifo_kit evaluate`` prints: score and return (± SE), episode lengths
+    and how episodes ended, as plain numbers.
+
+    Returns:
+        dict with ``n_episodes``, ``normalized_score`` and ``normalized_score_stderr``
+        (nan where the domain has no reference returns), ``return_mean``,
+        ``return_stderr``, ``length_min``, ``length_median``, ``length_max`` (steps),
+        ``time_limit`` (the env's ``max_episode_steps``, None if it has none),
+        ``terminated`` (episodes the env ended before the time limit) and
+        ``at_time_limit`` (episodes that ran all ``time_limit`` steps).
+    """
+    from ifo_kit.envs import make_env
+
+    try:
+        scores = np.asarray(normalized_score(env_id, result.returns), dtype=float)
+        score, score_se = float(scores.mean()), (
+            float(scores.std(ddof=1) / math.sqrt(len(scores))) if len(scores) > 1 else 0.0)
+    except KeyError:
+        score = score_se = float("nan")
+    env = make_env(env_id)
+    time_limit = env.spec.max_episode_steps if env.spec is not None else None
+    env.close()
+    lengths = np.asarray(result.lengths)
+    if result.terminated is None:
+        raise ValueError("this EvalResult does not record how its episodes ended; "
+                         "make it with evaluate()")
+    terminated = np.asarray(result.terminated, dtype=bool)
+    return {"n_episodes": result.n_episodes, "normalized_score": score,
+            "normalized_score_stderr": score_se, "return_mean": result.mean,
+            "return_stderr": result.stderr, "length_min": int(lengths.min()),
+            "length_median": float(np.median(lengths)), "length_max": int(lengths.max()),
+            "time_limit": time_limit, "terminated": int(terminated.sum()),
+            "at_time_limit": int(((lengths == time_limit) & ~terminated).sum())
+            if time_limit else 0}
 
 
 @dataclass

@@ -216,7 +216,10 @@ def result_record(config: ImitationConfig, n_demos: int, profile: str, evaluatio
         "normalized_score_stderr": float(scores.std(ddof=1) / np.sqrt(len(scores)))
         if len(scores) > 1 else 0.0,
         "return_mean": evaluation.mean, "return_stderr": evaluation.stderr,
-        "eval_episodes": evaluation.n_episodes, "env_steps": int(env_steps),
+        "eval_episodes": evaluation.n_episodes,
+        # the share of evaluation episodes the env ended (a fall) before the time limit
+        "eval_terminated_fraction": evaluation.terminated_fraction,
+        "env_steps": int(env_steps),
         "iterations": iterations, "wall_seconds": round(wall_seconds, 1),
         "learning_curve": learning_curve, "config": config_dict(config), **extra,
     }

@@ -220,3 +220,40 @@ def test_compare_end_to_end_writes_its_table_inside_out(tmp_path, capsys):
     assert "grid:" not in capsys.readouterr().err  # --no-progress: no bar
     assert main(argv) == 0  # rerun: the cell is done, nothing appended
     assert len(load_results(out / "results.csv", deduplicate=False)) == 1
+
+
+def test_evaluate_reproduces_a_runs_final_evaluation_and_says_how_episodes_ended(
+        tmp_path, capsys):
+    import json
+
+    from ifo_kit.__main__ import main
+
+    out = tmp_path / "run"
+    assert main(["train", "--env", "InvertedPendulum-v5", "--demos", "1", "--steps", "512",
+                 "--eval-episodes", "3", "--out", str(out), "--no-progress"]) == 0
+    record = json.loads((out / "result.json").read_text())
+    capsys.readouterr()
+    assert main(["evaluate", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "3 episodes (reset seeds 900000-900002)" in printed
+    assert "reproduces the recorded evaluation" in printed
+    ended = round(record["eval_terminated_fraction"] * 3)
+    assert f"ended by the env before the time limit: {ended} of 3" in printed
+    # fresh resets, as JSON
+    assert main(["evaluate", str(out), "--episodes", "2", "--seed", "5", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["n_episodes"] == 2 and summary["seed"] == 5
+    assert summary["terminated"] + summary["at_time_limit"] == 2
+
+
+def test_evaluate_reads_the_shipped_expert_and_refuses_a_folder_without_a_policy(
+        tmp_path, capsys):
+    from ifo_kit.__main__ import main
+
+    assert main(["evaluate", "InvertedPendulum-v5", "--episodes", "2"]) == 0
+    assert "ran to the time limit: 2" in capsys.readouterr().out   # the expert never falls
+    assert main(["evaluate", str(tmp_path)]) == 2
+    assert "neither a policy.zip" in capsys.readouterr().err
+    assert main(["evaluate", "Hopper-v5", "--imitator", "--episodes", "1"]) == 0
+    assert main(["evaluate", "InvertedPendulum-v5", "--imitator"]) == 2
+    assert "no imitator shipped for 'InvertedPendulum-v5'" in capsys.readouterr().err

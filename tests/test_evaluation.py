@@ -48,3 +48,40 @@ def test_doing_nothing_has_its_own_level_on_each_kind_of_domain():
     # InvertedPendulum: an unpushed pole falls, a little later than under random pushes
     mean, stderr = zero_action_level("InvertedPendulum-v5", n_episodes=20)
     assert 0.005 < mean < 0.05 and stderr > 0
+
+
+def test_evaluate_tells_a_fall_from_the_time_limit():
+    from ifo_kit.evaluation import ZeroActionPolicy, episode_summary
+
+    # an unpushed pole falls: every episode is ended by the env, well before 1000 steps
+    env = make_env("InvertedPendulum-v5")
+    fallen = evaluate(ZeroActionPolicy(env.action_space), "InvertedPendulum-v5", 3, seed=0)
+    assert fallen.terminated.dtype == bool and fallen.terminated.all()
+    assert fallen.terminated_fraction == 1.0 and fallen.lengths.max() < 1000
+    # MountainCar's car never reaches the flag doing nothing: every episode is truncated
+    env = make_env("MountainCarContinuous-v0")
+    stuck = evaluate(ZeroActionPolicy(env.action_space), "MountainCarContinuous-v0", 2)
+    assert not stuck.terminated.any() and stuck.terminated_fraction == 0.0
+    summary = episode_summary(stuck, "MountainCarContinuous-v0")
+    assert summary["time_limit"] == 999 and summary["at_time_limit"] == 2
+    assert summary["terminated"] == 0 and summary["length_min"] == 999
+    summary = episode_summary(fallen, "InvertedPendulum-v5")
+    assert summary["terminated"] == 3 and summary["at_time_limit"] == 0
+    assert summary["normalized_score"] == pytest.approx(
+        float(np.mean(normalized_score("InvertedPendulum-v5", fallen.returns))))
+    # a result made by hand does not say how its episodes ended
+    assert np.isnan(EvalResult(np.ones(2), np.ones(2)).terminated_fraction)
+    with pytest.raises(ValueError, match="how its episodes ended"):
+        episode_summary(EvalResult(np.ones(2), np.ones(2)), "InvertedPendulum-v5")
+
+
+def test_a_run_record_carries_the_share_of_episodes_that_ended_early():
+    from ifo_kit.results import record_to_row
+    from ifo_kit.runs import ImitationConfig, result_record
+
+    evaluation = EvalResult(np.array([1000.0, 80.0, 1000.0, 60.0]),
+                            np.array([1000, 80, 1000, 60]), np.array([False, True, False, True]))
+    record = result_record(ImitationConfig(env_id="InvertedPendulum-v5"), 10, "quick",
+                           evaluation, 512, 1, 1.0, [])
+    assert record["eval_terminated_fraction"] == 0.5
+    assert record_to_row(record)["eval_terminated_fraction"] == 0.5

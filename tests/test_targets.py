@@ -50,16 +50,21 @@ def test_the_full_budget_table_judges_only_the_methods_own_current_rows(tmp_path
     rows += [{**stale, "expert": "an-old-one"}]
     for row in rows:
         row.update(return_mean=1000.0, wall_seconds=3600.0)
+    # how the method's evaluation episodes ended: seed 2's row predates the column
+    for row, fell in zip(rows[:3], [0.34, 0.0, ""]):
+        row["eval_terminated_fraction"] = fell
     markdown = full_budget_markdown(make_table(tmp_path, rows))
 
     method = _line(markdown, "| Hopper-v5 | proprio |")
     assert method[3:6] == ["0, 1, 2", "0.950 ± 0.010, 0.930 ± 0.010, 0.500 ± 0.010", "0.930"]
-    assert method[8] == "yes"                  # 0.93 ≥ 0.9, and 0.33 over the control's 0.6
-    assert method[9] == "60, 60, 60 min"
+    assert method[7] == "34%, 0%, –"
+    assert method[9] == "yes"                  # 0.93 ≥ 0.9, and 0.33 over the control's 0.6
+    assert method[10] == "60, 60, 60 min"
+    assert _line(markdown, "control: constant-reward")[7] == "–"   # not recorded at all
     # a variant, a control and a stale row are listed, never judged
-    assert _line(markdown, "gradient_penalty=10.0")[7:9] == ["–", "–"]
-    assert _line(markdown, "control: constant-reward")[7:9] == ["–", "–"]
-    assert _line(markdown, "Walker2d-v5", "stale")[7:9] == ["–", "–"]
+    assert _line(markdown, "gradient_penalty=10.0")[8:10] == ["–", "–"]
+    assert _line(markdown, "control: constant-reward")[8:10] == ["–", "–"]
+    assert _line(markdown, "Walker2d-v5", "stale")[8:10] == ["–", "–"]
     assert shipped_expert("Walker2d-v5") != "an-old-one"
 
 

@@ -411,7 +411,7 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
         the clone's best validation losses and epochs.
     """
     from ifo_kit.envs import make_env
-    from ifo_kit.evaluation import evaluate
+    from ifo_kit.evaluation import FINAL_EVAL_SEED, evaluate
     from ifo_kit.runs import (atomic_write, atomic_write_json, demo_camera, demo_expert,
                               result_record, safe_score)
 
@@ -461,7 +461,7 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
                   "low": low.tolist(), "high": high.tolist(), "options": options.to_dict()}
     atomic_write(out_dir / "policy.pt", lambda path: torch.save(checkpoint, path))
     evaluation = evaluate(PixelPolicy(policy_model), config.env_id, config.eval_episodes,
-                          seed=900_000)
+                          seed=FINAL_EVAL_SEED)
     record = result_record(config, video.n_episodes, profile, evaluation, env_steps,
                            options.iterations + 1, time.time() - start, curve,
                            expert=demo_expert(video),

@@ -633,7 +633,7 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
 
     from ifo_kit.discriminator import DiscriminatorConfig, DiscriminatorTrainer
     from ifo_kit.envs import make_env
-    from ifo_kit.evaluation import evaluate
+    from ifo_kit.evaluation import FINAL_EVAL_SEED, evaluate
     from ifo_kit.experts import Expert
     from ifo_kit.logs import PROGRESS_CSV, IterationLog, iteration_logger
     from ifo_kit.rewards import (ConstantReward, DiscriminatorReward, HideTrueReward,
@@ -761,7 +761,7 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
                       "seed": config.seed, "steps": int(model.num_timesteps)})
     final.save(out_dir / "policy")
     save_checkpoint(out_dir / "reward_model.pt", reward_model.state_dict())
-    evaluation = evaluate(final, config.env_id, config.eval_episodes, seed=900_000)
+    evaluation = evaluate(final, config.env_id, config.eval_episodes, seed=FINAL_EVAL_SEED)
     record = result_record(
         config, video.n_episodes, profile, evaluation, model.num_timesteps,
         schedule.updates, time.time() - start_wall, curve,

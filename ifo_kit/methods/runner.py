@@ -278,7 +278,7 @@ def train(run: RunState, callbacks: list, out_dir: Path, progress_bar: bool,
 def finish(run: RunState, demos, out_dir: Path, profile: str, timings: dict,
            finish_early: bool = False) -> dict:
     """Save the final policy and reward model, evaluate, write ``result.json``."""
-    from ifo_kit.evaluation import evaluate
+    from ifo_kit.evaluation import FINAL_EVAL_SEED, evaluate
 
     config, learner, model = run.config, run.learner, run.learner.model
     learner.venv.training = False
@@ -286,7 +286,7 @@ def finish(run: RunState, demos, out_dir: Path, profile: str, timings: dict,
                               "seed": config.seed, "steps": int(model.num_timesteps)})
     final.save(out_dir / "policy")
     save_checkpoint(out_dir / "reward_model.pt", run.reward_model.state_dict())
-    evaluation = evaluate(final, config.env_id, config.eval_episodes, seed=900_000)
+    evaluation = evaluate(final, config.env_id, config.eval_episodes, seed=FINAL_EVAL_SEED)
     record = result_record(
         config, demos.n_episodes, profile, evaluation, model.num_timesteps,
         run.relabel.iteration, run.clock(), run.curve,

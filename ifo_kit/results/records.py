@@ -2,7 +2,8 @@
 
 A row is one run: (env_id, method, n_demos, seed, steps budget) plus its outcome
 (``COLUMNS``). The table is CSV so runs made anywhere can be concatenated;
-``learning_curve`` is a JSON list of ``[iteration, env_steps, normalized_return]``.
+``learning_curve`` is a JSON list of ``[iteration, env_steps, normalized_return]``;
+``eval_terminated_fraction`` is empty on rows recorded before the kit kept it.
 Appends take an exclusive ``fcntl`` lock on a side file and rewrite the table through a
 temporary file and a rename, so concurrent writers (two sweep workers) never interleave
 or truncate rows.
@@ -32,7 +33,8 @@ PROPRIO_SAC_TABLE = Path(__file__).parent / "proprio_sac.csv"
 COLUMNS = ("env_id", "method", "n_demos", "seed", "steps", "profile", "control",
            "fixed_horizon", "status", "normalized_score", "normalized_score_stderr",
            "return_mean", "return_stderr", "eval_episodes", "env_steps", "wall_seconds",
-           "learning_curve", "error", "finished_at", "variant", "expert")
+           "learning_curve", "error", "finished_at", "variant", "expert",
+           "eval_terminated_fraction")
 
 
 def variant_of(record: dict) -> str:
@@ -180,6 +182,8 @@ def load_results(*paths, deduplicate: bool = True):
     if "expert" not in table:
         table["expert"] = ""
     table["expert"] = table["expert"].fillna("").astype(str)
+    if "eval_terminated_fraction" not in table:   # rows from before it was recorded
+        table["eval_terminated_fraction"] = float("nan")
     table["stale"] = stale_rows(table)
     if deduplicate:
         table = table.drop_duplicates(subset=list(RUN_KEY), keep="last").reset_index(drop=True)

@@ -121,8 +121,10 @@ def _run_label(env_id: str, method: str, control: str, variant: str, stale: bool
 def full_budget_markdown(table) -> str:
     """One line per (domain, run, env steps) of ``table`` (``load_results`` of
     ``FULL_BUDGET_TABLE``): each seed's score ± its standard error over evaluation
-    episodes, their median, the true return averaged over seeds and, on the method's own
-    current rows within its target's budget, the target's verdict (:func:`target_verdict`)."""
+    episodes, their median, the true return averaged over seeds, each seed's share of
+    evaluation episodes the env ended before the time limit (a fall; "–" for rows made
+    before the kit recorded it) and, on the method's own current rows within its target's
+    budget, the target's verdict (:func:`target_verdict`)."""
     from ifo_kit.domains import PAPER_DOMAINS
 
     rows = table[table["status"] == "ok"].copy()
@@ -131,8 +133,9 @@ def full_budget_markdown(table) -> str:
     rows["_kind"] = (rows["control"] != "").astype(int) * 2 + (rows["variant"] != "")
     rows["fixed_horizon"] = rows["fixed_horizon"].astype(str).str.lower() == "true"
     lines = ["| domain | run | env steps | seeds | normalised score per seed (± SE over "
-             "episodes) | median | mean return | target | met? | wall per run |",
-             "|---|---|---:|---:|---|---:|---:|---|---|---|"]
+             "episodes) | median | mean return | episodes ended before the time limit, per "
+             "seed | target | met? | wall per run |",
+             "|---|---|---:|---:|---|---:|---:|---|---|---|---|"]
     keys = ["_domain", "env_id", "stale", "_kind", "method", "control", "variant",
             "n_demos", "fixed_horizon", "steps"]
     for (_, env_id, stale, _, method, control, variant, n_demos, fixed_horizon, steps), \
@@ -148,13 +151,16 @@ def full_budget_markdown(table) -> str:
                         & (rows["variant"] == "") & ~rows["stale"].astype(bool)
                         & (rows["steps"] == steps)]["normalized_score"].astype(float)
         walls = ", ".join(f"{w / 60:.0f}" for w in group["wall_seconds"].astype(float))
+        ended = group["eval_terminated_fraction"].astype(float)
+        ended_text = (", ".join("–" if np.isnan(f) else f"{f:.0%}" for f in ended)
+                      if ended.notna().any() else "–")
         label = _run_label(env_id, method, control, variant, bool(stale), int(n_demos),
                            bool(fixed_horizon))
         lines.append(
             f"| {env_id} | {label} | "
             f"{_steps(int(steps))} | {', '.join(str(int(s)) for s in group['seed'])} | "
             f"{per_seed} | {float(np.median(scores)):.3f} | "
-            f"{group['return_mean'].astype(float).mean():,.0f} | "
+            f"{group['return_mean'].astype(float).mean():,.0f} | {ended_text} | "
             f"{target.describe() if judged else '–'} | "
             f"{target_verdict(env_id, scores.tolist(), controls.tolist()) if judged else '–'}"
             f" | {walls} min |")
