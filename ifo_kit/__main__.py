@@ -208,6 +208,10 @@ def _cmd_references(args) -> int:
     return 0
 
 
+#: ``evaluate`` says a recorded evaluation is reproduced within this relative difference
+REPRODUCED = 0.01
+
+
 def _evaluation_target(args):
     """(policy, env id, what the policy's own record says of its evaluation or None) for
     ``evaluate``: a run folder (its ``policy/`` and ``result.json``), a policy folder, a
@@ -268,13 +272,18 @@ def _cmd_evaluate(args) -> int:
           f"{summary['n_episodes']}; ran to the time limit: {summary['at_time_limit']}")
     if record and int(episodes) == int(record["eval_episodes"]) \
             and int(seed) == int(record["eval_seed"]):
-        # The same resets and a deterministic policy: only float rounding (the saved
-        # normalisation statistics, thread counts) moves the mean, by far less than 0.01%.
+        # The same resets and a deterministic policy: only float rounding moves the mean
+        # (another kit version or thread count; chaotic domains carry a last-bit change to
+        # a slightly different episode), by well under 1%. More is another policy or domain.
         recorded = float(record["return_mean"])
         difference = result.mean - recorded
-        same = abs(difference) <= 1e-4 * max(1.0, abs(recorded))
-        print(f"  {'reproduces' if same else 'DIFFERS FROM'} the recorded evaluation: "
-              f"return {recorded:,.3f} recorded, {difference:+.3f} here")
+        if abs(difference) <= REPRODUCED * max(1.0, abs(recorded)):
+            print(f"  reproduces the recorded evaluation to within {REPRODUCED:.0%}: return "
+                  f"{recorded:,.3f} recorded, {difference:+.3f} here")
+        else:
+            print(f"  DIFFERS FROM the recorded evaluation by more than {REPRODUCED:.0%}: "
+                  f"return {recorded:,.3f} recorded, {difference:+.3f} here; is this the "
+                  "policy and domain that made the record?")
     return 0
 
 

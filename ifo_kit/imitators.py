@@ -27,7 +27,7 @@ IMITATOR_DIR = Path(__file__).parent / "imitators"
 #: what an imitator's meta.json must say (besides what the run's own meta holds)
 META_KEYS = ("env_id", "method", "variant", "n_demos", "seed", "env_steps",
              "normalized_score", "normalized_score_stderr", "return_mean", "eval_episodes",
-             "command")
+             "eval_terminated_fraction", "command")
 
 
 def shipped_imitators() -> list[str]:

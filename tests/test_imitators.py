@@ -37,6 +37,8 @@ def test_every_shipped_imitator_loads_and_an_absent_one_is_named():
     for env_id in shipped_imitators():
         imitator = load_imitator(env_id)
         assert imitator.meta["env_id"] == env_id and imitator.meta["method"] == "proprio"
+        assert set(META_KEYS) <= set(imitator.meta)
+        assert 0.0 <= imitator.meta["eval_terminated_fraction"] <= 1.0
     with pytest.raises(FileNotFoundError, match="no imitator shipped for 'Nope-v0'"):
         load_imitator("Nope-v0")
 
