@@ -214,8 +214,9 @@ REPRODUCED = 0.01
 
 def _evaluation_target(args):
     """(policy, env id, what the policy's own record says of its evaluation or None) for
-    ``evaluate``: a run folder (its ``policy/`` and ``result.json``), a policy folder, a
-    shipped imitator (``--imitator``) or a shipped expert (an env id)."""
+    ``evaluate``: a run folder (its ``result.json`` and ``policy/``, or BCO's
+    ``policy.pt``), a policy folder, a shipped imitator (``--imitator``) or a shipped
+    expert (an env id)."""
     from ifo_kit.evaluation import FINAL_EVAL_SEED
     from ifo_kit.experts import load_expert
     from ifo_kit.imitators import IMITATOR_DIR
@@ -230,10 +231,13 @@ def _evaluation_target(args):
     if (path / "result.json").exists():
         record = {**json.loads((path / "result.json").read_text()),
                   "eval_seed": FINAL_EVAL_SEED}
+        if (path / "policy.pt").exists() and not (path / "policy").exists():
+            from ifo_kit.methods.bco import load_bco_policy   # BCO's pixel policy
+
+            return load_bco_policy(path), args.env or record["env_id"], record
         if not (path / "policy" / "policy.zip").exists():
             raise FileNotFoundError(f"{args.policy!r} holds a result.json but no policy/ "
-                                    "folder: this command evaluates state policies (the "
-                                    "pixel methods save policy.pt)")
+                                    "folder: is the run finished?")
         path = path / "policy"
     if path.is_dir() and not (path / "policy.zip").exists():
         raise FileNotFoundError(f"{args.policy!r} is a folder with neither a policy.zip (a "
@@ -552,8 +556,8 @@ def _add_references(sub) -> None:
 
 def _add_evaluate(sub) -> None:
     p = sub.add_parser("evaluate", help="evaluate a policy: score, episode lengths, falls")
-    p.add_argument("policy", help="a run folder (train --out), a policy folder, or an env "
-                   "id: its shipped expert (with --imitator: its shipped imitator)")
+    p.add_argument("policy", help="a run folder (train --out, any method), a policy folder, "
+                   "or an env id: its shipped expert (with --imitator: its shipped imitator)")
     p.add_argument("--imitator", action="store_true",
                    help="POLICY is an env id: evaluate the kit's shipped imitator of it")
     p.add_argument("--env", default=None, type=_env_id,

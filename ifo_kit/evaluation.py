@@ -151,21 +151,19 @@ def episode_summary(result: EvalResult, env_id: str) -> dict:
         ``terminated`` (episodes the env ended before the time limit) and
         ``at_time_limit`` (episodes that ran all ``time_limit`` steps).
     """
-    from ifo_kit.envs import make_env
+    import gymnasium as gym
 
+    if result.terminated is None:
+        raise ValueError("this EvalResult does not record how its episodes ended; "
+                         "make it with evaluate()")
     try:
         scores = np.asarray(normalized_score(env_id, result.returns), dtype=float)
         score, score_se = float(scores.mean()), (
             float(scores.std(ddof=1) / math.sqrt(len(scores))) if len(scores) > 1 else 0.0)
     except KeyError:
         score = score_se = float("nan")
-    env = make_env(env_id)
-    time_limit = env.spec.max_episode_steps if env.spec is not None else None
-    env.close()
+    time_limit = gym.spec(env_id).max_episode_steps   # evaluate() keeps the default limit
     lengths = np.asarray(result.lengths)
-    if result.terminated is None:
-        raise ValueError("this EvalResult does not record how its episodes ended; "
-                         "make it with evaluate()")
     terminated = np.asarray(result.terminated, dtype=bool)
     return {"n_episodes": result.n_episodes, "normalized_score": score,
             "normalized_score_stderr": score_se, "return_mean": result.mean,

@@ -257,3 +257,17 @@ def test_evaluate_reads_the_shipped_expert_and_refuses_a_folder_without_a_policy
     assert main(["evaluate", "Hopper-v5", "--imitator", "--episodes", "1"]) == 0
     assert main(["evaluate", "InvertedPendulum-v5", "--imitator"]) == 2
     assert "no imitator shipped for 'InvertedPendulum-v5'" in capsys.readouterr().err
+
+
+def test_evaluate_reads_a_bco_run_whose_policy_reads_pixels(tmp_path, capsys):
+    from ifo_kit.__main__ import main
+
+    out = tmp_path / "bco"
+    assert main(["train", "--env", "InvertedPendulum-v5", "--method", "bco", "--demos", "1",
+                 "--steps", "512", "--eval-episodes", "2", "--out", str(out),
+                 "--no-progress"]) == 0
+    capsys.readouterr()
+    assert main(["evaluate", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "2 episodes (reset seeds 900000-900001)" in printed
+    assert "reproduces the recorded evaluation" in printed
