@@ -240,9 +240,9 @@ def plot_score_by_demos(table, methods=COMPARISON_METHODS, domains=None,
 def _mean_curve(rows, column: int):
     """Mean and standard error over runs of their learning curves, on the union of their
     x values (each curve linearly interpolated). Returns (x, mean, stderr, runs)."""
-    from ifo_kit.results import curve_of
+    from ifo_kit.results import curve_array
 
-    curves = [np.array(curve_of(row)) for _, row in rows.iterrows()]
+    curves = [curve_array(row) for _, row in rows.iterrows()]
     curves = [c for c in curves if len(c)]
     if not curves:
         return None
@@ -330,7 +330,7 @@ def plot_seed_curves(table, env_ids, steps: int = 1_000_000, method: str = "prop
     """
     import matplotlib.pyplot as plt
 
-    from ifo_kit.results import TARGETS, curve_of, survival_runs
+    from ifo_kit.results import TARGETS, curve_array, survival_runs
 
     env_ids = list(env_ids)
     fig, axes = plt.subplots(1, len(env_ids), figsize=(4.6 * len(env_ids), 3.6),
@@ -343,14 +343,14 @@ def plot_seed_curves(table, env_ids, steps: int = 1_000_000, method: str = "prop
             raise ValueError(f"no finished {method} run of {env_id} at {steps} env steps")
         colors = plt.cm.Blues(np.linspace(0.45, 0.95, len(rows)))
         for color, (_, row) in zip(colors, rows.iterrows()):
-            curve = np.array(curve_of(row), dtype=float).reshape(-1, 3)
+            curve = curve_array(row)
             ax.plot(curve[:, 1], curve[:, 2], color=color, lw=1.1, gid=f"seed-{row['seed']}",
                     label=f"seed {row['seed']}")
             ax.errorbar([steps], [row["normalized_score"]],
                         yerr=[row["normalized_score_stderr"]], fmt="o", color=color, ms=5)
         control = controls[(controls["env_id"] == env_id) & (controls["steps"] == steps)]
         for k, (_, row) in enumerate(control.iterrows()):
-            curve = np.array(curve_of(row), dtype=float).reshape(-1, 3)
+            curve = curve_array(row)
             ax.plot(curve[:, 1], curve[:, 2], gid="survival-level",
                     label="constant-reward control" if k == 0 else None, **SURVIVAL_STYLE)
         target = TARGETS.get(env_id)

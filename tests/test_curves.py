@@ -33,3 +33,12 @@ def test_a_run_without_a_curve_has_no_peak():
     peaks = curve_peaks(pd.DataFrame([row([], final=0.3)]))
     assert np.isnan(peaks.iloc[0]["peak"]) and np.isnan(peaks.iloc[0]["given_back"])
     assert peaks.iloc[0]["final"] == pytest.approx(0.3)
+
+
+def test_a_rows_curve_as_an_array_has_three_columns_even_when_empty():
+    from ifo_kit.results import curve_array
+
+    curve = curve_array(row([0.1, 0.8], final=0.5))
+    assert curve.shape == (2, 3) and curve.dtype == float
+    np.testing.assert_array_equal(curve[:, 1], [1000, 2000])
+    assert curve_array(row([], final=0.5)).shape == (0, 3)

@@ -37,7 +37,8 @@ from ifo_kit.results.per_domain import (COMPARISON_COLUMNS, comparison_markdown,
                                         comparison_table)
 from ifo_kit.results.records import (COLUMNS, PROPRIO_SAC_TABLE, RUN_KEY, SHIPPED_TABLE,
                                      STUDY_TABLE, append_record, append_rows, camera_change,
-                                     curve_of, load_results, record_to_row, variant_of)
+                                     curve_array, curve_of, load_results, record_to_row,
+                                     variant_of)
 from ifo_kit.results.selection import (SURVIVAL_CONTROL, SURVIVAL_POLICY_METHOD,
                                        published_runs, shipped_expert, stale_rows,
                                        survival_runs)
@@ -50,7 +51,8 @@ from ifo_kit.results.uncertainty import (CEILING_TOLERANCE, CONFIDENCE, LOSS, MI
 __all__ = [
     # records
     "COLUMNS", "PROPRIO_SAC_TABLE", "RUN_KEY", "SHIPPED_TABLE", "STUDY_TABLE", "append_record",
-    "append_rows", "camera_change", "curve_of", "load_results", "record_to_row", "variant_of",
+    "append_rows", "camera_change", "curve_array", "curve_of", "load_results", "record_to_row",
+    "variant_of",
     # selection
     "SURVIVAL_CONTROL", "SURVIVAL_POLICY_METHOD", "published_runs", "shipped_expert",
     "stale_rows", "survival_runs",

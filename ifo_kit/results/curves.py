@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from ifo_kit.results.records import curve_of
+from ifo_kit.results.records import curve_array
 
 #: the columns of ``curve_peaks``
 PEAK_COLUMNS = ("env_id", "method", "seed", "steps", "peak", "peak_at", "last_point",
@@ -36,7 +36,7 @@ def curve_peaks(rows) -> pd.DataFrame:
     """
     lines = []
     for _, row in rows.iterrows():
-        curve = np.array(curve_of(row), dtype=float).reshape(-1, 3)
+        curve = curve_array(row)
         if len(curve):
             best = int(np.argmax(curve[:, 2]))
             peak, peak_at, last = curve[best, 2], int(curve[best, 1]), curve[-1, 2]

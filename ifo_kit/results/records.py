@@ -193,3 +193,10 @@ def load_results(*paths, deduplicate: bool = True):
 def curve_of(row) -> list[tuple[int, int, float]]:
     """A row's learning curve: ``[(iteration, env_steps, normalized_return), ...]``."""
     return [tuple(point) for point in json.loads(row["learning_curve"] or "[]")]
+
+
+def curve_array(row):
+    """:func:`curve_of` as a float array of shape (n_points, 3), (0, 3) for no curve."""
+    import numpy as np
+
+    return np.array(curve_of(row), dtype=float).reshape(-1, 3)
