@@ -19,6 +19,8 @@ Blocks (:data:`BLOCKS`):
 - ``aggregate``: ``results.aggregate`` over the comparison methods (IQM and 95% CI);
 - ``study-Hopper-v5``, ``study-HalfCheetah-v5``: the discriminator study's table per domain
   (``study.study_markdown`` of ``study.shipped_study``);
+- ``substeps-HalfCheetah-v5``: the render-substeps lever with and without D's random
+  shift (``study.substeps_study``, in the study's table form);
 - ``full-budget``: the method's runs at the full budget, with each domain's target and
   its verdict (``results.targets.full_budget_markdown`` of ``results/full_budget.csv``);
 - ``proprio-sac``: the off-policy route's runs and controls, in the same form
@@ -118,6 +120,16 @@ def study_block(env_id: str) -> str:
     return study_markdown(study_table(*shipped_study(env_id)))
 
 
+def substeps_block() -> str:
+    """HalfCheetah's render-substeps lever, with and without D's random shift."""
+    from ifo_kit.study import (SUBSTEP_ARMS, per_seed_markdown, study_markdown, study_table,
+                               substeps_study)
+
+    rows, curves = substeps_study()
+    return (study_markdown(study_table(rows, curves, arms=SUBSTEP_ARMS)) + "\n\nEach seed:\n\n"
+            + per_seed_markdown(rows, SUBSTEP_ARMS))
+
+
 def full_budget_block() -> str:
     """The full-budget runs and the targets' verdicts."""
     from ifo_kit.results import load_results
@@ -143,6 +155,7 @@ BLOCKS = {
     "study-Hopper-v5": lambda: study_block("Hopper-v5"),
     "study-HalfCheetah-v5": lambda: study_block("HalfCheetah-v5"),
     "full-budget": full_budget_block,
+    "substeps-HalfCheetah-v5": substeps_block,
     "proprio-sac": proprio_sac_block,
 }
 

@@ -16,6 +16,7 @@ iteration:
 :func:`shipped_study` reads the kit's own study of one domain (Hopper; HalfCheetah),
 :func:`collect_curves` gathers those per iteration, :func:`study_table` summarises each arm
 (score mean and standard error over seeds, D's statistics over the last quarter of training).
+:func:`substeps_study` reads the render-substeps lever's runs the same way.
 :func:`run_statistics` puts every run's score beside its own D statistics, and
 :func:`rank_correlation` asks whether a statistic predicts the score across runs (a
 permutation test on Spearman's rank correlation).
@@ -86,6 +87,39 @@ def shipped_study(env_id: str = "Hopper-v5", steps: int = 200_000
     if rows.empty:
         raise ValueError(f"the shipped discriminator study has no {env_id} rows at {steps} "
                          f"env steps")
+    curves = pd.read_csv(STUDY_CURVES, keep_default_na=False)
+    return rows.reset_index(drop=True), curves[curves["env_id"] == env_id]
+
+
+#: the render-substeps lever (``--render-substeps 5``: a frame at each physics step of a
+#: control step) on HalfCheetah, with and without the domain's random shift: arm -> its
+#: rows' variant (HalfCheetah's default D is random shift 4 px with -logit D)
+SUBSTEP_ARMS = {
+    "the domain's D, 1 frame per control step": "",
+    "the domain's D, 5 frames per control step": "render_substeps=5",
+    "no random shift, 1 frame per control step": "random_shift=0",
+    "no random shift, 5 frames per control step": "random_shift=0;render_substeps=5",
+}
+
+
+def substeps_study(env_id: str = "HalfCheetah-v5", steps: int = 200_000,
+                   arms: dict[str, str] = SUBSTEP_ARMS) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The render-substeps lever's runs: the one-frame arms are the discriminator study's
+    rows, the five-frame arms rows of ``results/full_budget.csv``, all at ``steps`` with
+    10 demos; with :data:`STUDY_CURVES` (which holds both), for :func:`study_table`
+    with ``arms``.
+
+    Raises:
+        ValueError: no render-substeps run of ``arms`` for ``env_id`` at ``steps``.
+    """
+    from ifo_kit.results import FULL_BUDGET_TABLE, STUDY_TABLE, load_results
+
+    rows = load_results(STUDY_TABLE, FULL_BUDGET_TABLE)
+    rows = rows[(rows["env_id"] == env_id) & (rows["steps"] == steps) & (rows["n_demos"] == 10)
+                & (rows["control"] == "") & (rows["status"] == "ok") & ~rows["stale"]
+                & rows["variant"].isin(list(arms.values()))]
+    if not rows["variant"].str.contains("render_substeps").any():
+        raise ValueError(f"no render-substeps rows for {env_id} at {steps} env steps")
     curves = pd.read_csv(STUDY_CURVES, keep_default_na=False)
     return rows.reset_index(drop=True), curves[curves["env_id"] == env_id]
 
@@ -223,6 +257,21 @@ def rank_correlation(x, y, n_permutations: int = 10_000, seed: int = 0) -> tuple
     null = shuffled @ rank_x / norm
     p = (1 + np.sum(np.abs(null) >= abs(rho) - 1e-12)) / (1 + n_permutations)
     return rho, float(p)
+
+
+def per_seed_markdown(rows: pd.DataFrame, arms: dict[str, str]) -> str:
+    """Each seed's normalised score in each arm (columns in ``arms``' order; "–" where that
+    arm did not run the seed), so arms are compared on the same seeds too."""
+    rows = rows.assign(variant=rows["variant"].fillna(""))
+    lines = ["| seed | " + " | ".join(arms) + " |", "|---|" + "---:|" * len(arms)]
+    for seed in sorted(rows["seed"].astype(int).unique()):
+        cells = []
+        for variant in arms.values():
+            score = rows.loc[(rows["variant"] == variant) & (rows["seed"] == seed),
+                             "normalized_score"].astype(float)
+            cells.append(f"{score.iloc[-1]:.3f}" if len(score) else "–")
+        lines.append(f"| {seed} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def study_markdown(table: pd.DataFrame) -> str:

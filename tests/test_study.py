@@ -149,3 +149,33 @@ def test_the_shipped_study_is_read_one_domain_at_a_time():
     assert len(run_statistics(rows, curves)) == len(rows)
     with pytest.raises(ValueError, match="no Walker2d-v5 rows"):
         shipped_study("Walker2d-v5")
+
+
+def test_the_substeps_lever_reads_the_study_and_the_full_budget_table():
+    from ifo_kit.study import SUBSTEP_ARMS, study_table, substeps_study
+
+    rows, curves = substeps_study()
+    assert set(rows["env_id"]) == {"HalfCheetah-v5"} and (rows["steps"] == 200_000).all()
+    assert set(rows["variant"]) <= set(SUBSTEP_ARMS.values())
+    assert not rows.duplicated(["variant", "seed"]).any()
+    # the five-frame runs come from the full-budget table, the one-frame runs from the study
+    five = rows[rows["variant"].str.contains("render_substeps=5")]
+    assert len(five) >= 3 and len(rows[rows["variant"] == ""]) >= 6
+    table = study_table(rows, curves, arms=SUBSTEP_ARMS)
+    assert list(table["arm"]) == list(SUBSTEP_ARMS)
+    assert (table["n_seeds"] >= 2).all()
+    with pytest.raises(ValueError, match="no render-substeps rows for Hopper-v5"):
+        substeps_study("Hopper-v5")
+
+
+def test_each_seed_is_listed_under_every_arm_that_ran_it():
+    from ifo_kit.study import per_seed_markdown
+
+    rows = pd.DataFrame([run("HalfCheetah-v5", "proprio", 10, 0, 0.16, variant=""),
+                         run("HalfCheetah-v5", "proprio", 10, 0, 0.04,
+                             variant="render_substeps=5"),
+                         run("HalfCheetah-v5", "proprio", 10, 3, 0.14, variant="")])
+    markdown = per_seed_markdown(rows, {"one frame": "", "five frames": "render_substeps=5"})
+    lines = markdown.splitlines()
+    assert lines[0] == "| seed | one frame | five frames |"
+    assert lines[2:] == ["| 0 | 0.160 | 0.040 |", "| 3 | 0.140 | – |"]
