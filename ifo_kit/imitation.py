@@ -21,8 +21,9 @@ session's episodes.
 ``result.json`` keys: env_id, method, n_demos, seed, profile, control, fixed_horizon,
 normalized_score, normalized_score_stderr, return_mean, return_stderr, eval_episodes,
 eval_terminated_fraction (the share of the final evaluation's episodes the env ended
-before the time limit), env_steps, iterations, wall_seconds, learning_curve (list of {iteration, env_steps,
-true_return, normalized_return, learned_return, loop_seconds, disc_*}), config,
+before the time limit), env_steps, iterations, wall_seconds, learning_curve (list of
+{iteration, env_steps, true_return, normalized_return, learned_return, loop_seconds,
+disc_*}), config,
 timings (seconds: learn, curve_eval, disc_update, disc_reward), expert (the fingerprint
 of the expert that made the demos, ``Expert.fingerprint``).
 """

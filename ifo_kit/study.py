@@ -116,8 +116,8 @@ def substeps_study(env_id: str = "HalfCheetah-v5", steps: int = 200_000,
 
     rows = load_results(STUDY_TABLE, FULL_BUDGET_TABLE)
     rows = rows[(rows["env_id"] == env_id) & (rows["steps"] == steps) & (rows["n_demos"] == 10)
-                & (rows["control"] == "") & (rows["status"] == "ok") & ~rows["stale"]
-                & rows["variant"].isin(list(arms.values()))]
+                & (rows["control"] == "") & (rows["status"] == "ok")
+                & ~rows["stale"].astype(bool) & rows["variant"].isin(list(arms.values()))]
     if not rows["variant"].str.contains("render_substeps").any():
         raise ValueError(f"no render-substeps rows for {env_id} at {steps} env steps")
     curves = pd.read_csv(STUDY_CURVES, keep_default_na=False)
