@@ -156,10 +156,9 @@ def episode_summary(result: EvalResult, env_id: str) -> dict:
     if result.terminated is None:
         raise ValueError("this EvalResult does not record how its episodes ended; "
                          "make it with evaluate()")
-    try:
-        scores = np.asarray(normalized_score(env_id, result.returns), dtype=float)
-        score, score_se = float(scores.mean()), (
-            float(scores.std(ddof=1) / math.sqrt(len(scores))) if len(scores) > 1 else 0.0)
+    try:   # the normalised scores' mean and SE, by the same rule as the returns'
+        scores = EvalResult(normalized_score(env_id, result.returns), result.lengths)
+        score, score_se = scores.mean, scores.stderr
     except KeyError:
         score = score_se = float("nan")
     time_limit = gym.spec(env_id).max_episode_steps   # evaluate() keeps the default limit

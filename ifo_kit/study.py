@@ -80,10 +80,7 @@ def shipped_study(env_id: str = "Hopper-v5", steps: int = 200_000
     """
     from ifo_kit.results import STUDY_TABLE, load_results
 
-    rows = load_results(STUDY_TABLE)
-    rows = rows[(rows["env_id"] == env_id) & (rows["steps"] == steps) & (rows["n_demos"] == 10)
-                & (rows["control"] == "") & (rows["status"] == "ok")
-                & rows["variant"].isin(list(arm_variants(env_id).values()))]
+    rows = _arm_rows(load_results(STUDY_TABLE), env_id, steps, arm_variants(env_id))
     if rows.empty:
         raise ValueError(f"the shipped discriminator study has no {env_id} rows at {steps} "
                          f"env steps")
@@ -114,14 +111,19 @@ def substeps_study(env_id: str = "HalfCheetah-v5", steps: int = 200_000,
     """
     from ifo_kit.results import FULL_BUDGET_TABLE, STUDY_TABLE, load_results
 
-    rows = load_results(STUDY_TABLE, FULL_BUDGET_TABLE)
-    rows = rows[(rows["env_id"] == env_id) & (rows["steps"] == steps) & (rows["n_demos"] == 10)
-                & (rows["control"] == "") & (rows["status"] == "ok")
-                & ~rows["stale"].astype(bool) & rows["variant"].isin(list(arms.values()))]
+    rows = _arm_rows(load_results(STUDY_TABLE, FULL_BUDGET_TABLE), env_id, steps, arms)
     if not rows["variant"].str.contains("render_substeps").any():
         raise ValueError(f"no render-substeps rows for {env_id} at {steps} env steps")
     curves = pd.read_csv(STUDY_CURVES, keep_default_na=False)
     return rows.reset_index(drop=True), curves[curves["env_id"] == env_id]
+
+
+def _arm_rows(rows: pd.DataFrame, env_id: str, steps: int, arms: dict[str, str]) -> pd.DataFrame:
+    """The finished method rows of ``env_id`` at ``steps`` with 10 demos whose variant is
+    one of ``arms``' (no controls, no stale rows)."""
+    return rows[(rows["env_id"] == env_id) & (rows["steps"] == steps) & (rows["n_demos"] == 10)
+                & (rows["control"] == "") & (rows["status"] == "ok")
+                & ~rows["stale"].astype(bool) & rows["variant"].isin(list(arms.values()))]
 
 
 def read_curve(run_dir: str | Path) -> pd.DataFrame:

@@ -239,6 +239,11 @@ def test_evaluate_reproduces_a_runs_final_evaluation_and_says_how_episodes_ended
     assert "reproduces the recorded evaluation" in printed
     ended = round(record["eval_terminated_fraction"] * 3)
     assert f"ended by the env before the time limit: {ended} of 3" in printed
+    # a record this policy did not make is called out
+    (out / "result.json").write_text(json.dumps({**record, "return_mean":
+                                                 2 * record["return_mean"] + 100}))
+    assert main(["evaluate", str(out)]) == 0
+    assert "DIFFERS FROM the recorded evaluation" in capsys.readouterr().out
     # fresh resets, as JSON
     assert main(["evaluate", str(out), "--episodes", "2", "--seed", "5", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
