@@ -291,6 +291,34 @@ def _cmd_evaluate(args) -> int:
     return 0
 
 
+def _cmd_curve(args) -> int:
+    from ifo_kit.curve_policies import peak_against_final, reevaluate_curve
+
+    table = reevaluate_curve(args.run, episodes=args.episodes, seed=args.seed,
+                             progress=not args.no_progress)
+    if args.csv:
+        table.to_csv(args.csv, index=False)
+    if args.json:
+        print(json.dumps({"curve": table.to_dict(orient="records"),
+                          **peak_against_final(table)}))
+        return 0
+    print(f"{args.run}: {len(table)} kept policies, {args.episodes} episodes each "
+          f"(reset seeds {args.seed}-{args.seed + args.episodes - 1}), deterministic")
+    print(f"{'env steps':>10}  {'point':>6}  {'score':>6} {'± SE':>6}  ended early")
+    for row in table.itertuples():
+        point = "" if row.point != row.point else f"{row.point:.3f}"   # NaN: no point
+        print(f"{row.env_steps:>10,}  {point:>6}  {row.score:6.3f} {row.score_stderr:6.3f}"
+              f"  {row.terminated_fraction:>10.0%}")
+    peak = peak_against_final(table)
+    verdict = "decided" if peak["decided"] else "not decided"
+    print(f"peak of the recorded points: {peak['peak_point']:.3f} at {peak['peak_at']:,} "
+          f"steps, over the new episodes {peak['peak_score']:.3f} ± {peak['peak_stderr']:.3f}")
+    print(f"last kept policy ({peak['final_at']:,} steps): {peak['final_score']:.3f} ± "
+          f"{peak['final_stderr']:.3f}; given back {peak['given_back']:+.3f} ± "
+          f"{peak['given_back_stderr']:.3f} ({verdict}: |difference| > 1.96 SE)")
+    return 0
+
+
 def _disc_options(pairs: list[str]) -> dict:
     """["random_shift=4", "spectral_norm=true"] -> DiscriminatorConfig keyword arguments,
     each value cast to the type of the field's default.
@@ -571,6 +599,23 @@ def _add_evaluate(sub) -> None:
     p.set_defaults(func=_cmd_evaluate)
 
 
+def _add_curve(sub) -> None:
+    from ifo_kit.curve_policies import REEVALUATION_SEED
+
+    p = sub.add_parser("curve", help="evaluate a run's kept learning-curve policies again, "
+                       "over many episodes: did it give back what it reached?")
+    p.add_argument("run", help="a run folder (train --out) of a state policy")
+    p.add_argument("--episodes", type=_positive_int, default=20,
+                   help="deterministic episodes per kept policy (default 20)")
+    p.add_argument("--seed", type=_non_negative_int, default=REEVALUATION_SEED,
+                   help="episode i is reset with seed + i, the same for every policy "
+                   f"(default {REEVALUATION_SEED})")
+    p.add_argument("--csv", default=None, help="also write the table to this CSV file")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.set_defaults(func=_cmd_curve)
+
+
 def _add_train(sub) -> None:
     from ifo_kit.methods import METHODS
 
@@ -732,7 +777,7 @@ def _profiles() -> tuple[str, ...]:
 
 
 SUBCOMMANDS = (_add_expert, _add_bench, _add_references, _add_train, _add_evaluate,
-               _add_compare, _add_sweep, _add_pipeline, _add_report)
+               _add_curve, _add_compare, _add_sweep, _add_pipeline, _add_report)
 
 
 def build_parser() -> argparse.ArgumentParser:

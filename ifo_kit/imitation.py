@@ -10,6 +10,8 @@ A run folder holds::
                        (``imitation/iteration``), rewritten from the checkpoint's rows
     logs/events.*      the same for TensorBoard
     policy/            the final imitator (``ifo_kit.load_expert`` reads it)
+    curve_policies/    step_N/: the policy at each learning-curve point, N its env steps
+                       (state policies only; ``ifo_kit.curve_policies`` evaluates them again)
     reward_model.pt    the final reward model's state (e.g. D's weights)
 
 A folder with a checkpoint is resumed, but only by the same run: the same config (only

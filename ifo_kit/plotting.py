@@ -367,6 +367,54 @@ def plot_seed_curves(table, env_ids, steps: int = 1_000_000, method: str = "prop
     return fig
 
 
+def plot_curve_reevaluation(tables: dict, survival: float | None = None):
+    """Each run's learning curve as recorded during training beside the same policies
+    evaluated again over many episodes (``curve_policies.reevaluate_curve``), one panel
+    per run.
+
+    The recorded points (3 episodes each at the full profile) are dots; the new
+    evaluation is a line with a ±1 SE band; the peak chosen on the recorded points is
+    ringed. Where the dots jump and the line does not, the jumps were evaluation noise;
+    where the line falls too, the run gave its policy back.
+
+    Args:
+        tables: panel title -> that run's ``reevaluate_curve`` table.
+        survival: the constant-reward control's score on the same budget, drawn as a
+            line where given.
+
+    Returns:
+        The matplotlib Figure; in each panel the new evaluation's line has gid
+        ``"reevaluated"``, the recorded points ``"recorded"``, the peak ``"peak"``.
+    """
+    import matplotlib.pyplot as plt
+
+    from ifo_kit.curve_policies import peak_against_final
+
+    fig, axes = plt.subplots(1, len(tables), figsize=(4.6 * len(tables), 3.6),
+                             squeeze=False)
+    for ax, (title, table) in zip(axes[0], tables.items()):
+        table = table.sort_values("env_steps")
+        x, score, se = (table[c].to_numpy(float) for c in ("env_steps", "score",
+                                                             "score_stderr"))
+        episodes = int(table["episodes"].iloc[0])
+        ax.plot(x, score, color="tab:blue", lw=1.4, gid="reevaluated",
+                label=f"the same policies, {episodes} new episodes each")
+        ax.fill_between(x, score - se, score + se, color="tab:blue", alpha=0.2)
+        ax.plot(x, table["point"], "o", color="tab:gray", ms=3.5, gid="recorded",
+                label="recorded during training")
+        peak = peak_against_final(table)
+        ax.plot([peak["peak_at"]], [peak["peak_score"]], "o", mfc="none", mec="tab:red",
+                ms=10, mew=1.5, gid="peak", label="peak of the recorded points")
+        if survival is not None:
+            ax.axhline(survival, gid="survival-level", label=SURVIVAL_LABEL, **SURVIVAL_STYLE)
+        ax.axhline(1.0, **EXPERT_STYLE)
+        ax.set(xlabel="env steps", ylabel="normalised score", title=title)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    return fig
+
+
 def plot_aggregate(table, methods=COMPARISON_METHODS, n_demos: int | None = None,
                    n_resamples: int = 2000):
     """Interquartile mean of normalised scores per method with 95% stratified-bootstrap

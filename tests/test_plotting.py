@@ -215,3 +215,24 @@ def test_seed_curves_draw_the_target_at_its_budget(tmp_path):
     (ax,) = plot_seed_curves(table, [HOPPER]).axes
     (target,) = [ln for ln in ax.lines if ln.get_gid() == "target"]
     assert np.allclose(target.get_ydata(), 0.9)
+
+
+def test_curve_reevaluation_draws_both_evaluations_and_rings_the_recorded_peak():
+    import pandas as pd
+
+    from ifo_kit.plotting import plot_curve_reevaluation
+
+    table = pd.DataFrame({"env_steps": [100, 200, 300], "point": [0.2, 0.9, 0.4],
+                          "score": [0.3, 0.5, 0.45], "score_stderr": [0.02, 0.03, 0.03],
+                          "terminated_fraction": [0.5, 0.2, 0.3], "episodes": [20] * 3})
+    fig = plot_curve_reevaluation({"seed 0": table, "seed 1": table.assign(point=0.1)},
+                                  survival=0.28)
+    assert len(fig.axes) == 2
+    ax = fig.axes[0]
+    lines = {line.get_gid(): line for line in ax.get_lines() if line.get_gid()}
+    np.testing.assert_allclose(lines["reevaluated"].get_ydata(), [0.3, 0.5, 0.45])
+    np.testing.assert_allclose(lines["recorded"].get_ydata(), [0.2, 0.9, 0.4])
+    # the peak is the recorded one (200 steps), drawn at its new score
+    assert list(lines["peak"].get_xdata()) == [200]
+    assert list(lines["peak"].get_ydata()) == [0.5]
+    assert list(lines["survival-level"].get_ydata()) == [0.28, 0.28]

@@ -226,15 +226,19 @@ class LearningCurveCallback(IterationEndCallback):
             appended in place.
         elapsed: () -> wall seconds of the run so far (earlier sessions included).
         stop_at_normalized_return: end training at the first point at or above this.
+        keep_policy: () -> None, called at each point to save the policy just evaluated
+            (``runner.curve_policy_saver``); ``None`` keeps none.
     """
 
     def __init__(self, relabel: RewardRelabelCallback, policy_snapshot: Callable[[], object],
                  env_id: str, episodes: int, every: int, steps: int, curve: list[dict],
-                 elapsed: Callable[[], float], stop_at_normalized_return: float | None = None):
+                 elapsed: Callable[[], float], stop_at_normalized_return: float | None = None,
+                 keep_policy: Callable[[], None] | None = None):
         super().__init__(relabel)
         self.policy_snapshot, self.env_id, self.episodes = policy_snapshot, env_id, episodes
         self.every, self.steps, self.curve, self.elapsed = every, steps, curve, elapsed
         self.threshold = stop_at_normalized_return
+        self.keep_policy = keep_policy
         self.stop = False
         #: seconds spent evaluating in this session
         self.seconds = 0.0
@@ -249,6 +253,8 @@ class LearningCurveCallback(IterationEndCallback):
                           seed=500_000 + iteration)
         self.curve.append(self.point(iteration, result))
         self.logger.record("eval/true_return", result.mean)
+        if self.keep_policy is not None:
+            self.keep_policy()
         self.seconds += time.perf_counter() - start
         if self.threshold is not None and self.curve[-1]["normalized_return"] >= self.threshold:
             self.stop = True

@@ -30,9 +30,9 @@ from pathlib import Path
 from ifo_kit.logs import PROGRESS_CSV
 from ifo_kit.methods.callback import (CheckpointCallback, LearningCurveCallback,
                                       RewardRelabelCallback)
-from ifo_kit.methods.runner import (CHECKPOINT, RunState, WallClock, finish, make_learner,
-                                    make_reward_model, open_run, reference_video,
-                                    resume_env_seed, seed_globals, train)
+from ifo_kit.methods.runner import (CHECKPOINT, RunState, WallClock, curve_policy_saver,
+                                    finish, make_learner, make_reward_model, open_run,
+                                    reference_video, resume_env_seed, seed_globals, train)
 from ifo_kit.rewards import info_keys_of
 from ifo_kit.runs import ImitationConfig, run_identity
 
@@ -78,7 +78,8 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
     curve_points = LearningCurveCallback(
         relabel, learner.snapshot, config.env_id, config.curve_episodes,
         every=curve_every(config, learner), steps=config.steps, curve=run.curve,
-        elapsed=run.clock, stop_at_normalized_return=config.stop_at_normalized_return)
+        elapsed=run.clock, stop_at_normalized_return=config.stop_at_normalized_return,
+        keep_policy=curve_policy_saver(config, learner, out_dir))
     checkpoints = CheckpointCallback(relabel, out_dir / CHECKPOINT, run.checkpoint, run.log,
                                      out_dir / "logs" / PROGRESS_CSV)
     # line 4, the loop: SB3's PPO.learn. Each iteration collects a rollout (line 5), the

@@ -22,6 +22,8 @@ from ifo_kit.runs import (ImitationConfig, atomic_write_json, check_same_run, co
                           run_identity, save_checkpoint, set_rng_state)
 
 CHECKPOINT = "checkpoint.pt"
+#: the run folder's subfolder of policies kept at the learning curve's points
+CURVE_POLICIES = "curve_policies"
 #: what every checkpoint holds
 CHECKPOINT_KEYS = ("identity", "config", "iteration", "num_timesteps", "policy",
                    "policy_optimizer", "obs_rms", "reward_model", "scaler", "curve",
@@ -135,6 +137,29 @@ def make_learner(config: ImitationConfig, observation: str, info_keys: tuple[str
                 **imitation_ppo_kwargs(config))
     venv.seed(env_seed)  # PPO(seed=...) has just reseeded the envs with config.seed
     return Learner(model, venv, observation)
+
+
+def curve_policy_saver(config: ImitationConfig, learner: Learner, out_dir: Path):
+    """() -> None that saves the current policy to ``out_dir/curve_policies/step_N``
+    (N: env steps, 8 digits), as ``finish`` saves the final one; ``None`` for a pixel
+    policy.
+
+    An MLP over the state is ~80 KB, so a run keeps all ~20 (about 1.6 MB); a CNN policy
+    is several MB a point and is not kept. The kept policies let a curve point be
+    evaluated again over many episodes (``ifo_kit.curve_policies``): a 3-episode point
+    cannot tell a policy that got worse from an unlucky evaluation.
+    """
+    if learner.observation != "state":
+        return None
+    folder = Path(out_dir) / CURVE_POLICIES
+
+    def keep() -> None:
+        steps = int(learner.model.num_timesteps)
+        policy = learner.snapshot({"env_id": config.env_id, "method": config.method,
+                                   "seed": config.seed, "steps": steps})
+        policy.save(folder / f"step_{steps:08d}")
+
+    return keep
 
 
 def resume_env_seed(config: ImitationConfig, iteration: int) -> int:

@@ -1,0 +1,144 @@
+"""A run's learning curve evaluated again: did the run give back what it reached, or was
+its peak a lucky short evaluation?
+
+During training the learning curve evaluates the policy over only a few episodes (3 at the
+full profile) every ~5% of the budget. Its highest point is then the largest of ~20 noisy
+numbers, biased upward, and a fall from it to the final score may be noise, not
+forgetting. The method's runs keep the policy of every curve point
+(``RUN/curve_policies/step_N/``, ``methods.runner.curve_policy_saver``); this module
+evaluates each of them again over many fresh episodes.
+
+The peak is *chosen* on the short evaluations and *scored* on the new ones, so its score
+carries no selection bias (choosing the best of the new evaluations would bring the bias
+back). Every kept policy is evaluated on the same reset seeds (common random numbers), so
+the differences between points are less noisy than the points.
+
+Pitfall: the true reward is used here only to diagnose a run. Picking the best kept policy
+by its true return and calling that the imitator would use the task reward, which an
+agent that learns from video does not have.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ifo_kit.methods.runner import CHECKPOINT, CURVE_POLICIES
+
+#: the reset seed of a re-evaluation: episode i of every kept policy is reset with
+#: ``REEVALUATION_SEED + i`` (training uses the run's seed, curve points 500_000 + its
+#: iteration, the final evaluation ``evaluation.FINAL_EVAL_SEED``)
+REEVALUATION_SEED = 700_000
+
+#: the columns of :func:`reevaluate_curve`
+COLUMNS = ("env_steps", "point", "score", "score_stderr", "terminated_fraction",
+           "episodes")
+
+
+def kept_policies(run_dir: str | Path) -> list[tuple[int, Path]]:
+    """(env steps, policy folder) of every policy the run kept, by env steps.
+
+    Raises:
+        FileNotFoundError: the folder kept none (a run made before the kit kept them, a
+            pixel policy's run, or not a run folder).
+    """
+    folder = Path(run_dir) / CURVE_POLICIES
+    kept = sorted((int(path.name.removeprefix("step_")), path)
+                  for path in folder.glob("step_*") if (path / "policy.zip").exists())
+    if not kept:
+        raise FileNotFoundError(
+            f"{folder} holds no kept policies: only runs of a state policy made by this "
+            "version of the kit keep one per learning-curve point")
+    return kept
+
+
+def recorded_curve(run_dir: str | Path) -> list[dict]:
+    """The run's learning curve: ``result.json``'s, else (a run still going or stopped)
+    its checkpoint's."""
+    run_dir = Path(run_dir)
+    if (run_dir / "result.json").exists():
+        return json.loads((run_dir / "result.json").read_text())["learning_curve"]
+    if (run_dir / CHECKPOINT).exists():
+        from ifo_kit.runs import load_checkpoint
+
+        return load_checkpoint(run_dir / CHECKPOINT, required=("curve",))["curve"]
+    return []
+
+
+def reevaluate_curve(run_dir: str | Path, episodes: int = 20, seed: int = REEVALUATION_SEED,
+                     progress: bool = True) -> pd.DataFrame:
+    """Evaluate every kept policy of a run over ``episodes`` fresh episodes.
+
+    Args:
+        run_dir: a run folder (``train --out``).
+        episodes: deterministic episodes per kept policy (the same reset seeds for all).
+        seed: episode i is reset with ``seed + i``.
+        progress: a progress bar over the kept policies.
+
+    Returns:
+        One row per kept policy with ``COLUMNS``: ``env_steps``; ``point``, the
+        normalised return the learning curve recorded for it during training (NaN if
+        the curve has no point at those steps); ``score`` ± ``score_stderr``, the
+        normalised score over the new episodes (SE over episodes); the share of them the
+        env ended before the time limit; ``episodes``.
+    """
+    from tqdm.auto import tqdm
+
+    from ifo_kit.evaluation import EvalResult, evaluate, normalized_score
+    from ifo_kit.experts import load_expert
+
+    if episodes < 2:
+        raise ValueError(f"episodes must be >= 2 to give a standard error, got {episodes}")
+    points = {int(point["env_steps"]): point["normalized_return"]
+              for point in recorded_curve(run_dir)}
+    rows = []
+    for steps, folder in tqdm(kept_policies(run_dir), desc="kept policies",
+                              disable=not progress):
+        policy = load_expert(folder)
+        env_id = policy.meta["env_id"]
+        result = evaluate(policy, env_id, episodes, seed=seed)
+        scores = EvalResult(normalized_score(env_id, result.returns), result.lengths)
+        point = points.get(steps)
+        rows.append({"env_steps": steps, "point": np.nan if point is None else float(point),
+                     "score": scores.mean, "score_stderr": scores.stderr,
+                     "terminated_fraction": result.terminated_fraction,
+                     "episodes": episodes})
+    return pd.DataFrame(rows, columns=list(COLUMNS))
+
+
+def peak_against_final(table: pd.DataFrame) -> dict:
+    """The curve's peak, chosen on the training-time points and scored on the new
+    episodes, against the last kept policy.
+
+    Args:
+        table: :func:`reevaluate_curve`'s rows.
+
+    Returns:
+        dict: ``peak_at`` (env steps of the highest recorded point), ``peak_point`` (that
+        point), ``peak_score`` ± ``peak_stderr`` (its policy over the new episodes),
+        ``final_at``, ``final_score`` ± ``final_stderr`` (the last kept policy),
+        ``given_back`` = peak_score - final_score with ``given_back_stderr`` (the two SEs
+        in quadrature; the shared reset seeds make it conservative) and ``decided``:
+        whether ``given_back`` is more than 1.96 of its SE from zero.
+
+    Raises:
+        ValueError: no kept policy has a recorded point.
+    """
+    recorded = table.dropna(subset=["point"])
+    if recorded.empty:
+        raise ValueError("no kept policy has a learning-curve point to choose the peak by")
+    peak = recorded.loc[recorded["point"].idxmax()]
+    final = table.loc[table["env_steps"].idxmax()]
+    given_back = float(peak["score"] - final["score"])
+    stderr = math.hypot(float(peak["score_stderr"]), float(final["score_stderr"]))
+    return {"peak_at": int(peak["env_steps"]), "peak_point": float(peak["point"]),
+            "peak_score": float(peak["score"]), "peak_stderr": float(peak["score_stderr"]),
+            "final_at": int(final["env_steps"]), "final_score": float(final["score"]),
+            "final_stderr": float(final["score_stderr"]), "given_back": given_back,
+            "given_back_stderr": stderr,
+            "decided": bool(abs(given_back) > 1.96 * stderr) if stderr > 0
+            else given_back != 0.0}

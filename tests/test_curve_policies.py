@@ -1,0 +1,114 @@
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ifo_kit import load_expert, make_env
+from ifo_kit.__main__ import main
+from ifo_kit.curve_policies import (COLUMNS, kept_policies, peak_against_final,
+                                    reevaluate_curve)
+from ifo_kit.demos import record_demos
+from ifo_kit.evaluation import RandomPolicy, evaluate
+from ifo_kit.imitation import train_imitator
+
+ENV = "InvertedPendulum-v5"
+TINY = dict(ppo_overrides={"n_steps": 256, "batch_size": 64}, eval_episodes=3,
+            curve_episodes=2, progress_bar=False)
+
+
+@pytest.fixture(scope="module")
+def video():
+    env = make_env(ENV)
+    return record_demos(RandomPolicy(env.action_space, seed=0), ENV, 2, seed=0,
+                        progress=False).video_only()
+
+
+@pytest.fixture(scope="module")
+def run_dir(video, tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    train_imitator(ENV, video, steps=768, seed=0, out_dir=out, **TINY)
+    return out
+
+
+def test_a_run_keeps_the_policy_each_curve_point_evaluated(run_dir):
+    record = json.loads((run_dir / "result.json").read_text())
+    kept = kept_policies(run_dir)
+    assert [steps for steps, _ in kept] == [p["env_steps"] for p in record["learning_curve"]]
+    for (steps, folder), point in zip(kept, record["learning_curve"]):
+        # the kept policy is the one the curve evaluated: its episodes repeat exactly
+        again = evaluate(load_expert(folder), ENV, TINY["curve_episodes"],
+                         seed=500_000 + point["iteration"])
+        assert again.mean == pytest.approx(point["true_return"], abs=1e-9)
+        assert load_expert(folder).meta["steps"] == steps
+    # the last kept policy is the final one
+    final = evaluate(load_expert(run_dir / "policy"), ENV, 3, seed=1)
+    last = evaluate(load_expert(kept[-1][1]), ENV, 3, seed=1)
+    np.testing.assert_array_equal(final.returns, last.returns)
+
+
+def test_reevaluation_scores_every_kept_policy_beside_its_recorded_point(run_dir):
+    record = json.loads((run_dir / "result.json").read_text())
+    table = reevaluate_curve(run_dir, episodes=4, progress=False)
+    assert list(table.columns) == list(COLUMNS) and len(table) == 3
+    assert table["point"].tolist() == pytest.approx(
+        [p["normalized_return"] for p in record["learning_curve"]])
+    assert (table["score_stderr"] >= 0).all() and (table["episodes"] == 4).all()
+    # InvertedPendulum ends every episode but the full ones on a fall
+    assert table["terminated_fraction"].between(0, 1).all()
+
+
+def test_a_resumed_run_keeps_its_first_session_policies(video, tmp_path):
+    train_imitator(ENV, video, steps=512, seed=0, out_dir=tmp_path, **TINY)
+    first = {steps: (folder / "policy.zip").read_bytes()
+             for steps, folder in kept_policies(tmp_path)}
+    train_imitator(ENV, video, steps=1024, seed=0, out_dir=tmp_path, **TINY)
+    kept = dict(kept_policies(tmp_path))
+    assert sorted(kept) == [256, 512, 768, 1024]
+    assert all((kept[steps] / "policy.zip").read_bytes() == data
+               for steps, data in first.items())
+
+
+def test_pixel_policies_are_not_kept(video, tmp_path):
+    train_imitator(ENV, video, method="gaifo", steps=256, seed=0, out_dir=tmp_path, **TINY)
+    with pytest.raises(FileNotFoundError, match="no kept policies"):
+        kept_policies(tmp_path)
+
+
+def test_the_peak_is_chosen_on_the_recorded_points_not_the_new_scores():
+    table = pd.DataFrame({"env_steps": [100, 200, 300], "point": [0.9, 0.2, 0.5],
+                          "score": [0.6, 0.8, 0.3], "score_stderr": [0.03, 0.03, 0.04],
+                          "terminated_fraction": [0.0] * 3, "episodes": [20] * 3})
+    peak = peak_against_final(table)
+    # the highest point is at 100 steps; the best new score (0.8 at 200) would be the
+    # maximum of noisy numbers again
+    assert peak["peak_at"] == 100 and peak["peak_score"] == pytest.approx(0.6)
+    assert peak["final_at"] == 300 and peak["given_back"] == pytest.approx(0.3)
+    assert peak["given_back_stderr"] == pytest.approx(0.05)
+    assert peak["decided"]                       # 0.3 > 1.96 * 0.05
+    close = table.assign(score=[0.32, 0.8, 0.3])
+    assert not peak_against_final(close)["decided"]
+    with pytest.raises(ValueError, match="no kept policy has a learning-curve point"):
+        peak_against_final(table.assign(point=np.nan))
+
+
+def test_reevaluation_needs_two_episodes_for_a_standard_error(run_dir):
+    with pytest.raises(ValueError, match="episodes must be >= 2"):
+        reevaluate_curve(run_dir, episodes=1, progress=False)
+
+
+def test_cli_curve_prints_the_table_and_the_verdict(run_dir, tmp_path, capsys):
+    csv_path = tmp_path / "curve.csv"
+    assert main(["curve", str(run_dir), "--episodes", "3", "--no-progress",
+                 "--csv", str(csv_path)]) == 0
+    out = capsys.readouterr().out
+    assert "3 kept policies, 3 episodes each" in out and "given back" in out
+    assert len(pd.read_csv(csv_path)) == 3
+    assert main(["curve", str(run_dir), "--episodes", "3", "--no-progress", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert len(summary["curve"]) == 3 and summary["final_at"] == 768
+
+
+def test_cli_curve_on_a_folder_without_kept_policies_is_one_line(tmp_path, capsys):
+    assert main(["curve", str(tmp_path)]) == 2
+    assert "holds no kept policies" in capsys.readouterr().err
