@@ -298,6 +298,10 @@ def _cmd_curve(args) -> int:
                              progress=not args.no_progress)
     if args.csv:
         table.to_csv(args.csv, index=False)
+    if args.add_to:
+        from ifo_kit.curve_policies import add_reevaluation
+
+        add_reevaluation(args.run, table, args.add_to)
     if args.json:
         print(json.dumps({"curve": table.to_dict(orient="records"),
                           **peak_against_final(table)}))
@@ -611,6 +615,10 @@ def _add_curve(sub) -> None:
                    help="episode i is reset with seed + i, the same for every policy "
                    f"(default {REEVALUATION_SEED})")
     p.add_argument("--csv", default=None, help="also write the table to this CSV file")
+    p.add_argument("--add-to", default=None, metavar="TABLE",
+                   help="also add it, under the run's name, to a table of several runs' "
+                   "re-evaluations (e.g. ifo_kit/results/curve_reevaluation.csv), "
+                   "replacing the run's earlier rows")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.set_defaults(func=_cmd_curve)

@@ -37,6 +37,10 @@ REEVALUATION_SEED = 700_000
 #: the columns of :func:`reevaluate_curve`
 COLUMNS = ("env_steps", "point", "score", "score_stderr", "terminated_fraction",
            "episodes")
+#: what names a run in a table of several runs' re-evaluations (``steps``: its budget)
+RUN_COLUMNS = ("env_id", "method", "variant", "seed", "steps")
+#: the re-evaluations shipped with the kit (``load_reevaluations``), one row per kept policy
+REEVALUATION_TABLE = Path(__file__).parent / "results" / "curve_reevaluation.csv"
 
 
 def kept_policies(run_dir: str | Path) -> list[tuple[int, Path]]:
@@ -142,3 +146,41 @@ def peak_against_final(table: pd.DataFrame) -> dict:
             "given_back_stderr": stderr,
             "decided": bool(abs(given_back) > 1.96 * stderr) if stderr > 0
             else given_back != 0.0}
+
+
+def run_columns(run_dir: str | Path) -> dict:
+    """``RUN_COLUMNS`` of a finished run, from its ``result.json`` (the variant as the
+    results table names it, ``results.records.variant_of``)."""
+    from ifo_kit.results.records import variant_of
+
+    path = Path(run_dir) / "result.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{path} does not exist: is the run finished?")
+    record = json.loads(path.read_text())
+    return {"env_id": record["env_id"], "method": record["method"],
+            "variant": variant_of(record), "seed": int(record["seed"]),
+            "steps": int(record["config"]["steps"])}
+
+
+def add_reevaluation(run_dir: str | Path, table: pd.DataFrame,
+                     path: str | Path = REEVALUATION_TABLE) -> pd.DataFrame:
+    """Write ``table`` (:func:`reevaluate_curve` of ``run_dir``) into the table at
+    ``path`` under the run's ``RUN_COLUMNS``, replacing an earlier re-evaluation of the
+    same run; returns the whole table as written (atomically)."""
+    from ifo_kit.runs import atomic_write
+
+    new = table.assign(**run_columns(run_dir))[list(RUN_COLUMNS + COLUMNS)]
+    path = Path(path)
+    if path.exists():
+        old = load_reevaluations(path)
+        same_run = np.logical_and.reduce([old[c] == new[c].iloc[0] for c in RUN_COLUMNS])
+        new = pd.concat([old[~same_run], new], ignore_index=True)
+    atomic_write(path, lambda tmp: new.to_csv(tmp, index=False, float_format="%.6g"))
+    return new
+
+
+def load_reevaluations(path: str | Path = REEVALUATION_TABLE) -> pd.DataFrame:
+    """The re-evaluations at ``path`` (``RUN_COLUMNS + COLUMNS``; ``variant`` "" for
+    the method's defaults)."""
+    table = pd.read_csv(path, keep_default_na=False, na_values={"point": [""]})
+    return table.astype({"seed": int, "steps": int, "env_steps": int, "episodes": int})

@@ -112,3 +112,26 @@ def test_cli_curve_prints_the_table_and_the_verdict(run_dir, tmp_path, capsys):
 def test_cli_curve_on_a_folder_without_kept_policies_is_one_line(tmp_path, capsys):
     assert main(["curve", str(tmp_path)]) == 2
     assert "holds no kept policies" in capsys.readouterr().err
+
+
+def test_a_runs_reevaluation_is_added_under_its_name_and_replaced_when_redone(run_dir,
+                                                                              tmp_path):
+    from ifo_kit.curve_policies import RUN_COLUMNS, add_reevaluation, load_reevaluations
+
+    path = tmp_path / "reevaluations.csv"
+    table = reevaluate_curve(run_dir, episodes=2, progress=False)
+    other = table.assign(score=0.5)
+    add_reevaluation(run_dir, table, path)
+    # a second run's rows (another seed) stay when the first run is redone
+    two = pd.concat([load_reevaluations(path), load_reevaluations(path).assign(seed=7)])
+    two.to_csv(path, index=False)
+    add_reevaluation(run_dir, other, path)
+    saved = load_reevaluations(path)
+    assert list(saved.columns) == list(RUN_COLUMNS + COLUMNS) and len(saved) == 6
+    first = saved[saved["seed"] == 0]
+    # named as the results table names the run (its PPO settings are a variant)
+    assert (first["score"] == 0.5).all()
+    assert (first["variant"] == "ppo.batch_size=64;ppo.n_steps=256").all()
+    assert first[["env_id", "method", "steps"]].drop_duplicates().values.tolist() == [
+        [ENV, "proprio", 768]]
+    np.testing.assert_allclose(saved[saved["seed"] == 7]["score"], table["score"], atol=1e-6)
