@@ -37,8 +37,9 @@ REEVALUATION_SEED = 700_000
 #: the columns of :func:`reevaluate_curve`
 COLUMNS = ("env_steps", "point", "score", "score_stderr", "terminated_fraction",
            "episodes")
-#: what names a run in a table of several runs' re-evaluations (``steps``: its budget)
-RUN_COLUMNS = ("env_id", "method", "variant", "seed", "steps")
+#: what names a run in a table of several runs' re-evaluations (``steps``: its budget;
+#: ``control``: "" for the method, else the control's name)
+RUN_COLUMNS = ("env_id", "method", "control", "variant", "seed", "steps")
 #: the re-evaluations shipped with the kit (``load_reevaluations``), one row per kept policy
 REEVALUATION_TABLE = Path(__file__).parent / "results" / "curve_reevaluation.csv"
 
@@ -158,7 +159,8 @@ def run_columns(run_dir: str | Path) -> dict:
         raise FileNotFoundError(f"{path} does not exist: is the run finished?")
     record = json.loads(path.read_text())
     return {"env_id": record["env_id"], "method": record["method"],
-            "variant": variant_of(record), "seed": int(record["seed"]),
+            "control": record.get("control") or "", "variant": variant_of(record),
+            "seed": int(record["seed"]),
             "steps": int(record["config"]["steps"])}
 
 
@@ -181,6 +183,6 @@ def add_reevaluation(run_dir: str | Path, table: pd.DataFrame,
 
 def load_reevaluations(path: str | Path = REEVALUATION_TABLE) -> pd.DataFrame:
     """The re-evaluations at ``path`` (``RUN_COLUMNS + COLUMNS``; ``variant`` "" for
-    the method's defaults)."""
+    the method's defaults, ``control`` "" for the method itself)."""
     table = pd.read_csv(path, keep_default_na=False, na_values={"point": [""]})
     return table.astype({"seed": int, "steps": int, "env_steps": int, "episodes": int})

@@ -135,3 +135,28 @@ def test_a_runs_reevaluation_is_added_under_its_name_and_replaced_when_redone(ru
     assert first[["env_id", "method", "steps"]].drop_duplicates().values.tolist() == [
         [ENV, "proprio", 768]]
     np.testing.assert_allclose(saved[saved["seed"] == 7]["score"], table["score"], atol=1e-6)
+
+
+def test_the_shipped_reevaluations_are_of_the_shipped_runs():
+    """Each run in ``results/curve_reevaluation.csv`` is a row of the full-budget table:
+    its recorded points are that row's learning curve, and its last kept policy (the
+    final one) scores on the new episodes what the row's final evaluation did."""
+    import math
+
+    from ifo_kit.curve_policies import RUN_COLUMNS, load_reevaluations
+    from ifo_kit.results import FULL_BUDGET_TABLE, curve_array, load_results
+
+    shipped = load_reevaluations()
+    full = load_results(FULL_BUDGET_TABLE)
+    full["control"] = full["control"].fillna("")
+    assert len(shipped)
+    for key, table in shipped.groupby(list(RUN_COLUMNS)):
+        match = np.logical_and.reduce([full[c] == v for c, v in zip(RUN_COLUMNS, key)])
+        (row,) = [row for _, row in full[match].iterrows()]
+        table = table.sort_values("env_steps")
+        curve = curve_array(row)
+        np.testing.assert_allclose(table["env_steps"], curve[:, 1])
+        np.testing.assert_allclose(table["point"], curve[:, 2], rtol=1e-5, atol=1e-6)
+        last = table.iloc[-1]
+        both = math.hypot(last["score_stderr"], row["normalized_score_stderr"])
+        assert abs(last["score"] - row["normalized_score"]) <= 3 * both + 1e-3, (key, last)

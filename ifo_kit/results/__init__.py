@@ -20,7 +20,9 @@ The package's modules, each with one job:
   intervals over the domains every compared method ran, refusing strata with fewer than
   ``MIN_SEEDS`` runs.
 - ``curves``: ``curve_peaks``, the peak of each run's learning curve beside its final
-  score (what a run gave back on the way).
+  score (what a run gave back on the way). Whether a peak was luck is answered by
+  evaluating the run's kept policies again (``ifo_kit.curve_policies``); those
+  re-evaluations ship as ``results/curve_reevaluation.csv``.
 - ``targets``: ``TARGETS``, the method's targets at the full budget (the median over three
   seeds), their verdicts, and ``full_budget_markdown`` of ``results/full_budget.csv``.
 
