@@ -390,8 +390,9 @@ def plot_curve_reevaluation(tables: dict, survival: float | None = None):
 
     from ifo_kit.curve_policies import peak_against_final
 
+    # one y scale for every panel, so runs compare at a glance
     fig, axes = plt.subplots(1, len(tables), figsize=(4.6 * len(tables), 3.6),
-                             squeeze=False)
+                             squeeze=False, sharey=True)
     for ax, (title, table) in zip(axes[0], tables.items()):
         table = table.sort_values("env_steps")
         x, score, se = (table[c].to_numpy(float) for c in ("env_steps", "score",
