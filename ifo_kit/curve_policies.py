@@ -93,7 +93,7 @@ def reevaluate_curve(run_dir: str | Path, episodes: int = 20, seed: int = REEVAL
     """
     from tqdm.auto import tqdm
 
-    from ifo_kit.evaluation import EvalResult, evaluate, normalized_score
+    from ifo_kit.evaluation import episode_summary, evaluate
     from ifo_kit.experts import load_expert
 
     if episodes < 2:
@@ -106,10 +106,11 @@ def reevaluate_curve(run_dir: str | Path, episodes: int = 20, seed: int = REEVAL
         policy = load_expert(folder)
         env_id = policy.meta["env_id"]
         result = evaluate(policy, env_id, episodes, seed=seed)
-        scores = EvalResult(normalized_score(env_id, result.returns), result.lengths)
+        summary = episode_summary(result, env_id)   # the score and its SE, as evaluate prints
         point = points.get(steps)
         rows.append({"env_steps": steps, "point": np.nan if point is None else float(point),
-                     "score": scores.mean, "score_stderr": scores.stderr,
+                     "score": summary["normalized_score"],
+                     "score_stderr": summary["normalized_score_stderr"],
                      "terminated_fraction": result.terminated_fraction,
                      "episodes": episodes})
     return pd.DataFrame(rows, columns=list(COLUMNS))

@@ -54,6 +54,13 @@ def test_reevaluation_scores_every_kept_policy_beside_its_recorded_point(run_dir
     assert table["point"].tolist() == pytest.approx(
         [p["normalized_return"] for p in record["learning_curve"]])
     assert (table["score_stderr"] >= 0).all() and (table["episodes"] == 4).all()
+    # each score is that kept policy's normalised return on the re-evaluation's resets
+    from ifo_kit.curve_policies import REEVALUATION_SEED
+    from ifo_kit.evaluation import normalized_score
+
+    for (_, folder), score in zip(kept_policies(run_dir), table["score"]):
+        again = evaluate(load_expert(folder), ENV, 4, seed=REEVALUATION_SEED)
+        assert score == pytest.approx(float(np.mean(normalized_score(ENV, again.returns))))
     # InvertedPendulum ends every episode but the full ones on a fall
     assert table["terminated_fraction"].between(0, 1).all()
 
