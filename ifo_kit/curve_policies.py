@@ -150,6 +150,39 @@ def peak_against_final(table: pd.DataFrame) -> dict:
             else given_back != 0.0}
 
 
+def median_curve(table: pd.DataFrame) -> pd.Series:
+    """The median over seeds of one arm's re-evaluated curves, point by point.
+
+    Args:
+        table: :func:`load_reevaluations` rows of one arm: one env, method, control,
+            variant and budget, several seeds (select them first, e.g.
+            ``table[table["variant"] == "disc_lr=0.0001"]``).
+
+    Returns:
+        The median ``score`` at each ``env_steps`` (the index, ascending), over the seeds.
+
+    Raises:
+        ValueError: the rows hold more than one arm, or the seeds' kept policies are not
+            at the same env steps (a median across different points would mix them).
+    """
+    arm = [column for column in RUN_COLUMNS if column != "seed"]
+    if table.empty or len(table.drop_duplicates(arm)) != 1:
+        raise ValueError(f"median_curve needs the rows of one arm (one {', '.join(arm)}); "
+                         f"got {len(table.drop_duplicates(arm))}")
+    scores = table.pivot(index="env_steps", columns="seed", values="score")
+    if scores.isna().any().any():
+        raise ValueError("the seeds' kept policies are at different env steps: "
+                         f"{scores.columns[scores.isna().any()].tolist()} lack some")
+    return scores.median(axis=1).rename("median_score")
+
+
+def steps_to(curve: pd.Series, threshold: float) -> int | None:
+    """The first env steps at which ``curve`` (e.g. :func:`median_curve`) reaches
+    ``threshold``; None if it never does. Says nothing about staying there."""
+    reached = curve.index[curve.to_numpy() >= threshold]
+    return int(reached[0]) if len(reached) else None
+
+
 def run_columns(run_dir: str | Path) -> dict:
     """``RUN_COLUMNS`` of a finished run, from its ``result.json`` (the variant as the
     results table names it, ``results.records.variant_of``)."""

@@ -6,8 +6,8 @@ import pytest
 
 from ifo_kit import load_expert, make_env
 from ifo_kit.__main__ import main
-from ifo_kit.curve_policies import (COLUMNS, kept_policies, peak_against_final,
-                                    reevaluate_curve)
+from ifo_kit.curve_policies import (COLUMNS, kept_policies, median_curve, peak_against_final,
+                                    reevaluate_curve, steps_to)
 from ifo_kit.demos import record_demos
 from ifo_kit.evaluation import RandomPolicy, evaluate
 from ifo_kit.imitation import train_imitator
@@ -142,6 +142,33 @@ def test_a_runs_reevaluation_is_added_under_its_name_and_replaced_when_redone(ru
     assert first[["env_id", "method", "steps"]].drop_duplicates().values.tolist() == [
         [ENV, "proprio", 768]]
     np.testing.assert_allclose(saved[saved["seed"] == 7]["score"], table["score"], atol=1e-6)
+
+
+def _arm(scores_by_seed, steps=(100, 200, 300), **run):
+    run = {"env_id": "Hopper-v5", "method": "proprio", "control": "", "variant": "",
+           "steps": 300, **run}
+    return pd.DataFrame([{**run, "seed": seed, "env_steps": at, "score": score}
+                         for seed, scores in scores_by_seed.items()
+                         for at, score in zip(steps, scores)])
+
+
+def test_the_median_curve_is_taken_point_by_point_and_steps_to_finds_its_first_crossing():
+    # seed 2 stands still; seed 0 dips at 200 steps where seed 1 peaks
+    arm = _arm({0: [0.5, 0.3, 0.95], 1: [0.2, 0.92, 0.91], 2: [0.1, 0.1, 0.1]})
+    median = median_curve(arm)
+    assert median.index.tolist() == [100, 200, 300]
+    assert median.tolist() == pytest.approx([0.2, 0.3, 0.91])
+    assert steps_to(median, 0.9) == 300            # no seed's own crossing (200) counts
+    assert steps_to(median, 0.2) == 100 and steps_to(median, 0.95) is None
+
+
+def test_the_median_curve_refuses_two_arms_or_points_that_differ():
+    one, other = _arm({0: [0.1, 0.2, 0.3]}), _arm({1: [0.1, 0.2, 0.3]}, variant="x")
+    with pytest.raises(ValueError, match="the rows of one arm"):
+        median_curve(pd.concat([one, other]))
+    shifted = _arm({1: [0.1, 0.2, 0.3]}, steps=(100, 200, 400))
+    with pytest.raises(ValueError, match="different env steps"):
+        median_curve(pd.concat([one, shifted]))
 
 
 def test_the_shipped_reevaluations_are_of_the_shipped_runs():
