@@ -367,7 +367,8 @@ def plot_seed_curves(table, env_ids, steps: int = 1_000_000, method: str = "prop
     return fig
 
 
-def plot_curve_reevaluation(tables: dict, survival: float | None = None):
+def plot_curve_reevaluation(tables: dict, survival: float | dict | None = None,
+                            columns: int = 4):
     """Each run's learning curve as recorded during training beside the same policies
     evaluated again over many episodes (``curve_policies.reevaluate_curve``), one panel
     per run.
@@ -380,20 +381,30 @@ def plot_curve_reevaluation(tables: dict, survival: float | None = None):
     Args:
         tables: panel title -> that run's ``reevaluate_curve`` table.
         survival: the constant-reward control's score on the same budget, drawn as a
-            line where given.
+            line: one level for every panel, or panel title -> its domain's level (a
+            panel without one gets no line).
+        columns: panels per row; more runs wrap onto further rows.
 
     Returns:
-        The matplotlib Figure; in each panel the new evaluation's line has gid
-        ``"reevaluated"``, the recorded points ``"recorded"``, the peak ``"peak"``.
+        The matplotlib Figure (one Axes per run, in ``tables``' order); in each panel the
+        new evaluation's line has gid ``"reevaluated"``, the recorded points
+        ``"recorded"``, the peak ``"peak"``, the survival level ``"survival-level"``.
     """
     import matplotlib.pyplot as plt
 
     from ifo_kit.curve_policies import peak_against_final
 
+    if not tables:
+        raise ValueError("plot_curve_reevaluation needs at least one run's table")
+    levels = survival if isinstance(survival, dict) else dict.fromkeys(tables, survival)
+    n_columns = min(columns, len(tables))
+    n_rows = -(-len(tables) // n_columns)
     # one y scale for every panel, so runs compare at a glance
-    fig, axes = plt.subplots(1, len(tables), figsize=(4.6 * len(tables), 3.6),
+    fig, axes = plt.subplots(n_rows, n_columns, figsize=(4.6 * n_columns, 3.6 * n_rows),
                              squeeze=False, sharey=True)
-    for ax, (title, table) in zip(axes[0], tables.items()):
+    for ax in axes.flat[len(tables):]:
+        fig.delaxes(ax)
+    for ax, (title, table) in zip(axes.flat, tables.items()):
         table = table.sort_values("env_steps")
         x, score, se = (table[c].to_numpy(float) for c in ("env_steps", "score",
                                                              "score_stderr"))
@@ -406,8 +417,9 @@ def plot_curve_reevaluation(tables: dict, survival: float | None = None):
         peak = peak_against_final(table)
         ax.plot([peak["peak_at"]], [peak["peak_score"]], "o", mfc="none", mec="tab:red",
                 ms=10, mew=1.5, gid="peak", label="peak of the recorded points")
-        if survival is not None:
-            ax.axhline(survival, gid="survival-level", label=SURVIVAL_LABEL, **SURVIVAL_STYLE)
+        if levels.get(title) is not None:
+            ax.axhline(levels[title], gid="survival-level", label=SURVIVAL_LABEL,
+                       **SURVIVAL_STYLE)
         ax.axhline(1.0, **EXPERT_STYLE)
         ax.set(xlabel="env steps", ylabel="normalised score", title=title)
         ax.grid(alpha=0.3)
