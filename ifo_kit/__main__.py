@@ -196,16 +196,50 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_references(args) -> int:
-    from ifo_kit.evaluation import measure_reference, save_reference
+    from ifo_kit import evaluation
     from ifo_kit.experts import load_expert
 
+    if args.check:
+        return _check_references(args)
     for env_id in args.env:
-        ref = measure_reference(env_id, load_expert(env_id), args.episodes, seed=args.seed)
-        save_reference(ref)
+        ref = evaluation.measure_reference(env_id, load_expert(env_id), args.episodes,
+                                           seed=args.seed)
+        evaluation.save_reference(ref, evaluation.REFERENCE_FILE)
         print(f"{env_id:28s} expert {ref.expert_return:9.1f} ± {ref.expert_stderr:6.1f}   "
               f"random {ref.random_return:9.1f} ± {ref.random_stderr:6.1f}   "
               f"({ref.n_episodes} episodes each)")
     return 0
+
+
+def _check_references(args) -> int:
+    """Measure the stored constants again on their episodes and resets, write nothing;
+    1 if any differs. Deterministic policies on the same resets repeat to the last digit
+    on one software stack, so any difference means the stack (or the policy) changed."""
+    import math
+
+    from ifo_kit import evaluation
+    from ifo_kit.experts import load_expert
+
+    stored = evaluation.load_references(evaluation.REFERENCE_FILE)
+    differ = 0
+    for env_id in args.env:
+        if env_id not in stored:
+            print(f"{env_id:28s} no stored reference to check")
+            differ += 1
+            continue
+        old = stored[env_id]
+        new = evaluation.measure_reference(env_id, load_expert(env_id), old.n_episodes,
+                                           seed=args.seed)
+        parts = []
+        for who in ("expert", "random"):
+            was, now = getattr(old, f"{who}_return"), getattr(new, f"{who}_return")
+            same = math.isclose(was, now, rel_tol=1e-9, abs_tol=1e-9)
+            differ += not same
+            parts.append(f"{who} {was:9.1f} stored, {now:9.1f} now: " + (
+                "repeats" if same else f"differs by {now - was:+.1f} "
+                f"({(now - was) / max(abs(was), 1e-12):+.2%})"))
+        print(f"{env_id:28s} " + "   ".join(parts) + f"   ({old.n_episodes} episodes each)")
+    return 1 if differ else 0
 
 
 #: ``evaluate`` says a recorded evaluation is reproduced within this relative difference
@@ -582,7 +616,10 @@ def _add_references(sub) -> None:
     p.add_argument("--episodes", type=_positive_int, default=100,
                    help="episodes per policy (default 100)")
     p.add_argument("--seed", type=_non_negative_int, default=0,
-                   help="episode i is reset with seed + i (default 0)")
+                   help="episode i is reset with seed + i (default 0, as the stored ones)")
+    p.add_argument("--check", action="store_true",
+                   help="measure the stored constants again (their episodes, --seed) and "
+                        "print both; write nothing; exit 1 if any differs")
     p.set_defaults(func=_cmd_references)
 
 

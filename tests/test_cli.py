@@ -276,3 +276,43 @@ def test_evaluate_reads_a_bco_run_whose_policy_reads_pixels(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "2 episodes (reset seeds 900000-900001)" in printed
     assert "reproduces the recorded evaluation" in printed
+
+
+def test_references_check_measures_the_stored_constants_again_and_writes_nothing(capsys):
+    from ifo_kit import evaluation
+    from ifo_kit.__main__ import main
+
+    before = evaluation.REFERENCE_FILE.read_bytes()
+    assert main(["references", "--check", "--env", "MountainCarContinuous-v0"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("repeats") == 2 and "(100 episodes each)" in out
+    assert evaluation.REFERENCE_FILE.read_bytes() == before
+
+
+def test_references_check_names_a_constant_that_differs(tmp_path, monkeypatch, capsys):
+    import dataclasses
+    import json
+
+    from ifo_kit import evaluation
+    from ifo_kit.__main__ import main
+
+    env_id = "MountainCarContinuous-v0"
+    true = evaluation.load_references()[env_id]
+    stored = json.loads(evaluation.REFERENCE_FILE.read_text())
+    stored[env_id]["expert_return"] += 1.0            # as if the stack had changed since
+    path = tmp_path / "reference_returns.json"
+    path.write_text(json.dumps(stored))
+    monkeypatch.setattr(evaluation, "REFERENCE_FILE", path)
+    measured = []
+    monkeypatch.setattr(evaluation, "measure_reference",   # today's measurement, no episodes
+                        lambda env, expert, n, seed: measured.append((n, seed)) or
+                        dataclasses.replace(true))
+    assert main(["references", "--check", "--env", env_id, "--seed", "0"]) == 1
+    out = capsys.readouterr().out
+    assert "expert" in out and "differs by -1.0" in out and out.count("repeats") == 1
+    assert measured == [(true.n_episodes, 0)]         # on the stored episodes' count
+    assert json.loads(path.read_text()) == stored      # nothing written
+    del stored[env_id]
+    path.write_text(json.dumps(stored))
+    assert main(["references", "--check", "--env", env_id]) == 1
+    assert "no stored reference to check" in capsys.readouterr().out
