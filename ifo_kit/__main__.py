@@ -236,8 +236,8 @@ def _check_references(args) -> int:
             same = math.isclose(was, now, rel_tol=1e-9, abs_tol=1e-9)
             differ += not same
             parts.append(f"{who} {was:9.1f} stored, {now:9.1f} now: " + (
-                "repeats" if same else f"differs by {now - was:+.1f} "
-                f"({(now - was) / max(abs(was), 1e-12):+.2%})"))
+                "repeats" if same else f"differs by {now - was:+.4g} "
+                f"({100 * (now - was) / max(abs(was), 1e-12):+.2g}%)"))
         print(f"{env_id:28s} " + "   ".join(parts) + f"   ({old.n_episodes} episodes each)")
     return 1 if differ else 0
 
