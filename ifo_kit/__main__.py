@@ -348,12 +348,13 @@ def _cmd_curve(args) -> int:
         print(f"{row.env_steps:>10,}  {point:>6}  {row.score:6.3f} {row.score_stderr:6.3f}"
               f"  {row.terminated_fraction:>10.0%}")
     peak = peak_against_final(table)
-    verdict = "decided" if peak["decided"] else "not decided"
+    verdict = ("decided: |difference| > 1.96 SE" if peak["decided"]
+               else "not decided: |difference| <= 1.96 SE")
     print(f"peak of the recorded points: {peak['peak_point']:.3f} at {peak['peak_at']:,} "
           f"steps, over the new episodes {peak['peak_score']:.3f} ± {peak['peak_stderr']:.3f}")
     print(f"last kept policy ({peak['final_at']:,} steps): {peak['final_score']:.3f} ± "
           f"{peak['final_stderr']:.3f}; given back {peak['given_back']:+.3f} ± "
-          f"{peak['given_back_stderr']:.3f} ({verdict}: |difference| > 1.96 SE)")
+          f"{peak['given_back_stderr']:.3f} ({verdict})")
     return 0
 
 

@@ -114,6 +114,9 @@ def test_cli_curve_prints_the_table_and_the_verdict(run_dir, tmp_path, capsys):
     assert main(["curve", str(run_dir), "--episodes", "3", "--no-progress", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert len(summary["curve"]) == 3 and summary["final_at"] == 768
+    # the printed verdict is the JSON's, and its inequality reads the right way round
+    assert ("(decided: |difference| > 1.96 SE)" if summary["decided"]
+            else "(not decided: |difference| <= 1.96 SE)") in out
 
 
 def test_cli_curve_on_a_folder_without_kept_policies_is_one_line(tmp_path, capsys):
