@@ -309,7 +309,8 @@ def test_references_check_names_a_constant_that_differs(tmp_path, monkeypatch, c
                         dataclasses.replace(true))
     assert main(["references", "--check", "--env", env_id, "--seed", "0"]) == 1
     out = capsys.readouterr().out
-    assert "expert" in out and "differs by -1 (-1.1%)" in out and out.count("repeats") == 1
+    assert "expert      92.2 stored,      91.2 now: differs by -1 (-1.1%)" in out
+    assert out.count("repeats") == 1                   # the random return's
     assert measured == [(true.n_episodes, 0)]         # on the stored episodes' count
     assert json.loads(path.read_text()) == stored      # nothing written
     del stored[env_id]
