@@ -5,7 +5,8 @@ During training the learning curve evaluates the policy over only a few episodes
 full profile) every ~5% of the budget. Its highest point is then the largest of ~20 noisy
 numbers, biased upward, and a fall from it to the final score may be noise, not
 forgetting. The method's runs keep the policy of every curve point
-(``RUN/curve_policies/step_N/``, ``methods.runner.curve_policy_saver``); this module
+(``RUN/curve_policies/step_N/``, ``methods.runner.curve_policy_saver``; ``proprio-sac``'s
+too); this module
 evaluates each of them again over many fresh episodes.
 
 The peak is *chosen* on the short evaluations and *scored* on the new ones, so its score

@@ -367,6 +367,70 @@ def plot_seed_curves(table, env_ids, steps: int = 1_000_000, method: str = "prop
     return fig
 
 
+def plot_arm_curves(arms: dict, survival: float | None = None, target: float | None = None,
+                    title: str | None = None, log_steps: bool = False):
+    """Several arms' runs on one axis of env steps: each seed's learning curve and its
+    final score, one colour per arm.
+
+    For arms that ran different budgets (an off-policy learner at 100k beside PPO at 1M):
+    on one x axis of env steps, what each reached *by the same step* reads off directly,
+    which two tables of final scores at different budgets cannot show.
+
+    Args:
+        arms: label -> that arm's results rows (a DataFrame of ``load_results`` rows, one
+            per seed); each row's ``learning_curve`` (3-episode points at the full
+            profile) is a line, its final score (``normalized_score`` ± its SE over
+            ``eval_episodes``) a dot at its ``env_steps``.
+        survival: the constant-reward control's level, drawn as a line.
+        target: the target score, drawn as a line.
+        title: the Axes' title.
+        log_steps: a logarithmic env-steps axis (budgets 10x apart).
+
+    Returns:
+        The matplotlib Figure (one Axes). Seed S of arm A has a line with gid
+        ``"A/seed-S"`` and a dot with gid ``"A/final-S"``; the levels ``"survival-level"``
+        and ``"target"``.
+
+    Raises:
+        ValueError: no arms, or an arm without rows.
+    """
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    from ifo_kit.results import curve_array
+
+    if not arms:
+        raise ValueError("plot_arm_curves needs at least one arm")
+    fig, ax = plt.subplots(figsize=(7.5, 4.0))
+    for k, (label, rows) in enumerate(arms.items()):
+        if not len(rows):
+            raise ValueError(f"arm {label!r} has no rows")
+        color = plt.cm.tab10(k % 10)
+        for n, (_, row) in enumerate(rows.sort_values("seed").iterrows()):
+            curve = curve_array(row)
+            ax.plot(curve[:, 1], curve[:, 2], color=color, lw=1.0, alpha=0.75,
+                    gid=f"{label}/seed-{row['seed']}",
+                    label=f"{label}: {len(rows)} seed(s), 3-episode points" if n == 0 else None)
+            steps = row["env_steps"] if pd.notna(row["env_steps"]) else row["steps"]
+            ax.errorbar([steps], [row["normalized_score"]],
+                        yerr=[row["normalized_score_stderr"]], fmt="o", color=color, ms=6,
+                        mec="black", mew=0.6, gid=f"{label}/final-{row['seed']}",
+                        label=f"{label}: final policy" if n == 0 else None)
+    if survival is not None:
+        ax.axhline(survival, gid="survival-level", label=SURVIVAL_LABEL, **SURVIVAL_STYLE)
+    if target is not None:
+        ax.axhline(target, color="tab:green", ls="-.", lw=1, gid="target",
+                   label=f"target {target:g}")
+    ax.axhline(1.0, **EXPERT_STYLE)
+    if log_steps:
+        ax.set_xscale("log")
+    ax.set(xlabel="env steps", ylabel="normalised return", title=title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    return fig
+
+
 def plot_curve_reevaluation(tables: dict, survival: float | dict | None = None,
                             columns: int = 4):
     """Each run's learning curve as recorded during training beside the same policies

@@ -217,6 +217,42 @@ def test_seed_curves_draw_the_target_at_its_budget(tmp_path):
     assert np.allclose(target.get_ydata(), 0.9)
 
 
+def test_arm_curves_draw_every_seed_of_every_arm_at_its_own_budget(tmp_path):
+    from ifo_kit.plotting import plot_arm_curves
+
+    long = make_table(tmp_path / "ppo", [run(CHEETAH, "proprio", 10, seed, 0.2 + 0.1 * seed,
+                                             steps=20_480, reach=5, last=20)
+                                         for seed in range(3)])
+    short = make_table(tmp_path / "sac", [run(CHEETAH, "proprio-sac", 10, seed, 0.4,
+                                              steps=5_120, reach=2, last=5)
+                                          for seed in range(2)])
+    fig = plot_arm_curves({"PPO": long, "SAC": short}, survival=0.042, target=0.7,
+                          log_steps=True)
+    (ax,) = fig.axes
+    lines = {ln.get_gid(): ln for ln in ax.lines if ln.get_gid()}
+    assert {g for g in lines if "/seed-" in g} == {"PPO/seed-0", "PPO/seed-1", "PPO/seed-2",
+                                                   "SAC/seed-0", "SAC/seed-1"}
+    # each curve ends where its own run ended, at its own score
+    assert lines["SAC/seed-1"].get_xdata()[-1] == 5 * 1024
+    assert lines["PPO/seed-2"].get_xdata()[-1] == 20 * 1024
+    assert lines["PPO/seed-2"].get_ydata()[-1] == pytest.approx(0.4)
+    # the final scores are dots at each run's budget
+    finals = [ln for ln in ax.lines if ln.get_marker() == "o"]
+    assert sorted((float(d.get_xdata()[0]), round(float(d.get_ydata()[0]), 6))
+                  for d in finals) == [(5_120, 0.4), (5_120, 0.4), (20_480, 0.2),
+                                       (20_480, 0.3), (20_480, 0.4)]
+    # one colour per arm
+    assert lines["PPO/seed-0"].get_color() == lines["PPO/seed-2"].get_color()
+    assert lines["PPO/seed-0"].get_color() != lines["SAC/seed-0"].get_color()
+    assert np.allclose(lines["survival-level"].get_ydata(), 0.042)
+    assert np.allclose(lines["target"].get_ydata(), 0.7)
+    assert ax.get_xscale() == "log"
+    with pytest.raises(ValueError, match="at least one arm"):
+        plot_arm_curves({})
+    with pytest.raises(ValueError, match="'SAC' has no rows"):
+        plot_arm_curves({"SAC": short.iloc[:0]})
+
+
 def test_curve_reevaluation_draws_both_evaluations_and_rings_the_recorded_peak():
     import pandas as pd
 

@@ -271,6 +271,15 @@ def test_a_tiny_run_learns_above_random_and_resumes_from_its_checkpoint(tmp_path
     random = evaluate(RandomPolicy(make_env(ENV).action_space, seed=0), ENV, 10, seed=900_000)
     assert record["return_mean"] > 2 * random.mean, (record["return_mean"], random.mean)
     assert record["iterations"] == 7  # D updates at 1000, 1500, ..., 4000
+    # each curve point's policy is kept (both sessions), and it is the one evaluated:
+    # its curve episodes repeat exactly
+    from ifo_kit.curve_policies import kept_policies
+    kept = kept_policies(tmp_path)
+    assert [steps for steps, _ in kept] == [p["env_steps"] for p in record["learning_curve"]]
+    steps, folder = kept[2]
+    again = evaluate(load_expert(folder), ENV, 3, seed=500_000 + steps)
+    assert again.mean == pytest.approx(record["learning_curve"][2]["true_return"], abs=1e-9)
+    assert load_expert(folder).meta["steps"] == steps
     # the expert never falls, so ending an episode pays no more than D's worst real stack
     log = __import__("pandas").read_csv(tmp_path / "logs" / "progress.csv")
     updates = log.dropna(subset=["imitation/absorbing_reward"])

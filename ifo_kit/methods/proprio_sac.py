@@ -621,7 +621,8 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
             ``ppo_overrides`` and ``scale_rewards`` do not apply).
         video: VideoDemos of the expert (the only expert data used).
         out_dir: run folder: ``checkpoint.pt``, ``logs/progress.csv``, ``policy/``,
-            ``reward_model.pt``, ``result.json``.
+            ``reward_model.pt``, ``result.json``, ``curve_policies/step_N/`` (the policy
+            of each learning-curve point, N its env steps).
         finish_early: evaluate the checkpoint's policy instead of training on.
 
     Returns:
@@ -636,6 +637,7 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     from ifo_kit.evaluation import FINAL_EVAL_SEED, evaluate
     from ifo_kit.experts import Expert
     from ifo_kit.logs import PROGRESS_CSV, IterationLog, iteration_logger
+    from ifo_kit.methods.runner import CURVE_POLICIES
     from ifo_kit.rewards import (ConstantReward, DiscriminatorReward, HideTrueReward,
                                  constant_reward_sign)
     from ifo_kit.runs import (atomic_write_json, check_same_run, config_dict, demo_camera,
@@ -733,6 +735,11 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
                       "loop_seconds": round(time.time() - start_wall, 2),
                       **{f"disc_{key}": value for key, value in schedule.last_stats.items()}})
         model.logger.record("eval/true_return", result.mean)
+        # kept, so that the point can be evaluated again over many episodes
+        # (ifo_kit.curve_policies): a 3-episode point cannot tell a worse policy from an
+        # unlucky evaluation
+        snapshot({"env_id": config.env_id, "method": config.method, "seed": config.seed,
+                  "steps": int(steps)}).save(out_dir / CURVE_POLICIES / f"step_{steps:08d}")
 
     def save() -> None:
         save_checkpoint(out_dir / CHECKPOINT, {
