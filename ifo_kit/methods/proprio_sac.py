@@ -718,14 +718,14 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
         set_rng_state(checkpoint["rng"])
         print(f"resuming from {out_dir / CHECKPOINT} at {checkpoint['num_timesteps']} env steps")
 
-    def snapshot(meta=None):
-        if meta is None:
-            return Expert(model.policy, None, None, observation="state")
-        return Expert.from_algorithm(model, None, 10.0, 1e-8, meta, "state")
+    def snapshot(steps: int):
+        return Expert.from_algorithm(model, None, 10.0, 1e-8, {
+            "env_id": config.env_id, "method": config.method, "seed": config.seed,
+            "steps": int(steps)}, "state")
 
     def point(steps: int) -> None:
-        result = evaluate(snapshot(), config.env_id, config.curve_episodes,
-                          seed=500_000 + steps)
+        policy = snapshot(steps)
+        result = evaluate(policy, config.env_id, config.curve_episodes, seed=500_000 + steps)
         episodes = [info["r"] for info in model.ep_info_buffer] if model.ep_info_buffer else []
         curve.append({"iteration": schedule.updates, "env_steps": int(steps),
                       "true_return": result.mean,
@@ -738,8 +738,7 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
         # kept, so that the point can be evaluated again over many episodes
         # (ifo_kit.curve_policies): a 3-episode point cannot tell a worse policy from an
         # unlucky evaluation
-        snapshot({"env_id": config.env_id, "method": config.method, "seed": config.seed,
-                  "steps": int(steps)}).save(out_dir / CURVE_POLICIES / f"step_{steps:08d}")
+        policy.save(out_dir / CURVE_POLICIES / f"step_{steps:08d}")
 
     def save() -> None:
         save_checkpoint(out_dir / CHECKPOINT, {
@@ -764,8 +763,7 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
         model.logger.close()
     learn_seconds = time.perf_counter() - learn_start
 
-    final = snapshot({"env_id": config.env_id, "method": config.method,
-                      "seed": config.seed, "steps": int(model.num_timesteps)})
+    final = snapshot(model.num_timesteps)
     final.save(out_dir / "policy")
     save_checkpoint(out_dir / "reward_model.pt", reward_model.state_dict())
     evaluation = evaluate(final, config.env_id, config.eval_episodes, seed=FINAL_EVAL_SEED)
