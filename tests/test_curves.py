@@ -42,3 +42,13 @@ def test_a_rows_curve_as_an_array_has_three_columns_even_when_empty():
     assert curve.shape == (2, 3) and curve.dtype == float
     np.testing.assert_array_equal(curve[:, 1], [1000, 2000])
     assert curve_array(row([], final=0.5)).shape == (0, 3)
+
+
+def test_until_keeps_only_the_points_at_or_before_it():
+    rows = pd.DataFrame([row([0.1, 0.8, 0.3, 0.9], final=0.35)])
+    early = curve_peaks(rows, until=3000).iloc[0]
+    assert (early["peak"], early["peak_at"], early["last_point"]) == (0.8, 2000, 0.3)
+    assert early["final"] == pytest.approx(0.35)    # the row's score, whatever ``until``
+    assert curve_peaks(rows, until=4000).iloc[0]["peak"] == 0.9
+    # no point by then: no peak
+    assert np.isnan(curve_peaks(rows, until=999).iloc[0]["peak"])

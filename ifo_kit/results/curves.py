@@ -21,22 +21,27 @@ PEAK_COLUMNS = ("env_id", "method", "seed", "steps", "peak", "peak_at", "last_po
                 "final", "final_stderr", "given_back")
 
 
-def curve_peaks(rows) -> pd.DataFrame:
+def curve_peaks(rows, until: int | None = None) -> pd.DataFrame:
     """One line per run: the peak of its learning curve and its final score.
 
     Args:
         rows: results-table rows (``load_results``), each with a ``learning_curve``.
+        until: env steps; if given, only the curve's points at or before it count (the
+            peak and the last point), e.g. to compare runs of different budgets or
+            learners at the same number of env steps. ``final`` is still the row's score.
 
     Returns:
         A DataFrame with ``PEAK_COLUMNS``: ``peak`` (the largest normalised return of the
         curve) and ``peak_at`` (its env steps), ``last_point`` (the curve's last
         evaluation), ``final`` ± ``final_stderr`` (the row's normalised score and its
         standard error over episodes) and ``given_back`` = peak - final. A run without a
-        curve gets NaN in the curve's columns.
+        curve (with ``until``: without a point by then) gets NaN in the curve's columns.
     """
     lines = []
     for _, row in rows.iterrows():
         curve = curve_array(row)
+        if until is not None:
+            curve = curve[curve[:, 1] <= until]
         if len(curve):
             best = int(np.argmax(curve[:, 2]))
             peak, peak_at, last = curve[best, 2], int(curve[best, 1]), curve[-1, 2]
