@@ -719,9 +719,12 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
         print(f"resuming from {out_dir / CHECKPOINT} at {checkpoint['num_timesteps']} env steps")
 
     def snapshot(steps: int):
-        return Expert.from_algorithm(model, None, 10.0, 1e-8, {
-            "env_id": config.env_id, "method": config.method, "seed": config.seed,
-            "steps": int(steps)}, "state")
+        # SAC sees raw observations (no VecNormalize), so there are no statistics to
+        # freeze; clip_obs and epsilon are then unused
+        return Expert.from_algorithm(
+            model, obs_rms=None, clip_obs=10.0, epsilon=1e-8, observation="state",
+            meta={"env_id": config.env_id, "method": config.method, "seed": config.seed,
+                  "steps": int(steps)})
 
     def point(steps: int) -> None:
         policy = snapshot(steps)
