@@ -85,7 +85,7 @@ class DiscriminatorReward:
     def __init__(self, trainer: DiscriminatorTrainer):
         self.trainer = trainer
         #: changes each time D's weights do (an update, a load): what a cache of rewards
-        #: keys on (``proprio_sac.FrameReplayBuffer.reward_version``)
+        #: keys on (``frame_replay.FrameReplayBuffer.reward_version``)
         self.version = 0
 
     def update(self, batch) -> dict:

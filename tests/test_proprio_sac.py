@@ -5,8 +5,10 @@ InvertedPendulum run learns above random and resumes from its checkpoint."""
 import numpy as np
 import pytest
 
-from ifo_kit.methods.proprio_sac import (AbsorbingReward, FrameReplayBuffer, SACOptions,
-                                         absorbing_reward_at_optimum, expert_termination_rate)
+from ifo_kit.methods.absorbing import (AbsorbingReward, absorbing_reward_at_optimum,
+                                       expert_termination_rate)
+from ifo_kit.methods.frame_replay import FrameReplayBuffer
+from ifo_kit.methods.proprio_sac import SACOptions
 
 ENV = "InvertedPendulum-v5"
 
@@ -161,7 +163,7 @@ def test_the_entropy_cost_is_positive_for_a_narrow_policy_and_negative_for_a_wid
     from stable_baselines3 import SAC
 
     from ifo_kit.envs import make_env
-    from ifo_kit.methods.proprio_sac import entropy_cost
+    from ifo_kit.methods.absorbing import entropy_cost
 
     env = make_env(ENV)
     model = SAC("MlpPolicy", env, seed=0, device="cpu")

@@ -9,84 +9,21 @@ Kostrikov et al. 2019). The policy still never sees a pixel; D never sees a stat
 
 Three details make a video reward work off-policy:
 
-1. **Frames, not stacks, in the replay** (:class:`FrameReplayBuffer`). Each transition
-   keeps its newest frame o_{t+1} (64x64 uint8), its frame index t+1 and its episode's
-   number; the first frame o_0 of an episode is kept once. Transition t's stack
-   x_t = (o_{t-2}, o_{t-1}, o_t, o_{t+1}) is rebuilt from the frames of the three
-   transitions before it in the same episode, clamped to o_0 as ``envs.frame_stacks``
-   clamps: 4 KB per transition instead of 16 KB, and the same stacks the rollout saw.
+1. **Frames, not stacks, in the replay**: each transition keeps its newest 64x64 frame,
+   and its stack is rebuilt from the frames before it in the same episode (4 KB a
+   transition instead of 16 KB; :mod:`ifo_kit.methods.frame_replay`).
+2. **Rewards from the current D, at sample time**: every minibatch is paid by today's D,
+   r_t = -log D(x_t) (``disc.reward_form``), not by the D that saw it collected
+   (:class:`~ifo_kit.methods.frame_replay.FrameReplayBuffer`).
+3. **Absorbing states for terminal transitions (DAC)**: a fall leads to an absorbing
+   state whose reward is D's, so what ending is worth is D's judgement, not a fixed zero
+   (:mod:`ifo_kit.methods.absorbing`, with the pitfalls measured on the way)::
 
-2. **Rewards from the current D, at sample time.** A stored reward would be the D of the
-   day the transition was collected; D keeps learning. Every minibatch is paid when it
-   is drawn::
+       y_t = r_t + gamma V_abs                                  (terminal; not a time limit)
+       V_abs <- (1 - tau) V_abs + tau (r_abs + gamma V_abs)     (per SAC gradient step)
 
-       r_t = -log D(x_t)                 (the paper's reward; ``disc.reward_form``)
-
-   D changes only when it is updated (every ``disc_every`` env steps), so each slot's
-   reward is computed once per D and reused for its later draws (``reward_cache``).
-
-3. **Absorbing states for terminal transitions (DAC).** Where an episode ends because
-   the agent failed (a fall, not the time limit), SAC's target ``y = r_t`` says that
-   ending is worth exactly nothing more, which a reward of fixed sign turns into a bias
-   (a positive reward pays surviving, a negative one pays falling). DAC instead sends
-   the episode into an absorbing state x_abs that loops on itself, with its own reward
-   r_abs, the discriminator's pay for "the episode is over". Its value is
-   r_abs / (1 - gamma), so a terminal transition's target becomes::
-
-       y_t = r_t + gamma * r_abs / (1 - gamma)          (terminal; not a time limit;
-                                                         the converged value, see below)
-       y_t = r_t + gamma * (min_i Q'_i(s', a') - alpha log pi(a'|s'))   (otherwise)
-
-   **What D pays x_abs.** x_abs is one point, so the D that minimises D's loss there is
-   known in closed form (for the balanced loss of :func:`discriminator_loss`)::
-
-       D*(x_abs) = P(imitator | x_abs) = p_i / (p_i + p_e)
-       p_i = terminations / transitions of the imitator (the whole replay buffer)
-       p_e = demos that ended before their time limit / expert stacks
-
-   and r_abs is D's reward at that logit, log(p_i / p_e), held inside the range D pays
-   the real stacks of its latest window and of the expert: ending an episode is never
-   worth more than D's best real stack, nor less than its worst
-   (:func:`absorbing_reward_at_optimum`). With an expert that never fails (p_e = 0) and an
-   imitator that does, r_abs is D's smallest pay of a real stack: falling is never paid
-   more than the worst state, whatever the reward's sign. Under the paper's
-   ``-log D >= 0`` that removes no survival bonus (ending still stops a positive pay, as
-   under PPO); under the sign-neutral ``-logit`` it makes ending the worst outcome.
-
-   Pitfall (measured): DAC *learns* D's output on x_abs, and a CNN given x_abs as four
-   black frames could not. Its output on an all-zero input moves only through the
-   network's biases, by at most about the learning rate per Adam step, while x_abs was
-   under 1% of each batch. On Hopper at 100k steps D's r_abs stayed at 0.19-0.73, above
-   the mean pay of the imitator's own stacks in 93 of 95 D updates: falling paid more
-   than living, and over the second half of training episodes lasted 107-174 steps.
-   The closed form has no such lag.
-
-   DAC learns Q(x_abs, .) with the critic, from zero like every other value. Using the
-   converged r_abs / (1 - gamma) from the first update instead would make ending look
-   far better than living while the critics' values are still near zero (measured:
-   InvertedPendulum imitators then learned to fall at once). The kit keeps the
-   absorbing value V_abs as one number, learned by the same fixed-point iteration as the
-   target critics, one step per SAC gradient step, starting at 0::
-
-       V_abs <- (1 - tau) V_abs + tau (r_abs - alpha E[log pi] + gamma V_abs)
-       y_t = r_t + gamma V_abs
-
-   **The entropy term has a sign too.** SAC's soft value charges every step lived
-   alpha log pi(a|s) (a cost, since the temperature is tuned until E[-log pi] = -dim(A),
-   i.e. E[log pi] = +3 on Hopper). DAC's absorbing state has a policy like any state, so
-   its soft value pays that cost too; leaving it out (V_abs = r_abs / (1 - gamma)) makes
-   ending an episode the way to stop paying it. Measured on Hopper (100k steps, the
-   absorbing state without the term): over the second half of training D paid the
-   imitator 0.10-0.14 a step and alpha E[log pi] cost it 0.15-0.18, so every step lived
-   lowered the soft value, and the imitator fell after 100-217 steps. The kit estimates
-   alpha E[log pi] at every D update from the current actor on the latest window's
-   states (:func:`entropy_cost`, ``FrameReplayBuffer.entropy_cost``) under the option
-   ``absorbing_entropy``, so that ending compares r_abs with r. Measured with it (the same
-   run, seed 0): 0.067 against 0.092 without, the episodes as short as before; the term
-   is consistent, not decisive, and stays off by default.
-
-   The constant-reward control pays nothing after the episode ends (r_abs = 0): its
-   survival level is the constant paid while alive.
+This module puts them together: the options, D's update schedule, checkpoints and the
+run.
 
 Pseudocode::
 
@@ -111,82 +48,19 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
-from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 
+from ifo_kit.methods.absorbing import (ABSORBING_EXPERT_SAMPLE, AbsorbingReward, entropy_cost,
+                                       expert_termination_rate)
+from ifo_kit.methods.frame_replay import FrameReplayBuffer
 from ifo_kit.methods.options import MethodOptions
 
-#: frame numbers of a stack relative to its newest frame's number t+1: o_{t-2} .. o_{t+1}
-STACK_FRAMES = np.array([-3, -2, -1, 0])
 CHECKPOINT = "checkpoint.pt"
-#: expert stacks whose pay (with the latest window's) bounds r_abs
-ABSORBING_EXPERT_SAMPLE = 1024
-
-
-def absorbing_reward_at_optimum(p_imitator: float, p_expert: float, real_rewards,
-                                reward_form: str) -> float:
-    """r_abs: D's reward for the absorbing state at D's optimum there, bounded by its pay
-    of real stacks.
-
-    Args:
-        p_imitator: the fraction of the imitator's transitions that end in termination
-            (each is followed by x_abs).
-        p_expert: the same for the expert's stacks (demos that ended before the limit).
-        real_rewards: D's rewards of real stacks (imitator's and expert's), any shape.
-        reward_form: ``DiscriminatorConfig.reward_form`` of D.
-    Returns:
-        the reward at logit log(p_imitator / p_expert) (D = P(imitator)), clipped to
-        [min, max] of ``real_rewards``: the minimum when only the imitator's episodes
-        end, the maximum when only the expert's do.
-    """
-    from ifo_kit.discriminator import reward_from_logits
-
-    real = np.asarray(real_rewards, dtype=np.float64)
-    low, high = float(real.min()), float(real.max())
-    if p_imitator > 0 and p_expert == 0:
-        return low    # logit +inf: "certainly the imitator" pays least (both forms)
-    if p_expert > 0 and p_imitator == 0:
-        return high
-    logit = np.log(p_imitator / p_expert) if p_imitator > 0 else 0.0  # neither: D can't tell
-    pay = float(reward_from_logits(torch.tensor(logit, dtype=torch.float64), reward_form))
-    return min(max(pay, low), high)
-
-
-class AbsorbingReward:
-    """() -> r_abs under the current D (:func:`absorbing_reward_at_optimum`), the
-    buffer's ``absorbing_reward_fn``.
-
-    Args:
-        buffer: the run's :class:`FrameReplayBuffer` (its terminations give p_i; its
-            latest ``window`` transitions and ``expert_stacks`` give D's range of pay).
-        expert_stacks: (N, 4, H, W) uint8, a sample of the expert's stacks.
-        expert_terminated: the fraction p_e of the expert's stacks that end a demo before
-            its time limit.
-        reward_form: D's reward form.
-        window: transitions of the latest D window whose pay bounds r_abs.
-    """
-
-    def __init__(self, buffer, expert_stacks: np.ndarray, expert_terminated: float,
-                 reward_form: str, window: int):
-        self.buffer, self.expert_stacks = buffer, expert_stacks
-        self.p_expert, self.reward_form, self.window = float(expert_terminated), reward_form, window
-
-    def p_imitator(self) -> float:
-        size = self.buffer.size()
-        return float(self.buffer.terminal(np.arange(size)).mean()) if size else 0.0
-
-    def __call__(self) -> float:
-        stacks = self.buffer.stacks(self.buffer.latest(self.window))
-        real = np.concatenate([self.buffer.reward_fn(stacks),
-                               self.buffer.reward_fn(self.expert_stacks)])
-        return absorbing_reward_at_optimum(self.p_imitator(), self.p_expert, real,
-                                           self.reward_form)
 
 
 @dataclass
@@ -240,253 +114,6 @@ class SACOptions(MethodOptions):
         self._require(self.learning_starts >= 0, "learning_starts must be >= 0")
         self._require(self.disc_epochs > 0, f"disc_epochs must be > 0, got {self.disc_epochs}")
         self._require(0.0 < self.gamma < 1.0, f"gamma must be in (0, 1), got {self.gamma}")
-
-
-class FrameReplayBuffer(ReplayBuffer):
-    """SB3's replay buffer plus the video of every transition, kept as single frames.
-
-    Slot j (one transition; one env only) holds, beside SB3's arrays: ``frames[j]`` =
-    o_{t+1}, (H, W) uint8, from ``info["frame_stack"][-1]``; ``frame_index[j]`` = t+1;
-    ``episode[j]``, the episode's number. ``first_frames[e]`` is episode e's o_0, kept
-    while a transition of e is in the buffer.
-
-    Rewards stored by SB3 are never read: :meth:`sample` pays each drawn transition with
-    ``reward_fn`` (stacks (B, 4, H, W) uint8 -> (B,) float32, the current D), plus, with
-    ``absorbing``, ``gamma * absorbing_value`` where the episode terminated (``dones``
-    and not a time limit, SB3's ``timeouts``). Each :meth:`sample` (one per SAC gradient
-    step) first moves ``absorbing_value`` one step towards r_abs / (1 - gamma), at the
-    target critics' rate ``tau``; r_abs comes from ``absorbing_reward_fn`` (() -> float,
-    :class:`AbsorbingReward` for D), once per D: whoever changes what ``reward_fn`` pays
-    (a D update, loading D's weights) calls :meth:`reward_changed`.
-
-    With ``reward_version`` set (() -> int, e.g. the reward model's update count), a
-    slot's reward is also computed once per D and reused while the version stays the
-    same: between two D updates SAC draws each slot many times (1,000 gradient steps of
-    256 draw 256,000 slots, from a buffer of 100,000 about 92,000 distinct ones), and D's
-    forward pass took 45% of SAC's training time in a profile. Without it every draw asks
-    D again.
-    """
-
-    def __init__(self, buffer_size, observation_space, action_space, device="cpu",
-                 n_envs: int = 1, optimize_memory_usage: bool = False,
-                 handle_timeout_termination: bool = True, frame_shape=(64, 64),
-                 gamma: float = 0.99, absorbing: bool = True, tau: float = 0.005):
-        if n_envs != 1:
-            raise ValueError(f"FrameReplayBuffer rebuilds stacks from consecutive slots of "
-                             f"one env; got n_envs={n_envs}")
-        if optimize_memory_usage or not handle_timeout_termination:
-            raise ValueError("FrameReplayBuffer needs next observations stored and time "
-                             "limits told apart from terminations")
-        super().__init__(buffer_size, observation_space, action_space, device, n_envs=1,
-                         optimize_memory_usage=False, handle_timeout_termination=True)
-        self.frame_shape = tuple(frame_shape)
-        self.frames = np.zeros((self.buffer_size, *self.frame_shape), np.uint8)
-        self.frame_index = np.zeros(self.buffer_size, np.int64)
-        self.episode = np.full(self.buffer_size, -1, np.int64)
-        self.first_frames: OrderedDict[int, np.ndarray] = OrderedDict()
-        self.n_episodes = 0
-        self.gamma, self.absorbing, self.tau = float(gamma), bool(absorbing), float(tau)
-        #: V_abs, the absorbing state's value (reward units x steps), learned from 0
-        self.absorbing_value = 0.0
-        #: alpha E[log pi]: what a step costs the soft value in entropy, charged to x_abs
-        #: too (0 until the first estimate)
-        self.entropy_cost = 0.0
-        self._reward_fn, self._absorbing_reward = None, None
-        #: () -> r_abs, the absorbing state's reward under the current reward_fn
-        self.absorbing_reward_fn = None
-        #: () -> int, changes whenever ``reward_fn`` pays differently (None: no caching)
-        self.reward_version = None
-        self._seen_version = None
-        # per slot: its reward under D number ``_cached_under`` (-1: none); D number
-        # ``_generation`` counts reward_changed() calls
-        self._generation = 0
-        self._cached_reward = np.zeros(self.buffer_size, np.float32)
-        self._cached_under = np.full(self.buffer_size, -1, np.int64)
-
-    @property
-    def reward_fn(self):
-        """stacks (B, 4, H, W) uint8 -> (B,) float32: what every sampled transition is
-        paid (the current D's reward; its sign and form are ``DiscriminatorConfig``'s)."""
-        return self._reward_fn
-
-    @reward_fn.setter
-    def reward_fn(self, fn) -> None:
-        self._reward_fn = fn
-        self.reward_changed()
-
-    def reward_changed(self) -> None:
-        """Forget the cached rewards (r_abs and, with ``reward_version``, each slot's):
-        ``reward_fn`` pays differently from now on."""
-        self._absorbing_reward = None
-        self._generation += 1
-
-    def _follow_version(self) -> None:
-        """reward_changed() if ``reward_version`` says D has changed since last asked."""
-        if self.reward_version is not None:
-            version = self.reward_version()
-            if version != self._seen_version:
-                self._seen_version = version
-                self.reward_changed()
-
-    # ------------------------------------------------------------------ storing
-    def add(self, obs, next_obs, action, reward, done, infos) -> None:
-        info = infos[0]
-        stack, index = np.asarray(info["frame_stack"]), int(info["frame_index"])
-        if index == 1:  # a new episode: its stack is (o_0, o_0, o_0, o_1)
-            self.first_frames[self.n_episodes] = stack[0].copy()
-            self.n_episodes += 1
-        elif self.n_episodes == 0:
-            raise ValueError(f"the first transition stored has frame index {index}, not 1: "
-                             "the buffer must see every episode from its start")
-        slot = self.pos
-        self.frames[slot] = stack[-1]
-        self.frame_index[slot] = index
-        self.episode[slot] = self.n_episodes - 1
-        self._cached_under[slot] = -1  # a new transition: its reward is not known yet
-        super().add(obs, next_obs, action, reward, done, infos)
-        if self.full:  # forget the o_0 of episodes with no transition left
-            oldest = int(self.episode[self.pos])
-            while self.first_frames and next(iter(self.first_frames)) < oldest:
-                self.first_frames.popitem(last=False)
-
-    # ---------------------------------------------------------------- rebuilding
-    def stacks(self, indices) -> np.ndarray:
-        """(B, 4, H, W) uint8: the stacks (o_{t-2}, o_{t-1}, o_t, o_{t+1}) of the
-        transitions at slots ``indices``, as the rollout's ``info["frame_stack"]``."""
-        indices, numbers, slots = self._stack_slots(indices)
-        out = self.frames[slots]
-        for row, column in zip(*np.nonzero(numbers == 0)):
-            out[row, column] = self.first_frames[int(self.episode[indices[row]])]
-        return out
-
-    def _stack_slots(self, indices):
-        """(indices, numbers, slots): each stack's frame numbers (B, 4), clamped at 0,
-        and the slots that hold those frames (meaningful where the number is > 0)."""
-        indices = np.asarray(indices, dtype=np.int64)
-        newest = self.frame_index[indices]
-        numbers = np.maximum(newest[:, None] + STACK_FRAMES[None, :], 0)
-        slots = (indices[:, None] - (newest[:, None] - numbers)) % self.buffer_size
-        return indices, numbers, slots
-
-    def valid(self, indices) -> np.ndarray:
-        """(B,) bool: the stack of each slot can be rebuilt (its earlier frames have not
-        been overwritten: only the oldest few slots of a full buffer can fail)."""
-        indices, numbers, slots = self._stack_slots(indices)
-        episode = self.episode[indices]
-        same = (self.episode[slots] == episode[:, None]) | (numbers == 0)
-        # episodes whose o_0 is kept form one contiguous range (the oldest are forgotten)
-        oldest_kept = next(iter(self.first_frames)) if self.first_frames else self.n_episodes
-        has_first = (episode >= oldest_kept) & (episode < self.n_episodes)
-        return same.all(axis=1) & (has_first | (numbers > 0).all(axis=1)) & (episode >= 0)
-
-    def latest(self, n: int) -> np.ndarray:
-        """Slots of the ``n`` most recently added transitions that can be rebuilt."""
-        size = self.size()
-        n = min(n, size)
-        indices = (self.pos - 1 - np.arange(n)[::-1]) % self.buffer_size
-        return indices[self.valid(indices)]
-
-    def terminal(self, indices) -> np.ndarray:
-        """(B,) bool: the transition ended its episode by termination (not a time limit)."""
-        indices = np.asarray(indices, dtype=np.int64)
-        return (self.dones[indices, 0] > 0) & (self.timeouts[indices, 0] == 0)
-
-    # ------------------------------------------------------------------ sampling
-    def sample(self, batch_size: int, env=None):
-        """A minibatch of transitions whose stacks can be rebuilt, paid by the current D."""
-        upper = self.buffer_size if self.full else self.pos
-        indices = np.random.randint(0, upper, size=batch_size)
-        bad = ~self.valid(indices)
-        while bad.any():  # only the oldest slots of a full buffer: redraw them
-            indices[bad] = np.random.randint(0, upper, size=int(bad.sum()))
-            bad = ~self.valid(indices)
-        if self.absorbing:
-            self.update_absorbing_value()
-        return self._get_samples(indices, env=env)
-
-    def absorbing_reward(self) -> float:
-        """r_abs from ``absorbing_reward_fn``, asked once per D (not per gradient step:
-        cached until :meth:`reward_changed`)."""
-        if self.absorbing_reward_fn is None:
-            raise RuntimeError("FrameReplayBuffer.absorbing_reward_fn is not set: nothing "
-                               "says what the absorbing state pays")
-        self._follow_version()
-        if self._absorbing_reward is None:
-            self._absorbing_reward = float(self.absorbing_reward_fn())
-        return self._absorbing_reward
-
-    def update_absorbing_value(self) -> float:
-        """One fixed-point step V_abs <- (1 - tau) V_abs + tau (r_abs - entropy_cost +
-        gamma V_abs)."""
-        target = self.absorbing_reward() - self.entropy_cost + self.gamma * self.absorbing_value
-        self.absorbing_value = (1 - self.tau) * self.absorbing_value + self.tau * target
-        return self.absorbing_value
-
-    def _get_samples(self, batch_inds, env=None):
-        samples = super()._get_samples(batch_inds, env=env)
-        rewards = self.transition_rewards(batch_inds).reshape(-1, 1)
-        return samples._replace(rewards=self.to_torch(rewards))
-
-    def transition_rewards(self, indices) -> np.ndarray:
-        """(B,) float32: each transition's reward under the current ``reward_fn``, with
-        ``gamma * absorbing_value`` added to terminal transitions."""
-        if self.reward_fn is None:
-            raise RuntimeError("FrameReplayBuffer.reward_fn is not set: nothing pays the "
-                               "transitions")
-        indices = np.asarray(indices, dtype=np.int64)
-        if self.reward_version is None:
-            rewards = np.asarray(self.reward_fn(self.stacks(indices)), dtype=np.float32)
-        else:
-            self._follow_version()
-            unknown = np.unique(indices[self._cached_under[indices] != self._generation])
-            if len(unknown):  # D's forward only for slots it has not paid yet
-                self._cached_reward[unknown] = self.reward_fn(self.stacks(unknown))
-                self._cached_under[unknown] = self._generation
-            rewards = self._cached_reward[indices]
-        if self.absorbing:
-            rewards = rewards + self.terminal(indices) * np.float32(
-                self.gamma * self.absorbing_value)
-        return rewards.astype(np.float32)
-
-    # --------------------------------------------------------------- checkpoints
-    ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones",
-              "timeouts", "frames", "frame_index", "episode")
-
-    def state_dict(self) -> dict:
-        """The filled part of every array, the episode bookkeeping, the write position."""
-        size = self.size()
-        return {"arrays": {name: getattr(self, name)[:size].copy() for name in self.ARRAYS},
-                "first_frames_ids": np.array(list(self.first_frames), np.int64),
-                "first_frames": np.stack(list(self.first_frames.values())) if
-                self.first_frames else np.zeros((0, *self.frame_shape), np.uint8),
-                "pos": int(self.pos), "full": bool(self.full),
-                "n_episodes": int(self.n_episodes),
-                "absorbing_value": float(self.absorbing_value),
-                "entropy_cost": float(self.entropy_cost)}
-
-    def load_state_dict(self, state: dict) -> None:
-        for name, array in state["arrays"].items():
-            array = np.asarray(array)
-            getattr(self, name)[:len(array)] = array
-        ids, frames = np.asarray(state["first_frames_ids"]), np.asarray(state["first_frames"])
-        self.first_frames = OrderedDict((int(i), f) for i, f in zip(ids, frames))
-        self.pos, self.full = int(state["pos"]), bool(state["full"])
-        self.n_episodes = int(state["n_episodes"])
-        self.absorbing_value = float(state["absorbing_value"])
-        self.entropy_cost = float(state.get("entropy_cost", 0.0))
-        self.reward_changed()  # a new generation: no cached reward is taken as current
-
-
-def entropy_cost(model, observations: np.ndarray) -> float:
-    """alpha E[log pi(a|s)] of SAC ``model``'s current actor and temperature, actions drawn
-    from the policy at ``observations`` (N, obs_dim): what one step lived costs the soft
-    value (> 0 once the policy is narrower than a unit-entropy one)."""
-    with torch.no_grad():
-        _, log_prob = model.actor.action_log_prob(
-            torch.as_tensor(observations, dtype=torch.float32))
-        alpha = (model.log_ent_coef.exp() if model.ent_coef_optimizer is not None
-                 else model.ent_coef_tensor)
-    return float(alpha.item() * log_prob.mean().item())
 
 
 class DiscriminatorSchedule(BaseCallback):
@@ -575,18 +202,6 @@ def make_sac(config, options: SACOptions, venv, buffer_kwargs: dict):
                replay_buffer_class=FrameReplayBuffer, replay_buffer_kwargs=buffer_kwargs,
                policy_kwargs={"net_arch": list(options.net_arch)}, seed=config.seed,
                device="cpu", verbose=0)
-
-
-def expert_termination_rate(video) -> float:
-    """p_e: demos that ended before their time limit (terminated: e.g. the car reached the
-    flag) per expert stack (one stack per transition)."""
-    import gymnasium as gym
-
-    limit = gym.spec(video.env_id).max_episode_steps
-    k = video.frames_per_step
-    terminated = sum(1 for v in video.videos if limit and (len(v) - 1) // k < limit)
-    transitions = sum((len(v) - 1) // k for v in video.videos)
-    return terminated / transitions if transitions else 0.0
 
 
 def sac_state(model) -> dict:
