@@ -36,7 +36,9 @@ def test_install_copies_the_policy_with_its_provenance(tmp_path):
 def test_every_shipped_imitator_loads_and_an_absent_one_is_named():
     for env_id in shipped_imitators():
         imitator = load_imitator(env_id)
-        assert imitator.meta["env_id"] == env_id and imitator.meta["method"] == "proprio"
+        # the paper's policy and video D, trained by PPO or SAC: no expert state or action
+        assert imitator.meta["env_id"] == env_id
+        assert imitator.meta["method"] in ("proprio", "proprio-sac"), imitator.meta
         assert set(META_KEYS) <= set(imitator.meta)
         assert 0.0 <= imitator.meta["eval_terminated_fraction"] <= 1.0
     with pytest.raises(FileNotFoundError, match="no imitator shipped for 'Nope-v0'"):
