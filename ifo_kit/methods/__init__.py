@@ -1,5 +1,9 @@
-"""Imitation methods. Each module is one method; ``ifo_kit.imitation.train_imitator``
-dispatches on the method's name (module ``gaifo_state`` for ``"gaifo-state"``)."""
+"""Imitation methods. Each method is one module, named after it (``gaifo_state`` for
+``"gaifo-state"``), and ``ifo_kit.imitation.train_imitator`` dispatches on that name. The
+other modules are parts the methods share: ``runner`` and ``callback`` (the adversarial
+loop's steps and SB3 callbacks), ``options`` (typed method options), ``oracle`` (what
+``gail`` and ``gaifo_state`` share: they read the expert's states), ``frame_replay``
+and ``absorbing`` (``proprio-sac``'s replay of frames and its absorbing state)."""
 
 #: the paper's method and its baselines: they see the expert's video only
 VIDEO_METHODS = ("proprio", "gaifo", "bco", "tcn")

@@ -12,7 +12,8 @@ Its value is r_abs / (1 - gamma), so a terminal transition's target becomes::
     y_t = r_t + gamma * (min_i Q'_i(s', a') - alpha log pi(a'|s'))   (otherwise)
 
 **What D pays x_abs.** x_abs is one point, so the D that minimises D's loss there is
-known in closed form (for the balanced loss of :func:`discriminator_loss`)::
+known in closed form (for the balanced loss of
+:func:`ifo_kit.discriminator.discriminator_loss`)::
 
     D*(x_abs) = P(imitator | x_abs) = p_i / (p_i + p_e)
     p_i = terminations / transitions of the imitator (the whole replay buffer)

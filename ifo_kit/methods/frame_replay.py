@@ -47,9 +47,10 @@ class FrameReplayBuffer(ReplayBuffer):
     ``absorbing``, ``gamma * absorbing_value`` where the episode terminated (``dones``
     and not a time limit, SB3's ``timeouts``). Each :meth:`sample` (one per SAC gradient
     step) first moves ``absorbing_value`` one step towards r_abs / (1 - gamma), at the
-    target critics' rate ``tau``; r_abs comes from ``absorbing_reward_fn`` (() -> float,
-    :class:`AbsorbingReward` for D), once per D: whoever changes what ``reward_fn`` pays
-    (a D update, loading D's weights) calls :meth:`reward_changed`.
+    target critics' rate ``tau``; r_abs comes from ``absorbing_reward_fn`` (() -> float;
+    :class:`~ifo_kit.methods.absorbing.AbsorbingReward` for D), once per D: whoever
+    changes what ``reward_fn`` pays (a D update, loading D's weights) calls
+    :meth:`reward_changed`.
 
     With ``reward_version`` set (() -> int, e.g. the reward model's update count), a
     slot's reward is also computed once per D and reused while the version stays the
