@@ -45,6 +45,24 @@ def test_every_shipped_imitator_loads_and_an_absent_one_is_named():
         load_imitator("Nope-v0")
 
 
+def test_every_shipped_imitator_scores_what_its_meta_records():
+    """The first 5 of the 100 episodes its run was scored on (the same reset seeds) land
+    where the recorded 100-episode mean says, within 4 standard errors of a 5-episode
+    mean: a policy saved without its observation statistics, or the wrong run copied in,
+    scores far off."""
+    from ifo_kit.evaluation import FINAL_EVAL_SEED, evaluate, normalized_score
+
+    n = 5
+    for env_id in shipped_imitators():
+        imitator = load_imitator(env_id)
+        meta = imitator.meta
+        result = evaluate(imitator, env_id, n_episodes=n, seed=FINAL_EVAL_SEED)
+        score = normalized_score(env_id, result.mean)
+        spread = meta["normalized_score_stderr"] * np.sqrt(meta["eval_episodes"])   # one episode's sd
+        tolerance = 4 * spread / np.sqrt(n) + 0.01
+        assert abs(score - meta["normalized_score"]) <= tolerance, (env_id, score, meta)
+
+
 class _PushRight:
     """A policy that pushes the cart at full force: the pole falls within a few steps."""
 
