@@ -43,6 +43,10 @@ COLUMNS = ("env_steps", "point", "score", "score_stderr", "terminated_fraction",
 RUN_COLUMNS = ("env_id", "method", "control", "variant", "seed", "steps")
 #: the re-evaluations shipped with the kit (``load_reevaluations``), one row per kept policy
 REEVALUATION_TABLE = Path(__file__).parent / "results" / "curve_reevaluation.csv"
+#: the same for the off-policy route's runs (``results/proprio_sac.csv``); its 300k
+#: HalfCheetah runs kept their policies from the 110k point on (their first 100k env steps
+#: were trained before ``proprio-sac`` kept them)
+SAC_REEVALUATION_TABLE = Path(__file__).parent / "results" / "curve_reevaluation_sac.csv"
 
 
 def kept_policies(run_dir: str | Path) -> list[tuple[int, Path]]:

@@ -174,26 +174,43 @@ def test_the_median_curve_refuses_two_arms_or_points_that_differ():
         median_curve(pd.concat([one, shifted]))
 
 
-def test_the_shipped_reevaluations_are_of_the_shipped_runs():
-    """Each run in ``results/curve_reevaluation.csv`` is a row of the full-budget table:
-    its recorded points are that row's learning curve, and its last kept policy (the
-    final one) scores on the new episodes what the row's final evaluation did."""
+@pytest.mark.parametrize("which", ["full_budget", "proprio_sac"])
+def test_the_shipped_reevaluations_are_of_the_shipped_runs(which):
+    """Each run in a shipped re-evaluation table is a row of its results table: its
+    recorded points are that row's learning curve (all of it for the full-budget runs;
+    from the first kept policy on for the off-policy runs, which kept theirs from 110k),
+    and its last kept policy is at the row's budget. For the full-budget runs that policy
+    is the final one, and it scores on the new episodes what the row's final evaluation
+    did. The shipped off-policy runs took their last point one SAC update before their
+    final policy (``proprio_sac.Progress`` now takes it after), and one update moved
+    HalfCheetah seed 1 from 1.003 to 0.986 on the same 20 episodes, so there the two
+    scores are not the same policy's."""
     import math
 
-    from ifo_kit.curve_policies import RUN_COLUMNS, load_reevaluations
+    from ifo_kit.curve_policies import (REEVALUATION_TABLE, RUN_COLUMNS,
+                                        SAC_REEVALUATION_TABLE, load_reevaluations)
     from ifo_kit.results import FULL_BUDGET_TABLE, curve_array, load_results
+    from ifo_kit.results.records import PROPRIO_SAC_TABLE
 
-    shipped = load_reevaluations()
-    full = load_results(FULL_BUDGET_TABLE)
+    reevaluations, results = {"full_budget": (REEVALUATION_TABLE, FULL_BUDGET_TABLE),
+                              "proprio_sac": (SAC_REEVALUATION_TABLE, PROPRIO_SAC_TABLE)}[which]
+    shipped = load_reevaluations(reevaluations)
+    full = load_results(results)
     full["control"] = full["control"].fillna("")
+    full["variant"] = full["variant"].fillna("")
     assert len(shipped)
     for key, table in shipped.groupby(list(RUN_COLUMNS)):
         match = np.logical_and.reduce([full[c] == v for c, v in zip(RUN_COLUMNS, key)])
         (row,) = [row for _, row in full[match].iterrows()]
         table = table.sort_values("env_steps")
         curve = curve_array(row)
+        if which == "proprio_sac":
+            curve = curve[curve[:, 1] >= table["env_steps"].min()]
         np.testing.assert_allclose(table["env_steps"], curve[:, 1])
         np.testing.assert_allclose(table["point"], curve[:, 2], rtol=1e-5, atol=1e-6)
         last = table.iloc[-1]
+        assert last["env_steps"] == row["env_steps"]
+        if which == "proprio_sac":
+            continue
         both = math.hypot(last["score_stderr"], row["normalized_score_stderr"])
         assert abs(last["score"] - row["normalized_score"]) <= 3 * both + 1e-3, (key, last)

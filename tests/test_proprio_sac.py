@@ -282,6 +282,11 @@ def test_a_tiny_run_learns_above_random_and_resumes_from_its_checkpoint(tmp_path
     again = evaluate(load_expert(folder), ENV, 3, seed=500_000 + steps)
     assert again.mean == pytest.approx(record["learning_curve"][2]["true_return"], abs=1e-9)
     assert load_expert(folder).meta["steps"] == steps
+    # the last point's policy is the final one (taken after the last SAC update)
+    obs = demos.privileged.states[0][:20]
+    final, last = load_expert(tmp_path / "policy"), load_expert(kept[-1][1])
+    assert kept[-1][0] == 4000
+    np.testing.assert_array_equal(final.predict(obs)[0], last.predict(obs)[0])
     # the expert never falls, so ending an episode pays no more than D's worst real stack
     log = __import__("pandas").read_csv(tmp_path / "logs" / "progress.csv")
     updates = log.dropna(subset=["imitation/absorbing_reward"])

@@ -167,7 +167,12 @@ class DiscriminatorSchedule(BaseCallback):
 
 class Progress(BaseCallback):
     """Learning-curve points every ``curve_every`` env steps and checkpoints every
-    ``checkpoint_every``, both also at the end of the budget.
+    ``checkpoint_every``, both short of the end of the budget.
+
+    SB3 calls ``_on_step`` after an env step and before that step's SAC update, so the
+    end's point and checkpoint are left to :func:`run`, after the last update: the last
+    kept curve policy is then the final policy, not the one an update before it, and a
+    budget grown later resumes from it.
 
     Args:
         point: (env steps) -> one learning-curve point (appended to ``curve``).
@@ -182,11 +187,11 @@ class Progress(BaseCallback):
 
     def _on_step(self) -> bool:
         steps = self.model.num_timesteps
-        if steps % self.curve_every == 0 or steps == self.steps:
+        if steps % self.curve_every == 0 and steps != self.steps:
             start = time.perf_counter()
             self.point(steps)
             self.seconds += time.perf_counter() - start
-        if steps % self.checkpoint_every == 0 or steps == self.steps:
+        if steps % self.checkpoint_every == 0 and steps != self.steps:
             self.save()
         return True
 
@@ -380,6 +385,11 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
                     log_interval=1)
         model.logger.close()
     learn_seconds = time.perf_counter() - learn_start
+    if not curve or curve[-1]["env_steps"] != model.num_timesteps:
+        start = time.perf_counter()
+        point(model.num_timesteps)      # the final policy's point, after its last update
+        progress.seconds += time.perf_counter() - start
+        save()
 
     final = snapshot(model.num_timesteps)
     final.save(out_dir / "policy")

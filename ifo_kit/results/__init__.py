@@ -22,7 +22,8 @@ The package's modules, each with one job:
 - ``curves``: ``curve_peaks``, the peak of each run's learning curve beside its final
   score (what a run gave back on the way). Whether a peak was luck is answered by
   evaluating the run's kept policies again (``ifo_kit.curve_policies``); those
-  re-evaluations ship as ``results/curve_reevaluation.csv``.
+  re-evaluations ship as ``results/curve_reevaluation.csv`` (the off-policy runs' as
+  ``results/curve_reevaluation_sac.csv``).
 - ``targets``: ``TARGETS``, the method's targets at the full budget (the median over three
   seeds), their verdicts, and ``full_budget_markdown`` of ``results/full_budget.csv``.
 
