@@ -155,16 +155,18 @@ def peak_against_final(table: pd.DataFrame) -> dict:
             else given_back != 0.0}
 
 
-def median_curve(table: pd.DataFrame) -> pd.Series:
+def median_curve(table: pd.DataFrame, column: str = "score") -> pd.Series:
     """The median over seeds of one arm's re-evaluated curves, point by point.
 
     Args:
         table: :func:`load_reevaluations` rows of one arm: one env, method, control,
             variant and budget, several seeds (select them first, e.g.
             ``table[table["variant"] == "disc_lr=0.0001"]``).
+        column: ``"score"`` (the new episodes) or ``"point"`` (the recorded 3-episode
+            points of the same policies).
 
     Returns:
-        The median ``score`` at each ``env_steps`` (the index, ascending), over the seeds.
+        The median ``column`` at each ``env_steps`` (the index, ascending), over the seeds.
 
     Raises:
         ValueError: the rows hold more than one arm, or the seeds' kept policies are not
@@ -174,11 +176,11 @@ def median_curve(table: pd.DataFrame) -> pd.Series:
     if table.empty or len(table.drop_duplicates(arm)) != 1:
         raise ValueError(f"median_curve needs the rows of one arm (one {', '.join(arm)}); "
                          f"got {len(table.drop_duplicates(arm))}")
-    scores = table.pivot(index="env_steps", columns="seed", values="score")
+    scores = table.pivot(index="env_steps", columns="seed", values=column)
     if scores.isna().any().any():
         raise ValueError("the seeds' kept policies are at different env steps: "
                          f"{scores.columns[scores.isna().any()].tolist()} lack some")
-    return scores.median(axis=1).rename("median_score")
+    return scores.median(axis=1).rename(f"median_{column}")
 
 
 def steps_to(curve: pd.Series, threshold: float) -> int | None:

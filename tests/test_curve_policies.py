@@ -163,6 +163,8 @@ def test_the_median_curve_is_taken_point_by_point_and_steps_to_finds_its_first_c
     assert median.tolist() == pytest.approx([0.2, 0.3, 0.91])
     assert steps_to(median, 0.9) == 300            # no seed's own crossing (200) counts
     assert steps_to(median, 0.2) == 100 and steps_to(median, 0.95) is None
+    recorded = median_curve(arm.assign(point=arm["score"] + 1.0), column="point")
+    assert recorded.tolist() == pytest.approx([1.2, 1.3, 1.91])
 
 
 def test_the_median_curve_refuses_two_arms_or_points_that_differ():
