@@ -53,11 +53,28 @@ def video_gif(frames, fps: int = 30, upscale: int = 4) -> bytes:
 
 
 def show_video(frames, fps: int = 30, upscale: int = 4, max_frames: int = 300):
-    """Inline video for a notebook (an animated GIF in an HTML img tag)."""
+    """Inline video for a notebook: an animated GIF in an HTML img tag.
+
+    The GIF holds the frames at their own size and the browser draws it ``upscale`` times
+    larger, pixel for pixel (``image-rendering: pixelated``): the notebook's bytes do not
+    grow with the size on screen, as they would with the upscale inside the GIF.
+
+    Args:
+        frames: (T, H, W) uint8 frames; the first ``max_frames`` are shown.
+        fps: frames per second of playback.
+        upscale: display size over frame size (integer, >= 1).
+    Returns:
+        an ``IPython.display.HTML`` of ``W * upscale`` by ``H * upscale`` pixels.
+    """
     from IPython.display import HTML
 
-    data = base64.b64encode(video_gif(np.asarray(frames)[:max_frames], fps, upscale)).decode()
-    return HTML(f'<img src="data:image/gif;base64,{data}"/>')
+    if int(upscale) != upscale or upscale < 1:
+        raise ValueError(f"upscale must be an integer >= 1, got {upscale}")
+    frames = np.asarray(frames)[:max_frames]
+    data = base64.b64encode(video_gif(frames, fps, upscale=1)).decode()
+    height, width = frames.shape[1:]
+    return HTML(f'<img src="data:image/gif;base64,{data}" width="{width * upscale}" '
+                f'height="{height * upscale}" style="image-rendering: pixelated"/>')
 
 
 METHOD_LABELS = {"proprio": "proprio (paper)", "gaifo": "GAIfO", "bco": "BCO", "tcn": "TCN",
@@ -644,6 +661,74 @@ def plot_discriminator_curves(curves, arms: dict[str, str], window: int = 5):
         ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: f"{x / 1000:g}k"))
     axes[0].axhline(0.5, color="gray", lw=0.6, ls="--")  # chance: D cannot tell
     axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_seed_d_curves(rows, curves, survival: float | None = None,
+                       target: float | None = None, title: str | None = None, window: int = 5):
+    """One arm's runs seed by seed: the score on the way, beside what D did meanwhile.
+
+    Three panels on one axis of env steps, one colour per seed: the learning curve
+    (3-episode points, and the final policy's score ± its SE as a dot), D's accuracy on the
+    imitator's stacks while it trained on them, and the spread of the learned reward; the
+    last two smoothed over ``window`` D updates. Seeds apart, not their mean: whether D
+    gives ground *where* a seed nears the expert is a question about each run.
+
+    Args:
+        rows: results rows of the arm, one per seed (``study.shipped_sac_curves``).
+        curves: D's statistics per update of the same runs (columns ``seed``,
+            ``env_steps``, ``acc_imitator``, ``reward_std``).
+        survival, target: levels drawn on the score panel (normalised score).
+        title: the figure's title.
+
+    Returns:
+        The matplotlib Figure (three Axes). Seed S's lines have gids ``"score-S"``,
+        ``"acc_imitator-S"`` and ``"reward_std-S"``.
+
+    Raises:
+        ValueError: no rows, or a row's seed without a curve.
+    """
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    from ifo_kit.results import curve_array
+
+    if not len(rows):
+        raise ValueError("plot_seed_d_curves needs at least one run")
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.4), sharex=True)
+    for k, (_, row) in enumerate(rows.sort_values("seed").iterrows()):
+        seed, color = int(row["seed"]), f"C{k}"
+        run = curves[curves["seed"] == seed].sort_values("env_steps")
+        if run.empty:
+            raise ValueError(f"seed {seed} has no D curve")
+        curve = curve_array(row)
+        axes[0].plot(curve[:, 1], curve[:, 2], color=color, lw=1.0, gid=f"score-{seed}",
+                     label=f"seed {seed}")
+        steps = row["env_steps"] if pd.notna(row["env_steps"]) else row["steps"]
+        axes[0].errorbar([steps], [row["normalized_score"]],
+                         yerr=[row["normalized_score_stderr"]], fmt="o", color=color, ms=5,
+                         mec="black", mew=0.6)
+        for ax, column in zip(axes[1:], ("acc_imitator", "reward_std")):
+            smooth = run[column].rolling(window, min_periods=1).mean()
+            ax.plot(run["env_steps"], smooth, color=color, lw=1.0, gid=f"{column}-{seed}")
+    if survival is not None:
+        axes[0].axhline(survival, gid="survival-level", label=SURVIVAL_LABEL, **SURVIVAL_STYLE)
+    if target is not None:
+        axes[0].axhline(target, color="tab:green", ls="-.", lw=1, gid="target",
+                        label=f"target {target:g}")
+    axes[0].axhline(1.0, **EXPERT_STYLE)
+    axes[1].axhline(0.5, color="gray", lw=0.6, ls="--")   # chance: D cannot tell
+    ylabels = ("normalised return\n(3-episode points; dot: final policy)",
+               "D right on the imitator's stacks\n(fraction, during training)",
+               "spread of the learned reward\n(std over the stacks D last trained on)")
+    for ax, ylabel in zip(axes, ylabels):
+        ax.set(xlabel="env steps", ylabel=ylabel)
+        ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: f"{x / 1000:g}k"))
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
     fig.tight_layout()
     return fig
 

@@ -16,7 +16,8 @@ iteration:
 :func:`shipped_study` reads the kit's own study of one domain (Hopper; HalfCheetah),
 :func:`collect_curves` gathers those per iteration, :func:`study_table` summarises each arm
 (score mean and standard error over seeds, D's statistics over the last quarter of training).
-:func:`substeps_study` reads the render-substeps lever's runs the same way.
+:func:`substeps_study` reads the render-substeps lever's runs the same way, and
+:func:`shipped_sac_curves` the off-policy runs (``--method proprio-sac``) of one D.
 :func:`run_statistics` puts every run's score beside its own D statistics, and
 :func:`rank_correlation` asks whether a statistic predicts the score across runs (a
 permutation test on Spearman's rank correlation).
@@ -118,6 +119,40 @@ def substeps_study(env_id: str = "HalfCheetah-v5", steps: int = 200_000,
     return rows.reset_index(drop=True), curves[curves["env_id"] == env_id]
 
 
+#: D's statistics per D update (one every 1,000 env steps) of the shipped ``proprio-sac``
+#: runs, one curve per (env_id, variant, seed): that run's longest stretch, of which its
+#: rows at shorter budgets (the same run, trained on from a checkpoint) are prefixes
+SAC_CURVES = Path(__file__).resolve().parent / "results" / "proprio_sac_curves.csv"
+
+
+def shipped_sac_curves(env_id: str, variant: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The shipped ``proprio-sac`` runs of one domain and D: their results rows at their
+    longest budget (one per seed, status ok, no control) and D's statistics per update of
+    the same runs (:data:`SAC_CURVES`, columns of :data:`CURVE_COLUMNS` with ``env_id``,
+    ``variant`` and ``seed``), for :func:`ifo_kit.plotting.plot_seed_d_curves`.
+
+    Args:
+        env_id: the domain, e.g. ``"HalfCheetah-v5"``.
+        variant: the rows' ``variant``, e.g. ``"reward_form=logit;random_shift=4"``
+            (``""``: SAC's default D, the paper's).
+
+    Raises:
+        ValueError: no shipped curve for that domain and variant.
+    """
+    from ifo_kit.results import PROPRIO_SAC_TABLE, load_results
+
+    curves = pd.read_csv(SAC_CURVES, keep_default_na=False)
+    curves = curves[(curves["env_id"] == env_id) & (curves["variant"] == variant)]
+    if curves.empty:
+        raise ValueError(f"no shipped proprio-sac curves for {env_id} with variant {variant!r}")
+    rows = load_results(PROPRIO_SAC_TABLE)
+    rows = rows[(rows["env_id"] == env_id) & (rows["variant"].fillna("") == variant)
+                & (rows["method"] == "proprio-sac") & (rows["status"] == "ok")
+                & (rows["control"] == "") & rows["seed"].isin(curves["seed"].unique())]
+    longest = rows.sort_values("steps").groupby("seed").tail(1).sort_values("seed")
+    return longest.reset_index(drop=True), curves.reset_index(drop=True)
+
+
 def _arm_rows(rows: pd.DataFrame, env_id: str, steps: int, arms: dict[str, str]) -> pd.DataFrame:
     """The finished method rows of ``env_id`` at ``steps`` with 10 demos whose variant is
     one of ``arms``' (no controls, no stale rows)."""
@@ -151,6 +186,19 @@ def last_quarter(curves: pd.DataFrame) -> pd.DataFrame:
         return run.loc[run["iteration"] > cut,
                        ["acc_expert", "acc_imitator", "reward_std"]].mean()
     return curves.groupby(["variant", "seed"]).apply(tail, include_groups=False).reset_index()
+
+
+def quarter_means(curves: pd.DataFrame, column: str = "acc_imitator") -> pd.DataFrame:
+    """One run's statistic quarter by quarter of its D updates: a run per row (index
+    ``seed``, with ``variant`` too where the curves hold several), columns 1-4 the mean
+    of ``column`` over each quarter of that run's iterations (quarter 4 is
+    :func:`last_quarter`'s)."""
+    several = "variant" in curves and curves["variant"].nunique() > 1
+    keys = ["variant", "seed"] if several else ["seed"]
+    last = curves.groupby(keys)["iteration"].transform("max")
+    quarter = np.ceil(4 * curves["iteration"] / last).clip(1, 4).astype(int)
+    means = curves.assign(quarter=quarter).groupby(keys + ["quarter"])[column].mean()
+    return means.unstack("quarter")
 
 
 def one_domain(rows: pd.DataFrame, curves: pd.DataFrame) -> pd.DataFrame:

@@ -253,6 +253,61 @@ def test_arm_curves_draw_every_seed_of_every_arm_at_its_own_budget(tmp_path):
         plot_arm_curves({"SAC": short.iloc[:0]})
 
 
+def test_show_video_embeds_the_frames_at_their_own_size_and_lets_the_browser_scale():
+    import base64
+    import io
+    import re
+
+    from PIL import Image
+
+    from ifo_kit.plotting import show_video, video_gif
+
+    frames = np.random.default_rng(0).integers(0, 255, (12, 64, 96), dtype=np.uint8)
+    html = show_video(frames, fps=10, upscale=3, max_frames=8).data
+    assert 'width="288"' in html and 'height="192"' in html and "pixelated" in html
+    data = base64.b64decode(re.search(r"base64,([^\"]+)", html).group(1))
+    gif = Image.open(io.BytesIO(data))
+    assert gif.size == (96, 64) and gif.n_frames == 8   # native size, cut to max_frames
+    # what the upscale would have cost inside the GIF (3.4x on these frames)
+    assert len(video_gif(frames[:8], fps=10, upscale=3)) > 2 * len(data)
+    with pytest.raises(ValueError, match="upscale must be an integer"):
+        show_video(frames, upscale=1.5)
+
+
+def test_seed_d_curves_give_each_seed_its_score_and_its_d_in_one_colour(tmp_path):
+    import pandas as pd
+
+    from ifo_kit.plotting import plot_seed_d_curves
+
+    rows = make_table(tmp_path / "sac", [run(CHEETAH, "proprio-sac", 10, seed, 0.3 + 0.5 * seed,
+                                             steps=5_120, reach=2, last=5)
+                                         for seed in range(2)])
+    # seed 1's D loses its grip as that seed nears the expert; seed 0's stays sure
+    curves = pd.DataFrame([{"seed": s, "env_steps": 1000 * i, "acc_imitator": 1.0 - 0.1 * s * i,
+                            "reward_std": 0.5} for s in (0, 1) for i in range(1, 6)])
+    fig = plot_seed_d_curves(rows, curves, survival=0.04, target=0.7, window=1)
+    score, accuracy, spread = fig.axes
+    lines = {ln.get_gid(): ln for ax in fig.axes for ln in ax.lines if ln.get_gid()}
+    assert {g for g in lines if g[-1].isdigit()} == {
+        f"{c}-{s}" for c in ("score", "acc_imitator", "reward_std") for s in (0, 1)}
+    assert lines["acc_imitator-1"].get_ydata() == pytest.approx([0.9, 0.8, 0.7, 0.6, 0.5])
+    assert lines["acc_imitator-0"].get_ydata() == pytest.approx([1.0] * 5)
+    assert lines["score-1"].get_ydata()[-1] == pytest.approx(0.8)
+    for s in (0, 1):   # a seed keeps its colour across the three panels
+        assert len({lines[f"{c}-{s}"].get_color()
+                    for c in ("score", "acc_imitator", "reward_std")}) == 1
+    assert lines["score-0"].get_color() != lines["score-1"].get_color()
+    assert np.allclose(lines["survival-level"].get_ydata(), 0.04)
+    assert np.allclose(lines["target"].get_ydata(), 0.7)
+    smoothed = plot_seed_d_curves(rows, curves, window=5)   # a trailing mean over D updates
+    (acc,) = [ln for ln in smoothed.axes[1].lines if ln.get_gid() == "acc_imitator-1"]
+    assert acc.get_ydata()[-1] == pytest.approx(0.7)
+    with pytest.raises(ValueError, match="seed 1 has no D curve"):
+        plot_seed_d_curves(rows, curves[curves["seed"] == 0])
+    with pytest.raises(ValueError, match="at least one run"):
+        plot_seed_d_curves(rows.iloc[:0], curves)
+
+
 def test_curve_reevaluation_draws_both_evaluations_and_rings_the_recorded_peak():
     import pandas as pd
 

@@ -5,8 +5,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ifo_kit.study import (ARMS, arm_variants, collect_curves, last_quarter, rank_correlation,
-                           read_curve, run_statistics, study_markdown, study_table)
+from ifo_kit.study import (ARMS, arm_variants, collect_curves, last_quarter, quarter_means,
+                           rank_correlation, read_curve, run_statistics, study_markdown,
+                           study_table)
 from synthetic_tables import run
 
 
@@ -31,6 +32,12 @@ def test_last_quarter_averages_only_the_end_of_training(tmp_path):
     tail = last_quarter(curves).set_index("variant")
     assert tail.loc["", "acc_imitator"] == pytest.approx(1.0)  # iterations 7 and 8
     assert tail.loc["gradient_penalty=10.0", "reward_std"] == pytest.approx(0.4)
+    by_quarter = quarter_means(curves)                       # two iterations a quarter
+    assert by_quarter.loc[("", 0)].tolist() == pytest.approx([0.6, 0.6, 1.0, 1.0])
+    assert by_quarter.loc[("", 0), 4] == tail.loc["", "acc_imitator"]
+    spread = quarter_means(curves[curves["variant"] != ""], "reward_std")   # one run: by seed
+    assert spread.index.name == "seed"
+    assert spread.loc[0].tolist() == pytest.approx([0.1, 0.1, 0.1, 0.4])
 
 
 def test_study_table_gives_mean_stderr_and_difference_from_the_first_arm():
@@ -149,6 +156,32 @@ def test_the_shipped_study_is_read_one_domain_at_a_time():
     assert len(run_statistics(rows, curves)) == len(rows)
     with pytest.raises(ValueError, match="no Walker2d-v5 rows"):
         shipped_study("Walker2d-v5")
+
+
+def test_the_shipped_sac_curves_are_of_the_shipped_runs():
+    """Every shipped proprio-sac curve belongs to a results row of the same domain, D and
+    seed, and covers that run's longest budget (its last D update within 2,000 env steps
+    of it); D's accuracies are fractions."""
+    from ifo_kit.results import PROPRIO_SAC_TABLE, load_results
+    from ifo_kit.study import SAC_CURVES, shipped_sac_curves
+
+    shipped = pd.read_csv(SAC_CURVES, keep_default_na=False)
+    table = load_results(PROPRIO_SAC_TABLE)
+    assert shipped[["acc_expert", "acc_imitator"]].stack().between(0, 1).all()
+    for (env_id, variant), curves in shipped.groupby(["env_id", "variant"]):
+        rows, mine = shipped_sac_curves(env_id, variant)
+        assert len(mine) == len(curves)
+        assert sorted(rows["seed"]) == sorted(curves["seed"].unique())
+        for seed, run_curve in mine.groupby("seed"):
+            row = rows[rows["seed"] == seed].iloc[0]
+            same_run = table[(table["env_id"] == env_id) & (table["seed"] == seed)
+                             & (table["variant"].fillna("") == variant)
+                             & (table["method"] == "proprio-sac") & (table["control"] == "")]
+            assert row["steps"] == same_run["steps"].max()
+            assert run_curve["env_steps"].is_monotonic_increasing
+            assert row["steps"] - 2_000 <= run_curve["env_steps"].max() <= row["steps"]
+    with pytest.raises(ValueError, match="no shipped proprio-sac curves"):
+        shipped_sac_curves("Hopper-v5", "reward_form=logit")
 
 
 def test_the_substeps_lever_reads_the_study_and_the_full_budget_table():
