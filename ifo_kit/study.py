@@ -189,10 +189,18 @@ def last_quarter(curves: pd.DataFrame) -> pd.DataFrame:
 
 
 def quarter_means(curves: pd.DataFrame, column: str = "acc_imitator") -> pd.DataFrame:
-    """One run's statistic quarter by quarter of its D updates: a run per row (index
-    ``seed``, with ``variant`` too where the curves hold several), columns 1-4 the mean
-    of ``column`` over each quarter of that run's iterations (quarter 4 is
-    :func:`last_quarter`'s)."""
+    """Each run's statistic quarter by quarter of its D updates, from one domain's curves:
+    a run per row (index ``seed``, with ``variant`` too where the curves hold several),
+    columns 1-4 the mean of ``column`` over each quarter of that run's iterations (quarter
+    4 is :func:`last_quarter`'s).
+
+    Raises:
+        ValueError: curves of more than one domain (a run is known by variant and seed
+            only within its domain).
+    """
+    if "env_id" in curves and curves["env_id"].nunique() > 1:
+        raise ValueError(f"quarter_means takes one domain's curves; these hold "
+                         f"{sorted(curves['env_id'].unique())}")
     several = "variant" in curves and curves["variant"].nunique() > 1
     keys = ["variant", "seed"] if several else ["seed"]
     last = curves.groupby(keys)["iteration"].transform("max")

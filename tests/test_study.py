@@ -38,6 +38,9 @@ def test_last_quarter_averages_only_the_end_of_training(tmp_path):
     spread = quarter_means(curves[curves["variant"] != ""], "reward_std")   # one run: by seed
     assert spread.index.name == "seed"
     assert spread.loc[0].tolist() == pytest.approx([0.1, 0.1, 0.1, 0.4])
+    with pytest.raises(ValueError, match="one domain"):
+        quarter_means(pd.concat([curves.assign(env_id="Hopper-v5"),
+                                 curves.assign(env_id="Walker2d-v5")]))
 
 
 def test_study_table_gives_mean_stderr_and_difference_from_the_first_arm():
