@@ -293,13 +293,19 @@ def _cmd_evaluate(args) -> int:
     policy, env_id, record = _evaluation_target(args)
     episodes = args.episodes or (record or {}).get("eval_episodes") or 100
     seed = args.seed if args.seed is not None else (record or {}).get("eval_seed", 0)
-    result = evaluate(policy, env_id, int(episodes), seed=int(seed))
+    if args.sampled:
+        import torch
+
+        torch.manual_seed(int(seed))   # SB3 samples actions with torch's global generator
+    result = evaluate(policy, env_id, int(episodes), seed=int(seed),
+                      deterministic=not args.sampled)
     summary = episode_summary(result, env_id)
+    actions = "sampled" if args.sampled else "deterministic"
     if args.json:
-        print(json.dumps({"env_id": env_id, "seed": seed, **summary}))
+        print(json.dumps({"env_id": env_id, "seed": seed, "actions": actions, **summary}))
         return 0
     print(f"{env_id}: {summary['n_episodes']} episodes (reset seeds {seed}-"
-          f"{seed + summary['n_episodes'] - 1}), deterministic")
+          f"{seed + summary['n_episodes'] - 1}), {actions} actions")
     print(f"  normalised score {summary['normalized_score']:.3f} ± "
           f"{summary['normalized_score_stderr']:.3f}   return {summary['return_mean']:,.1f} "
           f"± {summary['return_stderr']:,.1f}")
@@ -308,7 +314,7 @@ def _cmd_evaluate(args) -> int:
           f"{summary['time_limit']})")
     print(f"  ended by the env before the time limit: {summary['terminated']} of "
           f"{summary['n_episodes']}; ran to the time limit: {summary['at_time_limit']}")
-    if record and int(episodes) == int(record["eval_episodes"]) \
+    if record and not args.sampled and int(episodes) == int(record["eval_episodes"]) \
             and int(seed) == int(record["eval_seed"]):
         # The same resets and a deterministic policy: only float rounding moves the mean
         # (another kit version or thread count; chaotic domains carry a last-bit change to
@@ -637,6 +643,10 @@ def _add_evaluate(sub) -> None:
     p.add_argument("--seed", type=_non_negative_int, default=None,
                    help="episode i is reset with seed + i (default: the recorded "
                    "evaluation's, so the command reproduces it; another seed, fresh resets)")
+    p.add_argument("--sampled", action="store_true",
+                   help="draw each action from the policy's distribution, as in training, "
+                   "instead of taking its mean (every score of the kit is of the mean); "
+                   "torch is seeded with --seed, so the command repeats")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_evaluate)
 

@@ -249,6 +249,37 @@ def test_evaluate_reproduces_a_runs_final_evaluation_and_says_how_episodes_ended
     summary = json.loads(capsys.readouterr().out)
     assert summary["n_episodes"] == 2 and summary["seed"] == 5
     assert summary["terminated"] + summary["at_time_limit"] == 2
+    assert summary["actions"] == "deterministic"
+
+
+def test_evaluate_sampled_draws_actions_and_repeats_with_its_seed(tmp_path, capsys,
+                                                                  monkeypatch):
+    import json
+
+    from ifo_kit import evaluation
+    from ifo_kit.__main__ import main
+
+    out = tmp_path / "run"
+    assert main(["train", "--env", "InvertedPendulum-v5", "--demos", "1", "--steps", "512",
+                 "--eval-episodes", "3", "--out", str(out), "--no-progress"]) == 0
+    asked, evaluate = [], evaluation.evaluate
+
+    def spy(*args, **kwargs):
+        asked.append(kwargs["deterministic"])
+        return evaluate(*args, **kwargs)
+
+    monkeypatch.setattr(evaluation, "evaluate", spy)
+    capsys.readouterr()
+    runs = []
+    for _ in range(2):
+        assert main(["evaluate", str(out), "--sampled", "--json"]) == 0
+        runs.append(json.loads(capsys.readouterr().out))
+    assert asked == [False, False] and runs[0]["actions"] == "sampled"
+    assert runs[0] == runs[1]                          # torch seeded: the same draws
+    assert main(["evaluate", str(out), "--sampled"]) == 0
+    printed = capsys.readouterr().out
+    # the record is of the mean action: no claim to reproduce (or differ from) it
+    assert "sampled actions" in printed and "recorded evaluation" not in printed
 
 
 def test_evaluate_reads_the_shipped_expert_and_refuses_a_folder_without_a_policy(
