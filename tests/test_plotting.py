@@ -286,7 +286,7 @@ def test_seed_d_curves_give_each_seed_its_score_and_its_d_in_one_colour(tmp_path
     curves = pd.DataFrame([{"seed": s, "env_steps": 1000 * i, "acc_imitator": 1.0 - 0.1 * s * i,
                             "reward_std": 0.5} for s in (0, 1) for i in range(1, 6)])
     fig = plot_seed_d_curves(rows, curves, survival=0.04, target=0.7, window=1)
-    score, accuracy, spread = fig.axes
+    assert len(fig.axes) == 3                       # score, D's accuracy, reward spread
     lines = {ln.get_gid(): ln for ax in fig.axes for ln in ax.lines if ln.get_gid()}
     assert {g for g in lines if g[-1].isdigit()} == {
         f"{c}-{s}" for c in ("score", "acc_imitator", "reward_std") for s in (0, 1)}
