@@ -625,6 +625,14 @@ def plot_viewpoint_scores(rows, survival: float | None = None):
     return fig
 
 
+def _thousands_of_steps(ax) -> None:
+    """Env-steps ticks as "50k", not "50000": six-digit labels run into each other in a
+    panel of a multi-panel figure."""
+    import matplotlib.pyplot as plt
+
+    ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: f"{x / 1000:g}k"))
+
+
 def plot_discriminator_curves(curves, arms: dict[str, str], window: int = 5):
     """D's accuracy on imitator stacks and the learned reward's spread per iteration, one
     line per arm (mean over its seeds, smoothed over ``window`` iterations), from
@@ -657,8 +665,7 @@ def plot_discriminator_curves(curves, arms: dict[str, str], window: int = 5):
                     gid=f"{column}-{variant}")
     for ax, (_, ylabel) in zip(axes, panels):
         ax.set(xlabel="env steps", ylabel=ylabel)
-        # "50k", not "50000": six-digit tick labels run into each other at this width
-        ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: f"{x / 1000:g}k"))
+        _thousands_of_steps(ax)
     axes[0].axhline(0.5, color="gray", lw=0.6, ls="--")  # chance: D cannot tell
     axes[0].legend(fontsize=8)
     fig.tight_layout()
@@ -724,7 +731,7 @@ def plot_seed_d_curves(rows, curves, survival: float | None = None,
                "spread of the learned reward\n(std over the stacks D last trained on)")
     for ax, ylabel in zip(axes, ylabels):
         ax.set(xlabel="env steps", ylabel=ylabel)
-        ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: f"{x / 1000:g}k"))
+        _thousands_of_steps(ax)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     if title:
