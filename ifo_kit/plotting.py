@@ -90,6 +90,8 @@ ORACLE_HATCH = "//"
 SURVIVAL_STYLE = {"color": "black", "ls": ":", "lw": 1.4}
 #: the expert: normalised score 1.0
 EXPERT_STYLE = {"color": "gray", "ls": "--", "lw": 0.8}
+#: a target score
+TARGET_STYLE = {"color": "tab:green", "ls": "-.", "lw": 1}
 SURVIVAL_LABEL = "survival level (constant-reward control)"
 
 
@@ -360,11 +362,8 @@ def plot_seed_curves(table, env_ids, steps: int = 1_000_000, method: str = "prop
             raise ValueError(f"no finished {method} run of {env_id} at {steps} env steps")
         colors = plt.cm.Blues(np.linspace(0.45, 0.95, len(rows)))
         for color, (_, row) in zip(colors, rows.iterrows()):
-            curve = curve_array(row)
-            ax.plot(curve[:, 1], curve[:, 2], color=color, lw=1.1, gid=f"seed-{row['seed']}",
-                    label=f"seed {row['seed']}")
-            ax.errorbar([steps], [row["normalized_score"]],
-                        yerr=[row["normalized_score_stderr"]], fmt="o", color=color, ms=5)
+            _plot_run(ax, row, color, gid=f"seed-{row['seed']}", label=f"seed {row['seed']}",
+                      at=steps, lw=1.1)
         control = controls[(controls["env_id"] == env_id) & (controls["steps"] == steps)]
         for k, (_, row) in enumerate(control.iterrows()):
             curve = curve_array(row)
@@ -372,8 +371,8 @@ def plot_seed_curves(table, env_ids, steps: int = 1_000_000, method: str = "prop
                     label="constant-reward control" if k == 0 else None, **SURVIVAL_STYLE)
         target = TARGETS.get(env_id)
         if target is not None and target.steps == steps:
-            ax.axhline(target.score, color="tab:green", ls="-.", lw=1, gid="target",
-                       label=f"target (median of 3 seeds) {target.score:g}")
+            ax.axhline(target.score, gid="target",
+                       label=f"target (median of 3 seeds) {target.score:g}", **TARGET_STYLE)
         ax.axhline(1.0, **EXPERT_STYLE)
         ax.set(xlabel="env steps", ylabel="normalised return",
                title=f"{env_id}, {method} ({steps / 1e6:g}M)" if steps >= 1_000_000
@@ -382,6 +381,34 @@ def plot_seed_curves(table, env_ids, steps: int = 1_000_000, method: str = "prop
         ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     return fig
+
+
+def _plot_run(ax, row, color, *, gid: str, label: str | None = None, at: float | None = None,
+              dot_gid: str | None = None, dot_label: str | None = None, lw: float = 1.0,
+              ms: float = 5, alpha: float = 1.0) -> None:
+    """One results row on a score axis: its learning curve (3-episode points at the full
+    profile) as a line with ``gid``, and its final policy's score ± its SE over
+    ``eval_episodes`` as a dot at ``at`` env steps (default: the row's own ``env_steps``)."""
+    import pandas as pd
+
+    from ifo_kit.results import curve_array
+
+    curve = curve_array(row)
+    ax.plot(curve[:, 1], curve[:, 2], color=color, lw=lw, alpha=alpha, gid=gid, label=label)
+    if at is None:
+        at = row["env_steps"] if pd.notna(row["env_steps"]) else row["steps"]
+    ax.errorbar([at], [row["normalized_score"]], yerr=[row["normalized_score_stderr"]],
+                fmt="o", color=color, ms=ms, mec="black", mew=0.6, gid=dot_gid, label=dot_label)
+
+
+def _score_levels(ax, survival: float | None, target: float | None) -> None:
+    """The levels a score is read against: the constant-reward control (gid
+    ``"survival-level"``), the target (``"target"``) where given, and the expert's 1.0."""
+    if survival is not None:
+        ax.axhline(survival, gid="survival-level", label=SURVIVAL_LABEL, **SURVIVAL_STYLE)
+    if target is not None:
+        ax.axhline(target, gid="target", label=f"target {target:g}", **TARGET_STYLE)
+    ax.axhline(1.0, **EXPERT_STYLE)
 
 
 def plot_arm_curves(arms: dict, survival: float | None = None, target: float | None = None,
@@ -412,9 +439,6 @@ def plot_arm_curves(arms: dict, survival: float | None = None, target: float | N
         ValueError: no arms, or an arm without rows.
     """
     import matplotlib.pyplot as plt
-    import pandas as pd
-
-    from ifo_kit.results import curve_array
 
     if not arms:
         raise ValueError("plot_arm_curves needs at least one arm")
@@ -424,21 +448,12 @@ def plot_arm_curves(arms: dict, survival: float | None = None, target: float | N
             raise ValueError(f"arm {label!r} has no rows")
         color = plt.cm.tab10(k % 10)
         for n, (_, row) in enumerate(rows.sort_values("seed").iterrows()):
-            curve = curve_array(row)
-            ax.plot(curve[:, 1], curve[:, 2], color=color, lw=1.0, alpha=0.75,
-                    gid=f"{label}/seed-{row['seed']}",
-                    label=f"{label}: {len(rows)} seed(s), 3-episode points" if n == 0 else None)
-            steps = row["env_steps"] if pd.notna(row["env_steps"]) else row["steps"]
-            ax.errorbar([steps], [row["normalized_score"]],
-                        yerr=[row["normalized_score_stderr"]], fmt="o", color=color, ms=6,
-                        mec="black", mew=0.6, gid=f"{label}/final-{row['seed']}",
-                        label=f"{label}: final policy" if n == 0 else None)
-    if survival is not None:
-        ax.axhline(survival, gid="survival-level", label=SURVIVAL_LABEL, **SURVIVAL_STYLE)
-    if target is not None:
-        ax.axhline(target, color="tab:green", ls="-.", lw=1, gid="target",
-                   label=f"target {target:g}")
-    ax.axhline(1.0, **EXPERT_STYLE)
+            first = n == 0           # one legend entry per arm, not per seed
+            _plot_run(ax, row, color, gid=f"{label}/seed-{row['seed']}",
+                      label=f"{label}: {len(rows)} seed(s), 3-episode points" if first else None,
+                      dot_gid=f"{label}/final-{row['seed']}",
+                      dot_label=f"{label}: final policy" if first else None, ms=6, alpha=0.75)
+    _score_levels(ax, survival, target)
     if log_steps:
         ax.set_xscale("log")
     ax.set(xlabel="env steps", ylabel="normalised return", title=title)
@@ -697,9 +712,6 @@ def plot_seed_d_curves(rows, curves, survival: float | None = None,
         ValueError: no rows, or a row's seed without a curve.
     """
     import matplotlib.pyplot as plt
-    import pandas as pd
-
-    from ifo_kit.results import curve_array
 
     if not len(rows):
         raise ValueError("plot_seed_d_curves needs at least one run")
@@ -709,22 +721,11 @@ def plot_seed_d_curves(rows, curves, survival: float | None = None,
         run = curves[curves["seed"] == seed].sort_values("env_steps")
         if run.empty:
             raise ValueError(f"seed {seed} has no D curve")
-        curve = curve_array(row)
-        axes[0].plot(curve[:, 1], curve[:, 2], color=color, lw=1.0, gid=f"score-{seed}",
-                     label=f"seed {seed}")
-        steps = row["env_steps"] if pd.notna(row["env_steps"]) else row["steps"]
-        axes[0].errorbar([steps], [row["normalized_score"]],
-                         yerr=[row["normalized_score_stderr"]], fmt="o", color=color, ms=5,
-                         mec="black", mew=0.6)
+        _plot_run(axes[0], row, color, gid=f"score-{seed}", label=f"seed {seed}")
         for ax, column in zip(axes[1:], ("acc_imitator", "reward_std")):
             smooth = run[column].rolling(window, min_periods=1).mean()
             ax.plot(run["env_steps"], smooth, color=color, lw=1.0, gid=f"{column}-{seed}")
-    if survival is not None:
-        axes[0].axhline(survival, gid="survival-level", label=SURVIVAL_LABEL, **SURVIVAL_STYLE)
-    if target is not None:
-        axes[0].axhline(target, color="tab:green", ls="-.", lw=1, gid="target",
-                        label=f"target {target:g}")
-    axes[0].axhline(1.0, **EXPERT_STYLE)
+    _score_levels(axes[0], survival, target)
     axes[1].axhline(0.5, color="gray", lw=0.6, ls="--")   # chance: D cannot tell
     ylabels = ("normalised return\n(3-episode points; dot: final policy)",
                "D right on the imitator's stacks\n(fraction, during training)",

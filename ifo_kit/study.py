@@ -179,13 +179,18 @@ def collect_curves(runs: dict[tuple[str, int], str | Path]) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
+def _quarter(curves: pd.DataFrame, keys: list[str]) -> pd.Series:
+    """Which quarter (1-4) of its run's D updates each row falls in, a run being a group
+    of ``keys``: quarter q holds iterations in ((q-1)/4, q/4] of the run's last."""
+    last = curves.groupby(keys)["iteration"].transform("max")
+    return np.ceil(4 * curves["iteration"] / last).clip(1, 4).astype(int)
+
+
 def last_quarter(curves: pd.DataFrame) -> pd.DataFrame:
     """Per (variant, seed): the mean of D's statistics over the last quarter of iterations."""
-    def tail(run):
-        cut = run["iteration"].max() * 0.75
-        return run.loc[run["iteration"] > cut,
-                       ["acc_expert", "acc_imitator", "reward_std"]].mean()
-    return curves.groupby(["variant", "seed"]).apply(tail, include_groups=False).reset_index()
+    keys = ["variant", "seed"]
+    tail = curves[_quarter(curves, keys) == 4]
+    return tail.groupby(keys)[["acc_expert", "acc_imitator", "reward_std"]].mean().reset_index()
 
 
 def quarter_means(curves: pd.DataFrame, column: str = "acc_imitator") -> pd.DataFrame:
@@ -203,9 +208,7 @@ def quarter_means(curves: pd.DataFrame, column: str = "acc_imitator") -> pd.Data
                          f"{sorted(curves['env_id'].unique())}")
     several = "variant" in curves and curves["variant"].nunique() > 1
     keys = ["variant", "seed"] if several else ["seed"]
-    last = curves.groupby(keys)["iteration"].transform("max")
-    quarter = np.ceil(4 * curves["iteration"] / last).clip(1, 4).astype(int)
-    means = curves.assign(quarter=quarter).groupby(keys + ["quarter"])[column].mean()
+    means = curves.assign(quarter=_quarter(curves, keys)).groupby(keys + ["quarter"])[column].mean()
     return means.unstack("quarter")
 
 
