@@ -1,4 +1,4 @@
-"""Synthetic results tables for the tests of ifo_kit.results and plotting.py."""
+"""Synthetic results tables for the tests of ifo_kit.results and ifo_kit.plotting."""
 
 from ifo_kit.results import append_rows, load_results, record_to_row, shipped_expert
 

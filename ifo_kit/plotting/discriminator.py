@@ -1,0 +1,140 @@
+"""What the discriminator did during training: its accuracy on the imitator's stacks and
+the learned reward's spread, per arm and seed by seed, and scores against both."""
+
+from __future__ import annotations
+
+from ifo_kit.plotting.curves import draw_run, draw_score_levels
+
+
+def _thousands_of_steps(ax) -> None:
+    """Env-steps ticks as "50k", not "50000": six-digit labels run into each other in a
+    panel of a multi-panel figure."""
+    import matplotlib.pyplot as plt
+
+    ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: f"{x / 1000:g}k"))
+
+
+def plot_discriminator_curves(curves, arms: dict[str, str], window: int = 5):
+    """D's accuracy on imitator stacks and the learned reward's spread per iteration, one
+    line per arm (mean over its seeds, smoothed over ``window`` iterations), from
+    ``ifo_kit.study.collect_curves``.
+
+    Args:
+        arms: label -> ``variant`` of the runs to draw, e.g. ``{"default": ""}``.
+    Returns:
+        the matplotlib Figure.
+    Raises:
+        ValueError: ``curves`` of more than one domain (``study.shipped_study`` gives one).
+    """
+    import matplotlib.pyplot as plt
+
+    if "env_id" in curves and curves["env_id"].nunique() > 1:
+        raise ValueError(f"plot one domain's study at a time; these curves hold "
+                         f"{sorted(curves['env_id'].unique())}")
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.3), sharex=True)
+    panels = [("acc_imitator", "D right on the imitator's stacks\n(fraction, during training)"),
+              ("reward_std", "spread of the learned reward\n(std over the rollout)")]
+    for k, (label, variant) in enumerate(arms.items()):
+        runs = curves[curves["variant"] == variant]
+        if runs.empty:
+            continue
+        mean = runs.groupby("env_steps")[[c for c, _ in panels]].mean()
+        seeds = runs["seed"].nunique()
+        for ax, (column, _) in zip(axes, panels):
+            smooth = mean[column].rolling(window, min_periods=1).mean()
+            ax.plot(mean.index, smooth, color=f"C{k}", label=f"{label} ({seeds} seeds)",
+                    gid=f"{column}-{variant}")
+    for ax, (_, ylabel) in zip(axes, panels):
+        ax.set(xlabel="env steps", ylabel=ylabel)
+        _thousands_of_steps(ax)
+    axes[0].axhline(0.5, color="gray", lw=0.6, ls="--")  # chance: D cannot tell
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_seed_d_curves(rows, curves, survival: float | None = None,
+                       target: float | None = None, title: str | None = None, window: int = 5):
+    """One arm's runs seed by seed: the score on the way, beside what D did meanwhile.
+
+    Three panels on one axis of env steps, one colour per seed: the learning curve
+    (3-episode points, and the final policy's score ± its SE as a dot), D's accuracy on the
+    imitator's stacks while it trained on them, and the spread of the learned reward; the
+    last two smoothed over ``window`` D updates. Seeds apart, not their mean: whether D
+    gives ground *where* a seed nears the expert is a question about each run.
+
+    Args:
+        rows: results rows of the arm, one per seed (``study.shipped_sac_curves``).
+        curves: D's statistics per update of the same runs (columns ``seed``,
+            ``env_steps``, ``acc_imitator``, ``reward_std``).
+        survival, target: levels drawn on the score panel (normalised score).
+        title: the figure's title.
+
+    Returns:
+        The matplotlib Figure (three Axes). Seed S's lines have gids ``"score-S"``,
+        ``"acc_imitator-S"`` and ``"reward_std-S"``.
+
+    Raises:
+        ValueError: no rows, or a row's seed without a curve.
+    """
+    import matplotlib.pyplot as plt
+
+    if not len(rows):
+        raise ValueError("plot_seed_d_curves needs at least one run")
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.4), sharex=True)
+    for k, (_, row) in enumerate(rows.sort_values("seed").iterrows()):
+        seed, color = int(row["seed"]), f"C{k}"
+        run = curves[curves["seed"] == seed].sort_values("env_steps")
+        if run.empty:
+            raise ValueError(f"seed {seed} has no D curve")
+        draw_run(axes[0], row, color, gid=f"score-{seed}", label=f"seed {seed}")
+        for ax, column in zip(axes[1:], ("acc_imitator", "reward_std")):
+            smooth = run[column].rolling(window, min_periods=1).mean()
+            ax.plot(run["env_steps"], smooth, color=color, lw=1.0, gid=f"{column}-{seed}")
+    draw_score_levels(axes[0], survival, target)
+    axes[1].axhline(0.5, color="gray", lw=0.6, ls="--")   # chance: D cannot tell
+    ylabels = ("normalised return\n(3-episode points; dot: final policy)",
+               "D right on the imitator's stacks\n(fraction, during training)",
+               "spread of the learned reward\n(std over the stacks D last trained on)")
+    for ax, ylabel in zip(axes, ylabels):
+        ax.set(xlabel="env steps", ylabel=ylabel)
+        _thousands_of_steps(ax)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_score_against_d_statistics(runs, arms: dict[str, str], n_permutations: int = 10_000):
+    """Each run's final score against D's accuracy on imitator stacks and the reward's
+    spread over its last quarter of training (``ifo_kit.study.run_statistics``), one colour
+    per arm; each panel's title gives Spearman's rho over the drawn runs and its
+    permutation p-value (``study.rank_correlation``).
+
+    Args:
+        runs: ``study.run_statistics`` frame.
+        arms: label -> ``variant`` of the runs to draw.
+    Returns:
+        the matplotlib Figure.
+    """
+    import matplotlib.pyplot as plt
+
+    from ifo_kit.study import rank_correlation
+
+    drawn = runs[runs["variant"].isin(list(arms.values()))]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), sharey=True)
+    panels = [("acc_imitator", "D right on the imitator's stacks, last quarter"),
+              ("reward_std", "spread of the learned reward, last quarter")]
+    for ax, (column, xlabel) in zip(axes, panels):
+        for k, (label, variant) in enumerate(arms.items()):
+            mine = drawn[drawn["variant"] == variant]
+            ax.scatter(mine[column], mine["normalized_score"], s=22, color=f"C{k}",
+                       label=f"{label} ({len(mine)})", gid=f"{column}-{variant}")
+        rho, p = rank_correlation(drawn[column], drawn["normalized_score"], n_permutations)
+        ax.set(xlabel=xlabel, title=f"{len(drawn)} runs: Spearman rho {rho:+.2f}, p = {p:.2f}")
+    axes[0].set_ylabel("normalised score")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
