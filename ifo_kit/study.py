@@ -125,19 +125,24 @@ def substeps_study(env_id: str = "HalfCheetah-v5", steps: int = 200_000,
 SAC_CURVES = Path(__file__).resolve().parent / "results" / "proprio_sac_curves.csv"
 
 
-def shipped_sac_curves(env_id: str, variant: str) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The shipped ``proprio-sac`` runs of one domain and D: their results rows at their
-    longest budget (one per seed, status ok, no control) and D's statistics per update of
-    the same runs (:data:`SAC_CURVES`, columns of :data:`CURVE_COLUMNS` with ``env_id``,
-    ``variant`` and ``seed``), for :func:`ifo_kit.plotting.plot_seed_d_curves`.
+def shipped_sac_curves(env_id: str, variant: str,
+                       steps: int | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The shipped ``proprio-sac`` runs of one domain and D: their results rows at one
+    budget (one per seed, status ok, no control) and D's statistics per update of the same
+    runs up to that budget (:data:`SAC_CURVES`, columns of :data:`CURVE_COLUMNS` with
+    ``env_id``, ``variant`` and ``seed``), for :func:`ifo_kit.plotting.plot_seed_d_curves`.
 
     Args:
         env_id: the domain, e.g. ``"HalfCheetah-v5"``.
         variant: the rows' ``variant``, e.g. ``"reward_form=logit;random_shift=4"``
             (``""``: SAC's default D, the paper's).
+        steps: the budget in env steps, e.g. ``100_000``: the rows evaluated there and each
+            curve cut at it (a run trained on past it is, up to it, the shorter run).
+            ``None``: each run's longest budget, whole curves.
 
     Raises:
-        ValueError: no shipped curve for that domain and variant.
+        ValueError: no shipped curve for that domain and variant, or no row of them at
+            ``steps``.
     """
     from ifo_kit.results import PROPRIO_SAC_TABLE, load_results
 
@@ -149,8 +154,15 @@ def shipped_sac_curves(env_id: str, variant: str) -> tuple[pd.DataFrame, pd.Data
     rows = rows[(rows["env_id"] == env_id) & (rows["variant"].fillna("") == variant)
                 & (rows["method"] == "proprio-sac") & (rows["status"] == "ok")
                 & (rows["control"] == "") & rows["seed"].isin(curves["seed"].unique())]
-    longest = rows.sort_values("steps").groupby("seed").tail(1).sort_values("seed")
-    return longest.reset_index(drop=True), curves.reset_index(drop=True)
+    if steps is None:
+        chosen = rows.sort_values("steps").groupby("seed").tail(1)
+    else:
+        chosen = rows[rows["steps"] == steps]
+        if chosen.empty:
+            raise ValueError(f"no shipped proprio-sac rows for {env_id} with variant "
+                             f"{variant!r} at {steps} env steps")
+        curves = curves[curves["env_steps"] <= steps]
+    return chosen.sort_values("seed").reset_index(drop=True), curves.reset_index(drop=True)
 
 
 def _arm_rows(rows: pd.DataFrame, env_id: str, steps: int, arms: dict[str, str]) -> pd.DataFrame:

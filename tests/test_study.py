@@ -187,6 +187,27 @@ def test_the_shipped_sac_curves_are_of_the_shipped_runs():
         shipped_sac_curves("Hopper-v5", "reward_form=logit")
 
 
+def test_the_shipped_sac_curves_at_a_shorter_budget_are_the_runs_up_to_it():
+    """Walker2d's 300k runs with HalfCheetah's D were evaluated at 100k too: asked for 100k,
+    the rows are those evaluations and the curves stop at 100k, the same values as the whole
+    curves' first stretch."""
+    from ifo_kit.study import shipped_sac_curves
+
+    cheetah_d = "reward_form=logit;random_shift=4"
+    longest_rows, whole = shipped_sac_curves("Walker2d-v5", cheetah_d)
+    rows, curves = shipped_sac_curves("Walker2d-v5", cheetah_d, steps=100_000)
+    assert (longest_rows["steps"] > 100_000).all() and (rows["steps"] == 100_000).all()
+    assert list(rows["seed"]) == sorted(rows["seed"]) == sorted(longest_rows["seed"])
+    assert curves["env_steps"].max() <= 100_000 < whole["env_steps"].max()
+    assert 0 < len(curves) < len(whole)
+    pd.testing.assert_frame_equal(curves, whole[whole["env_steps"] <= 100_000]
+                                  .reset_index(drop=True))
+    # the same seed, a different evaluation: the 100k score is not the 300k one
+    assert not rows["normalized_score"].equals(longest_rows["normalized_score"])
+    with pytest.raises(ValueError, match="at 12345 env steps"):
+        shipped_sac_curves("Walker2d-v5", cheetah_d, steps=12_345)
+
+
 def test_the_substeps_lever_reads_the_study_and_the_full_budget_table():
     from ifo_kit.study import SUBSTEP_ARMS, study_table, substeps_study
 
