@@ -24,7 +24,9 @@ Blocks (:data:`BLOCKS`):
 - ``full-budget``: the method's runs at the full budget, with each domain's target and
   its verdict (``results.targets.full_budget_markdown`` of ``results/full_budget.csv``);
 - ``proprio-sac``: the off-policy route's runs and controls, in the same form
-  (``results/proprio_sac.csv``).
+  (``results/proprio_sac.csv``);
+- ``sac-levers-Walker2d-v5``: D's levers under the off-policy route on Walker2d at 100k env
+  steps (``study.sac_levers_study``, in the study's table form, and each seed).
 """
 
 from __future__ import annotations
@@ -146,6 +148,16 @@ def proprio_sac_block() -> str:
     return full_budget_markdown(load_results(PROPRIO_SAC_TABLE))
 
 
+def sac_levers_block() -> str:
+    """D's levers under ``proprio-sac`` on Walker2d at 100k env steps, and each seed."""
+    from ifo_kit.study import (SAC_LEVER_ARMS, per_seed_markdown, sac_levers_study,
+                               study_markdown, study_table)
+
+    rows, curves = sac_levers_study()
+    return (study_markdown(study_table(rows, curves, arms=SAC_LEVER_ARMS)) + "\n\nEach seed:\n\n"
+            + per_seed_markdown(rows, SAC_LEVER_ARMS))
+
+
 #: block name -> the function that prints it
 BLOCKS = {
     "grid-status": grid_status_markdown,
@@ -157,6 +169,7 @@ BLOCKS = {
     "full-budget": full_budget_block,
     "substeps-HalfCheetah-v5": substeps_block,
     "proprio-sac": proprio_sac_block,
+    "sac-levers-Walker2d-v5": sac_levers_block,
 }
 
 

@@ -17,7 +17,8 @@ iteration:
 :func:`collect_curves` gathers those per iteration, :func:`study_table` summarises each arm
 (score mean and standard error over seeds, D's statistics over the last quarter of training).
 :func:`substeps_study` reads the render-substeps lever's runs the same way, and
-:func:`shipped_sac_curves` the off-policy runs (``--method proprio-sac``) of one D.
+:func:`shipped_sac_curves` the off-policy runs (``--method proprio-sac``) of one D, and
+:func:`sac_levers_study` D's levers tried under them on one domain and budget.
 :func:`run_statistics` puts every run's score beside its own D statistics, and
 :func:`rank_correlation` asks whether a statistic predicts the score across runs (a
 permutation test on Spearman's rank correlation).
@@ -163,6 +164,41 @@ def shipped_sac_curves(env_id: str, variant: str,
                              f"{variant!r} at {steps} env steps")
         curves = curves[curves["env_steps"] <= steps]
     return chosen.sort_values("seed").reset_index(drop=True), curves.reset_index(drop=True)
+
+
+#: D's levers tried under ``proprio-sac`` on Walker2d: arm -> its rows' variant, each
+#: over HalfCheetah's D (random shift 4 px with -logit D, the first arm and reference),
+#: in the order they were run
+SAC_LEVER_ARMS = {
+    "HalfCheetah's D": "reward_form=logit;random_shift=4",
+    "+ gradient penalty 10": "reward_form=logit;gradient_penalty=10.0;random_shift=4",
+    "+ slower D (lr 1e-4)": "reward_form=logit;disc_lr=0.0001;random_shift=4",
+    "+ spectral norm": "reward_form=logit;spectral_norm=True;random_shift=4",
+}
+
+
+def sac_levers_study(env_id: str = "Walker2d-v5", steps: int = 100_000,
+                     arms: dict[str, str] = SAC_LEVER_ARMS) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The shipped ``proprio-sac`` runs of ``arms`` on ``env_id`` at ``steps``: their results
+    rows and D's curves up to ``steps`` (:func:`shipped_sac_curves` per arm), for
+    :func:`study_table` with ``arms``. An arm with no shipped run at ``steps`` is left out
+    of both (the table says "not run").
+
+    Raises:
+        ValueError: no arm has a shipped run there.
+    """
+    rows, curves = [], []
+    for variant in arms.values():
+        try:
+            arm_rows, arm_curves = shipped_sac_curves(env_id, variant, steps=steps)
+        except ValueError:
+            continue
+        rows.append(arm_rows)
+        curves.append(arm_curves)
+    if not rows:
+        raise ValueError(f"no shipped proprio-sac run of these arms for {env_id} at {steps} "
+                         "env steps")
+    return pd.concat(rows, ignore_index=True), pd.concat(curves, ignore_index=True)
 
 
 def _arm_rows(rows: pd.DataFrame, env_id: str, steps: int, arms: dict[str, str]) -> pd.DataFrame:

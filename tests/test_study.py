@@ -208,6 +208,39 @@ def test_the_shipped_sac_curves_at_a_shorter_budget_are_the_runs_up_to_it():
         shipped_sac_curves("Walker2d-v5", cheetah_d, steps=12_345)
 
 
+def test_the_sac_levers_study_holds_each_arm_up_to_its_budget():
+    """Every run in the off-policy levers study is at 100k with 10 demos, one row per (arm,
+    seed); each curve stops at 100k, so the runs trained on to 300k are summarised over
+    their first 100k; an arm without runs is left out and the table says "not run"."""
+    from ifo_kit.study import (SAC_LEVER_ARMS, last_quarter, sac_levers_study,
+                               shipped_sac_curves, study_markdown, study_table)
+
+    rows, curves = sac_levers_study()
+    assert (rows["steps"] == 100_000).all() and (rows["n_demos"] == 10).all()
+    assert set(rows["variant"]) <= set(SAC_LEVER_ARMS.values())
+    assert not rows.duplicated(["variant", "seed"]).any()
+    assert curves["env_steps"].max() <= 100_000
+    first = next(iter(SAC_LEVER_ARMS.values()))
+    assert len(rows[rows["variant"] == first]) >= 3          # the reference arm ran
+    # the reference's runs went on to 300k: the study reads them only up to 100k
+    whole = shipped_sac_curves("Walker2d-v5", first)[1]
+    assert whole["env_steps"].max() > 100_000
+    table = study_table(rows, curves, arms=SAC_LEVER_ARMS)
+    reference = table.iloc[0]
+    cut = last_quarter(curves[curves["variant"] == first])["acc_imitator"].mean()
+    assert reference["d_acc_imitator_last_quarter"] == pytest.approx(cut)
+    assert reference["d_acc_imitator_last_quarter"] != pytest.approx(
+        last_quarter(whole)["acc_imitator"].mean(), abs=1e-4)
+    assert reference["mean"] == pytest.approx(
+        rows.loc[rows["variant"] == first, "normalized_score"].mean())
+    markdown = study_markdown(table)
+    for arm, variant in SAC_LEVER_ARMS.items():
+        ran = (rows["variant"] == variant).any()
+        assert (f"| {arm} | - | not run |" in markdown) == (not ran)
+    with pytest.raises(ValueError, match="no shipped proprio-sac run of these arms"):
+        sac_levers_study("Hopper-v5")
+
+
 def test_the_substeps_lever_reads_the_study_and_the_full_budget_table():
     from ifo_kit.study import SUBSTEP_ARMS, study_table, substeps_study
 
