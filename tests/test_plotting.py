@@ -157,6 +157,16 @@ def test_viewpoint_and_discriminator_figures_draw_every_condition():
     fig = plot_discriminator_curves(curves, {"default": "", "GP": "gp", "absent": "x"})
     assert {line.get_gid() for line in fig.axes[1].lines} == {"reward_std-", "reward_std-gp"}
     plt.close(fig)
+    # two seeds whose D updates land a few env steps apart (off-policy runs): one point per
+    # update, the seeds' mean, at their mean env steps
+    offset = pd.DataFrame([{"variant": "", "seed": s, "env_steps": 1000 * i + 10 * s,
+                            "iteration": i, "acc_imitator": 0.6 + 0.2 * s, "reward_std": 1.0}
+                           for s in (0, 1) for i in range(1, 5)])
+    fig = plot_discriminator_curves(offset, {"default": ""}, window=1)
+    line = next(l for l in fig.axes[0].lines if l.get_gid() == "acc_imitator-")
+    assert list(line.get_xdata()) == [1005, 2005, 3005, 4005]
+    assert list(line.get_ydata()) == pytest.approx([0.7] * 4)
+    plt.close(fig)
     two_domains = pd.concat([curves.assign(env_id="Hopper-v5"),
                              curves.assign(env_id="HalfCheetah-v5")])
     with pytest.raises(ValueError, match="one domain"):

@@ -16,8 +16,8 @@ def _thousands_of_steps(ax) -> None:
 
 def plot_discriminator_curves(curves, arms: dict[str, str], window: int = 5):
     """D's accuracy on imitator stacks and the learned reward's spread per iteration, one
-    line per arm (mean over its seeds, smoothed over ``window`` iterations), from
-    ``ifo_kit.study.collect_curves``.
+    line per arm (mean over its seeds at each iteration, drawn at their mean env steps, and
+    smoothed over ``window`` iterations), from ``ifo_kit.study.collect_curves``.
 
     Args:
         arms: label -> ``variant`` of the runs to draw, e.g. ``{"default": ""}``.
@@ -38,11 +38,13 @@ def plot_discriminator_curves(curves, arms: dict[str, str], window: int = 5):
         runs = curves[curves["variant"] == variant]
         if runs.empty:
             continue
-        mean = runs.groupby("env_steps")[[c for c, _ in panels]].mean()
+        # by D update, not by env step: an off-policy run's D updates fall a few env steps
+        # apart from seed to seed, and a mean per env step would be one seed's value each
+        mean = runs.groupby("iteration")[[c for c, _ in panels] + ["env_steps"]].mean()
         seeds = runs["seed"].nunique()
         for ax, (column, _) in zip(axes, panels):
             smooth = mean[column].rolling(window, min_periods=1).mean()
-            ax.plot(mean.index, smooth, color=f"C{k}", label=f"{label} ({seeds} seeds)",
+            ax.plot(mean["env_steps"], smooth, color=f"C{k}", label=f"{label} ({seeds} seeds)",
                     gid=f"{column}-{variant}")
     for ax, (_, ylabel) in zip(axes, panels):
         ax.set(xlabel="env steps", ylabel=ylabel)
