@@ -122,14 +122,19 @@ def study_block(env_id: str) -> str:
     return study_markdown(study_table(*shipped_study(env_id)))
 
 
+def arms_block(rows, curves, arms: dict[str, str]) -> str:
+    """A lever's arms in the study's table form, then each seed's score per arm."""
+    from ifo_kit.study import per_seed_markdown, study_markdown, study_table
+
+    return (study_markdown(study_table(rows, curves, arms=arms)) + "\n\nEach seed:\n\n"
+            + per_seed_markdown(rows, arms))
+
+
 def substeps_block() -> str:
     """HalfCheetah's render-substeps lever, with and without D's random shift."""
-    from ifo_kit.study import (SUBSTEP_ARMS, per_seed_markdown, study_markdown, study_table,
-                               substeps_study)
+    from ifo_kit.study import SUBSTEP_ARMS, substeps_study
 
-    rows, curves = substeps_study()
-    return (study_markdown(study_table(rows, curves, arms=SUBSTEP_ARMS)) + "\n\nEach seed:\n\n"
-            + per_seed_markdown(rows, SUBSTEP_ARMS))
+    return arms_block(*substeps_study(), SUBSTEP_ARMS)
 
 
 def full_budget_block() -> str:
@@ -150,12 +155,9 @@ def proprio_sac_block() -> str:
 
 def sac_levers_block() -> str:
     """D's levers under ``proprio-sac`` on Walker2d at 100k env steps, and each seed."""
-    from ifo_kit.study import (SAC_LEVER_ARMS, per_seed_markdown, sac_levers_study,
-                               study_markdown, study_table)
+    from ifo_kit.study import SAC_LEVER_ARMS, sac_levers_study
 
-    rows, curves = sac_levers_study()
-    return (study_markdown(study_table(rows, curves, arms=SAC_LEVER_ARMS)) + "\n\nEach seed:\n\n"
-            + per_seed_markdown(rows, SAC_LEVER_ARMS))
+    return arms_block(*sac_levers_study(), SAC_LEVER_ARMS)
 
 
 #: block name -> the function that prints it

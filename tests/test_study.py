@@ -237,6 +237,12 @@ def test_the_sac_levers_study_holds_each_arm_up_to_its_budget():
     for arm, variant in SAC_LEVER_ARMS.items():
         ran = (rows["variant"] == variant).any()
         assert (f"| {arm} | - | not run |" in markdown) == (not ran)
+    # an arm that never ran is left out of the rows, and the table says so
+    untried = {**SAC_LEVER_ARMS, "untried": "reward_form=logit;random_shift=12"}
+    same_rows, _ = sac_levers_study(arms=untried)
+    assert len(same_rows) == len(rows)
+    assert "| untried | - | not run |" in study_markdown(
+        study_table(same_rows, curves, arms=untried))
     with pytest.raises(ValueError, match="no shipped proprio-sac run of these arms"):
         sac_levers_study("Hopper-v5")
 
