@@ -679,7 +679,7 @@ def _add_train(sub) -> None:
     p.add_argument("--env", required=True, type=_env_id, help="the domain (gymnasium id)")
     p.add_argument("--method", default="proprio", choices=METHODS,
                    help="proprio (the paper's, default), gaifo, bco, tcn; oracles: gail, "
-                   "gaifo-state")
+                   "gaifo-state; off-policy (SAC): proprio-sac and its oracle gaifo-state-sac")
     p.add_argument("--demos", type=_positive_int, default=5,
                    help="number of demonstration videos (default 5)")
     p.add_argument("--demo-file", default=None, help="a saved demo file (default: record "
@@ -707,8 +707,8 @@ def _add_train(sub) -> None:
                    help="discriminator epochs per iteration (default 0.25)")
     p.add_argument("--method-option", action="append", default=[], metavar="KEY=VALUE",
                    help="an option of the method (repeatable): tcn (e.g. tcn_steps=300), "
-                   "bco (e.g. iterations=2), proprio-sac (e.g. learning_starts=5000, "
-                   "disc_every=1000, disc_epochs=1.0, absorbing=false)")
+                   "bco (e.g. iterations=2), proprio-sac and gaifo-state-sac (e.g. "
+                   "learning_starts=5000, disc_every=1000, disc_epochs=1.0, absorbing=false)")
     p.add_argument("--disc-option", action="append", default=[], metavar="KEY=VALUE",
                    help="a DiscriminatorConfig field over the domain's D, e.g. "
                    "random_shift=4, gradient_penalty=10, spectral_norm=true (repeatable; "

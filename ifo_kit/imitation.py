@@ -101,7 +101,9 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
         method: "proprio": MLP policy over proprioception + CNN video discriminator (the
             paper); "gaifo": the same discriminator, CNN policy over the frame stack;
             "bco", "tcn": the paper's other baselines; "gail", "gaifo-state": oracle
-            references that read the expert's proprioceptive data (privileged).
+            references that read the expert's proprioceptive data (privileged);
+            "proprio-sac": the paper's policy and D trained with SAC, and
+            "gaifo-state-sac" its oracle (D over the expert's states).
         steps: env steps; ``None`` = the domain table's imitation budget for ``profile``.
         seed: one seed for everything.
         out_dir: run folder; an existing checkpoint there is resumed. ``None`` = a
@@ -120,7 +122,7 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
     import importlib
     import tempfile
 
-    from ifo_kit.methods import METHODS, PRIVILEGED_METHODS, module_name
+    from ifo_kit.methods import METHODS, ORACLE_METHODS, module_name
 
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose one of {METHODS}")
@@ -140,7 +142,7 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
         raise ValueError(f"steps must be positive, got {config.steps}")
     if config.method not in METHODS:
         raise ValueError(f"unknown method {config.method!r}; choose one of {METHODS}")
-    if config.method in PRIVILEGED_METHODS:
+    if config.method in ORACLE_METHODS:
         if config.control == "random-video":
             raise ValueError(f"the random-video control compares video; {config.method!r} "
                              "reads states: use control='constant-reward' or None")

@@ -156,13 +156,15 @@ FEATURES = {"gail": ("state", "action"), "gaifo-state": ("state", "next_state")}
 MIN_STD = 1e-3
 
 
-def expert_features(demos, kind: str) -> np.ndarray:
-    """The expert's D inputs, (sum T_i, feature_dim) float32.
+def expert_batch(demos, kind: str) -> dict[str, np.ndarray]:
+    """The expert's transitions as a batch of D's inputs, keyed as the imitator's ``info``:
+    ``{"state": (sum T_i, obs_dim), "next_state": ...}`` (gaifo-state) or ``{"state",
+    "action"}`` (gail), float32.
 
     Args:
         demos: a DemoSet; its ``privileged`` states (T + 1, obs_dim) and actions
             (T, act_dim) per episode.
-        kind: "gail" -> [s_t, a_t]; "gaifo-state" -> [s_t, s_{t+1}].
+        kind: "gail" -> (s_t, a_t); "gaifo-state" -> (s_t, s_{t+1}).
     """
     if kind not in FEATURES:
         raise ValueError(f"unknown oracle {kind!r}; choose one of {tuple(FEATURES)}")
@@ -170,11 +172,16 @@ def expert_features(demos, kind: str) -> np.ndarray:
     if privileged is None:
         raise TypeError(f"{kind} reads the expert's proprioceptive data: pass a DemoSet "
                         "(e.g. from record_demos or load_demos), not video only")
-    rows = []
-    for states, actions in zip(privileged.states, privileged.actions):
-        parts = {"state": states[:-1], "next_state": states[1:], "action": actions}
-        rows.append(np.concatenate([parts[key] for key in FEATURES[kind]], axis=1))
-    return np.concatenate(rows).astype(np.float32)
+    parts = {"state": [s[:-1] for s in privileged.states],
+             "next_state": [s[1:] for s in privileged.states],
+             "action": list(privileged.actions)}
+    return {key: np.concatenate(parts[key]).astype(np.float32) for key in FEATURES[kind]}
+
+
+def expert_features(demos, kind: str) -> np.ndarray:
+    """The expert's D inputs, (sum T_i, feature_dim) float32: :func:`expert_batch`'s
+    arrays side by side ([s_t, a_t] for "gail", [s_t, s_{t+1}] for "gaifo-state")."""
+    return imitator_features(expert_batch(demos, kind), kind)
 
 
 def imitator_features(batch: dict, kind: str) -> np.ndarray:
@@ -187,7 +194,8 @@ class FeatureDiscriminator(nn.Module):
     """MLP: (B, feature_dim) float -> (B,) logits, high = imitator.
 
     Inputs are standardised with the expert's feature mean and std (fixed buffers,
-    saved with the weights), so one learning rate suits every domain.
+    saved with the weights), so one learning rate suits every domain, and a gradient
+    penalty has one scale for every feature (:meth:`standardise`, then ``net``).
     """
 
     def __init__(self, mean: np.ndarray, std: np.ndarray, hidden: int = 256):
@@ -198,9 +206,12 @@ class FeatureDiscriminator(nn.Module):
         self.net = nn.Sequential(nn.Linear(len(mean), hidden), nn.Tanh(),
                                  nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, 1))
 
+    def standardise(self, features) -> torch.Tensor:
+        """(B, feature_dim) raw features -> the same, in units of the expert's std."""
+        return (torch.as_tensor(features, dtype=torch.float32) - self.mean) / self.std
+
     def forward(self, features) -> torch.Tensor:
-        x = torch.as_tensor(features, dtype=torch.float32)
-        return self.net((x - self.mean) / self.std).squeeze(-1)
+        return self.net(self.standardise(features)).squeeze(-1)
 
 
 class TransitionReward:
@@ -208,16 +219,19 @@ class TransitionReward:
 
     Args:
         demos: DemoSet of the expert (its privileged states and actions are read).
-        config: the run's ImitationConfig; ``config.disc`` gives the schedule. The video
-            D's options (spectral norm, gradient penalty, random shift, replay) are not
+        config: the run's ImitationConfig; ``config.disc`` gives the schedule, the reward
+            form and ``gradient_penalty``: the weight of (||grad_z logit(z_hat)|| - 1)^2 on
+            random interpolates z_hat of expert and imitator features, z standardised
+            (:meth:`FeatureDiscriminator.standardise`; as DAC's D over states). The
+            video D's other options (spectral norm, random shift, replay) are not
             implemented here and are refused rather than silently ignored.
         kind: "gail" or "gaifo-state".
     """
 
     def __init__(self, demos, config, kind: str):
         disc = config.disc
-        unsupported = [name for name in ("spectral_norm", "gradient_penalty", "random_shift",
-                                         "replay_size") if getattr(disc, name)]
+        unsupported = [name for name in ("spectral_norm", "random_shift", "replay_size")
+                       if getattr(disc, name)]
         if unsupported:
             raise ValueError(f"{kind}: discriminator options {unsupported} apply to the "
                              "video discriminator only")
@@ -229,29 +243,45 @@ class TransitionReward:
                                           self.expert.std(0).numpy(), disc.hidden)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=disc.learning_rate)
         self.rng = np.random.default_rng(config.seed)
+        #: draws the interpolation weights of the gradient penalty
+        self.generator = torch.Generator().manual_seed(config.seed)
+        #: changes each time D's weights do (an update, a load), as
+        #: :attr:`DiscriminatorReward.version`
+        self.version = 0
 
     def update(self, batch: dict) -> dict:
         """Gradient steps on the latest rollout's transitions against the expert's;
-        returns mean ``loss``, ``acc_expert`` (D < 0.5), ``acc_imitator`` (D > 0.5)."""
+        returns mean ``loss``, ``acc_expert`` (D < 0.5), ``acc_imitator`` (D > 0.5) and
+        ``grad_penalty`` (the penalty before its weight; 0 when off)."""
+        self.version += 1
         imitator = torch.from_numpy(imitator_features(batch, self.kind))
         b = self.disc.batch_size
         steps = self.disc.gradient_steps(len(imitator))
-        totals = np.zeros(3)
+        totals = np.zeros(4)
         self.model.train()
         for _ in range(steps):
-            logits_e = self.model(self.expert[self.rng.integers(len(self.expert), size=b)])
-            logits_i = self.model(imitator[self.rng.integers(len(imitator), size=b)])
+            z_e = self.model.standardise(self.expert[self.rng.integers(len(self.expert), size=b)])
+            z_i = self.model.standardise(imitator[self.rng.integers(len(imitator), size=b)])
+            logits_e, logits_i = self.model.net(z_e).squeeze(-1), self.model.net(z_i).squeeze(-1)
             loss = discriminator_loss(logits_e, logits_i)
+            penalty = torch.zeros(())
+            if self.disc.gradient_penalty:
+                alpha = torch.rand(b, 1, generator=self.generator)
+                mix = (alpha * z_e + (1 - alpha) * z_i).requires_grad_(True)
+                grad, = torch.autograd.grad(self.model.net(mix).sum(), mix, create_graph=True)
+                penalty = ((grad.norm(dim=1) - 1) ** 2).mean()
+                loss = loss + self.disc.gradient_penalty * penalty
             if not torch.isfinite(loss):
                 raise FloatingPointError(f"{self.kind} discriminator loss became {loss.item()}")
             self.optimizer.zero_grad(set_to_none=True)
             loss.backward()
             self.optimizer.step()
             totals += [loss.item(), (logits_e < 0).float().mean().item(),
-                       (logits_i > 0).float().mean().item()]
+                       (logits_i > 0).float().mean().item(), penalty.item()]
         self.model.eval()
-        loss, acc_expert, acc_imitator = totals / steps
-        return {"loss": loss, "acc_expert": acc_expert, "acc_imitator": acc_imitator}
+        loss, acc_expert, acc_imitator, penalty = totals / steps
+        return {"loss": loss, "acc_expert": acc_expert, "acc_imitator": acc_imitator,
+                "grad_penalty": penalty}
 
     @torch.no_grad()
     def reward(self, batch: dict) -> np.ndarray:
@@ -262,12 +292,15 @@ class TransitionReward:
 
     def state_dict(self) -> dict:
         return {"model": self.model.state_dict(), "optimizer": self.optimizer.state_dict(),
-                "rng": self.rng.bit_generator.state}
+                "rng": self.rng.bit_generator.state, "generator": self.generator.get_state()}
 
     def load_state_dict(self, state: dict) -> None:
+        self.version += 1
         self.model.load_state_dict(state["model"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.rng.bit_generator.state = state["rng"]
+        if "generator" in state:   # checkpoints made before the penalty existed have none
+            self.generator.set_state(torch.as_tensor(state["generator"], dtype=torch.uint8))
 
 
 # ------------------------------------------------------------------------------ plumbing

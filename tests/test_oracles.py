@@ -1,14 +1,16 @@
-"""The oracle references (GAIL, state-only GAIfO): privileged data plumbing and learning."""
+"""The oracle references (GAIL, state-only GAIfO under PPO and under SAC): privileged data
+plumbing and learning."""
 
 import numpy as np
 import pytest
+import torch
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from ifo_kit import load_expert, make_env
 from ifo_kit.demos import record_demos
 from ifo_kit.evaluation import RandomPolicy
 from ifo_kit.imitation import ImitationConfig, train_imitator
-from ifo_kit.rewards import TransitionReward, expert_features
+from ifo_kit.rewards import TransitionReward, expert_batch, expert_features
 
 ENV = "InvertedPendulum-v5"
 
@@ -60,6 +62,10 @@ def test_expert_features_pair_each_state_with_its_action_or_successor(expert_dem
     states, actions = expert_demos.privileged.states[0], expert_demos.privileged.actions[0]
     np.testing.assert_allclose(gail[0], np.r_[states[0], actions[0]], rtol=1e-6)
     np.testing.assert_allclose(state_only[1], np.r_[states[1], states[2]], rtol=1e-6)
+    # the same transitions as a batch keyed as the imitator's info (what a replay hands D)
+    batch = expert_batch(expert_demos, "gaifo-state")
+    assert sorted(batch) == ["next_state", "state"]
+    np.testing.assert_array_equal(np.c_[batch["state"], batch["next_state"]], state_only)
     with pytest.raises(TypeError, match="DemoSet"):
         expert_features(expert_demos.video_only(), "gail")
     with pytest.raises(ValueError, match="unknown oracle"):
@@ -81,6 +87,32 @@ def test_oracle_discriminator_learns_and_pays_expert_like_transitions_more(exper
     expert_batch = {keys[0]: expert[:, :width], keys[1]: expert[:, width:]}
     assert reward_model.reward(expert_batch).mean() > reward_model.reward(imitator).mean()
     assert (reward_model.reward(imitator) > 0).all()  # -log D is positive
+
+
+def test_a_gradient_penalty_holds_the_state_discriminator_near_unit_slope(expert_demos):
+    """The penalty is (||grad_z logit(z_hat)|| - 1)^2 on interpolates z_hat between the
+    classes: trained with it, D's slope there is nearer 1 than without it, and the penalty
+    itself falls as D trains; D still tells the classes apart better than chance."""
+    from ifo_kit.discriminator import DiscriminatorConfig
+
+    imitator = _random_batch(1024)
+    z_pairs = (expert_features(expert_demos, "gaifo-state")[:512],
+               np.c_[imitator["state"], imitator["next_state"]][:512])
+    slopes, penalties, last = {}, {}, {}
+    for weight in (0.0, 10.0):
+        config = ImitationConfig(env_id=ENV, seed=0,
+                                 disc=DiscriminatorConfig(gradient_penalty=weight))
+        model = TransitionReward(expert_demos, config, "gaifo-state")
+        penalties[weight] = [model.update(imitator)["grad_penalty"] for _ in range(20)]
+        last[weight] = model.update(imitator)
+        z_e, z_i = (model.model.standardise(x) for x in z_pairs)
+        alpha = torch.rand(len(z_e), 1, generator=torch.Generator().manual_seed(1))
+        mix = (alpha * z_e + (1 - alpha) * z_i).requires_grad_(True)
+        grad, = torch.autograd.grad(model.model.net(mix).sum(), mix)
+        slopes[weight] = float(grad.norm(dim=1).mean())
+    assert abs(slopes[10.0] - 1) < abs(slopes[0.0] - 1), slopes
+    assert set(penalties[0.0]) == {0.0} and penalties[10.0][-1] < penalties[10.0][0] / 1.5
+    assert last[10.0]["acc_imitator"] > 0.5 and last[10.0]["acc_expert"] > 0.5   # above chance
 
 
 def test_oracles_refuse_video_only_demos_and_the_video_control(expert_demos):
@@ -132,3 +164,40 @@ def test_state_only_gaifo_learns_the_pendulum_from_expert_states(expert_demos, t
     curve = [p["normalized_return"] for p in record["learning_curve"]]
     assert curve[0] < 0.5  # it starts far from the expert ...
     assert record["normalized_score"] >= 0.9, curve  # ... and gets there
+
+
+def test_state_only_gaifo_under_sac_learns_the_pendulum_and_renders_nothing(
+        expert_demos, tmp_path, monkeypatch):
+    import ifo_kit.envs
+    from ifo_kit.evaluation import evaluate
+
+    def no_rendering(*args, **kwargs):
+        raise AssertionError("gaifo-state-sac rendered a frame")
+
+    monkeypatch.setattr(ifo_kit.envs, "FrameCapture", no_rendering)
+    options = {"learning_starts": 1000, "disc_every": 500, "checkpoint_every": 1000}
+    common = dict(method="gaifo-state-sac", seed=0, out_dir=tmp_path, progress_bar=False,
+                  eval_episodes=10, curve_points=4, method_options=options)
+    first = train_imitator(ENV, expert_demos, steps=2000, **common)
+    assert (tmp_path / "checkpoint.pt").exists() and first["env_steps"] == 2000
+    record = train_imitator(ENV, expert_demos, steps=4000, **common)   # resumes at 2000
+    assert record["method"] == "gaifo-state-sac" and record["env_steps"] == 4000
+    assert record["iterations"] == 7  # D updates at 1000, 1500, ..., 4000
+    random = evaluate(RandomPolicy(make_env(ENV).action_space, seed=0), ENV, 10, seed=900_000)
+    assert record["return_mean"] > 2 * random.mean, (record["return_mean"], random.mean)
+    # D read states: its accuracy on the imitator is logged per update, as the video D's
+    assert record["learning_curve"][-1]["disc_acc_imitator"] is not None
+
+
+def test_state_only_gaifo_under_sac_refuses_video_only_demos_video_options_and_controls(
+        expert_demos, tmp_path):
+    from ifo_kit.discriminator import DiscriminatorConfig
+
+    common = dict(method="gaifo-state-sac", steps=1000, out_dir=tmp_path,
+                  progress_bar=False)
+    with pytest.raises(TypeError, match="oracle that reads the expert's states"):
+        train_imitator(ENV, expert_demos.video_only(), **common)
+    with pytest.raises(ValueError, match="no control of its own"):
+        train_imitator(ENV, expert_demos, control="constant-reward", **common)
+    with pytest.raises(ValueError, match="random_shift"):
+        train_imitator(ENV, expert_demos, disc=DiscriminatorConfig(random_shift=4), **common)

@@ -1,13 +1,14 @@
-"""proprio-sac: the frame replay rebuilds the rollout's stacks, rewards come from the
-current D at sample time, terminal transitions get the absorbing value, and a tiny
-InvertedPendulum run learns above random and resumes from its checkpoint."""
+"""proprio-sac: the frame replay rebuilds the rollout's stacks (the state replay of its
+oracle hands D the stored transitions), rewards come from the current D at sample time,
+terminal transitions get the absorbing value, and a tiny InvertedPendulum run learns
+above random and resumes from its checkpoint."""
 
 import numpy as np
 import pytest
 
 from ifo_kit.methods.absorbing import (AbsorbingReward, absorbing_reward_at_optimum,
                                        expert_termination_rate)
-from ifo_kit.methods.frame_replay import FrameReplayBuffer
+from ifo_kit.methods.frame_replay import FrameReplayBuffer, StateReplayBuffer
 from ifo_kit.methods.proprio_sac import SACOptions
 
 ENV = "InvertedPendulum-v5"
@@ -63,6 +64,50 @@ def test_a_wrapped_replay_rebuilds_what_it_still_holds_and_forgets_old_first_fra
     assert buffer.latest(20).tolist() == order[-20:].tolist()
 
 
+def test_the_state_replay_hands_d_each_transition_with_its_true_last_state_and_survives_a_save():
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from ifo_kit.envs import make_env
+
+    venv = DummyVecEnv([lambda: make_env(ENV)])      # renders nothing: no frame to keep
+    venv.seed(0)
+    venv.action_space.seed(0)
+    buffer = StateReplayBuffer(500, venv.observation_space, venv.action_space)
+    obs, states, next_states, ends = venv.reset(), [], [], 0
+    for _ in range(200):
+        action = np.array([venv.action_space.sample()])
+        next_obs, reward, done, infos = venv.step(action)
+        # as SB3's SAC stores it: the episode's last state, not the auto-reset's first
+        stored_next = infos[0]["terminal_observation"][None] if done[0] else next_obs
+        buffer.add(obs, stored_next, action, reward, done, infos)
+        states.append(obs[0].copy())
+        next_states.append(stored_next[0].copy())
+        ends += int(done[0])
+        obs = next_obs
+    assert ends >= 3
+    batch = buffer.batch(np.arange(200))
+    assert sorted(batch) == ["next_state", "state"] and batch["state"].dtype == np.float32
+    np.testing.assert_allclose(batch["state"], np.stack(states), rtol=1e-6)
+    np.testing.assert_allclose(batch["next_state"], np.stack(next_states), rtol=1e-6)
+    ended = np.flatnonzero(buffer.dones[:200, 0])
+    # a last state is far from the next episode's first (the pole had fallen)
+    assert np.abs(batch["next_state"][ended] - batch["state"][ended + 1]).max() > 0.1
+    assert buffer.valid(np.arange(200)).all()
+
+    def pole_angle(b):
+        return np.abs(b["next_state"][:, 1]).astype(np.float32)
+
+    buffer.reward_fn, buffer.absorbing = pole_angle, False
+    np.testing.assert_allclose(buffer.transition_rewards(np.arange(200)), pole_angle(batch))
+    restored = StateReplayBuffer(500, venv.observation_space, venv.action_space)
+    restored.load_state_dict(buffer.state_dict())
+    assert (restored.pos, restored.full) == (buffer.pos, buffer.full)
+    for key, value in restored.batch(np.arange(200)).items():
+        np.testing.assert_array_equal(value, batch[key])
+    slots = np.arange(200)
+    np.testing.assert_array_equal(restored.terminal(slots), buffer.terminal(slots))
+
+
 @pytest.mark.parametrize("cached", [False, True])
 def test_rewards_come_from_the_current_discriminator_when_sampled(cached):
     from ifo_kit.discriminator import DiscriminatorConfig, DiscriminatorTrainer
@@ -73,18 +118,17 @@ def test_rewards_come_from_the_current_discriminator_when_sampled(cached):
     reward_model = DiscriminatorReward(DiscriminatorTrainer(expert, DiscriminatorConfig(
         steps_per_iteration=20), seed=0))
 
-    def reward_fn(stacks):
-        return reward_model.reward({"frame_stack": stacks, "frame_index": np.zeros(len(stacks))})
-
-    buffer.reward_fn, buffer.absorbing = reward_fn, False
+    buffer.reward_fn, buffer.absorbing = reward_model.reward, False   # as proprio-sac wires it
     if cached:  # as proprio-sac's run wires it: the cache follows D's own update count
         buffer.reward_version = lambda: reward_model.version
     indices = np.arange(0, 200, 7)
     before = buffer._get_samples(indices).rewards.numpy().ravel()
-    np.testing.assert_allclose(before, reward_fn(buffer.stacks(indices)), rtol=1e-6)
+    np.testing.assert_allclose(before, reward_model.reward({"frame_stack": buffer.stacks(indices)}),
+                               rtol=1e-6)
     reward_model.update({"frame_stack": np.stack(seen[100:])})   # D learns ...
     after = buffer._get_samples(indices).rewards.numpy().ravel()
-    np.testing.assert_allclose(after, reward_fn(buffer.stacks(indices)), rtol=1e-6)
+    np.testing.assert_allclose(after, reward_model.reward({"frame_stack": buffer.stacks(indices)}),
+                               rtol=1e-6)
     assert np.abs(after - before).max() > 1e-3                  # ... and the pay changes
     # what SB3 stored (here the env's reward, 1 a step) is never what the learner gets
     assert not np.allclose(after, buffer.rewards[indices, 0])
@@ -94,7 +138,8 @@ def test_with_a_reward_version_each_slot_is_paid_once_per_discriminator():
     buffer, _, _ = fill(buffer_size=50, steps=50)   # full: the next add overwrites slot 0
     asked, scale, version = [], [1.0], [0]
 
-    def reward_fn(stacks):
+    def reward_fn(batch):
+        stacks = batch["frame_stack"]
         asked.append(len(stacks))
         return scale[0] * stacks.reshape(len(stacks), -1).mean(1).astype(np.float32)
 
@@ -126,7 +171,7 @@ def test_with_a_reward_version_each_slot_is_paid_once_per_discriminator():
 
 def test_terminal_transitions_get_the_absorbing_value_and_time_limits_do_not():
     buffer, _, _ = fill(buffer_size=1000, steps=60)
-    buffer.reward_fn = lambda stacks: np.ones(len(stacks), np.float32)
+    buffer.reward_fn = lambda batch: np.ones(len(batch["frame_stack"]), np.float32)
     buffer.absorbing_reward_fn = lambda: 0.5
     assert buffer.absorbing_reward() == 0.5
     for _ in range(3000):
@@ -146,7 +191,7 @@ def test_terminal_transitions_get_the_absorbing_value_and_time_limits_do_not():
 
 def test_the_fixed_point_of_the_absorbing_value_is_r_abs_over_one_minus_gamma():
     buffer, _, _ = fill(buffer_size=100, steps=10)
-    buffer.reward_fn = lambda stacks: np.full(len(stacks), 0.2, np.float32)
+    buffer.reward_fn = lambda batch: np.full(len(batch["frame_stack"]), 0.2, np.float32)
     buffer.absorbing_reward_fn = lambda: 0.2
     buffer.tau = 0.5
     for _ in range(5000):
@@ -188,7 +233,7 @@ def test_r_abs_is_computed_once_per_discriminator_and_again_after_it_changes():
         calls.append(1)
         return pay["abs"]
 
-    buffer.reward_fn = lambda stacks: np.ones(len(stacks), np.float32)
+    buffer.reward_fn = lambda batch: np.ones(len(batch["frame_stack"]), np.float32)
     buffer.absorbing_reward_fn = absorbing_reward_fn
     for _ in range(5):
         buffer.sample(8)
@@ -226,12 +271,17 @@ def test_with_both_ending_r_abs_is_the_reward_at_the_optimal_logit_held_in_range
 
 def test_absorbing_reward_reads_terminations_from_the_buffer_and_pays_its_worst_stack():
     buffer, _, episode_ends = fill(buffer_size=1000, steps=120)
-    buffer.reward_fn = lambda stacks: stacks.reshape(len(stacks), -1).mean(1).astype(np.float32)
-    expert = np.full((5, 4, 64, 64), 255, np.uint8)     # pays 255, more than any rendered stack
+    def brightness(batch):
+        stacks = batch["frame_stack"]
+        return stacks.reshape(len(stacks), -1).mean(1).astype(np.float32)
+
+    buffer.reward_fn = brightness
+    # pays 255, more than any rendered stack
+    expert = {"frame_stack": np.full((5, 4, 64, 64), 255, np.uint8)}
     absorbing = AbsorbingReward(buffer, expert, 0.0, "neg_log_d", window=50)
     assert absorbing.p_imitator() == pytest.approx(episode_ends / 120)
-    window = buffer.stacks(buffer.latest(50))
-    assert absorbing() == pytest.approx(buffer.reward_fn(window).min())
+    window = buffer.batch(buffer.latest(50))
+    assert absorbing() == pytest.approx(brightness(window).min())
 
 
 def test_the_expert_termination_rate_counts_demos_that_ended_early():

@@ -3,7 +3,7 @@
 other modules are parts the methods share: ``runner`` and ``callback`` (the adversarial
 loop's steps and SB3 callbacks), ``options`` (typed method options), ``oracle`` (what
 ``gail`` and ``gaifo_state`` share: they read the expert's states), ``frame_replay``
-and ``absorbing`` (``proprio-sac``'s replay of frames and its absorbing state)."""
+and ``absorbing`` (the off-policy methods' replay and absorbing state)."""
 
 #: the paper's method and its baselines: they see the expert's video only
 VIDEO_METHODS = ("proprio", "gaifo", "bco", "tcn")
@@ -11,9 +11,12 @@ VIDEO_METHODS = ("proprio", "gaifo", "bco", "tcn")
 PRIVILEGED_METHODS = ("gail", "gaifo-state")
 #: the paper's comparison (its Figure 3): what the grid, the figures and the claims cover
 COMPARISON_METHODS = VIDEO_METHODS + PRIVILEGED_METHODS
-#: the paper's policy and video reward trained off-policy (SAC): the kit's extension
-OFF_POLICY_METHODS = ("proprio-sac",)
+#: the paper's policy and video reward trained off-policy (SAC): the kit's extension;
+#: ``gaifo-state-sac`` is its oracle (D over the expert's states)
+OFF_POLICY_METHODS = ("proprio-sac", "gaifo-state-sac")
 METHODS = COMPARISON_METHODS + OFF_POLICY_METHODS
+#: every method that reads the expert's proprioceptive data (a DemoSet, not video only)
+ORACLE_METHODS = PRIVILEGED_METHODS + ("gaifo-state-sac",)
 
 
 def module_name(method: str) -> str:
@@ -23,7 +26,8 @@ def module_name(method: str) -> str:
 #: the options class of each method that has one (``ImitationConfig.method_options``)
 OPTIONS_CLASSES = {"tcn": "ifo_kit.methods.tcn:TCNOptions",
                    "bco": "ifo_kit.methods.bco:BCOOptions",
-                   "proprio-sac": "ifo_kit.methods.proprio_sac:SACOptions"}
+                   "proprio-sac": "ifo_kit.methods.proprio_sac:SACOptions",
+                   "gaifo-state-sac": "ifo_kit.methods.proprio_sac:SACOptions"}
 
 
 def options_class(method: str):

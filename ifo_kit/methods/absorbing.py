@@ -55,7 +55,7 @@ absorbing state without the term): over the second half of training D paid the
 imitator 0.10-0.14 a step and alpha E[log pi] cost it 0.15-0.18, so every step lived
 lowered the soft value, and the imitator fell after 100-217 steps. The kit estimates
 alpha E[log pi] at every D update from the current actor on the latest window's
-states (:func:`entropy_cost`, ``FrameReplayBuffer.entropy_cost``) under the option
+states (:func:`entropy_cost`, ``RelabelledReplayBuffer.entropy_cost``) under the option
 ``absorbing_entropy``, so that ending compares r_abs with r. Measured with it (the same
 run, seed 0): 0.067 against 0.092 without, the episodes as short as before; the term
 is consistent, not decisive, and stays off by default.
@@ -69,7 +69,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-#: expert stacks whose pay (with the latest window's) bounds r_abs
+#: expert transitions whose pay (with the latest window's) bounds r_abs
 ABSORBING_EXPERT_SAMPLE = 1024
 
 
@@ -107,18 +107,21 @@ class AbsorbingReward:
     buffer's ``absorbing_reward_fn``.
 
     Args:
-        buffer: the run's :class:`FrameReplayBuffer` (its terminations give p_i; its
-            latest ``window`` transitions and ``expert_stacks`` give D's range of pay).
-        expert_stacks: (N, 4, H, W) uint8, a sample of the expert's stacks.
-        expert_terminated: the fraction p_e of the expert's stacks that end a demo before
-            its time limit.
+        buffer: the run's replay buffer (a
+            :class:`~ifo_kit.methods.frame_replay.RelabelledReplayBuffer`: its
+            terminations give p_i; its latest ``window`` transitions and ``expert_batch``
+            give D's range of pay).
+        expert_batch: a sample of the expert's inputs of D, keyed as the buffer's
+            ``batch`` (e.g. ``{"frame_stack": (N, 4, H, W) uint8}``).
+        expert_terminated: the fraction p_e of the expert's transitions that end a demo
+            before its time limit.
         reward_form: D's reward form.
         window: transitions of the latest D window whose pay bounds r_abs.
     """
 
-    def __init__(self, buffer, expert_stacks: np.ndarray, expert_terminated: float,
+    def __init__(self, buffer, expert_batch: dict, expert_terminated: float,
                  reward_form: str, window: int):
-        self.buffer, self.expert_stacks = buffer, expert_stacks
+        self.buffer, self.expert_batch = buffer, expert_batch
         self.p_expert, self.reward_form, self.window = float(expert_terminated), reward_form, window
 
     def p_imitator(self) -> float:
@@ -126,9 +129,9 @@ class AbsorbingReward:
         return float(self.buffer.terminal(np.arange(size)).mean()) if size else 0.0
 
     def __call__(self) -> float:
-        stacks = self.buffer.stacks(self.buffer.latest(self.window))
-        real = np.concatenate([self.buffer.reward_fn(stacks),
-                               self.buffer.reward_fn(self.expert_stacks)])
+        latest = self.buffer.batch(self.buffer.latest(self.window))
+        real = np.concatenate([self.buffer.reward_fn(latest),
+                               self.buffer.reward_fn(self.expert_batch)])
         return absorbing_reward_at_optimum(self.p_imitator(), self.p_expert, real,
                                            self.reward_form)
 

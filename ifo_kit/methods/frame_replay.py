@@ -1,5 +1,5 @@
-"""The replay buffer of ``proprio-sac``: video kept as single frames, rewards paid by the
-current D when a transition is drawn.
+"""The replay buffers of the off-policy methods: rewards paid by the current D when a
+transition is drawn, and, for ``proprio-sac``, video kept as single frames.
 
 Two things a video reward needs off-policy, that a replay buffer of SB3 does not do:
 
@@ -21,6 +21,12 @@ Two things a video reward needs off-policy, that a replay buffer of SB3 does not
 
 Terminal transitions also get the absorbing state's value here (``absorbing``); what
 the absorbing state pays is :mod:`ifo_kit.methods.absorbing`'s.
+
+The classes: :class:`RelabelledReplayBuffer` does 2. and the absorbing value for any
+reward model, which reads what :meth:`~RelabelledReplayBuffer.batch` gives it;
+:class:`FrameReplayBuffer` adds 1. (D reads frame stacks, ``proprio-sac``);
+:class:`StateReplayBuffer` gives D the stored (s_t, s_{t+1}) (``gaifo-state-sac``, the
+oracle that reads the expert's states).
 """
 
 from __future__ import annotations
@@ -34,23 +40,19 @@ from stable_baselines3.common.buffers import ReplayBuffer
 STACK_FRAMES = np.array([-3, -2, -1, 0])
 
 
-class FrameReplayBuffer(ReplayBuffer):
-    """SB3's replay buffer plus the video of every transition, kept as single frames.
-
-    Slot j (one transition; one env only) holds, beside SB3's arrays: ``frames[j]`` =
-    o_{t+1}, (H, W) uint8, from ``info["frame_stack"][-1]``; ``frame_index[j]`` = t+1;
-    ``episode[j]``, the episode's number. ``first_frames[e]`` is episode e's o_0, kept
-    while a transition of e is in the buffer.
+class RelabelledReplayBuffer(ReplayBuffer):
+    """SB3's replay buffer whose rewards are paid by the current D when a minibatch is
+    drawn, with DAC's absorbing value for terminal transitions (one env only).
 
     Rewards stored by SB3 are never read: :meth:`sample` pays each drawn transition with
-    ``reward_fn`` (stacks (B, 4, H, W) uint8 -> (B,) float32, the current D), plus, with
-    ``absorbing``, ``gamma * absorbing_value`` where the episode terminated (``dones``
-    and not a time limit, SB3's ``timeouts``). Each :meth:`sample` (one per SAC gradient
-    step) first moves ``absorbing_value`` one step towards r_abs / (1 - gamma), at the
-    target critics' rate ``tau``; r_abs comes from ``absorbing_reward_fn`` (() -> float;
-    :class:`~ifo_kit.methods.absorbing.AbsorbingReward` for D), once per D: whoever
-    changes what ``reward_fn`` pays (a D update, loading D's weights) calls
-    :meth:`reward_changed`.
+    ``reward_fn`` (:meth:`batch`'s inputs of D for B slots -> (B,) float32: the current
+    D), plus, with ``absorbing``, ``gamma * absorbing_value`` where the episode
+    terminated (``dones`` and not a time limit, SB3's ``timeouts``). Each :meth:`sample`
+    (one per SAC gradient step) first moves ``absorbing_value`` one step towards
+    r_abs / (1 - gamma), at the target critics' rate ``tau``; r_abs comes from
+    ``absorbing_reward_fn`` (() -> float; :class:`~ifo_kit.methods.absorbing.AbsorbingReward`
+    for D), once per D: whoever changes what ``reward_fn`` pays (a D update, loading D's
+    weights) calls :meth:`reward_changed`.
 
     With ``reward_version`` set (() -> int, e.g. the reward model's update count), a
     slot's reward is also computed once per D and reused while the version stays the
@@ -58,26 +60,23 @@ class FrameReplayBuffer(ReplayBuffer):
     256 draw 256,000 slots, from a buffer of 100,000 about 92,000 distinct ones), and D's
     forward pass took 45% of SAC's training time in a profile. Without it every draw asks
     D again.
+
+    Subclasses say what D reads: :meth:`batch` (slots -> the reward model's inputs) and,
+    where some slots cannot give them, :meth:`valid`.
     """
 
     def __init__(self, buffer_size, observation_space, action_space, device="cpu",
                  n_envs: int = 1, optimize_memory_usage: bool = False,
-                 handle_timeout_termination: bool = True, frame_shape=(64, 64),
-                 gamma: float = 0.99, absorbing: bool = True, tau: float = 0.005):
+                 handle_timeout_termination: bool = True, gamma: float = 0.99,
+                 absorbing: bool = True, tau: float = 0.005):
         if n_envs != 1:
-            raise ValueError(f"FrameReplayBuffer rebuilds stacks from consecutive slots of "
-                             f"one env; got n_envs={n_envs}")
+            raise ValueError(f"{type(self).__name__} keeps one env's transitions in order; "
+                             f"got n_envs={n_envs}")
         if optimize_memory_usage or not handle_timeout_termination:
-            raise ValueError("FrameReplayBuffer needs next observations stored and time "
+            raise ValueError(f"{type(self).__name__} needs next observations stored and time "
                              "limits told apart from terminations")
         super().__init__(buffer_size, observation_space, action_space, device, n_envs=1,
                          optimize_memory_usage=False, handle_timeout_termination=True)
-        self.frame_shape = tuple(frame_shape)
-        self.frames = np.zeros((self.buffer_size, *self.frame_shape), np.uint8)
-        self.frame_index = np.zeros(self.buffer_size, np.int64)
-        self.episode = np.full(self.buffer_size, -1, np.int64)
-        self.first_frames: OrderedDict[int, np.ndarray] = OrderedDict()
-        self.n_episodes = 0
         self.gamma, self.absorbing, self.tau = float(gamma), bool(absorbing), float(tau)
         #: V_abs, the absorbing state's value (reward units x steps), learned from 0
         self.absorbing_value = 0.0
@@ -98,8 +97,9 @@ class FrameReplayBuffer(ReplayBuffer):
 
     @property
     def reward_fn(self):
-        """stacks (B, 4, H, W) uint8 -> (B,) float32: what every sampled transition is
-        paid (the current D's reward; its sign and form are ``DiscriminatorConfig``'s)."""
+        """D's inputs (:meth:`batch` of B slots) -> (B,) float32: what every sampled
+        transition is paid (the current D's reward; its sign and form are
+        ``DiscriminatorConfig``'s)."""
         return self._reward_fn
 
     @reward_fn.setter
@@ -121,6 +121,134 @@ class FrameReplayBuffer(ReplayBuffer):
                 self._seen_version = version
                 self.reward_changed()
 
+    def add(self, obs, next_obs, action, reward, done, infos) -> None:
+        self._cached_under[self.pos] = -1  # a new transition: its reward is not known yet
+        super().add(obs, next_obs, action, reward, done, infos)
+
+    # ------------------------------------------------------------- what D reads
+    def batch(self, indices) -> dict:
+        """D's inputs for the transitions at slots ``indices``: the reward model's batch,
+        a dict of arrays of len(indices) rows keyed as the rollout's ``info``."""
+        raise NotImplementedError
+
+    def valid(self, indices) -> np.ndarray:
+        """(B,) bool: :meth:`batch` can be built for each slot (here: every slot)."""
+        return np.ones(len(np.asarray(indices)), bool)
+
+    def latest(self, n: int) -> np.ndarray:
+        """Slots of the ``n`` most recently added transitions that :meth:`valid` accepts."""
+        size = self.size()
+        n = min(n, size)
+        indices = (self.pos - 1 - np.arange(n)[::-1]) % self.buffer_size
+        return indices[self.valid(indices)]
+
+    def terminal(self, indices) -> np.ndarray:
+        """(B,) bool: the transition ended its episode by termination (not a time limit)."""
+        indices = np.asarray(indices, dtype=np.int64)
+        return (self.dones[indices, 0] > 0) & (self.timeouts[indices, 0] == 0)
+
+    # ------------------------------------------------------------------ sampling
+    def sample(self, batch_size: int, env=None):
+        """A minibatch of :meth:`valid` transitions, paid by the current D."""
+        upper = self.buffer_size if self.full else self.pos
+        indices = np.random.randint(0, upper, size=batch_size)
+        bad = ~self.valid(indices)
+        while bad.any():  # only the oldest slots of a full buffer: redraw them
+            indices[bad] = np.random.randint(0, upper, size=int(bad.sum()))
+            bad = ~self.valid(indices)
+        if self.absorbing:
+            self.update_absorbing_value()
+        return self._get_samples(indices, env=env)
+
+    def absorbing_reward(self) -> float:
+        """r_abs from ``absorbing_reward_fn``, asked once per D (not per gradient step:
+        cached until :meth:`reward_changed`)."""
+        if self.absorbing_reward_fn is None:
+            raise RuntimeError(f"{type(self).__name__}.absorbing_reward_fn is not set: nothing "
+                               "says what the absorbing state pays")
+        self._follow_version()
+        if self._absorbing_reward is None:
+            self._absorbing_reward = float(self.absorbing_reward_fn())
+        return self._absorbing_reward
+
+    def update_absorbing_value(self) -> float:
+        """One fixed-point step V_abs <- (1 - tau) V_abs + tau (r_abs - entropy_cost +
+        gamma V_abs)."""
+        target = self.absorbing_reward() - self.entropy_cost + self.gamma * self.absorbing_value
+        self.absorbing_value = (1 - self.tau) * self.absorbing_value + self.tau * target
+        return self.absorbing_value
+
+    def _get_samples(self, batch_inds, env=None):
+        samples = super()._get_samples(batch_inds, env=env)
+        rewards = self.transition_rewards(batch_inds).reshape(-1, 1)
+        return samples._replace(rewards=self.to_torch(rewards))
+
+    def transition_rewards(self, indices) -> np.ndarray:
+        """(B,) float32: each transition's reward under the current ``reward_fn``, with
+        ``gamma * absorbing_value`` added to terminal transitions."""
+        if self.reward_fn is None:
+            raise RuntimeError(f"{type(self).__name__}.reward_fn is not set: nothing pays the "
+                               "transitions")
+        indices = np.asarray(indices, dtype=np.int64)
+        if self.reward_version is None:
+            rewards = np.asarray(self.reward_fn(self.batch(indices)), dtype=np.float32)
+        else:
+            self._follow_version()
+            unknown = np.unique(indices[self._cached_under[indices] != self._generation])
+            if len(unknown):  # D's forward only for slots it has not paid yet
+                self._cached_reward[unknown] = self.reward_fn(self.batch(unknown))
+                self._cached_under[unknown] = self._generation
+            rewards = self._cached_reward[indices]
+        if self.absorbing:
+            rewards = rewards + self.terminal(indices) * np.float32(
+                self.gamma * self.absorbing_value)
+        return rewards.astype(np.float32)
+
+    # --------------------------------------------------------------- checkpoints
+    ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+
+    def state_dict(self) -> dict:
+        """The filled part of every array, the write position, the absorbing value."""
+        size = self.size()
+        return {"arrays": {name: getattr(self, name)[:size].copy() for name in self.ARRAYS},
+                "pos": int(self.pos), "full": bool(self.full),
+                "absorbing_value": float(self.absorbing_value),
+                "entropy_cost": float(self.entropy_cost)}
+
+    def load_state_dict(self, state: dict) -> None:
+        for name, array in state["arrays"].items():
+            array = np.asarray(array)
+            getattr(self, name)[:len(array)] = array
+        self.pos, self.full = int(state["pos"]), bool(state["full"])
+        self.absorbing_value = float(state["absorbing_value"])
+        self.entropy_cost = float(state.get("entropy_cost", 0.0))
+        self.reward_changed()  # a new generation: no cached reward is taken as current
+
+
+class FrameReplayBuffer(RelabelledReplayBuffer):
+    """A :class:`RelabelledReplayBuffer` that keeps the video of every transition as
+    single frames, for D over frame stacks (``proprio-sac``).
+
+    Slot j holds, beside SB3's arrays: ``frames[j]`` = o_{t+1}, (H, W) uint8, from
+    ``info["frame_stack"][-1]``; ``frame_index[j]`` = t+1; ``episode[j]``, the episode's
+    number. ``first_frames[e]`` is episode e's o_0, kept while a transition of e is in the
+    buffer. :meth:`batch` rebuilds the stacks (:meth:`stacks`).
+    """
+
+    def __init__(self, buffer_size, observation_space, action_space, device="cpu",
+                 n_envs: int = 1, optimize_memory_usage: bool = False,
+                 handle_timeout_termination: bool = True, frame_shape=(64, 64),
+                 gamma: float = 0.99, absorbing: bool = True, tau: float = 0.005):
+        super().__init__(buffer_size, observation_space, action_space, device, n_envs,
+                         optimize_memory_usage, handle_timeout_termination, gamma=gamma,
+                         absorbing=absorbing, tau=tau)
+        self.frame_shape = tuple(frame_shape)
+        self.frames = np.zeros((self.buffer_size, *self.frame_shape), np.uint8)
+        self.frame_index = np.zeros(self.buffer_size, np.int64)
+        self.episode = np.full(self.buffer_size, -1, np.int64)
+        self.first_frames: OrderedDict[int, np.ndarray] = OrderedDict()
+        self.n_episodes = 0
+
     # ------------------------------------------------------------------ storing
     def add(self, obs, next_obs, action, reward, done, infos) -> None:
         info = infos[0]
@@ -135,7 +263,6 @@ class FrameReplayBuffer(ReplayBuffer):
         self.frames[slot] = stack[-1]
         self.frame_index[slot] = index
         self.episode[slot] = self.n_episodes - 1
-        self._cached_under[slot] = -1  # a new transition: its reward is not known yet
         super().add(obs, next_obs, action, reward, done, infos)
         if self.full:  # forget the o_0 of episodes with no transition left
             oldest = int(self.episode[self.pos])
@@ -161,6 +288,12 @@ class FrameReplayBuffer(ReplayBuffer):
         slots = (indices[:, None] - (newest[:, None] - numbers)) % self.buffer_size
         return indices, numbers, slots
 
+    def batch(self, indices) -> dict:
+        """``{"frame_stack": (B, 4, H, W) uint8, "frame_index": (B,) int64}`` of the
+        transitions at slots ``indices``."""
+        indices = np.asarray(indices, dtype=np.int64)
+        return {"frame_stack": self.stacks(indices), "frame_index": self.frame_index[indices]}
+
     def valid(self, indices) -> np.ndarray:
         """(B,) bool: the stack of each slot can be rebuilt (its earlier frames have not
         been overwritten: only the oldest few slots of a full buffer can fail)."""
@@ -172,99 +305,33 @@ class FrameReplayBuffer(ReplayBuffer):
         has_first = (episode >= oldest_kept) & (episode < self.n_episodes)
         return same.all(axis=1) & (has_first | (numbers > 0).all(axis=1)) & (episode >= 0)
 
-    def latest(self, n: int) -> np.ndarray:
-        """Slots of the ``n`` most recently added transitions that can be rebuilt."""
-        size = self.size()
-        n = min(n, size)
-        indices = (self.pos - 1 - np.arange(n)[::-1]) % self.buffer_size
-        return indices[self.valid(indices)]
-
-    def terminal(self, indices) -> np.ndarray:
-        """(B,) bool: the transition ended its episode by termination (not a time limit)."""
-        indices = np.asarray(indices, dtype=np.int64)
-        return (self.dones[indices, 0] > 0) & (self.timeouts[indices, 0] == 0)
-
-    # ------------------------------------------------------------------ sampling
-    def sample(self, batch_size: int, env=None):
-        """A minibatch of transitions whose stacks can be rebuilt, paid by the current D."""
-        upper = self.buffer_size if self.full else self.pos
-        indices = np.random.randint(0, upper, size=batch_size)
-        bad = ~self.valid(indices)
-        while bad.any():  # only the oldest slots of a full buffer: redraw them
-            indices[bad] = np.random.randint(0, upper, size=int(bad.sum()))
-            bad = ~self.valid(indices)
-        if self.absorbing:
-            self.update_absorbing_value()
-        return self._get_samples(indices, env=env)
-
-    def absorbing_reward(self) -> float:
-        """r_abs from ``absorbing_reward_fn``, asked once per D (not per gradient step:
-        cached until :meth:`reward_changed`)."""
-        if self.absorbing_reward_fn is None:
-            raise RuntimeError("FrameReplayBuffer.absorbing_reward_fn is not set: nothing "
-                               "says what the absorbing state pays")
-        self._follow_version()
-        if self._absorbing_reward is None:
-            self._absorbing_reward = float(self.absorbing_reward_fn())
-        return self._absorbing_reward
-
-    def update_absorbing_value(self) -> float:
-        """One fixed-point step V_abs <- (1 - tau) V_abs + tau (r_abs - entropy_cost +
-        gamma V_abs)."""
-        target = self.absorbing_reward() - self.entropy_cost + self.gamma * self.absorbing_value
-        self.absorbing_value = (1 - self.tau) * self.absorbing_value + self.tau * target
-        return self.absorbing_value
-
-    def _get_samples(self, batch_inds, env=None):
-        samples = super()._get_samples(batch_inds, env=env)
-        rewards = self.transition_rewards(batch_inds).reshape(-1, 1)
-        return samples._replace(rewards=self.to_torch(rewards))
-
-    def transition_rewards(self, indices) -> np.ndarray:
-        """(B,) float32: each transition's reward under the current ``reward_fn``, with
-        ``gamma * absorbing_value`` added to terminal transitions."""
-        if self.reward_fn is None:
-            raise RuntimeError("FrameReplayBuffer.reward_fn is not set: nothing pays the "
-                               "transitions")
-        indices = np.asarray(indices, dtype=np.int64)
-        if self.reward_version is None:
-            rewards = np.asarray(self.reward_fn(self.stacks(indices)), dtype=np.float32)
-        else:
-            self._follow_version()
-            unknown = np.unique(indices[self._cached_under[indices] != self._generation])
-            if len(unknown):  # D's forward only for slots it has not paid yet
-                self._cached_reward[unknown] = self.reward_fn(self.stacks(unknown))
-                self._cached_under[unknown] = self._generation
-            rewards = self._cached_reward[indices]
-        if self.absorbing:
-            rewards = rewards + self.terminal(indices) * np.float32(
-                self.gamma * self.absorbing_value)
-        return rewards.astype(np.float32)
-
     # --------------------------------------------------------------- checkpoints
-    ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones",
-              "timeouts", "frames", "frame_index", "episode")
+    ARRAYS = RelabelledReplayBuffer.ARRAYS + ("frames", "frame_index", "episode")
 
     def state_dict(self) -> dict:
-        """The filled part of every array, the episode bookkeeping, the write position."""
-        size = self.size()
-        return {"arrays": {name: getattr(self, name)[:size].copy() for name in self.ARRAYS},
+        """The base's, the frames' and the episodes' bookkeeping."""
+        return {**super().state_dict(),
                 "first_frames_ids": np.array(list(self.first_frames), np.int64),
                 "first_frames": np.stack(list(self.first_frames.values())) if
                 self.first_frames else np.zeros((0, *self.frame_shape), np.uint8),
-                "pos": int(self.pos), "full": bool(self.full),
-                "n_episodes": int(self.n_episodes),
-                "absorbing_value": float(self.absorbing_value),
-                "entropy_cost": float(self.entropy_cost)}
+                "n_episodes": int(self.n_episodes)}
 
     def load_state_dict(self, state: dict) -> None:
-        for name, array in state["arrays"].items():
-            array = np.asarray(array)
-            getattr(self, name)[:len(array)] = array
         ids, frames = np.asarray(state["first_frames_ids"]), np.asarray(state["first_frames"])
         self.first_frames = OrderedDict((int(i), f) for i, f in zip(ids, frames))
-        self.pos, self.full = int(state["pos"]), bool(state["full"])
         self.n_episodes = int(state["n_episodes"])
-        self.absorbing_value = float(state["absorbing_value"])
-        self.entropy_cost = float(state.get("entropy_cost", 0.0))
-        self.reward_changed()  # a new generation: no cached reward is taken as current
+        super().load_state_dict(state)
+
+
+class StateReplayBuffer(RelabelledReplayBuffer):
+    """A :class:`RelabelledReplayBuffer` whose D reads the proprioceptive transition
+    (s_t, s_{t+1}) that SB3 stores anyway (``gaifo-state-sac``, an oracle: the expert's
+    states are privileged). :meth:`batch` gives ``{"state": (B, obs_dim), "next_state":
+    (B, obs_dim)}`` float32; ``next_state`` is the true s_{t+1} also where the episode
+    ended (SB3 stores the final observation there, not the reset one).
+    """
+
+    def batch(self, indices) -> dict:
+        indices = np.asarray(indices, dtype=np.int64)
+        return {"state": self.observations[indices, 0].astype(np.float32),
+                "next_state": self.next_observations[indices, 0].astype(np.float32)}

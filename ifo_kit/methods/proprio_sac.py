@@ -38,7 +38,10 @@ Pseudocode::
             SAC update of the critics, the actor and the entropy temperature
 
 Options: :class:`SACOptions` (``config.method_options``); D's architecture is
-``config.disc``, its schedule ``disc_every`` and ``disc_epochs`` of the options. The
+``config.disc``, its schedule ``disc_every`` and ``disc_epochs`` of the options.
+``gaifo-state-sac`` (:mod:`ifo_kit.methods.gaifo_state_sac`) is this run with D over the
+expert's proprioceptive transitions (s_t, s_{t+1}) instead of its video: the oracle
+that tells what the video costs under SAC. The
 run checkpoints every ``checkpoint_every`` env steps, replay buffer included, and resumes
 from the last checkpoint. ``control="constant-reward"`` pays a constant instead of D;
 ``control="random-video"`` is not supported.
@@ -57,7 +60,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from ifo_kit.methods.absorbing import (ABSORBING_EXPERT_SAMPLE, AbsorbingReward, entropy_cost,
                                        expert_termination_rate)
-from ifo_kit.methods.frame_replay import FrameReplayBuffer
+from ifo_kit.methods.frame_replay import FrameReplayBuffer, StateReplayBuffer
 from ifo_kit.methods.options import MethodOptions
 
 CHECKPOINT = "checkpoint.pt"
@@ -141,11 +144,11 @@ class DiscriminatorSchedule(BaseCallback):
         start = time.perf_counter()
         buffer = self.model.replay_buffer
         indices = buffer.latest(self.every)
-        stacks = buffer.stacks(indices)
+        batch = buffer.batch(indices)       # D's inputs: frame stacks, or (s_t, s_{t+1})
         n_terminal = int(buffer.terminal(indices).sum())
-        self.last_stats = self.reward_model.update({"frame_stack": stacks})
+        self.last_stats = self.reward_model.update(batch)
         buffer.reward_changed()
-        rewards = buffer.reward_fn(stacks)  # the updated D's pay, for the logs
+        rewards = buffer.reward_fn(batch)   # the updated D's pay, for the logs
         self.updates += 1
         self.seconds += time.perf_counter() - start
         for key, value in self.last_stats.items():
@@ -196,15 +199,17 @@ class Progress(BaseCallback):
         return True
 
 
-def make_sac(config, options: SACOptions, venv, buffer_kwargs: dict):
-    """SB3 SAC over the proprioceptive state, with :class:`FrameReplayBuffer`."""
+def make_sac(config, options: SACOptions, venv, buffer_kwargs: dict,
+             buffer_class=FrameReplayBuffer):
+    """SB3 SAC over the proprioceptive state, with ``buffer_class`` as its replay
+    (:class:`FrameReplayBuffer`: D reads video)."""
     from stable_baselines3 import SAC
 
     return SAC("MlpPolicy", venv, learning_rate=options.learning_rate,
                buffer_size=options.buffer_size, learning_starts=options.learning_starts,
                batch_size=options.batch_size, tau=options.tau, gamma=options.gamma,
                train_freq=options.train_freq, gradient_steps=options.gradient_steps,
-               replay_buffer_class=FrameReplayBuffer, replay_buffer_kwargs=buffer_kwargs,
+               replay_buffer_class=buffer_class, replay_buffer_kwargs=buffer_kwargs,
                policy_kwargs={"net_arch": list(options.net_arch)}, seed=config.seed,
                device="cpu", verbose=0)
 
@@ -233,13 +238,17 @@ def load_sac_state(model, state: dict) -> None:
 
 
 def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool = True,
-        finish_early: bool = False, **kwargs) -> dict:
+        finish_early: bool = False, oracle: str | None = None, **kwargs) -> dict:
     """Train ``proprio-sac``; checkpoints every ``checkpoint_every`` steps and resumes.
 
     Args:
         config: the run's ImitationConfig (``method_options`` -> :class:`SACOptions`;
             ``ppo_overrides`` and ``scale_rewards`` do not apply).
-        video: VideoDemos of the expert (the only expert data used).
+        video: VideoDemos of the expert (the only expert data used); with ``oracle``, a
+            DemoSet, whose states D reads.
+        oracle: ``None`` (D over video, the paper's) or ``"gaifo-state"``: D over the
+            expert's (s_t, s_{t+1}) (``rewards.TransitionReward``), the env renders
+            nothing and the replay keeps no frames (:class:`StateReplayBuffer`).
         out_dir: run folder: ``checkpoint.pt``, ``logs/progress.csv``, ``policy/``,
             ``reward_model.pt``, ``result.json``, ``curve_policies/step_N/`` (the policy
             of each learning-curve point, N its env steps).
@@ -259,13 +268,18 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     from ifo_kit.logs import PROGRESS_CSV, IterationLog, iteration_logger
     from ifo_kit.methods.runner import CURVE_POLICIES
     from ifo_kit.rewards import (ConstantReward, DiscriminatorReward, HideTrueReward,
-                                 constant_reward_sign)
+                                 TransitionReward, constant_reward_sign, expert_batch)
     from ifo_kit.runs import (atomic_write_json, check_same_run, config_dict, demo_camera,
                               demo_expert, load_checkpoint, result_record, rng_state,
                               run_identity, safe_score, save_checkpoint, set_rng_state)
 
     if config.control == "random-video":
         raise ValueError("proprio-sac supports control=None or 'constant-reward'")
+    if oracle not in (None, "gaifo-state"):
+        raise ValueError(f"oracle must be None or 'gaifo-state', got {oracle!r}")
+    if oracle and config.control is not None:
+        raise ValueError(f"{config.method} has no control of its own: a constant reward "
+                         "pays the same whatever D reads (run proprio-sac's)")
     if config.render_substeps != 1:
         raise ValueError("proprio-sac rebuilds stacks from one frame per control step: "
                          "render_substeps=1 only")
@@ -286,41 +300,40 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     torch.manual_seed(config.seed)
     np.random.seed(config.seed)
 
+    disc = dataclasses.replace(config.disc, epochs_per_iteration=options.disc_epochs)
     if config.control == "constant-reward":
         reward_model = ConstantReward(constant_reward_sign(config.env_id))
+    elif oracle:
+        reward_model = TransitionReward(video, dataclasses.replace(config, disc=disc), oracle)
+        expert = expert_batch(video, oracle)
     else:
-        disc = dataclasses.replace(config.disc, epochs_per_iteration=options.disc_epochs)
-        expert_stacks = video.stacks()
-        reward_model = DiscriminatorReward(DiscriminatorTrainer(expert_stacks, disc,
+        expert = {"frame_stack": video.stacks()}
+        reward_model = DiscriminatorReward(DiscriminatorTrainer(expert["frame_stack"], disc,
                                                                 seed=config.seed))
     env_kwargs = {}
     if config.fixed_horizon:
         from ifo_kit.domains import get_spec
         env_kwargs = get_spec(config.env_id).fixed_horizon_kwargs
     venv = HideTrueReward(DummyVecEnv([lambda: Monitor(make_env(
-        config.env_id, capture=True, observation="state", **env_kwargs))]))
+        config.env_id, capture=oracle is None, observation="state", **env_kwargs))]))
     env_seed = config.seed + (1000 * (checkpoint["num_timesteps"] // options.checkpoint_every)
                               if checkpoint else 0)
     model = make_sac(config, options, venv,
                      {"gamma": options.gamma, "absorbing": options.absorbing,
-                      "tau": options.tau})
+                      "tau": options.tau},
+                     buffer_class=StateReplayBuffer if oracle else FrameReplayBuffer)
     venv.seed(env_seed)
     buffer = model.replay_buffer
-
-    def reward_fn(stacks):
-        return reward_model.reward({"frame_stack": stacks,
-                                    "frame_index": np.zeros(len(stacks), np.int64)})
-
-    buffer.reward_fn = reward_fn
+    buffer.reward_fn = reward_model.reward   # reads the buffer's batch of D's inputs
     if config.control == "constant-reward":
         buffer.absorbing_reward_fn = lambda: 0.0   # the pay stops when the episode ends
     else:
-        sample = np.random.default_rng(config.seed).choice(
-            len(expert_stacks), size=min(len(expert_stacks), ABSORBING_EXPERT_SAMPLE),
-            replace=False)
+        n_expert = len(next(iter(expert.values())))
+        sample = np.sort(np.random.default_rng(config.seed).choice(
+            n_expert, size=min(n_expert, ABSORBING_EXPERT_SAMPLE), replace=False))
         buffer.absorbing_reward_fn = AbsorbingReward(
-            buffer, expert_stacks[np.sort(sample)], expert_termination_rate(video),
-            config.disc.reward_form, options.disc_every)
+            buffer, {key: value[sample] for key, value in expert.items()},
+            expert_termination_rate(video), config.disc.reward_form, options.disc_every)
     if options.reward_cache:  # D changes only in its updates (and when loaded)
         buffer.reward_version = lambda: getattr(reward_model, "version", 0)
     schedule = DiscriminatorSchedule(reward_model, options.disc_every,

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ifo_kit.methods import COMPARISON_METHODS, PRIVILEGED_METHODS
+from ifo_kit.methods import COMPARISON_METHODS, ORACLE_METHODS
 from ifo_kit.plotting.style import (EXPERT_STYLE, METHOD_LABELS, ORACLE_HATCH, SURVIVAL_LABEL,
                                     SURVIVAL_STYLE, method_color)
 from ifo_kit.results import SURVIVAL_CONTROL, published_runs
@@ -28,7 +28,7 @@ def _method_handles(methods):
     from matplotlib.patches import Patch
 
     return [Patch(facecolor=method_color(m), edgecolor="black", linewidth=0.4,
-                  hatch=ORACLE_HATCH if m in PRIVILEGED_METHODS else None,
+                  hatch=ORACLE_HATCH if m in ORACLE_METHODS else None,
                   label=METHOD_LABELS.get(m, m)) for m in methods]
 
 
@@ -43,7 +43,7 @@ def _draw_cell_bars(ax, rows, methods, counts, width):
             x = j + (k - (len(methods) - 1) / 2) * width
             (bar,) = ax.bar(x, cell["mean"], width, color=method_color(method),
                             edgecolor="black", linewidth=0.4,
-                            hatch=ORACLE_HATCH if method in PRIVILEGED_METHODS else None)
+                            hatch=ORACLE_HATCH if method in ORACLE_METHODS else None)
             bar.set_gid(method)
             top = cell["mean"]
             if cell["n_seeds"] > 1:  # one seed has no standard error over seeds

@@ -75,7 +75,7 @@ def comparison_markdown(table) -> str:
     Args:
         table: a results table (``load_results``) or a ``comparison_table`` frame.
     """
-    from ifo_kit.methods import PRIVILEGED_METHODS
+    from ifo_kit.methods import ORACLE_METHODS
 
     frame = table if "margin" in table else comparison_table(table)
     alone = [] if "margin" in table else _survival_without_methods(table, frame)
@@ -93,7 +93,7 @@ def comparison_markdown(table) -> str:
                  "| method | demos | seeds | normalised score | margin over survival |",
                  "|---|---:|---:|---:|---:|"]
         for _, row in rows.iterrows():
-            name = f"{row['method']} (oracle)" if row["method"] in PRIVILEGED_METHODS else \
+            name = f"{row['method']} (oracle)" if row["method"] in ORACLE_METHODS else \
                 row["method"]
             margin = _pm(row["margin"], row["margin_stderr"])
             lines.append(f"| {name} | {row['n_demos']} | {row['n_seeds']} | "
