@@ -26,7 +26,9 @@ Blocks (:data:`BLOCKS`):
 - ``proprio-sac``: the off-policy route's runs and controls, in the same form
   (``results/proprio_sac.csv``);
 - ``sac-levers-Walker2d-v5``: D's levers under the off-policy route on Walker2d at 100k env
-  steps (``study.sac_levers_study``, in the study's table form, and each seed).
+  steps (``study.sac_levers_study``, in the study's table form, and each seed);
+- ``sac-oracle-Walker2d-v5``: the same SAC with D over video and with D over the expert's
+  states, on Walker2d at 100k env steps (``study.sac_oracle_study``, likewise).
 """
 
 from __future__ import annotations
@@ -160,6 +162,15 @@ def sac_levers_block() -> str:
     return arms_block(*sac_levers_study(), SAC_LEVER_ARMS)
 
 
+def sac_oracle_block() -> str:
+    """D over video against D over the expert's states under SAC on Walker2d at 100k env
+    steps, and each seed."""
+    from ifo_kit.study import sac_oracle_study
+
+    rows, curves, arms = sac_oracle_study()
+    return arms_block(rows, curves, arms)
+
+
 #: block name -> the function that prints it
 BLOCKS = {
     "grid-status": grid_status_markdown,
@@ -172,6 +183,7 @@ BLOCKS = {
     "substeps-HalfCheetah-v5": substeps_block,
     "proprio-sac": proprio_sac_block,
     "sac-levers-Walker2d-v5": sac_levers_block,
+    "sac-oracle-Walker2d-v5": sac_oracle_block,
 }
 
 

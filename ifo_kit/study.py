@@ -17,8 +17,10 @@ iteration:
 :func:`collect_curves` gathers those per iteration, :func:`study_table` summarises each arm
 (score mean and standard error over seeds, D's statistics over the last quarter of training).
 :func:`substeps_study` reads the render-substeps lever's runs the same way, and
-:func:`shipped_sac_curves` the off-policy runs (``--method proprio-sac``) of one D, and
-:func:`sac_levers_study` D's levers tried under them on one domain and budget.
+:func:`shipped_sac_curves` the off-policy runs (``--method proprio-sac``) of one D,
+:func:`sac_levers_study` D's levers tried under them on one domain and budget, and
+:func:`sac_oracle_study` the video D beside an oracle D over the expert's states
+(``--method gaifo-state-sac``) under the same SAC.
 :func:`run_statistics` puts every run's score beside its own D statistics, and
 :func:`rank_correlation` asks whether a statistic predicts the score across runs (a
 permutation test on Spearman's rank correlation).
@@ -120,18 +122,20 @@ def substeps_study(env_id: str = "HalfCheetah-v5", steps: int = 200_000,
     return rows.reset_index(drop=True), curves[curves["env_id"] == env_id]
 
 
-#: D's statistics per D update (one every 1,000 env steps) of the shipped ``proprio-sac``
-#: runs, one curve per (env_id, variant, seed): that run's longest stretch, of which its
-#: rows at shorter budgets (the same run, trained on from a checkpoint) are prefixes
+#: D's statistics per D update (one every 1,000 env steps) of the shipped off-policy runs
+#: (``proprio-sac`` and its oracle ``gaifo-state-sac``), one curve per (env_id, method,
+#: variant, seed): that run's longest stretch, of which its rows at shorter budgets (the
+#: same run, trained on from a checkpoint) are prefixes
 SAC_CURVES = Path(__file__).resolve().parent / "results" / "proprio_sac_curves.csv"
 
 
-def shipped_sac_curves(env_id: str, variant: str,
-                       steps: int | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The shipped ``proprio-sac`` runs of one domain and D: their results rows at one
+def shipped_sac_curves(env_id: str, variant: str, steps: int | None = None,
+                       method: str = "proprio-sac") -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The shipped off-policy runs of one domain, method and D: their results rows at one
     budget (one per seed, status ok, no control) and D's statistics per update of the same
     runs up to that budget (:data:`SAC_CURVES`, columns of :data:`CURVE_COLUMNS` with
-    ``env_id``, ``variant`` and ``seed``), for :func:`ifo_kit.plotting.plot_seed_d_curves`.
+    ``env_id``, ``method``, ``variant`` and ``seed``), for
+    :func:`ifo_kit.plotting.plot_seed_d_curves`.
 
     Args:
         env_id: the domain, e.g. ``"HalfCheetah-v5"``.
@@ -140,27 +144,30 @@ def shipped_sac_curves(env_id: str, variant: str,
         steps: the budget in env steps, e.g. ``100_000``: the rows evaluated there and each
             curve cut at it (a run trained on past it is, up to it, the shorter run).
             ``None``: each run's longest budget, whole curves.
+        method: ``"proprio-sac"`` (D over video) or ``"gaifo-state-sac"`` (its oracle, D
+            over the expert's states).
 
     Raises:
-        ValueError: no shipped curve for that domain and variant, or no row of them at
-            ``steps``.
+        ValueError: no shipped curve for that domain, method and variant, or no row of
+            them at ``steps``.
     """
     from ifo_kit.results import PROPRIO_SAC_TABLE, load_results
 
     curves = pd.read_csv(SAC_CURVES, keep_default_na=False)
-    curves = curves[(curves["env_id"] == env_id) & (curves["variant"] == variant)]
+    curves = curves[(curves["env_id"] == env_id) & (curves["method"] == method)
+                    & (curves["variant"] == variant)]
     if curves.empty:
-        raise ValueError(f"no shipped proprio-sac curves for {env_id} with variant {variant!r}")
+        raise ValueError(f"no shipped {method} curves for {env_id} with variant {variant!r}")
     rows = load_results(PROPRIO_SAC_TABLE)
     rows = rows[(rows["env_id"] == env_id) & (rows["variant"].fillna("") == variant)
-                & (rows["method"] == "proprio-sac") & (rows["status"] == "ok")
+                & (rows["method"] == method) & (rows["status"] == "ok")
                 & (rows["control"] == "") & rows["seed"].isin(curves["seed"].unique())]
     if steps is None:
         chosen = rows.sort_values("steps").groupby("seed").tail(1)
     else:
         chosen = rows[rows["steps"] == steps]
         if chosen.empty:
-            raise ValueError(f"no shipped proprio-sac rows for {env_id} with variant "
+            raise ValueError(f"no shipped {method} rows for {env_id} with variant "
                              f"{variant!r} at {steps} env steps")
         curves = curves[curves["env_steps"] <= steps]
     return chosen.sort_values("seed").reset_index(drop=True), curves.reset_index(drop=True)
@@ -199,6 +206,47 @@ def sac_levers_study(env_id: str = "Walker2d-v5", steps: int = 100_000,
         raise ValueError(f"no shipped proprio-sac run of these arms for {env_id} at {steps} "
                          "env steps")
     return pd.concat(rows, ignore_index=True), pd.concat(curves, ignore_index=True)
+
+
+#: what D reads under SAC on Walker2d: arm -> (method, its rows' variant). Both pay -logit;
+#: the video D is HalfCheetah's (random shift 4 px), the state D an MLP over the expert's
+#: (s_t, s_{t+1}) (an oracle: a video never gives the states). Their variants differ, so
+#: :func:`study_table` tells the arms apart by variant alone.
+SAC_ORACLE_ARMS = {
+    "D over video (HalfCheetah's)": ("proprio-sac", "reward_form=logit;random_shift=4"),
+    "D over states (oracle)": ("gaifo-state-sac", "reward_form=logit"),
+}
+
+
+def sac_oracle_study(env_id: str = "Walker2d-v5", steps: int = 100_000,
+                     arms: dict[str, tuple[str, str]] = SAC_ORACLE_ARMS
+                     ) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, str]]:
+    """The shipped SAC runs whose D reads video against those whose D reads the expert's
+    states, on ``env_id`` at ``steps``: their results rows, D's curves up to ``steps``
+    (:func:`shipped_sac_curves` per arm) and the arms as :func:`study_table` takes them
+    (arm -> variant). An arm with no shipped run there is left out of the rows and curves
+    (the table says "not run").
+
+    Raises:
+        ValueError: two arms share a variant (the table could not tell them apart), or no
+            arm has a shipped run there.
+    """
+    variants = [variant for _, variant in arms.values()]
+    if len(set(variants)) != len(variants):
+        raise ValueError(f"the arms' variants must differ, got {variants}")
+    rows, curves = [], []
+    for method, variant in arms.values():
+        try:
+            arm_rows, arm_curves = shipped_sac_curves(env_id, variant, steps=steps,
+                                                      method=method)
+        except ValueError:
+            continue
+        rows.append(arm_rows)
+        curves.append(arm_curves)
+    if not rows:
+        raise ValueError(f"no shipped SAC run of these arms for {env_id} at {steps} env steps")
+    return (pd.concat(rows, ignore_index=True), pd.concat(curves, ignore_index=True),
+            {arm: variant for arm, (_, variant) in arms.items()})
 
 
 def _arm_rows(rows: pd.DataFrame, env_id: str, steps: int, arms: dict[str, str]) -> pd.DataFrame:

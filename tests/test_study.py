@@ -162,8 +162,8 @@ def test_the_shipped_study_is_read_one_domain_at_a_time():
 
 
 def test_the_shipped_sac_curves_are_of_the_shipped_runs():
-    """Every shipped proprio-sac curve belongs to a results row of the same domain, D and
-    seed, and covers that run's longest budget (its last D update within 2,000 env steps
+    """Every shipped off-policy curve belongs to a results row of the same domain, method,
+    D and seed, and covers that run's longest budget (its last D update within 2,000 env steps
     of it); D's accuracies are fractions."""
     from ifo_kit.results import PROPRIO_SAC_TABLE, load_results
     from ifo_kit.study import SAC_CURVES, shipped_sac_curves
@@ -171,15 +171,15 @@ def test_the_shipped_sac_curves_are_of_the_shipped_runs():
     shipped = pd.read_csv(SAC_CURVES, keep_default_na=False)
     table = load_results(PROPRIO_SAC_TABLE)
     assert shipped[["acc_expert", "acc_imitator"]].stack().between(0, 1).all()
-    for (env_id, variant), curves in shipped.groupby(["env_id", "variant"]):
-        rows, mine = shipped_sac_curves(env_id, variant)
+    for (env_id, method, variant), curves in shipped.groupby(["env_id", "method", "variant"]):
+        rows, mine = shipped_sac_curves(env_id, variant, method=method)
         assert len(mine) == len(curves)
         assert sorted(rows["seed"]) == sorted(curves["seed"].unique())
         for seed, run_curve in mine.groupby("seed"):
             row = rows[rows["seed"] == seed].iloc[0]
             same_run = table[(table["env_id"] == env_id) & (table["seed"] == seed)
                              & (table["variant"].fillna("") == variant)
-                             & (table["method"] == "proprio-sac") & (table["control"] == "")]
+                             & (table["method"] == method) & (table["control"] == "")]
             assert row["steps"] == same_run["steps"].max()
             assert run_curve["env_steps"].is_monotonic_increasing
             assert row["steps"] - 2_000 <= run_curve["env_steps"].max() <= row["steps"]
@@ -245,6 +245,29 @@ def test_the_sac_levers_study_holds_each_arm_up_to_its_budget():
         study_table(same_rows, curves, arms=untried))
     with pytest.raises(ValueError, match="no shipped proprio-sac run of these arms"):
         sac_levers_study("Hopper-v5")
+
+
+def test_the_sac_oracle_study_puts_each_d_beside_the_other_on_the_same_seeds():
+    """Video D and state D under SAC on Walker2d: each arm's rows are its own method's at
+    100k, on the same seeds, with D's curves cut at 100k; two arms of one variant are
+    refused (the table tells arms apart by variant)."""
+    from ifo_kit.study import SAC_ORACLE_ARMS, sac_oracle_study, study_table
+
+    rows, curves, arms = sac_oracle_study()
+    assert list(arms) == list(SAC_ORACLE_ARMS)
+    assert (rows["steps"] == 100_000).all() and curves["env_steps"].max() <= 100_000
+    for arm, (method, variant) in SAC_ORACLE_ARMS.items():
+        mine = rows[rows["variant"] == variant]
+        assert set(mine["method"]) == {method}, arm
+        assert sorted(mine["seed"]) == [0, 1, 2]
+        assert set(curves.loc[curves["variant"] == variant, "method"]) == {method}
+    table = study_table(rows, curves, arms=arms)
+    assert list(table["arm"]) == list(SAC_ORACLE_ARMS) and (table["n_seeds"] == 3).all()
+    assert table["d_acc_imitator_last_quarter"].between(0, 1).all()
+    same = {"a": ("proprio-sac", "reward_form=logit"),
+            "b": ("gaifo-state-sac", "reward_form=logit")}
+    with pytest.raises(ValueError, match="variants must differ"):
+        sac_oracle_study(arms=same)
 
 
 def test_the_substeps_lever_reads_the_study_and_the_full_budget_table():
