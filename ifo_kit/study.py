@@ -208,13 +208,16 @@ def sac_levers_study(env_id: str = "Walker2d-v5", steps: int = 100_000,
     return pd.concat(rows, ignore_index=True), pd.concat(curves, ignore_index=True)
 
 
-#: what D reads under SAC on Walker2d: arm -> (method, its rows' variant). Both pay -logit;
+#: what D reads under SAC on Walker2d: arm -> (method, its rows' variant). All pay -logit;
 #: the video D is HalfCheetah's (random shift 4 px), the state D an MLP over the expert's
-#: (s_t, s_{t+1}) (an oracle: a video never gives the states). Their variants differ, so
-#: :func:`study_table` tells the arms apart by variant alone.
+#: (s_t, s_{t+1}) (an oracle: a video never gives the states), alone and with DAC's
+#: gradient penalty. Their variants differ, so :func:`study_table` tells the arms apart by
+#: variant alone.
 SAC_ORACLE_ARMS = {
     "D over video (HalfCheetah's)": ("proprio-sac", "reward_form=logit;random_shift=4"),
     "D over states (oracle)": ("gaifo-state-sac", "reward_form=logit"),
+    "D over states + gradient penalty 10": ("gaifo-state-sac",
+                                            "reward_form=logit;gradient_penalty=10.0"),
 }
 
 
