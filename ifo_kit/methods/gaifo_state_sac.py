@@ -10,9 +10,11 @@ what remains below the expert is what adversarial imitation itself costs at that
 
 The env renders nothing and the replay keeps no frames
 (:class:`~ifo_kit.methods.frame_replay.StateReplayBuffer`), so a run is much cheaper
-than ``proprio-sac``'s. The video D's options (random shift, spectral norm, gradient
-penalty, replay) are refused (``TransitionReward``); ``control`` is refused too: the
-constant-reward control reads nothing of the expert and is ``proprio-sac``'s.
+than ``proprio-sac``'s. Of D's options the gradient penalty applies (on standardised
+states, as DAC's D over states: ``--disc-option gradient_penalty=10``); the video D's
+others (random shift, spectral norm, replay) are refused (``TransitionReward``).
+``control`` is refused too: the constant-reward control reads nothing of the expert and
+is ``proprio-sac``'s.
 """
 
 from __future__ import annotations
