@@ -115,6 +115,26 @@ def test_a_gradient_penalty_holds_the_state_discriminator_near_unit_slope(expert
     assert last[10.0]["acc_imitator"] > 0.5 and last[10.0]["acc_expert"] > 0.5   # above chance
 
 
+def test_a_saved_state_discriminator_with_a_penalty_updates_on_as_if_never_stopped(
+        expert_demos, tmp_path):
+    """A checkpoint holds the penalty's random interpolation weights too: the restored D's
+    next update is the uninterrupted one's, to the bit."""
+    from ifo_kit.discriminator import DiscriminatorConfig
+    from ifo_kit.runs import load_checkpoint, save_checkpoint
+
+    imitator = _random_batch(256)
+    config = ImitationConfig(env_id=ENV, seed=3, disc=DiscriminatorConfig(gradient_penalty=10.0))
+    original = TransitionReward(expert_demos, config, "gaifo-state")
+    original.update(imitator)
+    save_checkpoint(tmp_path / "d.pt", {"reward_model": original.state_dict()})
+    saved = load_checkpoint(tmp_path / "d.pt")["reward_model"]
+    restored = TransitionReward(expert_demos, ImitationConfig(env_id=ENV, seed=99,
+                                                              disc=config.disc), "gaifo-state")
+    restored.load_state_dict(saved)
+    assert restored.update(imitator) == original.update(imitator)
+    np.testing.assert_array_equal(restored.reward(imitator), original.reward(imitator))
+
+
 def test_oracles_refuse_video_only_demos_and_the_video_control(expert_demos):
     with pytest.raises(TypeError, match="states and actions"):
         train_imitator(ENV, expert_demos.video_only(), method="gail", steps=256)
