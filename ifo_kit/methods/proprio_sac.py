@@ -239,7 +239,8 @@ def load_sac_state(model, state: dict) -> None:
 
 def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool = True,
         finish_early: bool = False, oracle: str | None = None, **kwargs) -> dict:
-    """Train ``proprio-sac``; checkpoints every ``checkpoint_every`` steps and resumes.
+    """Train ``proprio-sac`` (or, with ``oracle``, ``gaifo-state-sac``); checkpoints every
+    ``checkpoint_every`` steps and resumes.
 
     Args:
         config: the run's ImitationConfig (``method_options`` -> :class:`SACOptions`;
