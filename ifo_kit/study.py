@@ -194,16 +194,29 @@ def sac_levers_study(env_id: str = "Walker2d-v5", steps: int = 100_000,
     Raises:
         ValueError: no arm has a shipped run there.
     """
+    return _shipped_sac_arms(env_id, steps, [("proprio-sac", v) for v in arms.values()])
+
+
+def _shipped_sac_arms(env_id: str, steps: int,
+                      runs: list[tuple[str, str]]) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """:func:`shipped_sac_curves` of each (method, variant) in ``runs`` at ``steps``, rows
+    and curves each in one frame; a pair with no shipped run there is left out.
+
+    Raises:
+        ValueError: no pair has a shipped run there.
+    """
     rows, curves = [], []
-    for variant in arms.values():
+    for method, variant in runs:
         try:
-            arm_rows, arm_curves = shipped_sac_curves(env_id, variant, steps=steps)
+            arm_rows, arm_curves = shipped_sac_curves(env_id, variant, steps=steps,
+                                                      method=method)
         except ValueError:
             continue
         rows.append(arm_rows)
         curves.append(arm_curves)
     if not rows:
-        raise ValueError(f"no shipped proprio-sac run of these arms for {env_id} at {steps} "
+        methods = "/".join(dict.fromkeys(method for method, _ in runs))
+        raise ValueError(f"no shipped {methods} run of these arms for {env_id} at {steps} "
                          "env steps")
     return pd.concat(rows, ignore_index=True), pd.concat(curves, ignore_index=True)
 
@@ -237,19 +250,8 @@ def sac_oracle_study(env_id: str = "Walker2d-v5", steps: int = 100_000,
     variants = [variant for _, variant in arms.values()]
     if len(set(variants)) != len(variants):
         raise ValueError(f"the arms' variants must differ, got {variants}")
-    rows, curves = [], []
-    for method, variant in arms.values():
-        try:
-            arm_rows, arm_curves = shipped_sac_curves(env_id, variant, steps=steps,
-                                                      method=method)
-        except ValueError:
-            continue
-        rows.append(arm_rows)
-        curves.append(arm_curves)
-    if not rows:
-        raise ValueError(f"no shipped SAC run of these arms for {env_id} at {steps} env steps")
-    return (pd.concat(rows, ignore_index=True), pd.concat(curves, ignore_index=True),
-            {arm: variant for arm, (_, variant) in arms.items()})
+    rows, curves = _shipped_sac_arms(env_id, steps, list(arms.values()))
+    return rows, curves, {arm: variant for arm, (_, variant) in arms.items()}
 
 
 def _arm_rows(rows: pd.DataFrame, env_id: str, steps: int, arms: dict[str, str]) -> pd.DataFrame:

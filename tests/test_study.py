@@ -268,6 +268,8 @@ def test_the_sac_oracle_study_puts_each_d_beside_the_other_on_the_same_seeds():
             "b": ("gaifo-state-sac", "reward_form=logit")}
     with pytest.raises(ValueError, match="variants must differ"):
         sac_oracle_study(arms=same)
+    with pytest.raises(ValueError, match="no shipped proprio-sac/gaifo-state-sac run"):
+        sac_oracle_study("Hopper-v5")
 
 
 def test_the_substeps_lever_reads_the_study_and_the_full_budget_table():
