@@ -142,6 +142,10 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
         raise ValueError(f"steps must be positive, got {config.steps}")
     if config.method not in METHODS:
         raise ValueError(f"unknown method {config.method!r}; choose one of {METHODS}")
+    if config.control == "task-reward" and config.method != "proprio-sac":
+        raise ValueError("the task-reward control (the learner's ceiling) is proprio-sac's "
+                         f"only, not {config.method!r}'s: the PPO experts are that ceiling "
+                         "for PPO")
     if config.method in ORACLE_METHODS:
         if config.control == "random-video":
             raise ValueError(f"the random-video control compares video; {config.method!r} "

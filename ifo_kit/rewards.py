@@ -147,6 +147,31 @@ class ConstantReward:
         self.value = float(state.get("value", self.value))
 
 
+class TaskReward:
+    """The task-reward control: each transition paid the env's own reward, nothing
+    learned. Not imitation (it reads what an imitator must never see): the score a
+    learner reaches with the task's reward on a budget, the ceiling beside which an
+    imitator's score on that budget is read.
+
+    Reads ``batch["true_reward"]`` ((B,) float32, ``HideTrueReward``'s record of the
+    env's reward, kept by :class:`~ifo_kit.methods.frame_replay.TaskRewardReplayBuffer`).
+    """
+
+    info_keys = ("true_reward",)
+
+    def update(self, batch) -> dict:
+        return {}
+
+    def reward(self, batch) -> np.ndarray:
+        return np.asarray(batch["true_reward"], np.float32)
+
+    def state_dict(self) -> dict:
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        pass
+
+
 # ------------------------------------------- the oracles' reward: D over privileged data
 
 #: what D reads for each oracle method, as ``info`` keys of :class:`envs.ProprioTransition`

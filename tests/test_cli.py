@@ -62,6 +62,12 @@ def test_train_accepts_every_method_and_names_variants():
         "checkpoint_every": 1000, "net_arch": [256, 256]}}}) == ""
     assert variant_of({"method": "proprio", "config": {"ppo_overrides": {
         "n_steps": 512, "batch_size": 64}}}) == "ppo.batch_size=64;ppo.n_steps=512"
+    # the controls that train no D: D's settings in their records name no variant
+    for control in ("constant-reward", "task-reward"):
+        assert variant_of({"method": "proprio-sac", "control": control, "config": {
+            "disc": {"reward_form": "logit", "random_shift": 4}}}) == ""
+    assert variant_of({"method": "proprio-sac", "control": "random-video", "config": {
+        "disc": {"reward_form": "logit"}}}) == "reward_form=logit"
 
 
 def test_the_methods_d_is_the_domains_and_every_other_method_keeps_the_papers():

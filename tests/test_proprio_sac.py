@@ -1,14 +1,16 @@
 """proprio-sac: the frame replay rebuilds the rollout's stacks (the state replay of its
 oracle hands D the stored transitions), rewards come from the current D at sample time,
 terminal transitions get the absorbing value, and a tiny InvertedPendulum run learns
-above random and resumes from its checkpoint."""
+above random and resumes from its checkpoint; the task-reward control pays the env's
+reward the learner never sees, and only proprio-sac runs it."""
 
 import numpy as np
 import pytest
 
 from ifo_kit.methods.absorbing import (AbsorbingReward, absorbing_reward_at_optimum,
                                        expert_termination_rate)
-from ifo_kit.methods.frame_replay import FrameReplayBuffer, StateReplayBuffer
+from ifo_kit.methods.frame_replay import (FrameReplayBuffer, StateReplayBuffer,
+                                          TaskRewardReplayBuffer)
 from ifo_kit.methods.proprio_sac import SACOptions
 
 ENV = "InvertedPendulum-v5"
@@ -106,6 +108,43 @@ def test_the_state_replay_hands_d_each_transition_with_its_true_last_state_and_s
         np.testing.assert_array_equal(value, batch[key])
     slots = np.arange(200)
     np.testing.assert_array_equal(restored.terminal(slots), buffer.terminal(slots))
+
+
+def test_the_task_reward_replay_pays_back_the_reward_the_learner_was_not_shown():
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from ifo_kit.envs import make_env
+    from ifo_kit.rewards import HideTrueReward, TaskReward
+
+    env_id = "Hopper-v5"   # its reward varies from step to step (InvertedPendulum's is 1)
+    venv = HideTrueReward(DummyVecEnv([lambda: make_env(env_id)]))
+    venv.seed(0)
+    venv.action_space.seed(0)
+    buffer = TaskRewardReplayBuffer(300, venv.observation_space, venv.action_space)
+    obs, paid, ends = venv.reset(), [], 0
+    for _ in range(150):
+        action = np.array([venv.action_space.sample()])
+        next_obs, reward, done, infos = venv.step(action)
+        assert reward[0] == 0.0                   # the learner's env shows nothing
+        stored_next = infos[0]["terminal_observation"][None] if done[0] else next_obs
+        buffer.add(obs, stored_next, action, reward, done, infos)
+        paid.append(infos[0]["true_reward"])
+        ends += int(done[0])
+        obs = next_obs
+    venv.close()
+    assert ends >= 1 and np.std(paid) > 0.1
+    slots = np.arange(150)
+    assert buffer.rewards[slots, 0].max() == 0.0  # SB3's own copy: the hidden reward
+    batch = buffer.batch(slots)
+    assert sorted(batch) == ["next_state", "state", "true_reward"]
+    np.testing.assert_allclose(batch["true_reward"], paid, rtol=1e-6)
+    buffer.reward_fn, buffer.absorbing = TaskReward().reward, False
+    np.testing.assert_allclose(buffer.transition_rewards(slots), paid, rtol=1e-6)
+    restored = TaskRewardReplayBuffer(300, venv.observation_space, venv.action_space)
+    restored.load_state_dict(buffer.state_dict())
+    np.testing.assert_array_equal(restored.batch(slots)["true_reward"], batch["true_reward"])
+    with pytest.raises(ValueError, match="HideTrueReward"):
+        buffer.add(obs, obs, action, reward, np.array([False]), [{}])
 
 
 @pytest.mark.parametrize("cached", [False, True])
@@ -348,3 +387,33 @@ def test_a_tiny_run_learns_above_random_and_resumes_from_its_checkpoint(tmp_path
     assert (updates["imitation/entropy_cost"] != 0).all()
     with pytest.raises(ValueError, match="belongs to a run"):
         train_imitator(ENV, demos, steps=5000, **{**common, "seed": 1})
+
+
+def test_the_task_reward_control_learns_from_the_envs_reward_and_only_sac_runs_it(tmp_path):
+    from ifo_kit.demos import record_demos
+    from ifo_kit.envs import make_env
+    from ifo_kit.evaluation import RandomPolicy, evaluate
+    from ifo_kit.experts import load_expert
+    from ifo_kit.imitation import train_imitator
+
+    demos = record_demos(load_expert(ENV), ENV, 2, seed=100_000, progress=False)
+    common = dict(seed=0, progress_bar=False, eval_episodes=10, curve_points=2,
+                  control="task-reward")
+    with pytest.raises(ValueError, match="proprio-sac's only"):
+        train_imitator(ENV, demos, method="proprio", steps=2000,
+                       out_dir=tmp_path / "ppo", **common)
+    record = train_imitator(ENV, demos, method="proprio-sac", steps=3000,
+                            out_dir=tmp_path / "sac", **common,
+                            method_options={"learning_starts": 1000, "disc_every": 500})
+    assert record["control"] == "task-reward" and record["env_steps"] == 3000
+    random = evaluate(RandomPolicy(make_env(ENV).action_space, seed=0), ENV, 10, seed=900_000)
+    assert record["return_mean"] > 2 * random.mean, (record["return_mean"], random.mean)
+    # what the learner was paid is the env's reward: on InvertedPendulum 1 a step, 0 for
+    # the step on which the pole falls (v5), so each window's mean is 1 - its falls / 500
+    log = __import__("pandas").read_csv(tmp_path / "sac" / "logs" / "progress.csv")
+    updates = log.dropna(subset=["imitation/learned_reward_mean"])
+    assert len(updates) >= 2 and (updates["imitation/terminal_transitions"] > 0).any()
+    np.testing.assert_allclose(updates["imitation/learned_reward_mean"],
+                               1 - updates["imitation/terminal_transitions"] / 500, atol=1e-6)
+    # ending pays nothing after it: SAC's plain target, V_abs stays 0
+    assert np.allclose(log["imitation/absorbing_value"].dropna(), 0.0)

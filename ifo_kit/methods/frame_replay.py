@@ -26,7 +26,9 @@ The classes: :class:`RelabelledReplayBuffer` does 2. and the absorbing value for
 reward model, which reads what :meth:`~RelabelledReplayBuffer.batch` gives it;
 :class:`FrameReplayBuffer` adds 1. (D reads frame stacks, ``proprio-sac``);
 :class:`StateReplayBuffer` gives D the stored (s_t, s_{t+1}) (``gaifo-state-sac``, the
-oracle that reads the expert's states).
+oracle that reads the expert's states); :class:`TaskRewardReplayBuffer` keeps the task's
+own reward beside them (the task-reward control: what the learner earns with no
+imitation at all).
 """
 
 from __future__ import annotations
@@ -335,3 +337,30 @@ class StateReplayBuffer(RelabelledReplayBuffer):
         indices = np.asarray(indices, dtype=np.int64)
         return {"state": self.observations[indices, 0].astype(np.float32),
                 "next_state": self.next_observations[indices, 0].astype(np.float32)}
+
+
+class TaskRewardReplayBuffer(StateReplayBuffer):
+    """A :class:`StateReplayBuffer` that also keeps each transition's task reward, from
+    ``info["true_reward"]`` (``rewards.HideTrueReward`` shows the learner 0), so that the
+    task-reward control (:class:`~ifo_kit.rewards.TaskReward`) can pay it back.
+
+    :meth:`batch` adds ``"true_reward"`` (keyed as the rollout's ``info``): (B,) float32,
+    the env's reward r(s_t, a_t).
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.task_rewards = np.zeros(self.buffer_size, np.float32)
+
+    def add(self, obs, next_obs, action, reward, done, infos) -> None:
+        if "true_reward" not in infos[0]:
+            raise ValueError("the task reward is read from info['true_reward']: wrap the env "
+                             "in rewards.HideTrueReward")
+        self.task_rewards[self.pos] = float(infos[0]["true_reward"])
+        super().add(obs, next_obs, action, reward, done, infos)
+
+    def batch(self, indices) -> dict:
+        indices = np.asarray(indices, dtype=np.int64)
+        return {**super().batch(indices), "true_reward": self.task_rewards[indices].copy()}
+
+    ARRAYS = StateReplayBuffer.ARRAYS + ("task_rewards",)

@@ -44,7 +44,9 @@ expert's proprioceptive transitions (s_t, s_{t+1}) instead of its video: the ora
 that tells what the video costs under SAC. The
 run checkpoints every ``checkpoint_every`` env steps, replay buffer included, and resumes
 from the last checkpoint. ``control="constant-reward"`` pays a constant instead of D;
-``control="random-video"`` is not supported.
+``control="task-reward"`` pays the env's own reward (the same SAC's ceiling on the
+budget, not imitation: nothing is rendered, no D trained); ``control="random-video"`` is
+not supported.
 """
 
 from __future__ import annotations
@@ -60,7 +62,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from ifo_kit.methods.absorbing import (ABSORBING_EXPERT_SAMPLE, AbsorbingReward, entropy_cost,
                                        expert_termination_rate)
-from ifo_kit.methods.frame_replay import FrameReplayBuffer, StateReplayBuffer
+from ifo_kit.methods.frame_replay import (FrameReplayBuffer, StateReplayBuffer,
+                                          TaskRewardReplayBuffer)
 from ifo_kit.methods.options import MethodOptions
 
 CHECKPOINT = "checkpoint.pt"
@@ -269,13 +272,15 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     from ifo_kit.logs import PROGRESS_CSV, IterationLog, iteration_logger
     from ifo_kit.methods.runner import CURVE_POLICIES
     from ifo_kit.rewards import (ConstantReward, DiscriminatorReward, HideTrueReward,
-                                 TransitionReward, constant_reward_sign, expert_batch)
+                                 TaskReward, TransitionReward, constant_reward_sign,
+                                 expert_batch)
     from ifo_kit.runs import (atomic_write_json, check_same_run, config_dict, demo_camera,
                               demo_expert, load_checkpoint, result_record, rng_state,
                               run_identity, safe_score, save_checkpoint, set_rng_state)
 
     if config.control == "random-video":
-        raise ValueError("proprio-sac supports control=None or 'constant-reward'")
+        raise ValueError("proprio-sac supports control=None, 'constant-reward' or "
+                         "'task-reward'")
     if oracle not in (None, "gaifo-state"):
         raise ValueError(f"oracle must be None or 'gaifo-state', got {oracle!r}")
     if oracle and config.control is not None:
@@ -304,6 +309,8 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     disc = dataclasses.replace(config.disc, epochs_per_iteration=options.disc_epochs)
     if config.control == "constant-reward":
         reward_model = ConstantReward(constant_reward_sign(config.env_id))
+    elif config.control == "task-reward":
+        reward_model = TaskReward()     # the env's reward, kept aside by HideTrueReward
     elif oracle:
         reward_model = TransitionReward(video, dataclasses.replace(config, disc=disc), oracle)
         expert = expert_batch(video, oracle)
@@ -315,19 +322,23 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     if config.fixed_horizon:
         from ifo_kit.domains import get_spec
         env_kwargs = get_spec(config.env_id).fixed_horizon_kwargs
+    # only a D over video needs the env to render
+    renders = oracle is None and config.control != "task-reward"
     venv = HideTrueReward(DummyVecEnv([lambda: Monitor(make_env(
-        config.env_id, capture=oracle is None, observation="state", **env_kwargs))]))
+        config.env_id, capture=renders, observation="state", **env_kwargs))]))
     env_seed = config.seed + (1000 * (checkpoint["num_timesteps"] // options.checkpoint_every)
                               if checkpoint else 0)
+    buffer_class = (TaskRewardReplayBuffer if config.control == "task-reward" else
+                    StateReplayBuffer if oracle else FrameReplayBuffer)
     model = make_sac(config, options, venv,
                      {"gamma": options.gamma, "absorbing": options.absorbing,
-                      "tau": options.tau},
-                     buffer_class=StateReplayBuffer if oracle else FrameReplayBuffer)
+                      "tau": options.tau}, buffer_class=buffer_class)
     venv.seed(env_seed)
     buffer = model.replay_buffer
     buffer.reward_fn = reward_model.reward   # reads the buffer's batch of D's inputs
-    if config.control == "constant-reward":
-        buffer.absorbing_reward_fn = lambda: 0.0   # the pay stops when the episode ends
+    if config.control in ("constant-reward", "task-reward"):
+        # the pay stops when the episode ends: V_abs stays 0, SAC's plain target y = r
+        buffer.absorbing_reward_fn = lambda: 0.0
     else:
         n_expert = len(next(iter(expert.values())))
         sample = np.sort(np.random.default_rng(config.seed).choice(

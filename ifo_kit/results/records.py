@@ -47,15 +47,16 @@ def variant_of(record: dict) -> str:
     D's options are read against ``discriminator.default_disc_config`` of the run's domain
     and method: on HalfCheetah-v5 the method's default D is random shift with ``-logit
     D``, so a run of the method with the paper's D there is the variant
-    ``"reward_form=neg_log_d;random_shift=0"``. The constant-reward control has no D, so
-    D's settings in its record are not part of its variant."""
+    ``"reward_form=neg_log_d;random_shift=0"``. The constant-reward and task-reward
+    controls have no D, so D's settings in their records are not part of their variant."""
     config = record.get("config") or {}
     parts = []
     from ifo_kit.discriminator import DiscriminatorConfig, default_disc_config
     from ifo_kit.methods import options_class
+    from ifo_kit.runs import CONTROLS_WITHOUT_D
 
     disc = config.get("disc") or {}
-    if record.get("control") == "constant-reward":
+    if record.get("control") in CONTROLS_WITHOUT_D:
         disc = {}  # no D was trained: nothing of D's can make it another run
     env_id = record.get("env_id") or config.get("env_id")
     method = record.get("method") or config.get("method") or "proprio"
