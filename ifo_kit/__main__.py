@@ -698,7 +698,7 @@ def _add_train(sub) -> None:
                    choices=["random-video", "constant-reward", "task-reward"],
                    help="a control instead of the method: D against a random policy's "
                    "video, or reward 1 per step (survival controls), or the env's own "
-                   "reward (proprio-sac only: the learner's ceiling, not imitation)")
+                   "reward (proprio and proprio-sac: the learner's ceiling, not imitation)")
     p.add_argument("--fixed-horizon", action="store_true",
                    help="remove early termination, so survival is not rewarded by itself")
     p.add_argument("--reward-form", default=None, choices=["neg_log_d", "logit"],

@@ -39,9 +39,9 @@ from ifo_kit.domains import get_spec
 
 # Configs, records and RNG helpers live in ``ifo_kit.runs`` (which the methods import);
 # they are re-exported here so that ``from ifo_kit.imitation import ...`` keeps working.
-from ifo_kit.runs import (CONTROLS, ImitationConfig, atomic_write_json,  # noqa: F401
-                          config_dict, result_record, rng_state, safe_score, set_rng_state,
-                          torch_threads)
+from ifo_kit.runs import (CONTROLS, TASK_REWARD_METHODS, ImitationConfig,  # noqa: F401
+                          atomic_write_json, config_dict, result_record, rng_state,
+                          safe_score, set_rng_state, torch_threads)
 
 
 def _video_demos(demos, env_id: str):
@@ -142,10 +142,9 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
         raise ValueError(f"steps must be positive, got {config.steps}")
     if config.method not in METHODS:
         raise ValueError(f"unknown method {config.method!r}; choose one of {METHODS}")
-    if config.control == "task-reward" and config.method != "proprio-sac":
-        raise ValueError("the task-reward control (the learner's ceiling) is proprio-sac's "
-                         f"only, not {config.method!r}'s: the PPO experts are that ceiling "
-                         "for PPO")
+    if config.control == "task-reward" and config.method not in TASK_REWARD_METHODS:
+        raise ValueError(f"the task-reward control (the learner's ceiling) runs the policy "
+                         f"and learner of {TASK_REWARD_METHODS}, not of {config.method!r}")
     if config.method in ORACLE_METHODS:
         if config.control == "random-video":
             raise ValueError(f"the random-video control compares video; {config.method!r} "

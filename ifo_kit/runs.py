@@ -121,8 +121,12 @@ def atomic_write_json(path: str | os.PathLike, obj) -> Path:
 # --------------------------------------------------------------------------- run config
 
 #: ``ImitationConfig.control`` values: None (the method), the two survival controls and
-#: the task-reward control (the learner's ceiling; ``proprio-sac`` only)
+#: the task-reward control (the learner's ceiling)
 CONTROLS = (None, "random-video", "constant-reward", "task-reward")
+
+#: the methods whose policy and learner the task-reward control runs: the paper's (PPO)
+#: and its off-policy route (SAC), both an MLP over the state
+TASK_REWARD_METHODS = ("proprio", "proprio-sac")
 
 #: the controls that train no discriminator (D's settings are not part of their runs)
 CONTROLS_WITHOUT_D = ("constant-reward", "task-reward")
@@ -150,8 +154,8 @@ class ImitationConfig:
             video instead of the expert's) or "constant-reward" (a constant reward per
             step, no D; its sign is ``rewards.constant_reward_sign`` of the domain).
             Both controls measure how much a domain rewards mere survival.
-            "task-reward" (``proprio-sac`` only) pays the env's own reward, no D, no
-            demos read: not imitation but the learner's ceiling on the budget.
+            "task-reward" (``TASK_REWARD_METHODS`` only) pays the env's own reward, no
+            D, no demos read: not imitation but the learner's ceiling on the budget.
         eval_episodes: deterministic evaluation episodes at the end.
         curve_episodes: deterministic episodes per learning-curve point.
         curve_points: about how many learning-curve points per run.

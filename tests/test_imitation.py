@@ -304,6 +304,26 @@ def test_constant_reward_control_pays_the_sign_of_how_episodes_end(env_id, sign,
     assert log["imitation/learned_reward_std"].tolist() == [0.0]  # a constant has no spread
 
 
+def test_the_task_reward_control_pays_ppo_the_envs_reward_and_refuses_other_methods(
+        tmp_path):
+    import pandas as pd
+
+    fake_video = VideoDemos(ENV, [np.zeros((11, 64, 64), np.uint8)])
+    record = train_imitator(ENV, fake_video, steps=256, seed=0, out_dir=tmp_path,
+                            control="task-reward", **{**TINY, "eval_episodes": 1})
+    assert record["control"] == "task-reward"
+    log = pd.read_csv(tmp_path / "logs" / "progress.csv")
+    # InvertedPendulum pays 1 a step and 0 for the step on which the pole falls: a
+    # random policy's short episodes make the mean lower than 1 and the spread not 0
+    # (a constant reward's would be 0)
+    assert 0.5 < log["imitation/learned_reward_mean"].item() < 1.0
+    assert log["imitation/learned_reward_std"].item() > 0.1
+    for method in ("gaifo", "bco", "gaifo-state-sac"):
+        with pytest.raises(ValueError, match="task-reward control"):
+            train_imitator(ENV, fake_video, method=method, steps=256, out_dir=tmp_path / method,
+                           control="task-reward", **TINY)
+
+
 @pytest.mark.parametrize("option", [
     {"spectral_norm": True}, {"gradient_penalty": 10.0}, {"random_shift": 4},
     {"view_augment": True}, {"replay_size": 512}, {"reward_form": "logit"},

@@ -2,7 +2,7 @@
 oracle hands D the stored transitions), rewards come from the current D at sample time,
 terminal transitions get the absorbing value, and a tiny InvertedPendulum run learns
 above random and resumes from its checkpoint; the task-reward control pays the env's
-reward the learner never sees, and only proprio-sac runs it."""
+reward the learner never sees."""
 
 import numpy as np
 import pytest
@@ -389,7 +389,7 @@ def test_a_tiny_run_learns_above_random_and_resumes_from_its_checkpoint(tmp_path
         train_imitator(ENV, demos, steps=5000, **{**common, "seed": 1})
 
 
-def test_the_task_reward_control_learns_from_the_envs_reward_and_only_sac_runs_it(tmp_path):
+def test_the_task_reward_control_learns_from_the_envs_reward(tmp_path):
     from ifo_kit.demos import record_demos
     from ifo_kit.envs import make_env
     from ifo_kit.evaluation import RandomPolicy, evaluate
@@ -399,9 +399,6 @@ def test_the_task_reward_control_learns_from_the_envs_reward_and_only_sac_runs_i
     demos = record_demos(load_expert(ENV), ENV, 2, seed=100_000, progress=False)
     common = dict(seed=0, progress_bar=False, eval_episodes=10, curve_points=2,
                   control="task-reward")
-    with pytest.raises(ValueError, match="proprio-sac's only"):
-        train_imitator(ENV, demos, method="proprio", steps=2000,
-                       out_dir=tmp_path / "ppo", **common)
     record = train_imitator(ENV, demos, method="proprio-sac", steps=3000,
                             out_dir=tmp_path / "sac", **common,
                             method_options={"learning_starts": 1000, "disc_every": 500})

@@ -80,11 +80,15 @@ def reference_video(config: ImitationConfig, demos, random_video=None):
 
 def make_reward_model(config: ImitationConfig, reference, factory=None):
     """Line 2, D_phi: the video discriminator (``factory=None``), the constant-reward
-    control, or ``factory(reference, config)`` (TCN, the oracles)."""
+    control, the task-reward control (the env's own reward: the learner's ceiling, not
+    imitation), or ``factory(reference, config)`` (TCN, the oracles)."""
     from ifo_kit.discriminator import DiscriminatorTrainer
+    from ifo_kit.rewards import TaskReward
 
     if config.control == "constant-reward":
         return ConstantReward(constant_reward_sign(config.env_id))
+    if config.control == "task-reward":
+        return TaskReward()
     if factory is None:
         return DiscriminatorReward(DiscriminatorTrainer(reference.stacks(), config.disc,
                                                         seed=config.seed))
