@@ -57,6 +57,27 @@ def test_comparison_markdown_has_a_section_per_domain_and_budget(hopper_table):
     assert comparison_markdown(comparison_table(hopper_table)) == text
 
 
+def test_the_task_reward_ceiling_follows_the_survival_level_and_joins_no_score(tmp_path):
+    from ifo_kit.results import ceiling_runs
+
+    rows = (seeds(HOPPER, "proprio", [0.5, 0.6, 0.7])
+            + seeds(HOPPER, "proprio", [0.28, 0.29, 0.30], control="constant-reward")
+            + seeds(HOPPER, "proprio", [0.8, 0.9], control="task-reward")
+            # SAC's ceiling is not PPO's, and another budget's is not this one's
+            + seeds(HOPPER, "proprio-sac", [0.99], control="task-reward")
+            + seeds(HOPPER, "proprio", [0.1], control="task-reward", steps=100_000))
+    table = make_table(tmp_path, rows)
+    assert ceiling_runs(table, "proprio-sac")["normalized_score"].tolist() == [0.99]
+    frame = comparison_table(table)
+    assert frame["method"].tolist() == ["proprio"]          # a control is not a method
+    assert frame.iloc[0]["survival"] == pytest.approx(0.29)
+    text = comparison_markdown(table)
+    assert ("Survival level: 0.290 ± 0.006 (3 constant-reward run(s)). The same PPO on the "
+            "env's own reward (the task-reward control, not imitation): 0.850 ± 0.050 "
+            "(2 run(s)).") in text
+    assert "0.990" not in text and "0.100" not in text
+
+
 def test_a_pixel_policy_control_is_kept_apart_from_the_survival_level(hopper_table):
     from ifo_kit.results import survival_runs
 

@@ -7,8 +7,9 @@ The package's modules, each with one job:
   (``SHIPPED_TABLE``), the off-policy route's runs as ``results/proprio_sac.csv``
   (``PROPRIO_SAC_TABLE``).
 - ``selection``: which rows count: ``stale_rows`` (made with a replaced expert),
-  ``published_runs`` (the methods as published) and ``survival_runs`` (the constant-reward
-  control, whose score is a domain's survival level).
+  ``published_runs`` (the methods as published), ``survival_runs`` (the constant-reward
+  control, whose score is a domain's survival level) and ``ceiling_runs`` (the
+  task-reward control: the learner on the env's own reward, the budget's ceiling).
 - ``uncertainty``: statistics over seeds (runs), never over evaluation episodes:
   ``mean_and_stderr``, Welch-t ``compare_means``, ``iqm`` and ``bootstrap_ci``.
 - ``claims``: ``paper_claims``, the paper's three claims, each "held", "did not hold" or
@@ -42,9 +43,9 @@ from ifo_kit.results.records import (COLUMNS, PROPRIO_SAC_TABLE, RUN_KEY, SHIPPE
                                      STUDY_TABLE, append_record, append_rows, camera_change,
                                      curve_array, curve_of, load_results, record_to_row,
                                      variant_of)
-from ifo_kit.results.selection import (SURVIVAL_CONTROL, SURVIVAL_POLICY_METHOD,
-                                       published_runs, shipped_expert, stale_rows,
-                                       survival_runs)
+from ifo_kit.results.selection import (CEILING_CONTROL, SURVIVAL_CONTROL,
+                                       SURVIVAL_POLICY_METHOD, ceiling_runs, published_runs,
+                                       shipped_expert, stale_rows, survival_runs)
 from ifo_kit.results.targets import (FULL_BUDGET_TABLE, TARGET_SEEDS, TARGETS, Target,
                                      full_budget_markdown, median_verdict, target_verdict)
 from ifo_kit.results.uncertainty import (CEILING_TOLERANCE, CONFIDENCE, LOSS, MIN_SEEDS,
@@ -57,7 +58,8 @@ __all__ = [
     "append_rows", "camera_change", "curve_array", "curve_of", "load_results", "record_to_row",
     "variant_of",
     # selection
-    "SURVIVAL_CONTROL", "SURVIVAL_POLICY_METHOD", "published_runs", "shipped_expert",
+    "CEILING_CONTROL", "SURVIVAL_CONTROL", "SURVIVAL_POLICY_METHOD", "ceiling_runs",
+    "published_runs", "shipped_expert",
     "stale_rows", "survival_runs",
     # uncertainty
     "CEILING_TOLERANCE", "CONFIDENCE", "LOSS", "MIN_SEEDS", "UNDECIDED", "WIN", "Effect",

@@ -1,10 +1,11 @@
-"""The comparison per domain: every method's score beside the domain's survival level."""
+"""The comparison per domain: every method's score beside the domain's survival level
+(and, where it was run, the learner's ceiling on the env's own reward)."""
 
 from __future__ import annotations
 
 import math
 
-from ifo_kit.results.selection import published_runs, survival_runs
+from ifo_kit.results.selection import ceiling_runs, published_runs, survival_runs
 from ifo_kit.results.uncertainty import mean_and_stderr
 
 COMPARISON_COLUMNS = ("env_id", "steps", "method", "n_demos", "mean", "stderr", "n_seeds",
@@ -71,6 +72,9 @@ def comparison_markdown(table) -> str:
 
     A results table's survival levels measured where no method has run yet (same domain
     and budget) are listed after the methods' sections, so a control is never hidden.
+    Where the task-reward control ran on a section's domain and budget (a results table,
+    not a ``comparison_table`` frame), its score follows the survival level: the same
+    PPO on the env's own reward, the most a learned reward could be expected to teach.
 
     Args:
         table: a results table (``load_results``) or a ``comparison_table`` frame.
@@ -79,6 +83,9 @@ def comparison_markdown(table) -> str:
 
     frame = table if "margin" in table else comparison_table(table)
     alone = [] if "margin" in table else _survival_without_methods(table, frame)
+    ceilings = {} if "margin" in table else {
+        (env_id, int(steps)): mean_and_stderr(rows["normalized_score"])
+        for (env_id, steps), rows in ceiling_runs(table).groupby(["env_id", "steps"])}
     if frame.empty and not alone:
         return "No published runs.\n"
 
@@ -89,7 +96,13 @@ def comparison_markdown(table) -> str:
                     if first["survival_n"] == 0 else
                     f"{_pm(first['survival'], first['survival_stderr'])} "
                     f"({int(first['survival_n'])} constant-reward run(s))")
-        lines = [f"**{env_id}**, {steps:,} env steps. Survival level: {survival}.", "",
+        ceiling = ""
+        if (env_id, int(steps)) in ceilings:
+            c_mean, c_err, c_n = ceilings[(env_id, int(steps))]
+            ceiling = (f" The same PPO on the env's own reward (the task-reward control, "
+                       f"not imitation): {_pm(c_mean, c_err)} ({c_n} run(s)).")
+        lines = [f"**{env_id}**, {steps:,} env steps. Survival level: {survival}.{ceiling}",
+                 "",
                  "| method | demos | seeds | normalised score | margin over survival |",
                  "|---|---:|---:|---:|---:|"]
         for _, row in rows.iterrows():

@@ -2,7 +2,9 @@
 
 A row is *stale* when its demonstrations came from an expert the kit no longer ships;
 *published* when it ran a method as published (no control, no variant); a *survival run*
-when it ran the constant-reward control, whose score is the domain's survival level.
+when it ran the constant-reward control, whose score is the domain's survival level; a
+*ceiling run* when it ran the task-reward control, whose score is what the same learner
+earns on the env's own reward (no imitation) in the same budget.
 """
 
 from __future__ import annotations
@@ -80,4 +82,23 @@ def survival_runs(table, method: str = SURVIVAL_POLICY_METHOD):
     table = _current(table)
     variant = table["variant"].fillna("") if "variant" in table else ""
     return table[(table["status"] == "ok") & (table["control"].fillna("") == SURVIVAL_CONTROL)
+                 & (variant == "") & (table["method"] == method)]
+
+
+CEILING_CONTROL = "task-reward"
+
+
+def ceiling_runs(table, method: str = SURVIVAL_POLICY_METHOD):
+    """Finished runs of the task-reward control: the method's policy and learner paid the
+    env's own reward, no discriminator, no demonstration. Its score is the learner's
+    ceiling on that budget (an imitator paid by a learned reward is not expected above
+    it). Normalised by the shipped expert like every row, so stale too when that expert
+    is replaced.
+
+    Args:
+        method: whose learner ran it: "proprio" (PPO, the comparison's ceiling) or
+            "proprio-sac" (SAC)."""
+    table = _current(table)
+    variant = table["variant"].fillna("") if "variant" in table else ""
+    return table[(table["status"] == "ok") & (table["control"].fillna("") == CEILING_CONTROL)
                  & (variant == "") & (table["method"] == method)]
