@@ -74,6 +74,26 @@ def test_survival_level_is_drawn_where_the_table_has_it(table):
     assert not [ln for ln in cheetah.lines if ln.get_gid() == "survival-level"]
 
 
+def test_the_learners_ceiling_is_drawn_where_the_task_reward_control_ran(tmp_path, table):
+    from ifo_kit.plotting import CEILING_LABEL
+
+    assert not [ln for ax in plot_score_by_demos(table).axes for ln in ax.lines
+                if ln.get_gid() == "task-reward-ceiling"]
+    rows = ([run(HOPPER, "proprio", 10, seed, 0.5) for seed in range(3)]
+            + [run(HOPPER, "proprio", 10, seed, v, control="task-reward")
+               for seed, v in enumerate((0.8, 0.9))]
+            + [run(CHEETAH, "proprio", 10, 0, 0.3)]
+            # another budget's ceiling is not this panel's
+            + [run(CHEETAH, "proprio", 10, 0, 0.7, control="task-reward", steps=100_000)])
+    fig = plot_score_by_demos(make_table(tmp_path / "ceiling", rows))
+    hopper, cheetah = fig.axes[:2]
+    (line,) = [ln for ln in hopper.lines if ln.get_gid() == "task-reward-ceiling"]
+    assert np.allclose(line.get_ydata(), 0.85)
+    assert not [ln for ln in cheetah.lines if ln.get_gid() == "task-reward-ceiling"]
+    assert CEILING_LABEL in [t.get_text() for t in fig.legends[0].get_texts()]
+    assert {b.get_gid() for b in bars(hopper)} == {"proprio"}   # the control is no bar
+
+
 def test_all_six_domains_get_a_panel(table):
     fig = plot_score_by_demos(table, domains=PAPER_DOMAINS)
     titles = [ax.get_title() for ax in fig.axes if ax.get_title()]

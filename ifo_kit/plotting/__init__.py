@@ -22,13 +22,14 @@ from ifo_kit.plotting.discriminator import (plot_discriminator_curves,
                                             plot_score_against_d_statistics,
                                             plot_seed_d_curves)
 from ifo_kit.plotting.media import frame_grid, show_video, video_gif
-from ifo_kit.plotting.style import (EXPERT_STYLE, METHOD_COLORS, METHOD_LABELS, ORACLE_HATCH,
-                                    SURVIVAL_LABEL, SURVIVAL_STYLE, TARGET_STYLE, method_color)
+from ifo_kit.plotting.style import (CEILING_LABEL, CEILING_STYLE, EXPERT_STYLE, METHOD_COLORS,
+                                    METHOD_LABELS, ORACLE_HATCH, SURVIVAL_LABEL,
+                                    SURVIVAL_STYLE, TARGET_STYLE, method_color)
 from ifo_kit.plotting.viewpoint import (REMEDY_COLORS, plot_viewpoint_scores,
                                         plot_viewpoint_study)
 
 __all__ = [
-    "EXPERT_STYLE", "METHOD_COLORS", "METHOD_LABELS", "ORACLE_HATCH", "REMEDY_COLORS",
+    "CEILING_LABEL", "CEILING_STYLE", "EXPERT_STYLE", "METHOD_COLORS", "METHOD_LABELS", "ORACLE_HATCH", "REMEDY_COLORS",
     "SURVIVAL_LABEL", "SURVIVAL_STYLE", "TARGET_STYLE", "frame_grid", "learning_curve",
     "method_color", "plot_aggregate", "plot_arm_curves", "plot_curve_reevaluation",
     "plot_discriminator_curves", "plot_learning_speed", "plot_score_against_d_statistics",

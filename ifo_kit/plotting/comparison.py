@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from ifo_kit.methods import COMPARISON_METHODS, ORACLE_METHODS
-from ifo_kit.plotting.style import (EXPERT_STYLE, METHOD_LABELS, ORACLE_HATCH, SURVIVAL_LABEL,
-                                    SURVIVAL_STYLE, method_color)
-from ifo_kit.results import SURVIVAL_CONTROL, published_runs
+from ifo_kit.plotting.style import (CEILING_LABEL, CEILING_STYLE, EXPERT_STYLE, METHOD_LABELS,
+                                    ORACLE_HATCH, SURVIVAL_LABEL, SURVIVAL_STYLE, method_color)
+from ifo_kit.results import SURVIVAL_CONTROL, ceiling_runs, published_runs
 
 
 def _budget_per_domain(frame, budgets: dict | None) -> dict:
@@ -63,7 +63,9 @@ def plot_score_by_demos(table, methods=COMPARISON_METHODS, domains=None,
     seed); the number above a bar is its seed count. Each method has its fixed colour
     (``METHOD_COLORS``) in every panel, oracles are hatched, the dotted line is the
     domain's survival level (the constant-reward control at the same budget, where the
-    table has it) and the dashed line the expert (1.0). One legend serves the figure.
+    table has it), the dash-dotted line the learner's ceiling (the task-reward control:
+    the same PPO on the env's own reward, where the table has it) and the dashed line the
+    expert (1.0). One legend serves the figure.
 
     Args:
         table: a results table (``load_results``).
@@ -91,7 +93,8 @@ def plot_score_by_demos(table, methods=COMPARISON_METHODS, domains=None,
     nrows = max(int(np.ceil(len(domains) / ncols)), 1)
     fig, axes = plt.subplots(nrows, ncols, figsize=(4.2 * ncols, 3.3 * nrows + 0.8),
                              squeeze=False)
-    drawn, survival_drawn = set(), False
+    drawn, survival_drawn, ceiling_drawn = set(), False, False
+    ceilings = ceiling_runs(table).groupby(["env_id", "steps"])["normalized_score"].mean()
     # one bar width for the whole figure, so panels with fewer methods read the same
     width = 0.8 / max(frame.groupby(["env_id", "steps", "n_demos"]).size().max(), 1) \
         if len(frame) else 0.8
@@ -108,6 +111,10 @@ def plot_score_by_demos(table, methods=COMPARISON_METHODS, domains=None,
         if rows["survival_n"].iloc[0] > 0:
             ax.axhline(rows["survival"].iloc[0], gid="survival-level", **SURVIVAL_STYLE)
             survival_drawn = True
+        if (env_id, chosen.get(env_id)) in ceilings.index:
+            ax.axhline(ceilings[(env_id, chosen[env_id])], gid="task-reward-ceiling",
+                       **CEILING_STYLE)
+            ceiling_drawn = True
         ax.axhline(1.0, gid="expert-level", **EXPERT_STYLE)
         ax.set_xticks(np.arange(len(counts)), [str(n) for n in counts])
         ax.set_xlim(-0.5, len(counts) - 0.5)
@@ -118,6 +125,8 @@ def plot_score_by_demos(table, methods=COMPARISON_METHODS, domains=None,
     handles = _method_handles([m for m in methods if m in drawn])
     if survival_drawn:
         handles.append(Line2D([], [], label=SURVIVAL_LABEL, **SURVIVAL_STYLE))
+    if ceiling_drawn:
+        handles.append(Line2D([], [], label=CEILING_LABEL, **CEILING_STYLE))
     handles.append(Line2D([], [], label="expert (1.0)", **EXPERT_STYLE))
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=8,
                frameon=False)

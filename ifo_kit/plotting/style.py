@@ -1,5 +1,5 @@
 """One look for every figure: a method's colour and label, the oracles' hatch, and the
-lines a score is read against (survival level, target, expert)."""
+lines a score is read against (survival level, the learner's ceiling, target, expert)."""
 
 #: how a method is named in legends and axis labels
 METHOD_LABELS = {"proprio": "proprio (paper)", "gaifo": "GAIfO", "bco": "BCO", "tcn": "TCN",
@@ -13,6 +13,10 @@ METHOD_COLORS = {"proprio": "tab:blue", "gaifo": "tab:orange", "bco": "tab:green
 ORACLE_HATCH = "//"
 #: the survival level: what the constant-reward control earns by staying alive
 SURVIVAL_STYLE = {"color": "black", "ls": ":", "lw": 1.4}
+#: the learner's ceiling: what the task-reward control earns on the env's own reward
+CEILING_STYLE = {"color": "tab:olive", "ls": "-.", "lw": 1.4}
+#: the ceiling's legend entry
+CEILING_LABEL = "learner's ceiling (task-reward control, not imitation)"
 #: the expert: normalised score 1.0
 EXPERT_STYLE = {"color": "gray", "ls": "--", "lw": 0.8}
 #: a target score
