@@ -155,7 +155,7 @@ class ImitationConfig:
             step, no D; its sign is ``rewards.constant_reward_sign`` of the domain).
             Both controls measure how much a domain rewards mere survival.
             "task-reward" (``TASK_REWARD_METHODS`` only) pays the env's own reward, no
-            D, no demos read: not imitation but the learner's ceiling on the budget.
+            D, the demos unused: not imitation but the learner's ceiling on the budget.
         eval_episodes: deterministic evaluation episodes at the end.
         curve_episodes: deterministic episodes per learning-curve point.
         curve_points: about how many learning-curve points per run.
