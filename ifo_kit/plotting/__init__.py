@@ -29,7 +29,8 @@ from ifo_kit.plotting.viewpoint import (REMEDY_COLORS, plot_viewpoint_scores,
                                         plot_viewpoint_study)
 
 __all__ = [
-    "CEILING_LABEL", "CEILING_STYLE", "EXPERT_STYLE", "METHOD_COLORS", "METHOD_LABELS", "ORACLE_HATCH", "REMEDY_COLORS",
+    "CEILING_LABEL", "CEILING_STYLE", "EXPERT_STYLE", "METHOD_COLORS", "METHOD_LABELS",
+    "ORACLE_HATCH", "REMEDY_COLORS",
     "SURVIVAL_LABEL", "SURVIVAL_STYLE", "TARGET_STYLE", "frame_grid", "learning_curve",
     "method_color", "plot_aggregate", "plot_arm_curves", "plot_curve_reevaluation",
     "plot_discriminator_curves", "plot_learning_speed", "plot_score_against_d_statistics",

@@ -73,8 +73,8 @@ def comparison_markdown(table) -> str:
     A results table's survival levels measured where no method has run yet (same domain
     and budget) are listed after the methods' sections, so a control is never hidden.
     Where the task-reward control ran on a section's domain and budget (a results table,
-    not a ``comparison_table`` frame), its score follows the survival level: the same
-    PPO on the env's own reward, the most a learned reward could be expected to teach.
+    not a ``comparison_table`` frame), its score follows the survival level: what the
+    same PPO earns from the env's own reward on that budget.
 
     Args:
         table: a results table (``load_results``) or a ``comparison_table`` frame.

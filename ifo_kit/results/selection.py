@@ -90,10 +90,12 @@ CEILING_CONTROL = "task-reward"
 
 def ceiling_runs(table, method: str = SURVIVAL_POLICY_METHOD):
     """Finished runs of the task-reward control: the method's policy and learner paid the
-    env's own reward, no discriminator, no demonstration. Its score is the learner's
-    ceiling on that budget (an imitator paid by a learned reward is not expected above
-    it). Normalised by the shipped expert like every row, so stale too when that expert
-    is replaced.
+    env's own reward, no discriminator, no demonstration. Its score is what the learner
+    earns from the task's reward on that budget, read above an imitator's as the survival
+    level is read below it; a ceiling by convention, not by theorem (a learned reward can
+    shape better than the task's: under SAC on Walker2d at 100k both learned rewards
+    scored above it). Normalised by the shipped expert like every row, so stale too when
+    that expert is replaced.
 
     Args:
         method: whose learner ran it: "proprio" (PPO, the comparison's ceiling) or
