@@ -389,7 +389,8 @@ def test_a_tiny_run_learns_above_random_and_resumes_from_its_checkpoint(tmp_path
         train_imitator(ENV, demos, steps=5000, **{**common, "seed": 1})
 
 
-def test_the_task_reward_control_learns_from_the_envs_reward(tmp_path):
+def test_the_task_reward_control_learns_from_the_envs_reward(tmp_path, monkeypatch):
+    import ifo_kit.envs
     from ifo_kit.demos import record_demos
     from ifo_kit.envs import make_env
     from ifo_kit.evaluation import RandomPolicy, evaluate
@@ -397,12 +398,20 @@ def test_the_task_reward_control_learns_from_the_envs_reward(tmp_path):
     from ifo_kit.imitation import train_imitator
 
     demos = record_demos(load_expert(ENV), ENV, 2, seed=100_000, progress=False)
+    captures = []
+
+    def recording_make_env(*args, **kwargs):
+        captures.append(kwargs.get("capture", False))
+        return make_env(*args, **kwargs)
+
+    monkeypatch.setattr(ifo_kit.envs, "make_env", recording_make_env)
     common = dict(seed=0, progress_bar=False, eval_episodes=10, curve_points=2,
                   control="task-reward")
     record = train_imitator(ENV, demos, method="proprio-sac", steps=3000,
                             out_dir=tmp_path / "sac", **common,
                             method_options={"learning_starts": 1000, "disc_every": 500})
     assert record["control"] == "task-reward" and record["env_steps"] == 3000
+    assert captures and not any(captures)      # no D: the training env never renders
     random = evaluate(RandomPolicy(make_env(ENV).action_space, seed=0), ENV, 10, seed=900_000)
     assert record["return_mean"] > 2 * random.mean, (record["return_mean"], random.mean)
     # what the learner was paid is the env's reward: on InvertedPendulum 1 a step, 0 for

@@ -274,9 +274,10 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     from ifo_kit.rewards import (ConstantReward, DiscriminatorReward, HideTrueReward,
                                  TaskReward, TransitionReward, constant_reward_sign,
                                  expert_batch)
-    from ifo_kit.runs import (atomic_write_json, check_same_run, config_dict, demo_camera,
-                              demo_expert, load_checkpoint, result_record, rng_state,
-                              run_identity, safe_score, save_checkpoint, set_rng_state)
+    from ifo_kit.runs import (CONTROLS_WITHOUT_D, atomic_write_json, check_same_run,
+                              config_dict, demo_camera, demo_expert, load_checkpoint,
+                              result_record, rng_state, run_identity, safe_score,
+                              save_checkpoint, set_rng_state)
 
     if config.control == "random-video":
         raise ValueError("proprio-sac supports control=None, 'constant-reward' or "
@@ -336,7 +337,7 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     venv.seed(env_seed)
     buffer = model.replay_buffer
     buffer.reward_fn = reward_model.reward   # reads the buffer's batch of D's inputs
-    if config.control in ("constant-reward", "task-reward"):
+    if config.control in CONTROLS_WITHOUT_D:
         # the pay stops when the episode ends: V_abs stays 0, SAC's plain target y = r
         buffer.absorbing_reward_fn = lambda: 0.0
     else:

@@ -79,9 +79,14 @@ def survival_runs(table, method: str = SURVIVAL_POLICY_METHOD):
         method: whose policy ran the control: "proprio" (the state MLP: the survival level
             every figure and margin uses) or, e.g., "gaifo" (its CNN over frames: what a
             pixel policy learns to earn in the same budget, reported beside GAIfO)."""
+    return _control_runs(table, SURVIVAL_CONTROL, method)
+
+
+def _control_runs(table, control: str, method: str):
+    """Finished current rows of ``control`` run with ``method``'s policy, no variant."""
     table = _current(table)
     variant = table["variant"].fillna("") if "variant" in table else ""
-    return table[(table["status"] == "ok") & (table["control"].fillna("") == SURVIVAL_CONTROL)
+    return table[(table["status"] == "ok") & (table["control"].fillna("") == control)
                  & (variant == "") & (table["method"] == method)]
 
 
@@ -100,7 +105,4 @@ def ceiling_runs(table, method: str = SURVIVAL_POLICY_METHOD):
     Args:
         method: whose learner ran it: "proprio" (PPO, the comparison's ceiling) or
             "proprio-sac" (SAC)."""
-    table = _current(table)
-    variant = table["variant"].fillna("") if "variant" in table else ""
-    return table[(table["status"] == "ok") & (table["control"].fillna("") == CEILING_CONTROL)
-                 & (variant == "") & (table["method"] == method)]
+    return _control_runs(table, CEILING_CONTROL, method)
