@@ -127,9 +127,13 @@ class ConstantReward:
 
     Args:
         value: the reward per step (see :data:`CONSTANT_REWARD_SIGN`).
+
+    Under PPO the control runs in the method's env, renders included (``info_keys``), so
+    that its rollouts cost what the method's do; under SAC it reads the replay's state
+    batch and nothing is rendered. :meth:`reward` reads only the batch's length.
     """
 
-    info_keys = VIDEO_KEYS  # the same env as the method's, renders included
+    info_keys = VIDEO_KEYS  # PPO: the same env as the method's, renders included
 
     def __init__(self, value: float = 1.0):
         self.value = float(value)
@@ -138,7 +142,8 @@ class ConstantReward:
         return {}
 
     def reward(self, batch) -> np.ndarray:
-        return np.full(len(batch["frame_index"]), self.value, np.float32)
+        """(N,) float32, ``value`` for each of the N rows of ``batch`` (any keys)."""
+        return np.full(len(next(iter(batch.values()))), self.value, np.float32)
 
     def state_dict(self) -> dict:
         return {"value": self.value}

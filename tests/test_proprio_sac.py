@@ -2,7 +2,7 @@
 oracle hands D the stored transitions), rewards come from the current D at sample time,
 terminal transitions get the absorbing value, and a tiny InvertedPendulum run learns
 above random and resumes from its checkpoint; the task-reward control pays the env's
-reward the learner never sees."""
+reward the learner never sees, and neither control renders a frame."""
 
 import numpy as np
 import pytest
@@ -389,8 +389,43 @@ def test_a_tiny_run_learns_above_random_and_resumes_from_its_checkpoint(tmp_path
         train_imitator(ENV, demos, steps=5000, **{**common, "seed": 1})
 
 
-def test_the_task_reward_control_learns_from_the_envs_reward(tmp_path, monkeypatch):
+@pytest.fixture
+def captures(monkeypatch):
+    """The ``capture`` argument of every ``ifo_kit.envs.make_env`` call, in order."""
     import ifo_kit.envs
+
+    make_env, seen = ifo_kit.envs.make_env, []
+
+    def recording_make_env(*args, **kwargs):
+        seen.append(kwargs.get("capture", False))
+        return make_env(*args, **kwargs)
+
+    monkeypatch.setattr(ifo_kit.envs, "make_env", recording_make_env)
+    return seen
+
+
+def test_the_constant_reward_control_pays_its_constant_and_renders_nothing(tmp_path, captures):
+    from ifo_kit.demos import record_demos
+    from ifo_kit.experts import load_expert
+    from ifo_kit.imitation import train_imitator
+    from ifo_kit.rewards import constant_reward_sign
+
+    demos = record_demos(load_expert(ENV), ENV, 2, seed=100_000, progress=False)
+    captures.clear()    # recording the demos rendered: the run must not
+    record = train_imitator(ENV, demos, method="proprio-sac", steps=2000,
+                            out_dir=tmp_path / "sac", seed=0, progress_bar=False,
+                            eval_episodes=3, curve_points=1, control="constant-reward",
+                            method_options={"learning_starts": 1000, "disc_every": 500})
+    assert record["control"] == "constant-reward" and record["env_steps"] == 2000
+    assert captures and not any(captures)      # no D reads a frame: nothing rendered
+    log = __import__("pandas").read_csv(tmp_path / "sac" / "logs" / "progress.csv")
+    paid = log["imitation/learned_reward_mean"].dropna()
+    assert len(paid) >= 2 and constant_reward_sign(ENV) == 1.0
+    np.testing.assert_array_equal(paid, 1.0)   # +1 a step, whatever happened
+    assert np.allclose(log["imitation/absorbing_value"].dropna(), 0.0)   # ending pays 0 after
+
+
+def test_the_task_reward_control_learns_from_the_envs_reward(tmp_path, captures):
     from ifo_kit.demos import record_demos
     from ifo_kit.envs import make_env
     from ifo_kit.evaluation import RandomPolicy, evaluate
@@ -398,13 +433,7 @@ def test_the_task_reward_control_learns_from_the_envs_reward(tmp_path, monkeypat
     from ifo_kit.imitation import train_imitator
 
     demos = record_demos(load_expert(ENV), ENV, 2, seed=100_000, progress=False)
-    captures = []
-
-    def recording_make_env(*args, **kwargs):
-        captures.append(kwargs.get("capture", False))
-        return make_env(*args, **kwargs)
-
-    monkeypatch.setattr(ifo_kit.envs, "make_env", recording_make_env)
+    captures.clear()
     common = dict(seed=0, progress_bar=False, eval_episodes=10, curve_points=2,
                   control="task-reward")
     record = train_imitator(ENV, demos, method="proprio-sac", steps=3000,
