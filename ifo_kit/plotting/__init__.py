@@ -12,7 +12,8 @@ One module per kind of figure, every name importable from here:
 - ``curves``: learning curves, seeds and arms over env steps, a curve re-evaluated;
 - ``comparison``: the paper's figures (score by demos, learning speed, aggregate);
 - ``discriminator``: D's accuracy and the reward's spread during training;
-- ``viewpoint``: the viewpoint study.
+- ``viewpoint``: the viewpoint study;
+- ``inline``: figures shown in a notebook as palette PNGs (a third of the bytes).
 """
 
 from ifo_kit.plotting.comparison import plot_aggregate, plot_learning_speed, plot_score_by_demos
@@ -21,6 +22,7 @@ from ifo_kit.plotting.curves import (learning_curve, plot_arm_curves, plot_curve
 from ifo_kit.plotting.discriminator import (plot_discriminator_curves,
                                             plot_score_against_d_statistics,
                                             plot_seed_d_curves)
+from ifo_kit.plotting.inline import compact_inline_figures, palette_png
 from ifo_kit.plotting.media import frame_grid, show_video, video_gif
 from ifo_kit.plotting.style import (CEILING_LABEL, CEILING_STYLE, EXPERT_STYLE, METHOD_COLORS,
                                     METHOD_LABELS, ORACLE_HATCH, SURVIVAL_LABEL,
@@ -30,7 +32,7 @@ from ifo_kit.plotting.viewpoint import (REMEDY_COLORS, plot_viewpoint_scores,
 
 __all__ = [
     "CEILING_LABEL", "CEILING_STYLE", "EXPERT_STYLE", "METHOD_COLORS", "METHOD_LABELS",
-    "ORACLE_HATCH", "REMEDY_COLORS",
+    "ORACLE_HATCH", "REMEDY_COLORS", "compact_inline_figures", "palette_png",
     "SURVIVAL_LABEL", "SURVIVAL_STYLE", "TARGET_STYLE", "frame_grid", "learning_curve",
     "method_color", "plot_aggregate", "plot_arm_curves", "plot_curve_reevaluation",
     "plot_discriminator_curves", "plot_learning_speed", "plot_score_against_d_statistics",
