@@ -46,6 +46,8 @@ def test_the_full_budget_table_judges_only_the_methods_own_current_rows(tmp_path
                  control="constant-reward") for seed in (0, 1, 2)]
     rows += [run("Hopper-v5", "proprio", 10, 0, 0.99, steps=1_000_000,
                  variant="gradient_penalty=10.0")]
+    rows += [run("Hopper-v5", "gaifo-state", 10, seed, 0.95, steps=1_000_000)
+             for seed in (0, 1, 2)]
     stale = run("Walker2d-v5", "proprio", 10, 0, 0.95, steps=1_000_000)
     rows += [{**stale, "expert": "an-old-one"}]
     for row in rows:
@@ -61,8 +63,10 @@ def test_the_full_budget_table_judges_only_the_methods_own_current_rows(tmp_path
     assert method[9] == "yes"                  # 0.93 ≥ 0.9, and 0.33 over the control's 0.6
     assert method[10] == "60, 60, 60 min"
     assert _line(markdown, "control: constant-reward")[7] == "–"   # not recorded at all
-    # a variant, a control and a stale row are listed, never judged
+    # a variant, a control, an oracle (it reads the expert's states) and a stale row are
+    # listed, never judged
     assert _line(markdown, "gradient_penalty=10.0")[8:10] == ["–", "–"]
+    assert _line(markdown, "| gaifo-state (oracle) |")[8:10] == ["–", "–"]
     assert _line(markdown, "control: constant-reward")[8:10] == ["–", "–"]
     assert _line(markdown, "Walker2d-v5", "stale")[8:10] == ["–", "–"]
     assert shipped_expert("Walker2d-v5") != "an-old-one"

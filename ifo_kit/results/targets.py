@@ -106,13 +106,16 @@ def _run_label(env_id: str, method: str, control: str, variant: str, stale: bool
                n_demos: int = 10, fixed_horizon: bool = False) -> str:
     from ifo_kit.domains import get_spec
 
+    from ifo_kit.methods import ORACLE_METHODS
+
     if control:
         label = f"control: {control}"
-    elif variant:
-        label = f"{method}, `{variant}`"
     else:
-        label = method + (", the domain's D" if method == "proprio"
-                          and get_spec(env_id).method_disc else "")
+        label = method + (" (oracle)" if method in ORACLE_METHODS else "")
+        if variant:
+            label += f", `{variant}`"
+        elif method == "proprio" and get_spec(env_id).method_disc:
+            label += ", the domain's D"
     label += f", {n_demos} demo{'s' * (n_demos != 1)}" if n_demos != 10 else ""
     label += ", fixed horizon" if fixed_horizon else ""
     return label + (" (stale: a replaced expert's demos)" if stale else "")
@@ -124,8 +127,11 @@ def full_budget_markdown(table) -> str:
     episodes, their median, the true return averaged over seeds, each seed's share of
     evaluation episodes the env ended before the time limit (a fall; "–" for rows made
     before the kit recorded it) and, on the method's own current rows within its target's
-    budget, the target's verdict (:func:`target_verdict`)."""
+    budget, the target's verdict (:func:`target_verdict`). An oracle's rows (it reads the
+    expert's states, which the targets' "from video alone" rules out) are labelled so and
+    never judged."""
     from ifo_kit.domains import PAPER_DOMAINS
+    from ifo_kit.methods import ORACLE_METHODS
 
     rows = table[table["status"] == "ok"].copy()
     order = {env_id: i for i, env_id in enumerate(PAPER_DOMAINS)}
@@ -146,7 +152,8 @@ def full_budget_markdown(table) -> str:
                              zip(scores, group["normalized_score_stderr"].astype(float)))
         target = TARGETS.get(env_id)
         judged = (not stale and not control and not variant and not fixed_horizon
-                  and int(n_demos) == 10 and target is not None and int(steps) <= target.steps)
+                  and method not in ORACLE_METHODS and int(n_demos) == 10
+                  and target is not None and int(steps) <= target.steps)
         controls = rows[(rows["env_id"] == env_id) & (rows["control"] == SURVIVAL_CONTROL)
                         & (rows["variant"] == "") & ~rows["stale"].astype(bool)
                         & (rows["steps"] == steps)]["normalized_score"].astype(float)
