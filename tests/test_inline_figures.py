@@ -46,8 +46,9 @@ def test_a_palette_png_shows_the_same_picture_in_far_fewer_bytes(line_figure):
 
 
 def test_fewer_colours_fewer_bytes_and_bad_sizes_are_refused(line_figure):
-    assert len(palette_png(line_figure, colors=16)) < len(palette_png(line_figure))
-    assert Image.open(io.BytesIO(palette_png(line_figure, colors=16))).getcolors(256) is not None
+    small = palette_png(line_figure, colors=16)
+    assert len(small) < len(palette_png(line_figure))
+    assert len(Image.open(io.BytesIO(small)).getcolors()) <= 16
     for colors in (1, 257):
         with pytest.raises(ValueError, match="colors must be 2 to 256"):
             palette_png(line_figure, colors=colors)

@@ -32,10 +32,10 @@ from ifo_kit.plotting.viewpoint import (REMEDY_COLORS, plot_viewpoint_scores,
 
 __all__ = [
     "CEILING_LABEL", "CEILING_STYLE", "EXPERT_STYLE", "METHOD_COLORS", "METHOD_LABELS",
-    "ORACLE_HATCH", "REMEDY_COLORS", "compact_inline_figures", "palette_png",
-    "SURVIVAL_LABEL", "SURVIVAL_STYLE", "TARGET_STYLE", "frame_grid", "learning_curve",
-    "method_color", "plot_aggregate", "plot_arm_curves", "plot_curve_reevaluation",
+    "ORACLE_HATCH", "REMEDY_COLORS", "SURVIVAL_LABEL", "SURVIVAL_STYLE", "TARGET_STYLE",
+    "compact_inline_figures", "frame_grid", "learning_curve", "method_color", "palette_png",
+    "plot_aggregate", "plot_arm_curves", "plot_curve_reevaluation",
     "plot_discriminator_curves", "plot_learning_speed", "plot_score_against_d_statistics",
-    "plot_score_by_demos", "plot_seed_curves", "plot_seed_d_curves", "plot_viewpoint_scores",
-    "plot_viewpoint_study", "show_video", "video_gif",
+    "plot_score_by_demos", "plot_seed_curves", "plot_seed_d_curves",
+    "plot_viewpoint_scores", "plot_viewpoint_study", "show_video", "video_gif",
 ]

@@ -105,7 +105,6 @@ def _steps(steps: int) -> str:
 def _run_label(env_id: str, method: str, control: str, variant: str, stale: bool,
                n_demos: int = 10, fixed_horizon: bool = False) -> str:
     from ifo_kit.domains import get_spec
-
     from ifo_kit.methods import ORACLE_METHODS
 
     if control:
