@@ -323,15 +323,15 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     if config.fixed_horizon:
         from ifo_kit.domains import get_spec
         env_kwargs = get_spec(config.env_id).fixed_horizon_kwargs
-    # only a D over video needs the env to render: neither control reads a frame
-    renders = oracle is None and config.control not in CONTROLS_WITHOUT_D
+    buffer_class = (TaskRewardReplayBuffer if config.control == "task-reward" else
+                    StateReplayBuffer if oracle or config.control == "constant-reward"
+                    else FrameReplayBuffer)
+    # only the frame replay (a D over video) needs the env to render
+    renders = buffer_class is FrameReplayBuffer
     venv = HideTrueReward(DummyVecEnv([lambda: Monitor(make_env(
         config.env_id, capture=renders, observation="state", **env_kwargs))]))
     env_seed = config.seed + (1000 * (checkpoint["num_timesteps"] // options.checkpoint_every)
                               if checkpoint else 0)
-    buffer_class = (TaskRewardReplayBuffer if config.control == "task-reward" else
-                    StateReplayBuffer if oracle or config.control == "constant-reward"
-                    else FrameReplayBuffer)
     model = make_sac(config, options, venv,
                      {"gamma": options.gamma, "absorbing": options.absorbing,
                       "tau": options.tau}, buffer_class=buffer_class)
