@@ -450,7 +450,7 @@ def _train_demos(args):
 
 def _train_overrides(args) -> dict:
     """``ImitationConfig`` fields set by ``train``'s options."""
-    overrides = {"render_substeps": args.render_substeps}
+    overrides = {"render_substeps": args.render_substeps, "stack_stride": args.stack_stride}
     if args.control:
         overrides["control"] = args.control
     if args.fixed_horizon:
@@ -718,6 +718,10 @@ def _add_train(sub) -> None:
     p.add_argument("--render-substeps", type=_positive_int, default=1,
                    help="frames rendered per control step (must divide the env's "
                    "frame_skip; HalfCheetah: 1 or 5)")
+    p.add_argument("--stack-stride", type=_positive_int, default=1,
+                   help="control steps between the four frames of D's stack (default 1, "
+                   "the paper's consecutive frames; 4: a stack spans 12 steps); proprio "
+                   "and gaifo")
     p.add_argument("--eval-episodes", type=_positive_int, default=None,
                    help="evaluation episodes at the end (default: the profile's)")
     p.add_argument("--threads", type=_positive_int, default=1, help="torch CPU threads (default 1)")

@@ -87,14 +87,23 @@ class VideoDemos:
     def n_episodes(self) -> int:
         return len(self.videos)
 
-    def stacks(self) -> np.ndarray:
+    def stacks(self, stride: int = 1) -> np.ndarray:
         """All discriminator stacks, one per control step, (sum T_i, 4, 64, 64) uint8
         (see ``envs.frame_stacks``): with k frames per step, the stacks that end at each
-        control step's last frame, as the imitator's ``info["frame_stack"]``."""
+        control step's last frame, as the imitator's ``info["frame_stack"]``.
+
+        Args:
+            stride: control steps between a stack's frames (``envs.stack_offsets``), as
+                the imitator's env was made with (``make_env(stack_stride=...)``); only
+                for one frame per step.
+        """
         from ifo_kit.envs import frame_stacks
 
         k = self.frames_per_step
-        return np.concatenate([frame_stacks(v)[k - 1::k] for v in self.videos])
+        if stride != 1 and k != 1:
+            raise ValueError(f"a stack stride needs one frame per control step; these "
+                             f"demos have {k}")
+        return np.concatenate([frame_stacks(v, stride)[k - 1::k] for v in self.videos])
 
 
 @dataclass

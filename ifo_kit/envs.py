@@ -13,6 +13,11 @@ with indices below 0 clamped to 0: the first transitions repeat ``o_0``
 episodes. :func:`frame_stacks` builds them from a saved episode, :class:`FrameCapture`
 builds the same stacks online, so demos and imitator rollouts agree exactly.
 
+A *stack stride* k > 1 (``make_env(stack_stride=k)``, ``frame_stacks(frames, k)``) spaces
+the four frames k control steps apart, (o_{t+1-3k}, o_{t+1-2k}, o_{t+1-k}, o_{t+1}), with
+the same clamping: the stack then spans 3k steps of motion instead of 3, the same frames
+seen over a longer time. k = 1 is the paper's stack.
+
 The ``info`` keys the kit writes
 --------------------------------
 Per env (one ``info`` dict per env of a VecEnv); k = ``render_substeps``; "step" and
@@ -71,6 +76,18 @@ from ifo_kit.rendering import FRAME_SIZE, make_frame_renderer
 STACK = 4  #: frames per discriminator input
 STACK_OFFSETS = np.array([-2, -1, 0, 1])  #: frame offsets of a stack relative to t
 
+
+def stack_offsets(stride: int = 1) -> np.ndarray:
+    """Frame offsets of transition t's stack relative to t, oldest first: (4,) int.
+
+    ``stride`` = control steps between the stack's frames; the newest frame is always
+    o_{t+1}. ``stack_offsets(1)`` is :data:`STACK_OFFSETS`, ``stack_offsets(4)`` is
+    (-11, -7, -3, 1).
+    """
+    if isinstance(stride, bool) or not isinstance(stride, (int, np.integer)) or stride < 1:
+        raise ValueError(f"stack_stride must be a positive integer, got {stride!r}")
+    return 1 + stride * (STACK_OFFSETS - 1)
+
 #: what the kit can imitate, in words (for error messages)
 SUPPORTED = ("gymnasium MuJoCo envs with continuous (Box) actions, e.g. "
              f"{', '.join(PAPER_DOMAINS[1:])}, and MountainCarContinuous-v0")
@@ -124,24 +141,30 @@ class FrameCapture(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     ``reset()`` puts ``o_0`` in ``info["frame"]``; ``step()`` puts ``o_{t+1}`` in
     ``info["frame"]``, its index t+1 in ``info["frame_index"]``, and the transition's
-    stack (o_{t-2}, o_{t-1}, o_t, o_{t+1}) in ``info["frame_stack"]``. Because the frame
+    stack (o_{t-2}, o_{t-1}, o_t, o_{t+1}) in ``info["frame_stack"]`` (with a stride k:
+    (o_{t+1-3k}, o_{t+1-2k}, o_{t+1-k}, o_{t+1}), :func:`stack_offsets`). Because the frame
     is taken here, a VecEnv's auto-reset (which happens after this ``step`` returns) can
     never leak a reset frame into the terminal transition.
 
     Args:
         env: an env whose ``render()`` returns (64, 64) uint8 frames (:class:`GrayscaleVideo`).
+        stack_stride: control steps between the stack's frames (:func:`stack_offsets`);
+            1 = consecutive frames, the paper's.
     """
 
-    def __init__(self, env: gym.Env):
-        gym.utils.RecordConstructorArgs.__init__(self)
+    def __init__(self, env: gym.Env, stack_stride: int = 1):
+        stack_offsets(stack_stride)  # validates
+        gym.utils.RecordConstructorArgs.__init__(self, stack_stride=stack_stride)
         gym.Wrapper.__init__(self, env)
-        self._history: deque[np.ndarray] = deque(maxlen=STACK - 1)
+        self.stack_stride = stack_stride
+        # the 3k frames before o_{t+1}: o_{t+1-3k} .. o_t
+        self._history: deque[np.ndarray] = deque(maxlen=(STACK - 1) * stack_stride)
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)
         frame = self.env.render()
         self._history.clear()
-        self._history.extend([frame] * (STACK - 1))  # clamp-to-o_0 padding
+        self._history.extend([frame] * self._history.maxlen)  # clamp-to-o_0 padding
         self._t = 0
         info["frame"] = frame
         info["frame_index"] = 0
@@ -155,7 +178,8 @@ class FrameCapture(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._t += 1
         info["frame"] = frame
         info["frame_index"] = self._t  # frame o_{t+1} is the episode's frame number t+1
-        info["frame_stack"] = np.stack([*self._history, frame])
+        k = self.stack_stride   # o_{t+1-3k}, o_{t+1-2k}, o_{t+1-k}: every k-th frame back
+        info["frame_stack"] = np.stack([*list(self._history)[::k], frame])
         self._history.append(frame)
         return obs, reward, terminated, truncated, info
 
@@ -341,7 +365,7 @@ def _make_base(env_id: str, gym_kwargs: dict) -> gym.Env:
 def make_env(env_id: str, seed: int | None = None, *, capture: bool = False,
              observation: str = "state", transitions: bool = False,
              render_substeps: int = 1, camera: CameraSpec | dict | None = None,
-             **gym_kwargs) -> gym.Env:
+             stack_stride: int = 1, **gym_kwargs) -> gym.Env:
     """A gymnasium env over the proprioceptive state with 64x64 grayscale ``render()``.
 
     Args:
@@ -359,6 +383,9 @@ def make_env(env_id: str, seed: int | None = None, *, capture: bool = False,
             a ``CameraSpec``; or a dict of overrides of the domain's camera, e.g.
             ``{"azimuth": 135}`` to film the expert from another side. MuJoCo envs only
             (MountainCar is drawn in 2-D).
+        stack_stride: control steps between the frames of ``info["frame_stack"]``
+            (:func:`stack_offsets`; implies ``capture`` when not 1). 1 = the paper's
+            consecutive frames. Not with ``render_substeps``.
         **gym_kwargs: passed to ``gym.make`` (e.g. ``terminate_when_unhealthy=False``).
 
     Returns:
@@ -373,6 +400,11 @@ def make_env(env_id: str, seed: int | None = None, *, capture: bool = False,
     if observation not in OBSERVATIONS:
         raise ValueError(f"observation must be one of {OBSERVATIONS}, got {observation!r}")
     check_env_id(env_id)
+    stack_offsets(stack_stride)  # validates
+    if stack_stride != 1 and render_substeps != 1:
+        raise ValueError("stack_stride spaces the stack's frames control steps apart and "
+                         "render_substeps packs frames within a step: choose one, not both "
+                         f"(got stack_stride={stack_stride}, render_substeps={render_substeps})")
     if render_substeps != 1:
         gym_kwargs = _substep_kwargs(env_id, render_substeps, gym_kwargs)
     env = _make_base(env_id, gym_kwargs)
@@ -381,8 +413,8 @@ def make_env(env_id: str, seed: int | None = None, *, capture: bool = False,
         raise ValueError(f"{env_id!r} is drawn by the kit's 2-D renderer, which has no "
                          "camera to move; camera= applies to MuJoCo envs")
     env = GrayscaleVideo(env, camera=None if camera is None else resolve_camera(env_id, camera))
-    if capture or observation == "pixels" or render_substeps != 1:
-        env = FrameCapture(env)
+    if capture or observation == "pixels" or render_substeps != 1 or stack_stride != 1:
+        env = FrameCapture(env, stack_stride)
     if render_substeps != 1:
         env = RenderSubsteps(env, render_substeps)
     if transitions:
@@ -414,18 +446,21 @@ def _substep_kwargs(env_id: str, substeps: int, gym_kwargs: dict) -> dict:
     return kwargs
 
 
-def frame_stacks(frames: np.ndarray) -> np.ndarray:
+def frame_stacks(frames: np.ndarray, stride: int = 1) -> np.ndarray:
     """Stacks of four frames for every transition of one episode.
 
     Args:
         frames: (T + 1, H, W) uint8, the frames o_0 .. o_T of one episode.
+        stride: control steps between a stack's frames (:func:`stack_offsets`).
 
     Returns:
-        (T, 4, H, W) uint8; row t is (o_{t-2}, o_{t-1}, o_t, o_{t+1}), indices clamped at 0.
+        (T, 4, H, W) uint8; row t is (o_{t-2}, o_{t-1}, o_t, o_{t+1}), indices clamped at 0
+        (with ``stride`` k: (o_{t+1-3k}, o_{t+1-2k}, o_{t+1-k}, o_{t+1})).
     """
+    offsets = stack_offsets(stride)
     frames = np.asarray(frames)
     if frames.ndim != 3 or len(frames) < 2:
         raise ValueError(f"frames must be (T+1, H, W) with T >= 1, got shape {frames.shape}")
     transitions = len(frames) - 1
-    index = np.clip(np.arange(transitions)[:, None] + STACK_OFFSETS[None, :], 0, None)
+    index = np.clip(np.arange(transitions)[:, None] + offsets[None, :], 0, None)
     return frames[index]

@@ -39,9 +39,9 @@ from ifo_kit.domains import get_spec
 
 # Configs, records and RNG helpers live in ``ifo_kit.runs`` (which the methods import);
 # they are re-exported here so that ``from ifo_kit.imitation import ...`` keeps working.
-from ifo_kit.runs import (CONTROLS, TASK_REWARD_METHODS, ImitationConfig,  # noqa: F401
-                          atomic_write_json, config_dict, result_record, rng_state,
-                          safe_score, set_rng_state, torch_threads)
+from ifo_kit.runs import (CONTROLS, STACK_STRIDE_METHODS, TASK_REWARD_METHODS,  # noqa: F401
+                          ImitationConfig, atomic_write_json, config_dict, result_record,
+                          rng_state, safe_score, set_rng_state, torch_threads)
 
 
 def _video_demos(demos, env_id: str):
@@ -156,6 +156,12 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
         raise ValueError(f"the demos have {video.frames_per_step} frame(s) per control step, "
                          f"the run renders {config.render_substeps}: record the demos with "
                          f"render_substeps={config.render_substeps}")
+    if config.stack_stride != 1 and config.method not in STACK_STRIDE_METHODS:
+        raise ValueError(f"stack_stride spaces the frames of the stack D reads from the "
+                         f"rollout, which {STACK_STRIDE_METHODS} do; {config.method!r} "
+                         f"supports stack_stride=1 only")
+    if config.stack_stride != 1 and config.render_substeps != 1:
+        raise ValueError("choose stack_stride or render_substeps, not both")
     if config.render_substeps != 1 and config.method == "bco":
         raise ValueError("bco infers actions from consecutive control-step frames; it "
                          "supports render_substeps=1 only")

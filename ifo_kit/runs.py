@@ -131,6 +131,12 @@ TASK_REWARD_METHODS = ("proprio", "proprio-sac")
 #: the controls that train no discriminator (D's settings are not part of their runs)
 CONTROLS_WITHOUT_D = ("constant-reward", "task-reward")
 
+#: the methods that can space their stack's frames (``ImitationConfig.stack_stride``):
+#: those whose D reads the rollout's four-frame stack (the paper's, GAIfO) and is trained
+#: on-policy from it; SAC's frame replay, BCO's inverse model and TCN's single frames
+#: rebuild or read frames their own way
+STACK_STRIDE_METHODS = ("proprio", "gaifo")
+
 
 @dataclass
 class ImitationConfig:
@@ -167,6 +173,10 @@ class ImitationConfig:
         render_substeps: frames rendered per control step, so D's four-frame stack spans
             less motion (``envs.RenderSubsteps``; the paper's proposed lever for
             HalfCheetah). The demos must be recorded with the same value. 1 = the paper.
+        stack_stride: control steps between the four frames of D's stack, the expert's
+            and the imitator's alike (``envs.stack_offsets``): a stack spans 3k steps of
+            motion instead of 3. The demos are the same frames; only the stacks change.
+            1 = the paper's consecutive frames. ``STACK_STRIDE_METHODS`` only.
     """
 
     env_id: str
@@ -184,6 +194,7 @@ class ImitationConfig:
     stop_at_normalized_return: float | None = None
     method_options: dict = field(default_factory=dict)
     render_substeps: int = 1
+    stack_stride: int = 1
 
     def __post_init__(self):
         if self.disc is None:

@@ -42,6 +42,9 @@ def test_train_accepts_every_method_and_names_variants():
         args = parser.parse_args(["train", "--env", "Hopper-v5", "--method", method,
                                   "--out", "x"])
         assert args.method == method
+    assert args.stack_stride == 1     # the paper's consecutive frames unless asked
+    assert parser.parse_args(["train", "--env", "Hopper-v5", "--stack-stride", "4",
+                              "--out", "x"]).stack_stride == 4
     config = {"disc": {"reward_form": "logit", "epochs_per_iteration": 1.0,
                        "random_shift": 4}, "render_substeps": 5}
     assert variant_of({"config": config}) == (

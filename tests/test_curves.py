@@ -1,10 +1,11 @@
-"""curve_peaks: a run's learning-curve peak beside its final score."""
+"""curve_peaks: a run's learning-curve peak beside its final score; first_reached: when
+its curve first got somewhere."""
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from ifo_kit.results import PEAK_COLUMNS, curve_peaks, record_to_row
+from ifo_kit.results import PEAK_COLUMNS, curve_peaks, first_reached, record_to_row
 
 
 def row(curve, final, seed=0):
@@ -52,3 +53,11 @@ def test_until_keeps_only_the_points_at_or_before_it():
     assert curve_peaks(rows, until=4000).iloc[0]["peak"] == 0.9
     # no point by then: no peak
     assert np.isnan(curve_peaks(rows, until=999).iloc[0]["peak"])
+
+
+def test_first_reached_is_the_env_steps_of_the_first_point_at_or_above_the_level():
+    run = row([0.1, 0.5, 0.3, 0.9], final=0.35)
+    assert first_reached(run, 0.5) == 2000          # at or above: 0.5 itself counts
+    assert first_reached(run, 0.6) == 4000          # the first, not the best, point above
+    assert first_reached(run, 0.95) is None         # never reached
+    assert first_reached(row([], final=0.3), 0.0) is None   # no curve: nothing reached

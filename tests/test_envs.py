@@ -7,6 +7,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from ifo_kit import frame_stacks, make_env
 from ifo_kit.domains import PAPER_DOMAINS
+from ifo_kit.envs import stack_offsets
 
 
 @pytest.mark.parametrize("env_id", PAPER_DOMAINS)
@@ -82,6 +83,22 @@ def test_frame_stacks_padding_and_shape():
         frame_stacks(frames[:1])
 
 
+def test_a_stack_stride_spaces_the_frames_and_keeps_the_newest_and_the_clamping():
+    frames = np.arange(12)[:, None, None] * np.ones((12, 2, 2), dtype=np.uint8)  # o_0..o_11
+    np.testing.assert_array_equal(stack_offsets(1), [-2, -1, 0, 1])
+    np.testing.assert_array_equal(stack_offsets(3), [-8, -5, -2, 1])
+    firsts = frame_stacks(frames, stride=3)[:, :, 0, 0]
+    np.testing.assert_array_equal(firsts[0], [0, 0, 0, 1])      # clamped to o_0
+    np.testing.assert_array_equal(firsts[4], [0, 0, 2, 5])
+    np.testing.assert_array_equal(firsts[10], [2, 5, 8, 11])    # 3 steps between frames
+    np.testing.assert_array_equal(frame_stacks(frames, stride=1), frame_stacks(frames))
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="stack_stride"):
+            frame_stacks(frames, stride=bad)
+    with pytest.raises(ValueError, match="not both"):
+        make_env("HalfCheetah-v5", render_substeps=5, stack_stride=2)
+
+
 def _run_until_terminal(env_id, seed, actions):
     """Plain env: the frames o_0..o_T of the first episode under ``actions``."""
     env = make_env(env_id)
@@ -95,11 +112,12 @@ def _run_until_terminal(env_id, seed, actions):
     raise AssertionError("episode did not end")
 
 
-def test_no_frame_recorded_after_auto_reset():
+@pytest.mark.parametrize("stride", [1, 3])
+def test_no_frame_recorded_after_auto_reset(stride):
     env_id, seed = "InvertedPendulum-v5", 7
     actions = [np.array([2.0])] * 200  # pushes the pole over within a few dozen steps
     reference = _run_until_terminal(env_id, seed, actions)
-    venv = DummyVecEnv([lambda: make_env(env_id, capture=True)])
+    venv = DummyVecEnv([lambda: make_env(env_id, capture=True, stack_stride=stride)])
     venv.seed(seed)
     venv.reset()
     reset_frame = venv.reset_infos[0]["frame"]
@@ -112,7 +130,7 @@ def test_no_frame_recorded_after_auto_reset():
             break
     assert dones[0], "the vectorised episode should end like the plain one"
     # Every stack, the terminal one included, is built from this episode's own frames.
-    np.testing.assert_array_equal(np.stack(stacks), frame_stacks(reference))
+    np.testing.assert_array_equal(np.stack(stacks), frame_stacks(reference, stride))
     # The auto-reset frame is a new episode's o_0, not the terminal frame.
     new_reset = venv.reset_infos[0]["frame"]
     assert not np.array_equal(new_reset, reference[-1])
@@ -197,7 +215,7 @@ def test_kit_env_passes_gymnasium_env_checker_and_reports_rgb_array():
 
 @pytest.mark.parametrize("kwargs", [dict(capture=True, transitions=True),
                                     dict(observation="pixels"),
-                                    dict(render_substeps=5)])
+                                    dict(render_substeps=5), dict(stack_stride=3)])
 def test_gymnasium_make_of_the_spec_rebuilds_the_same_kit_env(kwargs):
     env_id = "HalfCheetah-v5" if "render_substeps" in kwargs else "InvertedPendulum-v5"
     env = make_env(env_id, **kwargs)

@@ -64,6 +64,45 @@ def test_train_writes_a_complete_record(video, tmp_path):
     assert "imitation/learned_reward_mean" in header and "disc/loss" in header
 
 
+def test_a_stack_stride_reaches_both_of_ds_classes_and_names_the_variant(video, tmp_path,
+                                                                          monkeypatch):
+    import ifo_kit.discriminator as discriminator
+    import ifo_kit.envs as envs
+    from ifo_kit.results import variant_of
+
+    expert_stacks, strides = [], []
+    trainer_init, make = discriminator.DiscriminatorTrainer.__init__, envs.make_env
+
+    def recording_init(self, expert, *args, **kwargs):
+        expert_stacks.append(np.asarray(expert))
+        trainer_init(self, expert, *args, **kwargs)
+
+    def recording_make_env(*args, **kwargs):
+        strides.append(kwargs.get("stack_stride", 1))
+        return make(*args, **kwargs)
+
+    monkeypatch.setattr(discriminator.DiscriminatorTrainer, "__init__", recording_init)
+    monkeypatch.setattr(envs, "make_env", recording_make_env)
+    record = train_imitator(ENV, video, steps=512, seed=0, out_dir=tmp_path,
+                            stack_stride=3, **TINY)
+    # D's expert class: the demos' stacks with frames 3 steps apart, not the paper's
+    np.testing.assert_array_equal(expert_stacks[0], video.stacks(3))
+    assert not np.array_equal(expert_stacks[0], video.stacks(1))
+    # the imitator's class: the training env films its stacks with the same stride
+    assert strides[0] == 3
+    assert record["config"]["stack_stride"] == 3
+    assert variant_of(record).endswith(";stack_stride=3")   # after the tiny PPO settings
+    assert np.isfinite(record["normalized_score"])
+
+
+def test_a_stack_stride_is_refused_where_a_method_reads_frames_its_own_way(video):
+    for method in ("bco", "tcn", "proprio-sac"):
+        with pytest.raises(ValueError, match="stack_stride=1 only"):
+            train_imitator(ENV, video, method=method, steps=256, stack_stride=2)
+    with pytest.raises(ValueError, match="a stack stride needs one frame per control step"):
+        VideoDemos(ENV, video.videos, frames_per_step=2).stacks(2)
+
+
 def test_a_seeded_run_repeats_whatever_thread_count_the_caller_set(video, tmp_path):
     # After 512 steps D's learned return already differs in its last bits between one
     # thread and two, so train_imitator must not inherit the caller's count.

@@ -90,8 +90,8 @@ def make_reward_model(config: ImitationConfig, reference, factory=None):
     if config.control == "task-reward":
         return TaskReward()
     if factory is None:
-        return DiscriminatorReward(DiscriminatorTrainer(reference.stacks(), config.disc,
-                                                        seed=config.seed))
+        return DiscriminatorReward(DiscriminatorTrainer(reference.stacks(config.stack_stride),
+                                                        config.disc, seed=config.seed))
     return factory(reference, config)
 
 
@@ -195,7 +195,8 @@ def build_venv(config: ImitationConfig, seed: int, observation: str = "state",
     transitions = bool({"state", "action", "next_state"} & set(info_keys))
     venv = DummyVecEnv([lambda: Monitor(make_env(
         config.env_id, capture=capture, observation=observation, transitions=transitions,
-        render_substeps=config.render_substeps, **env_kwargs))])
+        render_substeps=config.render_substeps, stack_stride=config.stack_stride,
+        **env_kwargs))])
     venv.seed(seed)
     return VecNormalize(HideTrueReward(venv), norm_obs=observation == "state",
                         norm_reward=False, gamma=imitation_ppo_kwargs(config)["gamma"])

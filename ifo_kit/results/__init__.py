@@ -36,7 +36,7 @@ from ifo_kit.results.claims import (HELD, HOLD_SHARE, NOT_HELD, ClaimVerdict,
                                     claim_beats_baselines, claim_learns_faster,
                                     claim_more_demos_help, first_reach, paper_claims,
                                     verdict_of)
-from ifo_kit.results.curves import PEAK_COLUMNS, curve_peaks
+from ifo_kit.results.curves import PEAK_COLUMNS, curve_peaks, first_reached
 from ifo_kit.results.per_domain import (COMPARISON_COLUMNS, comparison_markdown,
                                         comparison_table)
 from ifo_kit.results.records import (COLUMNS, PROPRIO_SAC_TABLE, RUN_KEY, SHIPPED_TABLE,
@@ -69,7 +69,7 @@ __all__ = [
     "claim_learns_faster", "claim_more_demos_help", "first_reach", "paper_claims",
     "verdict_of",
     # curves
-    "PEAK_COLUMNS", "curve_peaks",
+    "PEAK_COLUMNS", "curve_peaks", "first_reached",
     # per domain
     "COMPARISON_COLUMNS", "comparison_markdown", "comparison_table",
     # aggregation

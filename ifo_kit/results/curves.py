@@ -6,7 +6,8 @@ at the full profile); its ``normalized_score`` is the last policy over many epis
 at the full budget). Where the peak is far above the final score the run gave back what
 it had learned, and its last policy is a poor summary of it. The peak is the largest of
 many noisy short evaluations, so it is biased upward: read it as "reached at least once",
-never as a score.
+never as a score. :func:`first_reached` asks the other question of a curve: how many env
+steps until it first got somewhere.
 """
 
 from __future__ import annotations
@@ -54,3 +55,20 @@ def curve_peaks(rows, until: int | None = None) -> pd.DataFrame:
                       "final_stderr": float(row["normalized_score_stderr"]),
                       "given_back": peak - final})
     return pd.DataFrame(lines, columns=list(PEAK_COLUMNS))
+
+
+def first_reached(row, level: float) -> int | None:
+    """Env steps of a row's first learning-curve point at or above ``level``.
+
+    Args:
+        row: one results-table row, with a ``learning_curve``.
+        level: a normalised return, e.g. 0.5 for "first walked halfway to the expert".
+
+    Returns:
+        The env steps of that point, or ``None`` if no point reached ``level`` (never
+        reached, or no curve). One short evaluation reaching it says "got there once",
+        not "stayed there". :func:`ifo_kit.results.first_reach` counts iterations instead.
+    """
+    curve = curve_array(row)
+    reached = curve[curve[:, 2] >= level]
+    return int(reached[0, 1]) if len(reached) else None

@@ -82,6 +82,8 @@ def variant_of(record: dict) -> str:
               sorted((config.get("ppo_overrides") or {}).items())]
     if config.get("render_substeps", 1) != 1:
         parts.append(f"render_substeps={config['render_substeps']}")
+    if config.get("stack_stride", 1) != 1:
+        parts.append(f"stack_stride={config['stack_stride']}")
     if record.get("expert_camera"):
         parts.append(f"expert_camera={camera_change(record['env_id'], record['expert_camera'])}")
     return ";".join(parts)
