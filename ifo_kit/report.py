@@ -23,6 +23,9 @@ Blocks (:data:`BLOCKS`):
   shift (``study.substeps_study``, in the study's table form);
 - ``full-budget``: the method's runs at the full budget, with each domain's target and
   its verdict (``results.targets.full_budget_markdown`` of ``results/full_budget.csv``);
+- ``walker-1m-levers``: the method's D levers on Walker2d at 1M env steps (the paper's
+  D, a slower D, random shift, a stack stride: ``study.full_budget_study``, in the
+  study's table form, and each seed);
 - ``proprio-sac``: the off-policy route's runs and controls, in the same form
   (``results/proprio_sac.csv``);
 - ``sac-levers-Walker2d-v5``: D's levers under the off-policy route on Walker2d at 100k env
@@ -139,6 +142,14 @@ def substeps_block() -> str:
     return arms_block(*substeps_study(), SUBSTEP_ARMS)
 
 
+def walker_1m_block() -> str:
+    """The method's levers on Walker2d at 1M env steps (what D sees, how fast it learns),
+    and each seed."""
+    from ifo_kit.study import WALKER_1M_ARMS, full_budget_study
+
+    return arms_block(*full_budget_study(), WALKER_1M_ARMS)
+
+
 def full_budget_block() -> str:
     """The full-budget runs and the targets' verdicts."""
     from ifo_kit.results import load_results
@@ -180,6 +191,7 @@ BLOCKS = {
     "study-Hopper-v5": lambda: study_block("Hopper-v5"),
     "study-HalfCheetah-v5": lambda: study_block("HalfCheetah-v5"),
     "full-budget": full_budget_block,
+    "walker-1m-levers": walker_1m_block,
     "substeps-HalfCheetah-v5": substeps_block,
     "proprio-sac": proprio_sac_block,
     "sac-levers-Walker2d-v5": sac_levers_block,

@@ -16,7 +16,8 @@ iteration:
 :func:`shipped_study` reads the kit's own study of one domain (Hopper; HalfCheetah),
 :func:`collect_curves` gathers those per iteration, :func:`study_table` summarises each arm
 (score mean and standard error over seeds, D's statistics over the last quarter of training).
-:func:`substeps_study` reads the render-substeps lever's runs the same way, and
+:func:`substeps_study` reads the render-substeps lever's runs the same way,
+:func:`full_budget_study` the method's levers on Walker2d at 1M (no D curves ship), and
 :func:`shipped_sac_curves` the off-policy runs (``--method proprio-sac``) of one D,
 :func:`sac_levers_study` D's levers tried under them on one domain and budget, and
 :func:`sac_oracle_study` the video D beside an oracle D over the expert's states
@@ -120,6 +121,47 @@ def substeps_study(env_id: str = "HalfCheetah-v5", steps: int = 200_000,
         raise ValueError(f"no render-substeps rows for {env_id} at {steps} env steps")
     curves = pd.read_csv(STUDY_CURVES, keep_default_na=False)
     return rows.reset_index(drop=True), curves[curves["env_id"] == env_id]
+
+
+#: what D sees and how fast it learns on Walker2d at the target's budget (PPO, 1M env
+#: steps, the full-budget table): arm -> its rows' variant, the paper's D first. Random
+#: shift and a stack stride change what D sees (a jittered image; frames 4 control steps
+#: apart, ``--stack-stride 4``), the slower D how fast it learns.
+WALKER_1M_ARMS = {
+    "the paper's D": "",
+    "D learning rate 1e-4": "disc_lr=0.0001",
+    "random shift 4 px": "random_shift=4",
+    "stack stride 4": "stack_stride=4",
+}
+
+
+#: D's statistics per iteration of the Walker2d 1M runs of :data:`WALKER_1M_ARMS` whose
+#: logs were kept (random shift, stack stride; the paper's D's and the slower D's were not,
+#: and their tables show "-" for D)
+WALKER_1M_CURVES = Path(__file__).resolve().parent / "results" / "walker_1m_curves.csv"
+
+
+def full_budget_study(env_id: str = "Walker2d-v5", steps: int = 1_000_000,
+                      arms: dict[str, str] = WALKER_1M_ARMS
+                      ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The method's (``proprio``, PPO) finished runs of ``arms`` on ``env_id`` at ``steps``
+    with 10 demos, from ``results/full_budget.csv``, and D's statistics per iteration of
+    those whose logs ship (:data:`WALKER_1M_CURVES`), for :func:`study_table` with
+    ``arms`` (an arm with no run there is absent: the table says "not run").
+
+    Raises:
+        ValueError: no run of ``arms`` there.
+    """
+    from ifo_kit.results import FULL_BUDGET_TABLE, load_results
+
+    rows = _arm_rows(load_results(FULL_BUDGET_TABLE), env_id, steps, arms)
+    rows = rows[rows["method"] == "proprio"]   # the oracles' rows share the paper's variant
+    if rows.empty:
+        raise ValueError(f"no full-budget proprio run of these arms for {env_id} at {steps} "
+                         "env steps")
+    curves = pd.read_csv(WALKER_1M_CURVES, keep_default_na=False)
+    return (rows.sort_values(["variant", "seed"]).reset_index(drop=True),
+            curves[curves["env_id"] == env_id])
 
 
 #: D's statistics per D update (one every 1,000 env steps) of the shipped off-policy runs

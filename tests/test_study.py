@@ -289,6 +289,25 @@ def test_the_substeps_lever_reads_the_study_and_the_full_budget_table():
         substeps_study("Hopper-v5")
 
 
+def test_the_walker_1m_levers_are_the_methods_runs_only():
+    from ifo_kit.study import WALKER_1M_ARMS, full_budget_study, study_table
+
+    rows, curves = full_budget_study()
+    assert (rows["method"] == "proprio").all() and (rows["control"] == "").all()
+    assert (rows["steps"] == 1_000_000).all() and set(rows["env_id"]) == {"Walker2d-v5"}
+    assert not rows.duplicated(["variant", "seed"]).any()
+    # the paper's D and the slower D ran four seeds each (the oracle's six, which share
+    # the paper's empty variant, are not among them)
+    assert (rows["variant"] == "").sum() == 4 and (rows["variant"] == "disc_lr=0.0001").sum() == 4
+    table = study_table(rows, curves, arms=WALKER_1M_ARMS)
+    assert list(table["arm"]) == list(WALKER_1M_ARMS)
+    # every shipped curve is of a run in the rows
+    shipped = set(zip(curves["variant"], curves["seed"].astype(int)))
+    assert shipped <= set(zip(rows["variant"], rows["seed"].astype(int)))
+    with pytest.raises(ValueError, match="no full-budget proprio run"):
+        full_budget_study("Hopper-v5", arms={"stack stride 4": "stack_stride=4"})
+
+
 def test_each_seed_is_listed_under_every_arm_that_ran_it():
     from ifo_kit.study import per_seed_markdown
 
