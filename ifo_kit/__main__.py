@@ -721,7 +721,7 @@ def _add_train(sub) -> None:
     p.add_argument("--stack-stride", type=_positive_int, default=1,
                    help="control steps between the four frames of D's stack (default 1, "
                    "the paper's consecutive frames; 4: a stack spans 12 steps); proprio "
-                   "and gaifo")
+                   "only")
     p.add_argument("--eval-episodes", type=_positive_int, default=None,
                    help="evaluation episodes at the end (default: the profile's)")
     p.add_argument("--threads", type=_positive_int, default=1, help="torch CPU threads (default 1)")

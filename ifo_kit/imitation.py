@@ -157,8 +157,8 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
                          f"the run renders {config.render_substeps}: record the demos with "
                          f"render_substeps={config.render_substeps}")
     if config.stack_stride != 1 and config.method not in STACK_STRIDE_METHODS:
-        raise ValueError(f"stack_stride spaces the frames of the stack D reads from the "
-                         f"rollout, which {STACK_STRIDE_METHODS} do; {config.method!r} "
+        raise ValueError(f"stack_stride is an option of {', '.join(STACK_STRIDE_METHODS)} "
+                         f"(its D alone reads the rollout's stacks); {config.method!r} "
                          f"supports stack_stride=1 only")
     if config.stack_stride != 1 and config.render_substeps != 1:
         raise ValueError("choose stack_stride or render_substeps, not both")

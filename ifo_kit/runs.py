@@ -132,10 +132,10 @@ TASK_REWARD_METHODS = ("proprio", "proprio-sac")
 CONTROLS_WITHOUT_D = ("constant-reward", "task-reward")
 
 #: the methods that can space their stack's frames (``ImitationConfig.stack_stride``):
-#: those whose D reads the rollout's four-frame stack (the paper's, GAIfO) and is trained
-#: on-policy from it; SAC's frame replay, BCO's inverse model and TCN's single frames
-#: rebuild or read frames their own way
-STACK_STRIDE_METHODS = ("proprio", "gaifo")
+#: the paper's, whose D alone reads the rollout's four-frame stack. GAIfO's policy reads
+#: the stack too (and is evaluated on consecutive frames); SAC's frame replay, BCO's
+#: inverse model and TCN's single frames rebuild or read frames their own way
+STACK_STRIDE_METHODS = ("proprio",)
 
 
 @dataclass

@@ -96,7 +96,7 @@ def test_a_stack_stride_reaches_both_of_ds_classes_and_names_the_variant(video, 
 
 
 def test_a_stack_stride_is_refused_where_a_method_reads_frames_its_own_way(video):
-    for method in ("bco", "tcn", "proprio-sac"):
+    for method in ("gaifo", "bco", "tcn", "proprio-sac"):
         with pytest.raises(ValueError, match="stack_stride=1 only"):
             train_imitator(ENV, video, method=method, steps=256, stack_stride=2)
     with pytest.raises(ValueError, match="a stack stride needs one frame per control step"):
