@@ -88,6 +88,7 @@ def stack_offsets(stride: int = 1) -> np.ndarray:
         raise ValueError(f"stack_stride must be a positive integer, got {stride!r}")
     return 1 + stride * (STACK_OFFSETS - 1)
 
+
 #: what the kit can imitate, in words (for error messages)
 SUPPORTED = ("gymnasium MuJoCo envs with continuous (Box) actions, e.g. "
              f"{', '.join(PAPER_DOMAINS[1:])}, and MountainCarContinuous-v0")

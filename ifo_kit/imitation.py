@@ -39,9 +39,10 @@ from ifo_kit.domains import get_spec
 
 # Configs, records and RNG helpers live in ``ifo_kit.runs`` (which the methods import);
 # they are re-exported here so that ``from ifo_kit.imitation import ...`` keeps working.
-from ifo_kit.runs import (CONTROLS, STACK_STRIDE_METHODS, TASK_REWARD_METHODS,  # noqa: F401
-                          ImitationConfig, atomic_write_json, config_dict, result_record,
-                          rng_state, safe_score, set_rng_state, torch_threads)
+from ifo_kit.runs import (CONTROLS, CONTROLS_WITHOUT_D, STACK_STRIDE_METHODS,  # noqa: F401
+                          TASK_REWARD_METHODS, ImitationConfig, atomic_write_json,
+                          config_dict, result_record, rng_state, safe_score, set_rng_state,
+                          torch_threads)
 
 
 def _video_demos(demos, env_id: str):
@@ -162,6 +163,9 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
                          f"supports stack_stride=1 only")
     if config.stack_stride != 1 and config.render_substeps != 1:
         raise ValueError("choose stack_stride or render_substeps, not both")
+    if config.stack_stride != 1 and config.control in CONTROLS_WITHOUT_D:
+        raise ValueError(f"the {config.control} control trains no D, and stack_stride "
+                         "changes only D's stacks: leave it at 1")
     if config.render_substeps != 1 and config.method == "bco":
         raise ValueError("bco infers actions from consecutive control-step frames; it "
                          "supports render_substeps=1 only")

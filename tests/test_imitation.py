@@ -99,6 +99,9 @@ def test_a_stack_stride_is_refused_where_a_method_reads_frames_its_own_way(video
     for method in ("gaifo", "bco", "tcn", "proprio-sac"):
         with pytest.raises(ValueError, match="stack_stride=1 only"):
             train_imitator(ENV, video, method=method, steps=256, stack_stride=2)
+    for control in ("constant-reward", "task-reward"):   # no D: nothing to stride
+        with pytest.raises(ValueError, match="trains no D"):
+            train_imitator(ENV, video, steps=256, control=control, stack_stride=2)
     with pytest.raises(ValueError, match="a stack stride needs one frame per control step"):
         VideoDemos(ENV, video.videos, frames_per_step=2).stacks(2)
 
