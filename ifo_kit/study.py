@@ -17,7 +17,7 @@ iteration:
 :func:`collect_curves` gathers those per iteration, :func:`study_table` summarises each arm
 (score mean and standard error over seeds, D's statistics over the last quarter of training).
 :func:`substeps_study` reads the render-substeps lever's runs the same way,
-:func:`full_budget_study` the method's levers on Walker2d at 1M (no D curves ship), and
+:func:`full_budget_study` the method's levers on Walker2d at 1M (D curves where logs were kept), and
 :func:`shipped_sac_curves` the off-policy runs (``--method proprio-sac``) of one D,
 :func:`sac_levers_study` D's levers tried under them on one domain and budget, and
 :func:`sac_oracle_study` the video D beside an oracle D over the expert's states
