@@ -474,6 +474,33 @@ def _train_overrides(args) -> dict:
     return overrides
 
 
+def _cmd_probe(args) -> int:
+    from ifo_kit.reward_probe import probe_runs
+
+    films = {}
+    for spec in args.film:
+        name, sep, source = spec.partition("=")
+        if not sep or not name or not source:
+            raise UsageError(f"--film takes NAME=POLICY, got {spec!r}")
+        films[name] = source
+    table = probe_runs(args.runs, films, episodes=args.episodes, seed=args.seed,
+                       demo_seed=args.demo_seed, progress=not args.no_progress)
+    if args.csv:
+        table.to_csv(args.csv, index=False)
+    if args.json:
+        print(json.dumps(table.to_dict(orient="records")))
+        return 0
+    import pandas as pd
+
+    with pd.option_context("display.width", 200, "display.max_columns", 20):
+        for run, rows in table.groupby("run", sort=False):
+            print(f"{run}: what its final D pays, {args.episodes} episodes per film "
+                  "(reward before the kit's scaling)")
+            print(rows.drop(columns=["run", "env_id", "variant", "seed"]).set_index("film")
+                  .round(3).to_string(), "\n")
+    return 0
+
+
 def _cmd_train(args) -> int:
     import torch
 
@@ -672,6 +699,29 @@ def _add_curve(sub) -> None:
     p.set_defaults(func=_cmd_curve)
 
 
+def _add_probe(sub) -> None:
+    from ifo_kit.reward_probe import FILM_SEED
+
+    p = sub.add_parser("probe", help="what a run's final video D pays for films of other "
+                       "policies: does the learned reward rank them above the learner?")
+    p.add_argument("runs", nargs="+", help="finished run folders (train --out) of one "
+                   "domain, of a method with a video D (proprio, gaifo, proprio-sac)")
+    p.add_argument("--film", action="append", default=[], metavar="NAME=POLICY",
+                   help="also film POLICY (a policy folder, a run folder or an env id: its "
+                   "shipped expert) under NAME; repeatable. The expert (new episodes and "
+                   "its demos' resets) and each run's own policy are always filmed")
+    p.add_argument("--episodes", type=_positive_int, default=3,
+                   help="episodes filmed per policy (default 3)")
+    p.add_argument("--seed", type=_non_negative_int, default=FILM_SEED,
+                   help=f"film episode i is reset with seed + i (default {FILM_SEED})")
+    p.add_argument("--demo-seed", type=_non_negative_int, default=100_000,
+                   help="the demos' reset seed (train's --demo-seed, default 100000)")
+    p.add_argument("--csv", default=None, help="also write the table to this CSV file")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.set_defaults(func=_cmd_probe)
+
+
 def _add_train(sub) -> None:
     from ifo_kit.methods import METHODS
 
@@ -839,7 +889,7 @@ def _profiles() -> tuple[str, ...]:
 
 
 SUBCOMMANDS = (_add_expert, _add_bench, _add_references, _add_train, _add_evaluate,
-               _add_curve, _add_compare, _add_sweep, _add_pipeline, _add_report)
+               _add_curve, _add_probe, _add_compare, _add_sweep, _add_pipeline, _add_report)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -26,6 +26,8 @@ Blocks (:data:`BLOCKS`):
 - ``walker-1m-levers``: the method's D levers on Walker2d at 1M env steps (the paper's
   D, a slower D, random shift, a stack stride: ``study.full_budget_study``, in the
   study's table form, and each seed);
+- ``reward-probe-Walker2d-v5``: what the final D of those runs pays for films of other
+  policies (``reward_probe.probe_markdown`` of ``results/reward_probe.csv``);
 - ``proprio-sac``: the off-policy route's runs and controls, in the same form
   (``results/proprio_sac.csv``);
 - ``sac-levers-Walker2d-v5``: D's levers under the off-policy route on Walker2d at 100k env
@@ -150,6 +152,16 @@ def walker_1m_block() -> str:
     return arms_block(*full_budget_study(), WALKER_1M_ARMS)
 
 
+def reward_probe_block() -> str:
+    """What the Walker2d 1M runs' final D pays for films of other policies, per arm."""
+    import pandas as pd
+
+    from ifo_kit.reward_probe import PROBE_TABLE, probe_markdown
+    from ifo_kit.study import WALKER_1M_ARMS
+
+    return probe_markdown(pd.read_csv(PROBE_TABLE, keep_default_na=False), WALKER_1M_ARMS)
+
+
 def full_budget_block() -> str:
     """The full-budget runs and the targets' verdicts."""
     from ifo_kit.results import load_results
@@ -192,6 +204,7 @@ BLOCKS = {
     "study-HalfCheetah-v5": lambda: study_block("HalfCheetah-v5"),
     "full-budget": full_budget_block,
     "walker-1m-levers": walker_1m_block,
+    "reward-probe-Walker2d-v5": reward_probe_block,
     "substeps-HalfCheetah-v5": substeps_block,
     "proprio-sac": proprio_sac_block,
     "sac-levers-Walker2d-v5": sac_levers_block,

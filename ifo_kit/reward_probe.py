@@ -1,0 +1,326 @@
+"""What a trained video D would pay for the video of *another* policy.
+
+A learned reward teaches only if it ranks behaviours the learner has not shown yet above
+what it does now. A run's D is trained against the learner's own rollouts, so its
+accuracy on them (``disc_acc_imitator``) says nothing about that ranking. The probe asks
+it directly: film other policies (the expert on episodes D never saw, a policy trained on
+the task's reward, an oracle's walker), and sum what the run's final D pays along each
+episode::
+
+    R_D(episode) = sum_{t=0}^{T-1} r(x_t),   x_t = the stack ending at o_{t+1}
+    r(x) = -log D(x) = softplus(-logit(x))    the paper's reward (D = P(imitator | x))
+    r(x) = -logit(x)                          under reward_form="logit"
+
+with the run's own stack stride (``envs.frame_stacks``). Read the table two ways:
+
+- the expert's held-out episodes against the demos': D paying both alike means it learned
+  the expert's motion, not its ten recordings (a D that memorised the demos would call
+  new expert episodes "imitator");
+- a walker that is not the expert against the learner's own episodes: if D pays it far
+  more, the reward already ranks walking above what the learner does, and the learner has
+  not found it (an optimisation problem); if not, the reward itself does not point to
+  the expert.
+
+Pitfall: D is trained on two classes only (the demos and the learner's latest rollouts).
+A film far from both gets whatever the network extrapolates; "called expert" is D's
+verdict (logit < 0), not a measure of likeness, and a final D says nothing about the
+rewards earlier in the run.
+
+Usage::
+
+    from ifo_kit import load_expert, record_demos
+    from ifo_kit.reward_probe import load_run_discriminator, probe_rewards
+
+    d = load_run_discriminator("runs/walker_1m_s0")
+    films = {"expert, new episodes": record_demos(load_expert(ENV), ENV, 3, seed=700_000),
+             "the run's own policy": record_demos(load_expert("runs/walker_1m_s0/policy"),
+                                                  ENV, 3, seed=700_000)}
+    probe_rewards(d, films)       # a DataFrame, one row per film
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from ifo_kit.discriminator import DiscriminatorConfig, StackDiscriminator, reward_from_logits
+
+#: the methods whose reward model is the video D (``StackDiscriminator``) of a
+#: ``DiscriminatorTrainer``, saved in ``reward_model.pt``
+VIDEO_D_METHODS = ("proprio", "gaifo", "proprio-sac")
+
+
+@dataclass
+class RunDiscriminator:
+    """A run's final video D and what its stacks were made of.
+
+    Attributes:
+        model: D in eval mode, logits high for the imitator.
+        env_id: the run's domain.
+        stack_stride: control steps between a stack's frames (1 = the paper's).
+        frames_per_step: frames rendered per control step (``render_substeps``).
+        record: the run's ``result.json`` (empty for a D built by hand).
+    """
+
+    model: StackDiscriminator
+    env_id: str
+    stack_stride: int = 1
+    frames_per_step: int = 1
+    record: dict = field(default_factory=dict)
+
+
+def load_run_discriminator(run_dir: str | os.PathLike) -> RunDiscriminator:
+    """The final D of a finished run folder (``result.json`` + ``reward_model.pt``).
+
+    Raises:
+        FileNotFoundError: the folder lacks either file (the run has not finished).
+        ValueError: the run trained no video D (a control without D, a state
+            discriminator, BCO, TCN).
+    """
+    import torch
+
+    run_dir = Path(run_dir)
+    missing = [name for name in ("result.json", "reward_model.pt")
+               if not (run_dir / name).exists()]
+    if missing:
+        raise FileNotFoundError(f"{run_dir} has no {' or '.join(missing)}: only a finished "
+                                "run folder holds its final D")
+    record = json.loads((run_dir / "result.json").read_text())
+    config = record["config"]
+    if record["method"] not in VIDEO_D_METHODS or config.get("control") in (
+            "constant-reward", "task-reward"):
+        what = config.get("control") or record["method"]
+        raise ValueError(f"{run_dir} ({what}) trained no video discriminator; the probe "
+                         f"reads the D of {', '.join(VIDEO_D_METHODS)}")
+    known = {f.name for f in fields(DiscriminatorConfig)}
+    disc = {k: tuple(v) if isinstance(v, list) else v
+            for k, v in config["disc"].items() if k in known}
+    model = StackDiscriminator(DiscriminatorConfig(**disc))
+    state = torch.load(run_dir / "reward_model.pt", map_location="cpu", weights_only=False)
+    model.load_state_dict(state["model"])
+    model.eval()
+    return RunDiscriminator(model, record["env_id"],
+                            stack_stride=int(config.get("stack_stride") or 1),
+                            frames_per_step=int(config.get("render_substeps") or 1),
+                            record=record)
+
+
+def episode_logits(d: RunDiscriminator, video: np.ndarray) -> np.ndarray:
+    """D's logit at every control step of one episode's video.
+
+    Args:
+        d: the discriminator and its stacking.
+        video: (k T + 1, 64, 64) uint8 frames o_0 .. o_{kT}, k = ``d.frames_per_step``.
+
+    Returns:
+        (T,) float64; entry t scores the stack that ends at control step t's last frame,
+        the stack the learner's env hands D for that step.
+    """
+    from ifo_kit.demos import VideoDemos
+
+    stacks = VideoDemos(d.env_id, [np.asarray(video)], frames_per_step=d.frames_per_step
+                        ).stacks(d.stack_stride)
+    return d.model.logits(stacks).numpy().astype(np.float64)
+
+
+def episode_rewards(d: RunDiscriminator, video: np.ndarray) -> np.ndarray:
+    """(T,) float64: the reward D pays at each control step of ``video``, in D's
+    ``reward_form`` (``-log D`` > 0 for the paper's, ``-logit`` either sign), before the
+    kit's return scaling (``rewards.ReturnScaler``)."""
+    return _rewards(d, episode_logits(d, video))
+
+
+def _rewards(d: RunDiscriminator, logits: np.ndarray) -> np.ndarray:
+    import torch
+
+    return reward_from_logits(torch.from_numpy(logits), d.model.config.reward_form).numpy()
+
+
+def probe_rewards(d: RunDiscriminator, films: Mapping[str, object]):
+    """What ``d`` pays each film, one row per film.
+
+    Args:
+        d: ``load_run_discriminator``'s result.
+        films: name -> a ``DemoSet`` (``record_demos`` of any policy: its true returns
+            give ``score``) or ``VideoDemos`` (``score`` NaN), of ``d.env_id``, filmed
+            with ``d.frames_per_step`` frames per control step.
+
+    Returns:
+        pandas DataFrame indexed by film: ``episodes``; ``length`` (mean control steps);
+        ``learned_return`` (mean over episodes of R_D) and ``learned_return_se`` (its
+        standard error); ``reward_per_step`` (R_D / T, averaged over episodes);
+        ``called_expert`` (share of steps with logit < 0); ``score`` (mean normalised
+        true return).
+
+    Raises:
+        ValueError: a film of another domain, or filmed with another number of frames
+            per control step than D was trained on.
+    """
+    import pandas as pd
+
+    from ifo_kit.evaluation import normalized_score
+
+    rows = {}
+    for name, film in films.items():
+        if film.env_id != d.env_id:
+            raise ValueError(f"film {name!r} is of {film.env_id}, D of {d.env_id}")
+        if film.frames_per_step != d.frames_per_step:
+            raise ValueError(f"film {name!r} has {film.frames_per_step} frames per control "
+                             f"step; D was trained on {d.frames_per_step}")
+        returns, per_step, expert_share, lengths = [], [], [], []
+        for video in film.videos:
+            logits = episode_logits(d, video)
+            rewards = _rewards(d, logits)
+            returns.append(rewards.sum())
+            per_step.append(rewards.mean())
+            expert_share.append((logits < 0).mean())
+            lengths.append(len(rewards))
+        true = getattr(film, "returns", None)
+        rows[name] = {
+            "episodes": len(returns),
+            "length": float(np.mean(lengths)),
+            "learned_return": float(np.mean(returns)),
+            "learned_return_se": (float(np.std(returns, ddof=1) / np.sqrt(len(returns)))
+                                  if len(returns) > 1 else float("nan")),
+            "reward_per_step": float(np.mean(per_step)),
+            "called_expert": float(np.mean(expert_share)),
+            "score": (float(np.mean(normalized_score(d.env_id, np.asarray(true))))
+                      if true is not None else float("nan")),
+        }
+    return pd.DataFrame.from_dict(rows, orient="index")
+
+
+#: film episode i is reset with FILM_SEED + i: far from the demos' (``train --demo-seed``,
+#: 100000) and the evaluations' seeds, so "new episodes" are new
+FILM_SEED = 700_000
+
+
+def probe_runs(run_dirs, films: Mapping[str, str] | None = None, episodes: int = 3,
+               seed: int = FILM_SEED, demo_seed: int = 100_000, progress: bool = True):
+    """``probe_rewards`` for several finished runs of one domain, over the same films.
+
+    Every run is shown: the shipped expert on new episodes (``seed``), the shipped expert
+    on its demos' own resets (``demo_seed``: the first ``episodes`` of the demos D was
+    trained on, when the run used ``train``'s default demos), the run's own final policy,
+    and each of ``films``.
+
+    Args:
+        run_dirs: finished run folders (``load_run_discriminator``).
+        films: name -> a policy folder, a run folder (its ``policy/``) or an env id (its
+            shipped expert).
+        episodes: episodes filmed of each policy.
+        progress: a progress bar over the films.
+
+    Returns:
+        pandas DataFrame, one row per (run, film): ``run`` (the folder's name),
+        ``env_id``, ``variant`` (``results.variant_of``: what the run changed), ``seed``,
+        ``film`` and ``probe_rewards``'s columns.
+
+    Raises:
+        ValueError: runs of different domains or frame rates.
+    """
+    import pandas as pd
+    from tqdm.auto import tqdm
+
+    from ifo_kit.demos import record_demos
+    from ifo_kit.experts import load_expert
+    from ifo_kit.results import variant_of
+
+    discs = {Path(r): load_run_discriminator(r) for r in run_dirs}
+    kinds = {(d.env_id, d.frames_per_step) for d in discs.values()}
+    if len(kinds) != 1:
+        raise ValueError(f"the runs must share one domain and frame rate to share films, "
+                         f"got {sorted(kinds)}")
+    env_id, frames_per_step = kinds.pop()
+
+    def policy_of(source: str):
+        path = Path(source)
+        if (path / "result.json").exists():
+            path = path / "policy"
+        return load_expert(path if path.exists() else source)
+
+    def film(policy, at: int):
+        return record_demos(policy, env_id, episodes, seed=at, progress=False,
+                            render_substeps=frames_per_step)
+
+    expert = load_expert(env_id)
+    shared = {"the expert, new episodes": (expert, seed),
+              "the expert, its demos' resets": (expert, demo_seed)}
+    shared.update({name: (policy_of(src), seed) for name, src in (films or {}).items()})
+    jobs = len(shared) + len(discs)
+    bar = tqdm(total=jobs, desc=f"filming {env_id}", disable=not progress)
+    recorded = {}
+    for name, (policy, at) in shared.items():
+        recorded[name] = film(policy, at)
+        bar.update()
+    tables = []
+    for run_dir, d in discs.items():
+        own = film(policy_of(str(run_dir)), seed)
+        bar.update()
+        table = probe_rewards(d, {**recorded, "the run's own policy": own})
+        tables.append(table.rename_axis("film").reset_index().assign(
+            run=run_dir.name, env_id=env_id, variant=variant_of(d.record),
+            seed=d.record.get("seed")))
+    bar.close()
+    columns = ["run", "env_id", "variant", "seed", "film"]
+    long = pd.concat(tables, ignore_index=True)
+    return long[columns + [c for c in long.columns if c not in columns]]
+
+
+#: the kit's probe of its Walker2d runs at 1M env steps (``probe_runs`` of each arm's
+#: seeds, written with ``python -m ifo_kit probe ... --csv``)
+PROBE_TABLE = Path(__file__).resolve().parent / "results" / "reward_probe.csv"
+
+#: the film that differs per run
+OWN_FILM = "the run's own policy"
+
+
+def _median_range(values) -> str:
+    values = np.asarray(values, dtype=float)
+    if len(values) == 1:
+        return f"{values[0]:.2f}"
+    return f"{np.median(values):.2f} [{values.min():.2f}, {values.max():.2f}]"
+
+
+def probe_markdown(table, arms: Mapping[str, str]) -> str:
+    """``probe_runs`` rows of several runs as two Markdown tables, films down, arms
+    across: the reward D pays per step, then the share of steps it calls expert; each
+    cell the median over the arm's seeds with [min, max]. A last row gives the score of
+    each arm's own policies.
+
+    Args:
+        table: rows with ``variant``, ``seed``, ``film``, ``score``, ``reward_per_step``
+            and ``called_expert``.
+        arms: display name -> variant, in column order; arms without rows are left out.
+    """
+    present = {name: v for name, v in arms.items() if (table["variant"] == v).any()}
+    films = list(dict.fromkeys(table["film"]))
+
+    def seeds(variant):
+        return ",".join(str(s) for s in sorted(set(table.loc[table["variant"] == variant,
+                                                             "seed"])))
+
+    header = " | ".join(f"{name} (seeds {seeds(v)})" for name, v in present.items())
+    blocks = []
+    for column, title in (("reward_per_step", "D's reward per step (-log D, before scaling)"),
+                          ("called_expert", "share of steps D calls expert")):
+        lines = [f"| film | its score | {header} |",
+                 "|---|---:|" + "---:|" * len(present)]
+        for film in films:
+            rows = table[table["film"] == film]
+            score = "each run's, below" if film == OWN_FILM else f"{rows['score'].median():.3f}"
+            cells = [_median_range(rows.loc[rows["variant"] == v, column])
+                     for v in present.values()]
+            lines.append(f"| {film} | {score} | " + " | ".join(cells) + " |")
+        if column == "reward_per_step":
+            own = table[table["film"] == OWN_FILM]
+            lines.append("| (the run's own policy: its score) | | " + " | ".join(
+                _median_range(own.loc[own["variant"] == v, "score"])
+                for v in present.values()) + " |")
+        blocks.append(f"{title}:\n\n" + "\n".join(lines))
+    return "\n\n".join(blocks) + "\n"

@@ -1,0 +1,174 @@
+import json
+from dataclasses import asdict
+
+import numpy as np
+import pytest
+import torch
+
+from ifo_kit.demos import VideoDemos
+from ifo_kit.discriminator import DiscriminatorConfig, DiscriminatorTrainer
+from ifo_kit.envs import frame_stacks
+from ifo_kit.reward_probe import (episode_logits, episode_rewards, load_run_discriminator,
+                                  probe_rewards, probe_runs)
+
+ENV = "InvertedPendulum-v5"
+
+
+def _video(level: int, steps: int, seed: int) -> np.ndarray:
+    """(steps + 1, 64, 64) uint8 frames around a grey level, with a moving bar."""
+    rng = np.random.default_rng(seed)
+    frames = rng.normal(level, 10, size=(steps + 1, 64, 64)).clip(0, 255)
+    for t in range(steps + 1):
+        frames[t, :, (2 * t) % 64] = 255
+    return frames.astype(np.uint8)
+
+
+def _fake_run(folder, trainer, config, method="proprio", control=None, stack_stride=1):
+    """A run folder as ``train`` leaves it, as far as the probe reads it."""
+    folder.mkdir(parents=True, exist_ok=True)
+    record = {"env_id": ENV, "method": method,
+              "config": {"disc": asdict(config), "control": control,
+                         "stack_stride": stack_stride, "render_substeps": 1}}
+    (folder / "result.json").write_text(json.dumps(record))
+    torch.save(trainer.state_dict(), folder / "reward_model.pt")
+    return folder
+
+
+@pytest.fixture(scope="module")
+def trained():
+    """A D trained to call bright video the expert's and dark video the imitator's;
+    spectral norm on, so its weights load only into a D rebuilt with the run's config."""
+    config = DiscriminatorConfig(channels=(8, 8, 8), hidden=32, spectral_norm=True,
+                                 random_shift=2)
+    expert, imitator = _video(190, 60, 0), _video(60, 60, 1)
+    trainer = DiscriminatorTrainer(frame_stacks(expert, 3), config, seed=0)
+    for _ in range(40):   # to a loss of about 0.06
+        trainer.update(frame_stacks(imitator, 3), steps=4)
+    return trainer, config
+
+
+def test_a_run_folders_d_is_rebuilt_with_its_config_and_stride(trained, tmp_path):
+    trainer, config = trained
+    d = load_run_discriminator(_fake_run(tmp_path / "run", trainer, config, stack_stride=3))
+    assert d.env_id == ENV and d.stack_stride == 3 and d.frames_per_step == 1
+    assert d.model.config.spectral_norm and d.model.config.channels == (8, 8, 8)
+    video = _video(120, 40, 2)
+    logits = episode_logits(d, video)
+    assert logits.shape == (40,)   # one per control step
+    # the same numbers as the trained D on the stacks its run would have made (stride 3)
+    np.testing.assert_allclose(logits, trainer.model.logits(frame_stacks(video, 3)).numpy(),
+                               rtol=1e-5, atol=1e-5)
+    assert not np.allclose(logits, trainer.model.logits(frame_stacks(video, 1)).numpy())
+
+
+def test_the_probe_pays_the_expert_like_film_more_and_sums_per_step_rewards(trained, tmp_path):
+    trainer, config = trained
+    d = load_run_discriminator(_fake_run(tmp_path / "run", trainer, config, stack_stride=3))
+    bright = VideoDemos(ENV, [_video(190, 50, 10), _video(190, 30, 11)])
+    dark = VideoDemos(ENV, [_video(60, 50, 12), _video(60, 30, 13)])
+    table = probe_rewards(d, {"bright": bright, "dark": dark})
+    assert list(table.index) == ["bright", "dark"]
+    assert table.loc["bright", "episodes"] == 2 and table.loc["bright", "length"] == 40
+    # -log D > 0 always, and more of it where D says "expert"
+    assert table.loc["bright", "learned_return"] > 5 * table.loc["dark", "learned_return"] > 0
+    assert table.loc["bright", "called_expert"] > 0.9 > 0.1 > table.loc["dark", "called_expert"]
+    per_episode = [episode_rewards(d, v).sum() for v in bright.videos]
+    assert table.loc["bright", "learned_return"] == pytest.approx(np.mean(per_episode))
+    assert table.loc["bright", "learned_return_se"] == pytest.approx(
+        np.std(per_episode, ddof=1) / np.sqrt(2))
+    assert np.isnan(table.loc["bright", "score"])   # video only: no true return
+
+
+def test_the_logit_reward_form_pays_either_sign(trained, tmp_path):
+    trainer, config = trained
+    logit = DiscriminatorConfig(**{**asdict(config), "reward_form": "logit"})
+    d = load_run_discriminator(_fake_run(tmp_path / "run", trainer, logit, stack_stride=3))
+    video = _video(60, 30, 14)
+    np.testing.assert_allclose(episode_rewards(d, video), -episode_logits(d, video))
+    assert episode_rewards(d, video).mean() < 0 < episode_rewards(d, _video(190, 30, 15)).mean()
+
+
+def test_runs_without_a_video_d_and_mismatched_films_are_refused(trained, tmp_path):
+    trainer, config = trained
+    with pytest.raises(FileNotFoundError, match="only a finished run folder"):
+        load_run_discriminator(tmp_path)
+    for method, control in (("proprio", "task-reward"), ("proprio", "constant-reward"),
+                            ("bco", None), ("gaifo-state", None)):
+        folder = _fake_run(tmp_path / f"{method}-{control}", trainer, config, method, control)
+        with pytest.raises(ValueError, match="trained no video discriminator"):
+            load_run_discriminator(folder)
+    d = load_run_discriminator(_fake_run(tmp_path / "run", trainer, config))
+    with pytest.raises(ValueError, match="is of Hopper-v5"):
+        probe_rewards(d, {"other": VideoDemos("Hopper-v5", [_video(100, 10, 0)])})
+    with pytest.raises(ValueError, match="2 frames per control step"):
+        probe_rewards(d, {"fast": VideoDemos(ENV, [_video(100, 20, 0)], frames_per_step=2)})
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    from ifo_kit import make_env
+    from ifo_kit.demos import record_demos
+    from ifo_kit.evaluation import RandomPolicy
+    from ifo_kit.imitation import train_imitator
+
+    folder = tmp_path_factory.mktemp("probe") / "run"
+    demos = record_demos(RandomPolicy(make_env(ENV).action_space, seed=0), ENV, 3, seed=0,
+                         progress=False)
+    train_imitator(ENV, demos.video_only(), steps=512, seed=0, out_dir=folder,
+                   ppo_overrides={"n_steps": 256, "batch_size": 64}, eval_episodes=2,
+                   curve_episodes=1, progress_bar=False)
+    return folder
+
+
+def test_probe_runs_films_the_expert_the_run_and_named_policies(tiny_run):
+    table = probe_runs([tiny_run], {"the expert again": ENV}, episodes=2, progress=False)
+    assert list(table["film"]) == ["the expert, new episodes",
+                                   "the expert, its demos' resets", "the expert again",
+                                   "the run's own policy"]
+    assert set(table["run"]) == {"run"} and (table["episodes"] == 2).all()
+    assert (table["seed"] == 0).all() and (table["env_id"] == ENV).all()
+    assert table["variant"].str.contains("n_steps=256").all()   # the tiny PPO settings
+    rows = table.set_index("film")
+    # the shipped expert balances for the whole episode; a 512-step learner does not
+    assert rows.loc["the expert, new episodes", "score"] > 0.9
+    assert rows.loc["the run's own policy", "length"] < rows.loc[
+        "the expert, new episodes", "length"]
+    assert (table["learned_return"] > 0).all()   # the paper's reward, -log D > 0
+
+
+def test_the_probe_command_prints_a_table_and_refuses_a_bad_film(tiny_run, capsys, tmp_path):
+    from ifo_kit.__main__ import main
+
+    assert main(["probe", str(tiny_run), "--film", "no-equals-sign"]) == 2
+    assert "--film takes NAME=POLICY" in capsys.readouterr().err
+    assert main(["probe", str(tmp_path)]) == 2
+    assert "only a finished run folder" in capsys.readouterr().err
+    out_csv = tmp_path / "probe.csv"
+    assert main(["probe", str(tiny_run), "--episodes", "1", "--no-progress",
+                 "--csv", str(out_csv)]) == 0
+    printed = capsys.readouterr().out
+    assert "what its final D pays" in printed and "the run's own policy" in printed
+    import pandas as pd
+    assert len(pd.read_csv(out_csv)) == 3
+
+
+def test_probe_markdown_gives_each_arms_median_and_range_and_leaves_out_arms_not_run():
+    import pandas as pd
+
+    from ifo_kit.reward_probe import OWN_FILM, probe_markdown
+
+    rows = []
+    for variant, seed, expert_r, own_r, own_score in (("a=1", 0, 8.0, 0.1, 0.2),
+                                                      ("a=1", 1, 6.0, 0.3, 0.1),
+                                                      ("a=1", 2, 7.0, 0.2, 0.4),
+                                                      ("b=2", 0, 9.0, 0.0, 0.05)):
+        rows += [{"variant": variant, "seed": seed, "film": "the expert", "score": 1.0,
+                  "reward_per_step": expert_r, "called_expert": 0.9},
+                 {"variant": variant, "seed": seed, "film": OWN_FILM, "score": own_score,
+                  "reward_per_step": own_r, "called_expert": 0.0}]
+    text = probe_markdown(pd.DataFrame(rows), {"arm A": "a=1", "arm B": "b=2", "arm C": "c=3"})
+    assert "arm A (seeds 0,1,2) | arm B (seeds 0) |" in text and "arm C" not in text
+    assert "| the expert | 1.000 | 7.00 [6.00, 8.00] | 9.00 |" in text
+    assert f"| {OWN_FILM} | each run's, below | 0.20 [0.10, 0.30] | 0.00 |" in text
+    assert "| (the run's own policy: its score) | | 0.20 [0.10, 0.40] | 0.05 |" in text
+    assert "| the expert | 1.000 | 0.90 [0.90, 0.90] | 0.90 |" in text   # called expert
