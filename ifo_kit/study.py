@@ -123,21 +123,23 @@ def substeps_study(env_id: str = "HalfCheetah-v5", steps: int = 200_000,
     return rows.reset_index(drop=True), curves[curves["env_id"] == env_id]
 
 
-#: what D sees and how fast it learns on Walker2d at the target's budget (PPO, 1M env
-#: steps, the full-budget table): arm -> its rows' variant, the paper's D first. Random
-#: shift and a stack stride change what D sees (a jittered image; frames 4 control steps
-#: apart, ``--stack-stride 4``), the slower D how fast it learns.
+#: what D sees, how fast it learns and how smooth it is on Walker2d at the target's
+#: budget (PPO, 1M env steps, the full-budget table): arm -> its rows' variant, the
+#: paper's D first. Random shift and a stack stride change what D sees (a jittered image;
+#: frames 4 control steps apart, ``--stack-stride 4``), the slower D how fast it learns,
+#: the gradient penalty how steeply its logit may change between the two classes.
 WALKER_1M_ARMS = {
     "the paper's D": "",
     "D learning rate 1e-4": "disc_lr=0.0001",
     "random shift 4 px": "random_shift=4",
     "stack stride 4": "stack_stride=4",
+    "gradient penalty 10": "gradient_penalty=10.0",
 }
 
 
 #: D's statistics per iteration of the Walker2d 1M runs of :data:`WALKER_1M_ARMS` whose
-#: logs were kept (random shift, stack stride; the paper's D's and the slower D's were not,
-#: and their tables show "-" for D)
+#: logs were kept (random shift, stack stride, gradient penalty; the paper's D's and the
+#: slower D's were not, and their tables show "-" for D)
 WALKER_1M_CURVES = Path(__file__).resolve().parent / "results" / "walker_1m_curves.csv"
 
 
