@@ -705,7 +705,7 @@ def _add_probe(sub) -> None:
     p = sub.add_parser("probe", help="what a run's final video D pays for films of other "
                        "policies: does the learned reward rank them above the learner?")
     p.add_argument("runs", nargs="+", help="finished run folders (train --out) of one "
-                   "domain, of a method with a video D (proprio, gaifo, proprio-sac)")
+                   "domain, of proprio or proprio-sac (a video D and a state policy)")
     p.add_argument("--film", action="append", default=[], metavar="NAME=POLICY",
                    help="also film POLICY (a policy folder, a run folder or an env id: its "
                    "shipped expert) under NAME; repeatable. The expert (new episodes and "
@@ -717,7 +717,8 @@ def _add_probe(sub) -> None:
     p.add_argument("--demo-seed", type=_non_negative_int, default=100_000,
                    help="the demos' reset seed (train's --demo-seed, default 100000)")
     p.add_argument("--csv", default=None, help="also write the table to this CSV file")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--json", action="store_true",
+                   help="print the table as a JSON list, one object per run and film")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.set_defaults(func=_cmd_probe)
 

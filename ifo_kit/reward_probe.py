@@ -50,9 +50,11 @@ import numpy as np
 
 from ifo_kit.discriminator import DiscriminatorConfig, StackDiscriminator, reward_from_logits
 
-#: the methods whose reward model is the video D (``StackDiscriminator``) of a
-#: ``DiscriminatorTrainer``, saved in ``reward_model.pt``
-VIDEO_D_METHODS = ("proprio", "gaifo", "proprio-sac")
+#: the methods the probe reads: their reward model is the video D (``StackDiscriminator``)
+#: of a ``DiscriminatorTrainer``, saved in ``reward_model.pt``, and their policy reads
+#: the state, so ``record_demos`` can film it. GAIfO's D is a video D too, but its policy
+#: reads frames, so its own episodes cannot be filmed that way.
+VIDEO_D_METHODS = ("proprio", "proprio-sac")
 
 
 @dataclass
@@ -79,8 +81,8 @@ def load_run_discriminator(run_dir: str | os.PathLike) -> RunDiscriminator:
 
     Raises:
         FileNotFoundError: the folder lacks either file (the run has not finished).
-        ValueError: the run trained no video D (a control without D, a state
-            discriminator, BCO, TCN).
+        ValueError: the run is not of :data:`VIDEO_D_METHODS` (GAIfO, BCO, TCN, a state
+            discriminator) or is a control that trains no D.
     """
     import torch
 
@@ -95,8 +97,8 @@ def load_run_discriminator(run_dir: str | os.PathLike) -> RunDiscriminator:
     if record["method"] not in VIDEO_D_METHODS or config.get("control") in (
             "constant-reward", "task-reward"):
         what = config.get("control") or record["method"]
-        raise ValueError(f"{run_dir} ({what}) trained no video discriminator; the probe "
-                         f"reads the D of {', '.join(VIDEO_D_METHODS)}")
+        raise ValueError(f"{run_dir} ({what}) has no video discriminator the probe can "
+                         f"read; it reads the D of {', '.join(VIDEO_D_METHODS)} runs")
     known = {f.name for f in fields(DiscriminatorConfig)}
     disc = {k: tuple(v) if isinstance(v, list) else v
             for k, v in config["disc"].items() if k in known}

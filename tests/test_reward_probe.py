@@ -93,9 +93,9 @@ def test_runs_without_a_video_d_and_mismatched_films_are_refused(trained, tmp_pa
     with pytest.raises(FileNotFoundError, match="only a finished run folder"):
         load_run_discriminator(tmp_path)
     for method, control in (("proprio", "task-reward"), ("proprio", "constant-reward"),
-                            ("bco", None), ("gaifo-state", None)):
+                            ("bco", None), ("gaifo-state", None), ("gaifo", None)):
         folder = _fake_run(tmp_path / f"{method}-{control}", trainer, config, method, control)
-        with pytest.raises(ValueError, match="trained no video discriminator"):
+        with pytest.raises(ValueError, match="has no video discriminator the probe can read"):
             load_run_discriminator(folder)
     d = load_run_discriminator(_fake_run(tmp_path / "run", trainer, config))
     with pytest.raises(ValueError, match="is of Hopper-v5"):
