@@ -31,6 +31,7 @@ Usage::
     from ifo_kit import load_expert, record_demos
     from ifo_kit.reward_probe import load_run_discriminator, probe_rewards
 
+    ENV = "Walker2d-v5"
     d = load_run_discriminator("runs/walker_1m_s0")
     films = {"expert, new episodes": record_demos(load_expert(ENV), ENV, 3, seed=700_000),
              "the run's own policy": record_demos(load_expert("runs/walker_1m_s0/policy"),
@@ -84,7 +85,7 @@ def load_run_discriminator(run_dir: str | os.PathLike) -> RunDiscriminator:
         ValueError: the run is not of :data:`VIDEO_D_METHODS` (GAIfO, BCO, TCN, a state
             discriminator) or is a control that trains no D.
     """
-    import torch
+    from ifo_kit.runs import load_checkpoint
 
     run_dir = Path(run_dir)
     missing = [name for name in ("result.json", "reward_model.pt")
@@ -103,8 +104,8 @@ def load_run_discriminator(run_dir: str | os.PathLike) -> RunDiscriminator:
     disc = {k: tuple(v) if isinstance(v, list) else v
             for k, v in config["disc"].items() if k in known}
     model = StackDiscriminator(DiscriminatorConfig(**disc))
-    state = torch.load(run_dir / "reward_model.pt", map_location="cpu", weights_only=False)
-    model.load_state_dict(state["model"])
+    model.load_state_dict(load_checkpoint(run_dir / "reward_model.pt", required=("model",))
+                          ["model"])
     model.eval()
     return RunDiscriminator(model, record["env_id"],
                             stack_stride=int(config.get("stack_stride") or 1),
@@ -156,8 +157,8 @@ def probe_rewards(d: RunDiscriminator, films: Mapping[str, object]):
         pandas DataFrame indexed by film: ``episodes``; ``length`` (mean control steps);
         ``learned_return`` (mean over episodes of R_D) and ``learned_return_se`` (its
         standard error); ``reward_per_step`` (R_D / T, averaged over episodes);
-        ``called_expert`` (share of steps with logit < 0); ``score`` (mean normalised
-        true return).
+        ``called_expert`` (share of steps with logit < 0, averaged over episodes);
+        ``score`` (mean normalised true return).
 
     Raises:
         ValueError: a film of another domain, or filmed with another number of frames

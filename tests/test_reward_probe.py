@@ -3,13 +3,13 @@ from dataclasses import asdict
 
 import numpy as np
 import pytest
-import torch
 
 from ifo_kit.demos import VideoDemos
 from ifo_kit.discriminator import DiscriminatorConfig, DiscriminatorTrainer
 from ifo_kit.envs import frame_stacks
 from ifo_kit.reward_probe import (episode_logits, episode_rewards, load_run_discriminator,
                                   probe_rewards, probe_runs)
+from ifo_kit.runs import save_checkpoint
 
 ENV = "InvertedPendulum-v5"
 
@@ -30,7 +30,7 @@ def _fake_run(folder, trainer, config, method="proprio", control=None, stack_str
               "config": {"disc": asdict(config), "control": control,
                          "stack_stride": stack_stride, "render_substeps": 1}}
     (folder / "result.json").write_text(json.dumps(record))
-    torch.save(trainer.state_dict(), folder / "reward_model.pt")
+    save_checkpoint(folder / "reward_model.pt", trainer.state_dict())   # as a run saves D
     return folder
 
 
