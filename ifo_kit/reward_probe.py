@@ -85,7 +85,7 @@ def load_run_discriminator(run_dir: str | os.PathLike) -> RunDiscriminator:
         ValueError: the run is not of :data:`VIDEO_D_METHODS` (GAIfO, BCO, TCN, a state
             discriminator) or is a control that trains no D.
     """
-    from ifo_kit.runs import load_checkpoint
+    from ifo_kit.runs import CONTROLS_WITHOUT_D, load_checkpoint
 
     run_dir = Path(run_dir)
     missing = [name for name in ("result.json", "reward_model.pt")
@@ -95,8 +95,7 @@ def load_run_discriminator(run_dir: str | os.PathLike) -> RunDiscriminator:
                                 "run folder holds its final D")
     record = json.loads((run_dir / "result.json").read_text())
     config = record["config"]
-    if record["method"] not in VIDEO_D_METHODS or config.get("control") in (
-            "constant-reward", "task-reward"):
+    if record["method"] not in VIDEO_D_METHODS or config.get("control") in CONTROLS_WITHOUT_D:
         what = config.get("control") or record["method"]
         raise ValueError(f"{run_dir} ({what}) has no video discriminator the probe can "
                          f"read; it reads the D of {', '.join(VIDEO_D_METHODS)} runs")
