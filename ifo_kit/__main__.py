@@ -483,6 +483,8 @@ def _cmd_probe(args) -> int:
         if not sep or not name or not source:
             raise UsageError(f"--film takes NAME=POLICY, got {spec!r}")
         films[name] = source
+    if args.over_training:
+        return _probe_over_training(args, films)
     table = probe_runs(args.runs, films, episodes=args.episodes, seed=args.seed,
                        demo_seed=args.demo_seed, progress=not args.no_progress)
     if args.csv:
@@ -498,6 +500,26 @@ def _cmd_probe(args) -> int:
                   "(reward before the kit's scaling)")
             print(rows.drop(columns=["run", "env_id", "variant", "seed"]).set_index("film")
                   .round(3).to_string(), "\n")
+    return 0
+
+
+def _probe_over_training(args, films: dict) -> int:
+    from ifo_kit.reward_probe import over_training_summary, probe_over_training
+
+    if len(args.runs) != 1:
+        raise UsageError(f"--over-training probes one run folder, got {len(args.runs)}")
+    table = probe_over_training(args.runs[0], films, episodes=args.episodes, seed=args.seed,
+                                progress=not args.no_progress)
+    if args.csv:
+        table.to_csv(args.csv, index=False)
+    if args.json:
+        print(json.dumps(table.to_dict(orient="records")))
+        return 0
+    print(f"{Path(args.runs[0]).name}: what the D kept at each curve point pays the expert "
+          f"and the learner of that point, {args.episodes} episodes per film (reward per "
+          "step, before the kit's scaling)")
+    summary = over_training_summary(table).drop(columns=["run", "seed"])
+    print(summary.set_index("env_steps").round(3).to_string())
     return 0
 
 
@@ -716,9 +738,14 @@ def _add_probe(sub) -> None:
                    help=f"film episode i is reset with seed + i (default {FILM_SEED})")
     p.add_argument("--demo-seed", type=_non_negative_int, default=100_000,
                    help="the demos' reset seed (train's --demo-seed, default 100000)")
+    p.add_argument("--over-training", action="store_true",
+                   help="probe the D kept at each curve point of one run (its "
+                   "curve_discriminators/, a run in progress too) on the expert and on "
+                   "the learner of that point, instead of the final D")
     p.add_argument("--csv", default=None, help="also write the table to this CSV file")
     p.add_argument("--json", action="store_true",
-                   help="print the table as a JSON list, one object per run and film")
+                   help="print the table as a JSON list, one object per run (or point) "
+                   "and film")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.set_defaults(func=_cmd_probe)
 

@@ -12,6 +12,8 @@ A run folder holds::
     policy/            the final imitator (``ifo_kit.load_expert`` reads it)
     curve_policies/    step_N/: the policy at each learning-curve point, N its env steps
                        (state policies only; ``ifo_kit.curve_policies`` evaluates them again)
+    curve_discriminators/  step_N.pt: D's weights at the same points (with the kept
+                       policies; ``ifo_kit.reward_probe.probe_over_training`` reads them)
     reward_model.pt    the final reward model's state (e.g. D's weights)
 
 A folder with a checkpoint is resumed, but only by the same run: the same config (only

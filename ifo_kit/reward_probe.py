@@ -21,10 +21,14 @@ with the run's own stack stride (``envs.frame_stacks``). Read the table two ways
   not found it (an optimisation problem); if not, the reward itself does not point to
   the expert.
 
+Over training (:func:`probe_over_training`): a run keeps D's weights at each learning-curve
+point beside the policy it evaluated there, so D_N can be shown the expert and the learner
+of the same point N: the reward's gap between them as the learner then was.
+
 Pitfall: D is trained on two classes only (the demos and the learner's latest rollouts).
 A film far from both gets whatever the network extrapolates; "called expert" is D's
 verdict (logit < 0), not a measure of likeness, and a final D says nothing about the
-rewards earlier in the run.
+rewards earlier in the run (the D's kept at the curve points do).
 
 Usage::
 
@@ -37,6 +41,9 @@ Usage::
              "the run's own policy": record_demos(load_expert("runs/walker_1m_s0/policy"),
                                                   ENV, 3, seed=700_000)}
     probe_rewards(d, films)       # a DataFrame, one row per film
+
+    from ifo_kit.reward_probe import over_training_summary, probe_over_training
+    over_training_summary(probe_over_training("runs/walker_1m_s0"))   # a row a point
 """
 
 from __future__ import annotations
@@ -77,23 +84,62 @@ class RunDiscriminator:
     record: dict = field(default_factory=dict)
 
 
-def load_run_discriminator(run_dir: str | os.PathLike) -> RunDiscriminator:
-    """The final D of a finished run folder (``result.json`` + ``reward_model.pt``).
+def kept_discriminators(run_dir: str | os.PathLike) -> list[tuple[int, Path]]:
+    """(env steps, file) of each D a run kept at its learning curve's points
+    (``RUN/curve_discriminators/step_N.pt``, ``methods.runner.save_curve_discriminator``),
+    by steps; ``[]`` for a run that kept none (runs made before the kit kept them)."""
+    from ifo_kit.methods.runner import CURVE_DISCRIMINATORS
+
+    folder = Path(run_dir) / CURVE_DISCRIMINATORS
+    return sorted((int(f.stem.split("_")[1]), f) for f in folder.glob("step_*.pt"))
+
+
+def _run_record(run_dir: Path) -> dict:
+    """``result.json`` of a finished run; for one still running (or interrupted), the
+    parts of a record the probe reads, from its checkpoint's config."""
+    from ifo_kit.methods.runner import CHECKPOINT
+    from ifo_kit.runs import load_checkpoint
+
+    if (run_dir / "result.json").exists():
+        return json.loads((run_dir / "result.json").read_text())
+    if not (run_dir / CHECKPOINT).exists():
+        raise FileNotFoundError(f"{run_dir} has no result.json or {CHECKPOINT}: not a run "
+                                "folder (train --out)")
+    config = load_checkpoint(run_dir / CHECKPOINT, required=("config",))["config"]
+    return {"env_id": config["env_id"], "method": config["method"], "seed": config["seed"],
+            "control": config.get("control"), "config": config}
+
+
+def load_run_discriminator(run_dir: str | os.PathLike, step: int | None = None
+                           ) -> RunDiscriminator:
+    """A run folder's D: the final one (``reward_model.pt``, ``step=None``) or the one it
+    kept at the curve point of ``step`` env steps (:func:`kept_discriminators`), which a
+    run still in progress can be asked for too.
 
     Raises:
-        FileNotFoundError: the folder lacks either file (the run has not finished).
+        FileNotFoundError: the final D of a run that has not finished, or a ``step`` with
+            no kept D (the message lists the kept steps).
         ValueError: the run is not of :data:`VIDEO_D_METHODS` (GAIfO, BCO, TCN, a state
             discriminator) or is a control that trains no D.
     """
     from ifo_kit.runs import CONTROLS_WITHOUT_D, load_checkpoint
 
     run_dir = Path(run_dir)
-    missing = [name for name in ("result.json", "reward_model.pt")
-               if not (run_dir / name).exists()]
-    if missing:
-        raise FileNotFoundError(f"{run_dir} has no {' or '.join(missing)}: only a finished "
-                                "run folder holds its final D")
-    record = json.loads((run_dir / "result.json").read_text())
+    if step is None:
+        missing = [name for name in ("result.json", "reward_model.pt")
+                   if not (run_dir / name).exists()]
+        if missing:
+            raise FileNotFoundError(f"{run_dir} has no {' or '.join(missing)}: only a "
+                                    "finished run folder holds its final D")
+        weights = run_dir / "reward_model.pt"
+    else:
+        kept = dict(kept_discriminators(run_dir))
+        if step not in kept:
+            raise FileNotFoundError(
+                f"{run_dir} kept no D at {step} env steps; it kept D at "
+                f"{', '.join(map(str, kept)) or 'no curve point'}")
+        weights = kept[step]
+    record = _run_record(run_dir)
     config = record["config"]
     if record["method"] not in VIDEO_D_METHODS or config.get("control") in CONTROLS_WITHOUT_D:
         what = config.get("control") or record["method"]
@@ -103,8 +149,7 @@ def load_run_discriminator(run_dir: str | os.PathLike) -> RunDiscriminator:
     disc = {k: tuple(v) if isinstance(v, list) else v
             for k, v in config["disc"].items() if k in known}
     model = StackDiscriminator(DiscriminatorConfig(**disc))
-    model.load_state_dict(load_checkpoint(run_dir / "reward_model.pt", required=("model",))
-                          ["model"])
+    model.load_state_dict(load_checkpoint(weights, required=("model",))["model"])
     model.eval()
     return RunDiscriminator(model, record["env_id"],
                             stack_stride=int(config.get("stack_stride") or 1),
@@ -202,6 +247,20 @@ def probe_rewards(d: RunDiscriminator, films: Mapping[str, object]):
 FILM_SEED = 700_000
 
 
+#: the film of the shipped expert on new resets, in every probe
+EXPERT_FILM = "the expert, new episodes"
+
+
+def _policy_of(source: str):
+    """A policy folder, a run folder (its ``policy/``) or an env id (its shipped expert)."""
+    from ifo_kit.experts import load_expert
+
+    path = Path(source)
+    if (path / "result.json").exists():
+        path = path / "policy"
+    return load_expert(path if path.exists() else source)
+
+
 def probe_runs(run_dirs, films: Mapping[str, str] | None = None, episodes: int = 3,
                seed: int = FILM_SEED, demo_seed: int = 100_000, progress: bool = True):
     """``probe_rewards`` for several finished runs of one domain, over the same films.
@@ -240,20 +299,14 @@ def probe_runs(run_dirs, films: Mapping[str, str] | None = None, episodes: int =
                          f"got {sorted(kinds)}")
     env_id, frames_per_step = kinds.pop()
 
-    def policy_of(source: str):
-        path = Path(source)
-        if (path / "result.json").exists():
-            path = path / "policy"
-        return load_expert(path if path.exists() else source)
-
     def film(policy, at: int):
         return record_demos(policy, env_id, episodes, seed=at, progress=False,
                             render_substeps=frames_per_step)
 
     expert = load_expert(env_id)
-    shared = {"the expert, new episodes": (expert, seed),
+    shared = {EXPERT_FILM: (expert, seed),
               "the expert, its demos' resets": (expert, demo_seed)}
-    shared.update({name: (policy_of(src), seed) for name, src in (films or {}).items()})
+    shared.update({name: (_policy_of(src), seed) for name, src in (films or {}).items()})
     jobs = len(shared) + len(discs)
     bar = tqdm(total=jobs, desc=f"filming {env_id}", disable=not progress)
     recorded = {}
@@ -262,7 +315,7 @@ def probe_runs(run_dirs, films: Mapping[str, str] | None = None, episodes: int =
         bar.update()
     tables = []
     for run_dir, d in discs.items():
-        own = film(policy_of(str(run_dir)), seed)
+        own = film(_policy_of(str(run_dir)), seed)
         bar.update()
         table = probe_rewards(d, {**recorded, "the run's own policy": own})
         tables.append(table.rename_axis("film").reset_index().assign(
@@ -272,6 +325,103 @@ def probe_runs(run_dirs, films: Mapping[str, str] | None = None, episodes: int =
     columns = ["run", "env_id", "variant", "seed", "film"]
     long = pd.concat(tables, ignore_index=True)
     return long[columns + [c for c in long.columns if c not in columns]]
+
+
+#: the film of the policy a run kept at the same curve point as the D that pays it
+LEARNER_FILM = "the learner at that point"
+
+
+def probe_over_training(run_dir: str | os.PathLike, films: Mapping[str, str] | None = None,
+                        episodes: int = 3, seed: int = FILM_SEED, progress: bool = True):
+    """What each D a run kept pays, over its training: at every curve point N with a kept
+    D and a kept policy, D_N is shown the expert on new episodes (filmed once), the
+    learner's own policy at N (``curve_policies/step_N``) and each of ``films``.
+
+    The ratio of what D_N pays the expert to what it pays the learner at N is the reward's
+    gap between them as the learner was then; a D that pays every film but the expert
+    almost nothing has no slope where the learner is. Works on a run still in progress
+    (its points so far).
+
+    Args:
+        run_dir: a run folder of :data:`VIDEO_D_METHODS` that kept its D's
+            (:func:`kept_discriminators`).
+        films: name -> a policy folder, a run folder or an env id, as in :func:`probe_runs`.
+        episodes: episodes filmed of each policy, on resets ``seed + i``.
+
+    Returns:
+        pandas DataFrame, one row per (point, film): ``run`` (the folder's name),
+        ``env_id``, ``variant``, ``seed`` (as :func:`probe_runs`), ``env_steps``, ``film``
+        and :func:`probe_rewards`'s columns; :func:`over_training_summary` reads it.
+
+    Raises:
+        FileNotFoundError: the run kept no D at a point that has a kept policy.
+    """
+    import pandas as pd
+    from tqdm.auto import tqdm
+
+    from ifo_kit.curve_policies import kept_policies
+    from ifo_kit.demos import record_demos
+    from ifo_kit.experts import load_expert
+    from ifo_kit.results import variant_of
+
+    run_dir = Path(run_dir)
+    policies = dict(kept_policies(run_dir))
+    points = [(steps, f) for steps, f in kept_discriminators(run_dir) if steps in policies]
+    if not points:
+        raise FileNotFoundError(f"{run_dir} kept no D beside a kept policy (runs keep "
+                                "curve_discriminators/ since the kit does; older runs "
+                                "can be probed only at the end)")
+    first = load_run_discriminator(run_dir, points[0][0])
+    env_id, frames_per_step = first.env_id, first.frames_per_step
+
+    def film(policy):
+        return record_demos(policy, env_id, episodes, seed=seed, progress=False,
+                            render_substeps=frames_per_step)
+
+    bar = tqdm(total=1 + len(films or {}) + len(points), desc=f"probing {run_dir.name}",
+               disable=not progress)
+    shared = {}
+    for name, policy in {EXPERT_FILM: load_expert(env_id),
+                         **{n: _policy_of(src) for n, src in (films or {}).items()}}.items():
+        shared[name] = film(policy)
+        bar.update()
+    tables = []
+    for steps, _ in points:
+        d = load_run_discriminator(run_dir, steps)
+        learner = film(load_expert(policies[steps]))
+        bar.update()
+        tables.append(probe_rewards(d, {**shared, LEARNER_FILM: learner})
+                      .rename_axis("film").reset_index().assign(env_steps=steps))
+    bar.close()
+    columns = ["run", "env_id", "variant", "seed", "env_steps", "film"]
+    long = pd.concat(tables, ignore_index=True).assign(
+        run=run_dir.name, env_id=env_id, variant=variant_of(first.record),
+        seed=first.record.get("seed"))
+    return long[columns + [c for c in long.columns if c not in columns]]
+
+
+def over_training_summary(table):
+    """:func:`probe_over_training`'s rows (of one run or several) as one row per run and
+    point: ``run``, ``seed``, ``env_steps``, ``learner_score`` (the learner's normalised
+    score on the filmed episodes), ``learner_reward`` and ``expert_reward`` (D's reward
+    per step for each), ``expert_minus_learner`` and ``expert_over_learner`` (the ratio
+    means something only under the paper's -log D, where both are > 0), by run and
+    steps."""
+    keys = ["run", "seed", "env_steps"]
+
+    def film(name):
+        return table[table["film"] == name].set_index(keys)
+
+    learner, expert = film(LEARNER_FILM), film(EXPERT_FILM)
+    import pandas as pd
+
+    return pd.DataFrame({
+        "learner_score": learner["score"],
+        "learner_reward": learner["reward_per_step"],
+        "expert_reward": expert["reward_per_step"],
+        "expert_minus_learner": expert["reward_per_step"] - learner["reward_per_step"],
+        "expert_over_learner": expert["reward_per_step"] / learner["reward_per_step"],
+    }).sort_index().reset_index()
 
 
 #: the kit's probe of its Walker2d runs at 1M env steps (``probe_runs`` of each arm's

@@ -47,6 +47,26 @@ def test_a_run_keeps_the_policy_each_curve_point_evaluated(run_dir):
     np.testing.assert_array_equal(final.returns, last.returns)
 
 
+def test_a_run_keeps_d_weights_at_each_curve_point_and_the_last_are_the_final_ds(run_dir):
+    import torch
+
+    from ifo_kit.methods.runner import CURVE_DISCRIMINATORS
+    from ifo_kit.runs import load_checkpoint
+
+    record = json.loads((run_dir / "result.json").read_text())
+    files = sorted((run_dir / CURVE_DISCRIMINATORS).glob("step_*.pt"))
+    assert [int(f.stem.split("_")[1]) for f in files] == [
+        p["env_steps"] for p in record["learning_curve"]]
+    kept = [load_checkpoint(f, required=("model",)) for f in files]
+    assert all(set(state) == {"model"} for state in kept)   # weights only: no optimiser
+    final = load_checkpoint(run_dir / "reward_model.pt")["model"]
+    for name, weights in final.items():
+        assert torch.equal(kept[-1]["model"][name], weights)
+    # D trained between the points: the first kept D is not the final one
+    assert any(not torch.equal(kept[0]["model"][name], weights)
+               for name, weights in final.items())
+
+
 def test_reevaluation_scores_every_kept_policy_beside_its_recorded_point(run_dir):
     record = json.loads((run_dir / "result.json").read_text())
     table = reevaluate_curve(run_dir, episodes=4, progress=False)

@@ -378,3 +378,28 @@ def test_curve_reevaluation_wraps_panels_and_draws_each_domains_survival_level()
     assert levels == [[0.28], [], [], [], [0.2]]
     with pytest.raises(ValueError, match="at least one run"):
         plot_curve_reevaluation({})
+
+
+def test_reward_over_training_draws_each_seed_and_refuses_a_reward_a_log_axis_cannot_show():
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    from ifo_kit.plotting import plot_reward_over_training
+
+    summary = pd.DataFrame([{"run": f"r{s}", "seed": s, "env_steps": 1000 * i,
+                             "learner_reward": 0.1 * i, "expert_reward": 2.0,
+                             "expert_over_learner": 20.0 / i, "learner_score": 0.1 * i}
+                            for s in (3, 1) for i in (2, 1, 3)])
+    fig = plot_reward_over_training(summary, title="t")
+    gids = {line.get_gid() for ax in fig.axes for line in ax.lines}
+    assert gids >= {f"{kind}-{s}" for kind in ("learner", "expert", "ratio", "score")
+                    for s in (1, 3)}
+    ratio = next(l for l in fig.axes[1].lines if l.get_gid() == "ratio-1")
+    assert list(ratio.get_xdata()) == [1000, 2000, 3000]          # in steps order
+    assert list(ratio.get_ydata()) == pytest.approx([20.0, 10.0, 20.0 / 3])
+    assert fig.axes[0].get_yscale() == "log" and fig._suptitle.get_text() == "t"
+    plt.close(fig)
+    with pytest.raises(ValueError, match="expert_minus_learner"):
+        plot_reward_over_training(summary.assign(learner_reward=-0.5))
+    with pytest.raises(ValueError, match="at least one point"):
+        plot_reward_over_training(summary.iloc[:0])

@@ -2,13 +2,14 @@ import json
 from dataclasses import asdict
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from ifo_kit.demos import VideoDemos
 from ifo_kit.discriminator import DiscriminatorConfig, DiscriminatorTrainer
 from ifo_kit.envs import frame_stacks
-from ifo_kit.reward_probe import (episode_logits, episode_rewards, load_run_discriminator,
-                                  probe_rewards, probe_runs)
+from ifo_kit.reward_probe import (OWN_FILM, episode_logits, episode_rewards,
+                                  load_run_discriminator, probe_rewards, probe_runs)
 from ifo_kit.runs import save_checkpoint
 
 ENV = "InvertedPendulum-v5"
@@ -148,13 +149,75 @@ def test_the_probe_command_prints_a_table_and_refuses_a_bad_film(tiny_run, capsy
                  "--csv", str(out_csv)]) == 0
     printed = capsys.readouterr().out
     assert "what its final D pays" in printed and "the run's own policy" in printed
-    import pandas as pd
     assert len(pd.read_csv(out_csv)) == 3
 
 
-def test_probe_markdown_gives_each_arms_median_and_range_and_leaves_out_arms_not_run():
-    import pandas as pd
+def test_each_kept_d_is_shown_the_learner_of_its_point_and_the_last_is_the_final_d(tiny_run):
+    from ifo_kit.reward_probe import (EXPERT_FILM, LEARNER_FILM, over_training_summary,
+                                      probe_over_training)
 
+    record = json.loads((tiny_run / "result.json").read_text())
+    points = [p["env_steps"] for p in record["learning_curve"]]
+    assert len(points) == 2
+    table = probe_over_training(tiny_run, {"the expert again": ENV}, episodes=2,
+                                progress=False)
+    assert table["env_steps"].tolist() == [s for s in points for _ in range(3)]
+    assert set(table["run"]) == {"run"} and (table["seed"] == 0).all()
+    assert table["variant"].str.contains("n_steps=256").all()
+    assert table["film"].tolist() == [EXPERT_FILM, "the expert again", LEARNER_FILM] * 2
+    first, last = (table[table["env_steps"] == s].set_index("film") for s in points)
+    # the expert is filmed once and shown to every D; the D's differ
+    assert first.loc[EXPERT_FILM, "score"] == last.loc[EXPERT_FILM, "score"] > 0.9
+    assert first.loc[EXPERT_FILM, "reward_per_step"] != last.loc[EXPERT_FILM, "reward_per_step"]
+    # the last kept D and policy are the final ones: the final-D probe, same resets
+    final = probe_runs([tiny_run], episodes=2, progress=False).set_index("film")
+    for column in ("reward_per_step", "learned_return", "called_expert"):
+        assert last.loc[EXPERT_FILM, column] == pytest.approx(final.loc[EXPERT_FILM, column])
+        assert last.loc[LEARNER_FILM, column] == pytest.approx(final.loc[OWN_FILM, column])
+    summary = over_training_summary(table)
+    assert summary["env_steps"].tolist() == points and set(summary["run"]) == {"run"}
+    assert summary["expert_over_learner"].tolist() == pytest.approx(
+        (summary["expert_reward"] / summary["learner_reward"]).tolist())
+    assert summary["learner_reward"].iloc[-1] == pytest.approx(
+        final.loc[OWN_FILM, "reward_per_step"])
+    # two runs' rows stay apart
+    both = over_training_summary(pd.concat([table, table.assign(run="other", seed=1)]))
+    assert both["run"].tolist() == ["other", "other", "run", "run"]
+
+
+def test_a_kept_d_loads_while_the_run_is_unfinished_and_a_missing_step_is_named(tiny_run,
+                                                                               tmp_path):
+    import shutil
+
+    from ifo_kit.reward_probe import kept_discriminators
+
+    unfinished = tmp_path / "unfinished"
+    shutil.copytree(tiny_run, unfinished)
+    (unfinished / "result.json").unlink()        # as during training: config from checkpoint
+    steps = [s for s, _ in kept_discriminators(unfinished)]
+    d = load_run_discriminator(unfinished, steps[0])
+    assert d.env_id == ENV and d.record["seed"] == 0 and d.record["method"] == "proprio"
+    with pytest.raises(FileNotFoundError, match="only a finished run folder"):
+        load_run_discriminator(unfinished)
+    with pytest.raises(FileNotFoundError, match=f"kept no D at 999 .* kept D at {steps[0]}"):
+        load_run_discriminator(unfinished, 999)
+    assert kept_discriminators(tmp_path) == []
+
+
+def test_the_probe_command_over_training_prints_one_row_a_point(tiny_run, capsys):
+    from ifo_kit.__main__ import main
+
+    assert main(["probe", str(tiny_run), str(tiny_run), "--over-training"]) == 2
+    assert "--over-training probes one run folder, got 2" in capsys.readouterr().err
+    assert main(["probe", str(tiny_run), "--over-training", "--episodes", "1",
+                 "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert "the D kept at each curve point" in printed and "expert_over_learner" in printed
+    rows = [line.split()[0] for line in printed.splitlines()[1:]]
+    assert [r for r in rows if r.isdigit()] == ["256", "512"]   # one row a curve point
+
+
+def test_probe_markdown_gives_each_arms_median_and_range_and_leaves_out_arms_not_run():
     from ifo_kit.reward_probe import OWN_FILM, probe_markdown
 
     rows = []

@@ -79,7 +79,7 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
         relabel, learner.snapshot, config.env_id, config.curve_episodes,
         every=curve_every(config, learner), steps=config.steps, curve=run.curve,
         elapsed=run.clock, stop_at_normalized_return=config.stop_at_normalized_return,
-        keep_policy=curve_policy_saver(config, learner, out_dir))
+        keep_policy=curve_policy_saver(config, learner, out_dir, reward))
     checkpoints = CheckpointCallback(relabel, out_dir / CHECKPOINT, run.checkpoint, run.log,
                                      out_dir / "logs" / PROGRESS_CSV)
     # line 4, the loop: SB3's PPO.learn. Each iteration collects a rollout (line 5), the

@@ -270,7 +270,7 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     from ifo_kit.evaluation import FINAL_EVAL_SEED, evaluate
     from ifo_kit.experts import Expert
     from ifo_kit.logs import PROGRESS_CSV, IterationLog, iteration_logger
-    from ifo_kit.methods.runner import CURVE_POLICIES
+    from ifo_kit.methods.runner import CURVE_POLICIES, save_curve_discriminator
     from ifo_kit.rewards import (ConstantReward, DiscriminatorReward, HideTrueReward,
                                  TaskReward, TransitionReward, constant_reward_sign,
                                  expert_batch)
@@ -389,6 +389,7 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
         # (ifo_kit.curve_policies): a 3-episode point cannot tell a worse policy from an
         # unlucky evaluation
         policy.save(out_dir / CURVE_POLICIES / f"step_{steps:08d}")
+        save_curve_discriminator(reward_model, out_dir, steps)   # what D paid then
 
     def save() -> None:
         save_checkpoint(out_dir / CHECKPOINT, {

@@ -24,6 +24,9 @@ from ifo_kit.runs import (ImitationConfig, atomic_write_json, check_same_run, co
 CHECKPOINT = "checkpoint.pt"
 #: the run folder's subfolder of policies kept at the learning curve's points
 CURVE_POLICIES = "curve_policies"
+#: the run folder's subfolder of D's weights kept at the learning curve's points
+#: (``step_N.pt``; ``ifo_kit.reward_probe`` reads them to ask what D paid at step N)
+CURVE_DISCRIMINATORS = "curve_discriminators"
 #: what every checkpoint holds
 CHECKPOINT_KEYS = ("identity", "config", "iteration", "num_timesteps", "policy",
                    "policy_optimizer", "obs_rms", "reward_model", "scaler", "curve",
@@ -143,27 +146,49 @@ def make_learner(config: ImitationConfig, observation: str, info_keys: tuple[str
     return Learner(model, venv, observation)
 
 
-def curve_policy_saver(config: ImitationConfig, learner: Learner, out_dir: Path):
+def curve_policy_saver(config: ImitationConfig, learner: Learner, out_dir: Path,
+                       reward_model=None):
     """() -> None that saves the current policy to ``out_dir/curve_policies/step_N``
-    (N: env steps, 8 digits), as ``finish`` saves the final one; ``None`` for a pixel
-    policy.
+    (N: env steps, 8 digits), as ``finish`` saves the final one, and D's weights to
+    ``out_dir/curve_discriminators/step_N.pt`` (:func:`save_curve_discriminator`);
+    ``None`` for a pixel policy.
 
     An MLP over the state is ~80 KB, so a run keeps all ~20 (about 1.6 MB); a CNN policy
     is several MB a point and is not kept. The kept policies let a curve point be
     evaluated again over many episodes (``ifo_kit.curve_policies``): a 3-episode point
-    cannot tell a policy that got worse from an unlucky evaluation.
+    cannot tell a policy that got worse from an unlucky evaluation. The kept D's let the
+    reward be probed as it was at that point, not only at the end.
     """
     if learner.observation != "state":
         return None
-    folder = Path(out_dir) / CURVE_POLICIES
+    out_dir = Path(out_dir)
 
     def keep() -> None:
         steps = int(learner.model.num_timesteps)
         policy = learner.snapshot({"env_id": config.env_id, "method": config.method,
                                    "seed": config.seed, "steps": steps})
-        policy.save(folder / f"step_{steps:08d}")
+        policy.save(out_dir / CURVE_POLICIES / f"step_{steps:08d}")
+        if reward_model is not None:
+            save_curve_discriminator(reward_model, out_dir, steps)
 
     return keep
+
+
+def save_curve_discriminator(reward_model, out_dir: Path, steps: int) -> Path | None:
+    """Save the weights of ``reward_model``'s network (its ``state_dict()["model"]``) to
+    ``out_dir/curve_discriminators/step_N.pt`` as ``{"model": weights}``; the optimiser
+    and replay are left out (the replay alone can be 100+ MB). Nothing for a reward model
+    with no network (the constant and task-reward controls).
+
+    Returns:
+        the file written, or ``None``.
+    """
+    state = reward_model.state_dict()
+    if "model" not in state:
+        return None
+    folder = Path(out_dir) / CURVE_DISCRIMINATORS
+    folder.mkdir(parents=True, exist_ok=True)
+    return save_checkpoint(folder / f"step_{steps:08d}.pt", {"model": state["model"]})
 
 
 def resume_env_seed(config: ImitationConfig, iteration: int) -> int:

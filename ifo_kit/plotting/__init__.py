@@ -11,7 +11,8 @@ One module per kind of figure, every name importable from here:
 - ``style``: the colours, labels and line styles every figure shares;
 - ``curves``: learning curves, seeds and arms over env steps, a curve re-evaluated;
 - ``comparison``: the paper's figures (score by demos, learning speed, aggregate);
-- ``discriminator``: D's accuracy and the reward's spread during training;
+- ``discriminator``: D's accuracy and the reward's spread during training, and what the
+  D kept at each curve point paid the expert and the learner;
 - ``viewpoint``: the viewpoint study;
 - ``inline``: figures shown in a notebook as palette PNGs (a third of the bytes).
 """
@@ -20,6 +21,7 @@ from ifo_kit.plotting.comparison import plot_aggregate, plot_learning_speed, plo
 from ifo_kit.plotting.curves import (learning_curve, plot_arm_curves, plot_curve_reevaluation,
                                      plot_seed_curves)
 from ifo_kit.plotting.discriminator import (plot_discriminator_curves,
+                                            plot_reward_over_training,
                                             plot_score_against_d_statistics,
                                             plot_seed_d_curves)
 from ifo_kit.plotting.inline import compact_inline_figures, palette_png
@@ -35,7 +37,8 @@ __all__ = [
     "ORACLE_HATCH", "REMEDY_COLORS", "SURVIVAL_LABEL", "SURVIVAL_STYLE", "TARGET_STYLE",
     "compact_inline_figures", "frame_grid", "learning_curve", "method_color", "palette_png",
     "plot_aggregate", "plot_arm_curves", "plot_curve_reevaluation",
-    "plot_discriminator_curves", "plot_learning_speed", "plot_score_against_d_statistics",
+    "plot_discriminator_curves", "plot_learning_speed", "plot_reward_over_training",
+    "plot_score_against_d_statistics",
     "plot_score_by_demos", "plot_seed_curves", "plot_seed_d_curves",
     "plot_viewpoint_scores", "plot_viewpoint_study", "show_video", "video_gif",
 ]

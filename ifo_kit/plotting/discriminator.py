@@ -14,6 +14,19 @@ def _thousands_of_steps(ax) -> None:
     ax.xaxis.set_major_formatter(plt.FuncFormatter(lambda x, _: f"{x / 1000:g}k"))
 
 
+def _finish_step_panels(fig, axes, ylabels, title: str | None):
+    """Label and grid panels that share an axis of env steps; legend on the first."""
+    for ax, ylabel in zip(axes, ylabels):
+        ax.set(xlabel="env steps", ylabel=ylabel)
+        _thousands_of_steps(ax)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
 def plot_discriminator_curves(curves, arms: dict[str, str], window: int = 5):
     """D's accuracy on imitator stacks and the learned reward's spread per iteration, one
     line per arm (mean over its seeds at each iteration, drawn at their mean env steps, and
@@ -98,15 +111,7 @@ def plot_seed_d_curves(rows, curves, survival: float | None = None,
     ylabels = ("normalised return\n(3-episode points; dot: final policy)",
                "D right on the imitator's stacks\n(fraction, during training)",
                "spread of the learned reward\n(std over the stacks D last trained on)")
-    for ax, ylabel in zip(axes, ylabels):
-        ax.set(xlabel="env steps", ylabel=ylabel)
-        _thousands_of_steps(ax)
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    return fig
+    return _finish_step_panels(fig, axes, ylabels, title)
 
 
 def plot_score_against_d_statistics(runs, arms: dict[str, str], n_permutations: int = 10_000):
@@ -140,3 +145,52 @@ def plot_score_against_d_statistics(runs, arms: dict[str, str], n_permutations: 
     axes[0].legend(fontsize=7)
     fig.tight_layout()
     return fig
+
+
+def plot_reward_over_training(summary, title: str | None = None):
+    """What the D kept at each curve point paid, one colour per seed: D_N's reward per
+    step for the expert's new episodes (dashed) and for the learner of point N (solid),
+    their ratio, and the learner's score on the same filmed episodes.
+
+    A ratio far above 1 with the learner's reward near 0 is a D with no slope where the
+    learner is: whatever the learner does earns almost nothing, whatever it changes.
+
+    Args:
+        summary: ``reward_probe.over_training_summary`` of one or more runs (columns
+            ``seed``, ``env_steps``, ``learner_reward``, ``expert_reward``,
+            ``expert_over_learner``, ``learner_score``), under the paper's -log D
+            (rewards > 0, for the log axes).
+        title: the figure's title.
+
+    Returns:
+        The matplotlib Figure (three Axes). Seed S's lines have gids ``"learner-S"``,
+        ``"expert-S"``, ``"ratio-S"`` and ``"score-S"``.
+
+    Raises:
+        ValueError: no rows, or a reward <= 0 (the -logit form: plot the difference).
+    """
+    import matplotlib.pyplot as plt
+
+    if not len(summary):
+        raise ValueError("plot_reward_over_training needs at least one point")
+    if (summary[["learner_reward", "expert_reward"]] <= 0).any(axis=None):
+        raise ValueError("a reward <= 0 cannot go on a log axis: these D's pay -logit D, "
+                         "read expert_minus_learner instead")
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.4), sharex=True)
+    for k, (seed, run) in enumerate(summary.sort_values("env_steps").groupby("seed")):
+        color = f"C{k}"
+        axes[0].plot(run["env_steps"], run["learner_reward"], color=color, lw=1.2,
+                     label=f"seed {seed}", gid=f"learner-{seed}")
+        axes[0].plot(run["env_steps"], run["expert_reward"], color=color, lw=1.0, ls="--",
+                     gid=f"expert-{seed}")
+        axes[1].plot(run["env_steps"], run["expert_over_learner"], color=color, lw=1.2,
+                     gid=f"ratio-{seed}")
+        axes[2].plot(run["env_steps"], run["learner_score"], color=color, lw=1.2,
+                     marker=".", gid=f"score-{seed}")
+    axes[0].set_yscale("log")
+    axes[1].set_yscale("log")
+    axes[1].axhline(1.0, color="gray", lw=0.6, ls="--")   # D pays both alike
+    ylabels = ("D_N's reward per step (-log D)\nsolid: learner at N, dashed: expert",
+               "expert's reward / learner's\n(the same D_N)",
+               "the learner's score at N\n(the filmed episodes)")
+    return _finish_step_panels(fig, axes, ylabels, title)
