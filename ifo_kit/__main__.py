@@ -483,6 +483,8 @@ def _cmd_probe(args) -> int:
         if not sep or not name or not source:
             raise UsageError(f"--film takes NAME=POLICY, got {spec!r}")
         films[name] = source
+    if args.every_policy and not args.over_training:
+        raise UsageError("--every-policy needs --over-training")
     if args.over_training:
         return _probe_over_training(args, films)
     table = probe_runs(args.runs, films, episodes=args.episodes, seed=args.seed,
@@ -504,12 +506,14 @@ def _cmd_probe(args) -> int:
 
 
 def _probe_over_training(args, films: dict) -> int:
-    from ifo_kit.reward_probe import over_training_summary, probe_over_training
+    from ifo_kit.reward_probe import (over_training_summary, probe_over_training,
+                                      ranking_over_training)
 
     if len(args.runs) != 1:
         raise UsageError(f"--over-training probes one run folder, got {len(args.runs)}")
     table = probe_over_training(args.runs[0], films, episodes=args.episodes, seed=args.seed,
-                                progress=not args.no_progress)
+                                progress=not args.no_progress,
+                                every_policy=args.every_policy)
     if args.csv:
         table.to_csv(args.csv, index=False)
     if args.json:
@@ -520,6 +524,12 @@ def _probe_over_training(args, films: dict) -> int:
           "step, before the kit's scaling)")
     summary = over_training_summary(table).drop(columns=["run", "seed"])
     print(summary.set_index("env_steps").round(3).to_string())
+    if args.every_policy:
+        print("\nhow each D ranks the run's own kept policies (Spearman rho of its reward "
+              "per step with their score; better: policies that score above the learner "
+              "of D's point)")
+        ranking = ranking_over_training(table).drop(columns=["run", "seed"])
+        print(ranking.set_index("env_steps").round(3).to_string())
     return 0
 
 
@@ -742,6 +752,9 @@ def _add_probe(sub) -> None:
                    help="probe the D kept at each curve point of one run (its "
                    "curve_discriminators/, a run in progress too) on the expert and on "
                    "the learner of that point, instead of the final D")
+    p.add_argument("--every-policy", action="store_true",
+                   help="with --over-training: show each kept D every kept policy of the "
+                   "run too, and print how well it ranks them by their score")
     p.add_argument("--csv", default=None, help="also write the table to this CSV file")
     p.add_argument("--json", action="store_true",
                    help="print the table as a JSON list, one object per run (or point) "

@@ -28,6 +28,10 @@ Blocks (:data:`BLOCKS`):
   ``study.full_budget_study``, in the study's table form, and each seed);
 - ``reward-probe-Walker2d-v5``: what the final D of those runs pays for films of other
   policies (``reward_probe.probe_markdown`` of ``results/reward_probe.csv``);
+- ``reward-probe-over-training-Walker2d-v5``: what the D kept at each curve point of the
+  runs that kept theirs paid the expert and the learner of that point, by quarter of
+  training (``reward_probe.over_training_markdown`` of
+  ``results/reward_probe_over_training.csv``);
 - ``proprio-sac``: the off-policy route's runs and controls, in the same form
   (``results/proprio_sac.csv``);
 - ``sac-levers-Walker2d-v5``: D's levers under the off-policy route on Walker2d at 100k env
@@ -162,6 +166,18 @@ def reward_probe_block() -> str:
     return probe_markdown(pd.read_csv(PROBE_TABLE, keep_default_na=False), WALKER_1M_ARMS)
 
 
+def reward_probe_over_training_block() -> str:
+    """What the D's kept over a Walker2d 1M run paid the expert and the learner of their
+    point, by quarter of training, median over seeds."""
+    import pandas as pd
+
+    from ifo_kit.reward_probe import (OVER_TRAINING_TABLE, over_training_markdown,
+                                      over_training_summary)
+
+    table = pd.read_csv(OVER_TRAINING_TABLE, keep_default_na=False)
+    return over_training_markdown(over_training_summary(table))
+
+
 def full_budget_block() -> str:
     """The full-budget runs and the targets' verdicts."""
     from ifo_kit.results import load_results
@@ -205,6 +221,7 @@ BLOCKS = {
     "full-budget": full_budget_block,
     "walker-1m-levers": walker_1m_block,
     "reward-probe-Walker2d-v5": reward_probe_block,
+    "reward-probe-over-training-Walker2d-v5": reward_probe_over_training_block,
     "substeps-HalfCheetah-v5": substeps_block,
     "proprio-sac": proprio_sac_block,
     "sac-levers-Walker2d-v5": sac_levers_block,

@@ -332,7 +332,8 @@ LEARNER_FILM = "the learner at that point"
 
 
 def probe_over_training(run_dir: str | os.PathLike, films: Mapping[str, str] | None = None,
-                        episodes: int = 3, seed: int = FILM_SEED, progress: bool = True):
+                        episodes: int = 3, seed: int = FILM_SEED, progress: bool = True,
+                        every_policy: bool = False):
     """What each D a run kept pays, over its training: at every curve point N with a kept
     D and a kept policy, D_N is shown the expert on new episodes (filmed once), the
     learner's own policy at N (``curve_policies/step_N``) and each of ``films``.
@@ -347,11 +348,16 @@ def probe_over_training(run_dir: str | os.PathLike, films: Mapping[str, str] | N
             (:func:`kept_discriminators`).
         films: name -> a policy folder, a run folder or an env id, as in :func:`probe_runs`.
         episodes: episodes filmed of each policy, on resets ``seed + i``.
+        every_policy: show every D_N the learner of *every* point k too (films "the
+            learner at k"), so one can ask whether D_N ranks the run's own policies by
+            how well they do (:func:`ranking_over_training`); each policy is filmed once.
 
     Returns:
         pandas DataFrame, one row per (point, film): ``run`` (the folder's name),
-        ``env_id``, ``variant``, ``seed`` (as :func:`probe_runs`), ``env_steps``, ``film``
-        and :func:`probe_rewards`'s columns; :func:`over_training_summary` reads it.
+        ``env_id``, ``variant``, ``seed`` (as :func:`probe_runs`), ``env_steps`` (D's
+        point), ``film``, ``film_steps`` (the point of a learner's film; NA for the
+        others) and :func:`probe_rewards`'s columns; :func:`over_training_summary` reads
+        it.
 
     Raises:
         FileNotFoundError: the run kept no D at a point that has a kept policy.
@@ -385,15 +391,25 @@ def probe_over_training(run_dir: str | os.PathLike, films: Mapping[str, str] | N
                          **{n: _policy_of(src) for n, src in (films or {}).items()}}.items():
         shared[name] = film(policy)
         bar.update()
+    learners = {}   # kept policy's steps -> its film, each filmed once
+
+    def learner_film(steps: int):
+        if steps not in learners:
+            learners[steps] = film(load_expert(policies[steps]))
+            bar.update()
+        return learners[steps]
+
     tables = []
     for steps, _ in points:
         d = load_run_discriminator(run_dir, steps)
-        learner = film(load_expert(policies[steps]))
-        bar.update()
-        tables.append(probe_rewards(d, {**shared, LEARNER_FILM: learner})
-                      .rename_axis("film").reset_index().assign(env_steps=steps))
+        shown = [k for k, _ in points] if every_policy else [steps]
+        names = {k: LEARNER_FILM if k == steps else f"the learner at {k}" for k in shown}
+        table = probe_rewards(d, {**shared, **{names[k]: learner_film(k) for k in shown}})
+        film_steps = {name: k for k, name in names.items()}
+        tables.append(table.rename_axis("film").reset_index().assign(
+            env_steps=steps, film_steps=lambda t: t["film"].map(film_steps).astype("Int64")))
     bar.close()
-    columns = ["run", "env_id", "variant", "seed", "env_steps", "film"]
+    columns = ["run", "env_id", "variant", "seed", "env_steps", "film", "film_steps"]
     long = pd.concat(tables, ignore_index=True).assign(
         run=run_dir.name, env_id=env_id, variant=variant_of(first.record),
         seed=first.record.get("seed"))
@@ -476,3 +492,85 @@ def probe_markdown(table, arms: Mapping[str, str]) -> str:
                 for v in present.values()) + " |")
         blocks.append(f"{title}:\n\n" + "\n".join(lines))
     return "\n\n".join(blocks) + "\n"
+
+
+#: the kit's probe over training of its Walker2d runs that kept their D's
+#: (``probe_over_training`` of each, written with ``python -m ifo_kit probe RUN
+#: --over-training --csv``, the runs' rows one after another)
+OVER_TRAINING_TABLE = Path(__file__).resolve().parent / "results" / "reward_probe_over_training.csv"
+
+#: the columns of :func:`over_training_markdown`, with their headers
+OVER_TRAINING_COLUMNS = {
+    "learner_score": "the learner's score",
+    "learner_reward": "D's reward per step: the learner",
+    "expert_reward": "D's reward per step: the expert",
+    "expert_over_learner": "expert / learner",
+}
+
+
+def ranking_over_training(table, n_permutations: int = 2_000):
+    """Does each kept D rank the run's own kept policies by how well they do? From
+    :func:`probe_over_training` with ``every_policy=True``, one row per run and D's point:
+    ``rho`` and ``p`` (Spearman's rank correlation of D_N's reward per step with the true
+    score over the learner films, and its permutation p-value, ``study.rank_correlation``;
+    NaN under three films or where all are paid or score alike),
+    ``policies`` (how many), ``better`` (films that score above the learner of point N)
+    and ``better_paid_more`` (the share of those that D_N pays more per step than it; NaN
+    where none scores above).
+
+    A D with a slope where the learner is pays the policies that do better more; a D that
+    calls everything the learner has done "imitator" alike does not.
+
+    Raises:
+        ValueError: a table without learner films of other points (``every_policy=False``).
+    """
+    import pandas as pd
+
+    from ifo_kit.study import rank_correlation
+
+    learners = table[table["film_steps"].notna()]
+    if (learners["film_steps"] == learners["env_steps"]).all():
+        raise ValueError("ranking_over_training needs every D shown every kept policy: "
+                         "probe_over_training(..., every_policy=True)")
+    rows = []
+    for (run, seed, steps), shown in learners.groupby(["run", "seed", "env_steps"], sort=True):
+        own = shown[shown["film_steps"] == steps].iloc[0]
+        better = shown[shown["score"] > own["score"]]
+        try:
+            rho, p = rank_correlation(shown["reward_per_step"], shown["score"], n_permutations)
+        except ValueError:   # under 3 policies, or all paid (or scored) alike
+            rho, p = float("nan"), float("nan")
+        rows.append({"run": run, "seed": seed, "env_steps": steps, "rho": rho, "p": p,
+                     "policies": len(shown), "better": len(better),
+                     "better_paid_more": (float((better["reward_per_step"]
+                                                 > own["reward_per_step"]).mean())
+                                          if len(better) else float("nan"))})
+    return pd.DataFrame(rows)
+
+
+def over_training_markdown(summary, ranking=None) -> str:
+    """:func:`over_training_summary` of several seeds of one arm as a Markdown table, one
+    row per quarter of training: each column the median over seeds (with [min, max]) of
+    each seed's mean over the quarter's points (``study.quarter_means``; a point at env
+    steps in ((q-1)/4, q/4] of the run's last). With ``ranking``
+    (:func:`ranking_over_training` of the same runs), a last column gives ``rho``
+    likewise: how well D ranked the run's own policies by their score."""
+    from ifo_kit.study import quarter_means
+
+    columns = dict(OVER_TRAINING_COLUMNS)
+    frame = summary
+    if ranking is not None:
+        frame = summary.merge(ranking[["run", "seed", "env_steps", "rho"]],
+                              on=["run", "seed", "env_steps"], how="left")
+        columns["rho"] = "D ranks the learner's policies (rho)"
+    by_step = frame.assign(iteration=frame["env_steps"])
+    quarters = {column: quarter_means(by_step, column) for column in columns}
+    seeds = ",".join(str(s) for s in sorted(set(frame["seed"])))
+    last = int(frame["env_steps"].max())
+    lines = [f"| quarter of training (seeds {seeds}) | " + " | ".join(columns.values()) + " |",
+             "|---|" + "---:|" * len(columns)]
+    for q in (1, 2, 3, 4):
+        span = f"{q} ({(q - 1) * last // 4 // 1000}k-{q * last // 4 // 1000}k)"
+        cells = [_median_range(quarters[c][q].dropna()) for c in columns]
+        lines.append(f"| {span} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

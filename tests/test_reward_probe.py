@@ -235,3 +235,81 @@ def test_probe_markdown_gives_each_arms_median_and_range_and_leaves_out_arms_not
     assert f"| {OWN_FILM} | each run's, below | 0.20 [0.10, 0.30] | 0.00 |" in text
     assert "| (the run's own policy: its score) | | 0.20 [0.10, 0.40] | 0.05 |" in text
     assert "| the expert | 1.000 | 0.90 [0.90, 0.90] | 0.90 |" in text   # called expert
+
+
+def test_the_over_training_table_gives_each_quarters_median_over_seeds():
+    from ifo_kit.reward_probe import over_training_markdown
+
+    # seed s, point i (1..8): learner reward i * (s + 1) / 10, expert 2; two points a quarter
+    summary = pd.DataFrame([{"run": f"r{s}", "seed": s, "env_steps": 1000 * i,
+                             "learner_score": 0.1 * i, "learner_reward": i * (s + 1) / 10,
+                             "expert_reward": 2.0, "expert_over_learner": 20 / (i * (s + 1))}
+                            for s in (0, 1, 2) for i in range(1, 9)])
+    lines = over_training_markdown(summary).splitlines()
+    assert lines[0].startswith("| quarter of training (seeds 0,1,2) | the learner's score |")
+    assert len(lines) == 2 + 4
+    # quarter 1 holds points 1 and 2: learner reward means 0.15, 0.30, 0.45 over the seeds
+    assert lines[2].startswith("| 1 (0k-2k) | 0.15 [0.15, 0.15] | 0.30 [0.15, 0.45] | "
+                               "2.00 [2.00, 2.00] |")
+    assert lines[5].startswith("| 4 (6k-8k) | 0.75 [0.75, 0.75] | 1.50 [0.75, 2.25] |")
+    # with the ranking, a last column: rho is -1 in the first half of training, +1 after
+    ranking = summary[["run", "seed", "env_steps"]].assign(
+        rho=np.where(summary["env_steps"] <= 4000, -1.0, 1.0))
+    lines = over_training_markdown(summary, ranking).splitlines()
+    assert lines[0].endswith("| D ranks the learner's policies (rho) |")
+    assert lines[2].endswith("| -1.00 [-1.00, -1.00] |")
+    assert lines[5].endswith("| 1.00 [1.00, 1.00] |")
+
+
+def test_every_policy_shows_each_d_every_kept_policy_filmed_once(tiny_run, capsys):
+    from ifo_kit.__main__ import main
+    from ifo_kit.reward_probe import LEARNER_FILM, probe_over_training
+
+    diagonal = probe_over_training(tiny_run, episodes=2, progress=False)
+    table = probe_over_training(tiny_run, episodes=2, progress=False, every_policy=True)
+    points = sorted(set(table["env_steps"]))
+    for steps in points:
+        shown = table[table["env_steps"] == steps].set_index("film")
+        assert shown["film_steps"].dropna().tolist() == points   # every kept policy
+        other = next(k for k in points if k != steps)
+        assert shown.loc[f"the learner at {other}", "film_steps"] == other
+        assert shown.loc[LEARNER_FILM, "film_steps"] == steps
+        # the diagonal is what the plain probe measures on the same resets
+        same = diagonal[(diagonal["env_steps"] == steps)].set_index("film")
+        assert shown.loc[LEARNER_FILM, "reward_per_step"] == pytest.approx(
+            same.loc[LEARNER_FILM, "reward_per_step"])
+    # policy k's film is the same film in every D's rows (filmed once)
+    k = points[0]
+    films = table[table["film_steps"] == k]
+    assert films["score"].nunique() == 1 and films["length"].nunique() == 1
+    assert main(["probe", str(tiny_run), "--every-policy"]) == 2
+    assert "--every-policy needs --over-training" in capsys.readouterr().err
+    assert main(["probe", str(tiny_run), "--over-training", "--every-policy",
+                 "--episodes", "1", "--no-progress"]) == 0
+    assert "how each D ranks the run's own kept policies" in capsys.readouterr().out
+
+
+def test_the_ranking_says_whether_each_d_pays_the_better_policies_more():
+    from ifo_kit.reward_probe import EXPERT_FILM, LEARNER_FILM, ranking_over_training
+
+    scores = {1: 0.1, 2: 0.2, 3: 0.3}
+    paid = {1: {1: 0.3, 2: 0.5, 3: 0.7},    # D at point 1 pays the better ones more
+            2: {1: 0.5, 2: 0.4, 3: 0.3},    # D at 2 pays worse ones more
+            3: {1: 0.9, 2: 0.5, 3: 0.1}}
+    rows = []
+    for d, pays in paid.items():
+        rows.append({"run": "r", "seed": 0, "env_steps": d, "film": EXPERT_FILM,
+                     "film_steps": pd.NA, "reward_per_step": 2.0, "score": 1.0})
+        rows += [{"run": "r", "seed": 0, "env_steps": d,
+                  "film": LEARNER_FILM if k == d else f"the learner at {k}",
+                  "film_steps": k, "reward_per_step": r, "score": scores[k]}
+                 for k, r in pays.items()]
+    table = pd.DataFrame(rows).astype({"film_steps": "Int64"})
+    ranking = ranking_over_training(table, n_permutations=200).set_index("env_steps")
+    assert ranking["rho"].tolist() == pytest.approx([1.0, -1.0, -1.0])
+    assert ranking["policies"].tolist() == [3, 3, 3]
+    assert ranking["better"].tolist() == [2, 1, 0]
+    assert ranking.loc[1, "better_paid_more"] == 1.0 and ranking.loc[2, "better_paid_more"] == 0.0
+    assert np.isnan(ranking.loc[3, "better_paid_more"])   # nothing scores above the last
+    with pytest.raises(ValueError, match="every_policy=True"):
+        ranking_over_training(table[table["film"].isin([EXPERT_FILM, LEARNER_FILM])])
