@@ -169,13 +169,11 @@ def reward_probe_block() -> str:
 def reward_probe_over_training_block() -> str:
     """What the D's kept over a Walker2d 1M run paid the expert and the learner of their
     point, by quarter of training, median over seeds."""
-    import pandas as pd
+    from ifo_kit.reward_probe import (load_over_training, over_training_markdown,
+                                      over_training_summary, ranking_over_training)
 
-    from ifo_kit.reward_probe import (OVER_TRAINING_TABLE, over_training_markdown,
-                                      over_training_summary)
-
-    table = pd.read_csv(OVER_TRAINING_TABLE, keep_default_na=False)
-    return over_training_markdown(over_training_summary(table))
+    table = load_over_training()
+    return over_training_markdown(over_training_summary(table), ranking_over_training(table))
 
 
 def full_budget_block() -> str:

@@ -499,6 +499,17 @@ def probe_markdown(table, arms: Mapping[str, str]) -> str:
 #: --over-training --csv``, the runs' rows one after another)
 OVER_TRAINING_TABLE = Path(__file__).resolve().parent / "results" / "reward_probe_over_training.csv"
 
+def load_over_training(path: str | os.PathLike = OVER_TRAINING_TABLE):
+    """A :func:`probe_over_training` table written to CSV, as it was: ``variant`` ""
+    (the method's defaults) kept a string, ``film_steps`` an integer column with NA for
+    the films that are not the learner's."""
+    import pandas as pd
+
+    table = pd.read_csv(path, keep_default_na=False)
+    steps = pd.to_numeric(table["film_steps"].replace("", None), errors="raise")
+    return table.assign(film_steps=steps.astype("Int64"))
+
+
 #: the columns of :func:`over_training_markdown`, with their headers
 OVER_TRAINING_COLUMNS = {
     "learner_score": "the learner's score",

@@ -261,7 +261,7 @@ def test_the_over_training_table_gives_each_quarters_median_over_seeds():
     assert lines[5].endswith("| 1.00 [1.00, 1.00] |")
 
 
-def test_every_policy_shows_each_d_every_kept_policy_filmed_once(tiny_run, capsys):
+def test_every_policy_shows_each_d_every_kept_policy_filmed_once(tiny_run, capsys, tmp_path):
     from ifo_kit.__main__ import main
     from ifo_kit.reward_probe import LEARNER_FILM, probe_over_training
 
@@ -278,6 +278,12 @@ def test_every_policy_shows_each_d_every_kept_policy_filmed_once(tiny_run, capsy
         same = diagonal[(diagonal["env_steps"] == steps)].set_index("film")
         assert shown.loc[LEARNER_FILM, "reward_per_step"] == pytest.approx(
             same.loc[LEARNER_FILM, "reward_per_step"])
+    # written to CSV and read back, the table is the same (NA steps, "" variants kept)
+    from ifo_kit.reward_probe import load_over_training
+    table.to_csv(tmp_path / "t.csv", index=False)
+    again = load_over_training(tmp_path / "t.csv")
+    assert again["film_steps"].isna().sum() == table["film_steps"].isna().sum() > 0
+    assert again["film_steps"].dropna().tolist() == table["film_steps"].dropna().tolist()
     # policy k's film is the same film in every D's rows (filmed once)
     k = points[0]
     films = table[table["film_steps"] == k]
