@@ -376,6 +376,14 @@ def test_a_tiny_run_learns_above_random_and_resumes_from_its_checkpoint(tmp_path
     final, last = load_expert(tmp_path / "policy"), load_expert(kept[-1][1])
     assert kept[-1][0] == 4000
     np.testing.assert_array_equal(final.predict(obs)[0], last.predict(obs)[0])
+    # D's weights are kept at the same points, and the last are the final D's
+    from ifo_kit.reward_probe import (episode_logits, kept_discriminators,
+                                      load_run_discriminator)
+    assert [s for s, _ in kept_discriminators(tmp_path)] == [s for s, _ in kept]
+    final_d, last_d = load_run_discriminator(tmp_path), load_run_discriminator(tmp_path, 4000)
+    frames = np.asarray(demos.videos[0][:8])
+    np.testing.assert_array_equal(episode_logits(final_d, frames),
+                                  episode_logits(last_d, frames))
     # the expert never falls, so ending an episode pays no more than D's worst real stack
     log = __import__("pandas").read_csv(tmp_path / "logs" / "progress.csv")
     updates = log.dropna(subset=["imitation/absorbing_reward"])
