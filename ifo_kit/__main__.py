@@ -483,8 +483,8 @@ def _cmd_probe(args) -> int:
         if not sep or not name or not source:
             raise UsageError(f"--film takes NAME=POLICY, got {spec!r}")
         films[name] = source
-    if args.every_policy and not args.over_training:
-        raise UsageError("--every-policy needs --over-training")
+    if (args.every_policy or args.final_d) and not args.over_training:
+        raise UsageError("--every-policy and --final-d need --over-training")
     if args.over_training:
         return _probe_over_training(args, films)
     table = probe_runs(args.runs, films, episodes=args.episodes, seed=args.seed,
@@ -513,7 +513,7 @@ def _probe_over_training(args, films: dict) -> int:
         raise UsageError(f"--over-training probes one run folder, got {len(args.runs)}")
     table = probe_over_training(args.runs[0], films, episodes=args.episodes, seed=args.seed,
                                 progress=not args.no_progress,
-                                every_policy=args.every_policy)
+                                every_policy=args.every_policy, final_d=args.final_d)
     if args.csv:
         table.to_csv(args.csv, index=False)
     if args.json:
@@ -524,7 +524,7 @@ def _probe_over_training(args, films: dict) -> int:
           "step, before the kit's scaling)")
     summary = over_training_summary(table).drop(columns=["run", "seed"])
     print(summary.set_index("env_steps").round(3).to_string())
-    if args.every_policy:
+    if args.every_policy or args.final_d:
         print("\nhow each D ranks the run's own kept policies (Spearman rho of its reward "
               "per step with their score; better: policies that score above the learner "
               "of D's point)")
@@ -755,6 +755,9 @@ def _add_probe(sub) -> None:
     p.add_argument("--every-policy", action="store_true",
                    help="with --over-training: show each kept D every kept policy of the "
                    "run too, and print how well it ranks them by their score")
+    p.add_argument("--final-d", action="store_true",
+                   help="with --over-training: show only the final D every kept policy "
+                   "(for a run that kept no D's)")
     p.add_argument("--csv", default=None, help="also write the table to this CSV file")
     p.add_argument("--json", action="store_true",
                    help="print the table as a JSON list, one object per run (or point) "

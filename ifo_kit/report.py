@@ -24,7 +24,8 @@ Blocks (:data:`BLOCKS`):
 - ``full-budget``: the method's runs at the full budget, with each domain's target and
   its verdict (``results.targets.full_budget_markdown`` of ``results/full_budget.csv``);
 - ``walker-1m-levers``: the method's D levers on Walker2d at 1M env steps (the paper's
-  D, a slower D, random shift, a stack stride, a gradient penalty:
+  D, a slower D, random shift, a stack stride, a gradient penalty, the penalty with a
+  replay of older imitator stacks:
   ``study.full_budget_study``, in the study's table form, and each seed);
 - ``reward-probe-Walker2d-v5``: what the final D of those runs pays for films of other
   policies (``reward_probe.probe_markdown`` of ``results/reward_probe.csv``);

@@ -333,7 +333,7 @@ LEARNER_FILM = "the learner at that point"
 
 def probe_over_training(run_dir: str | os.PathLike, films: Mapping[str, str] | None = None,
                         episodes: int = 3, seed: int = FILM_SEED, progress: bool = True,
-                        every_policy: bool = False):
+                        every_policy: bool = False, final_d: bool = False):
     """What each D a run kept pays, over its training: at every curve point N with a kept
     D and a kept policy, D_N is shown the expert on new episodes (filmed once), the
     learner's own policy at N (``curve_policies/step_N``) and each of ``films``.
@@ -351,6 +351,9 @@ def probe_over_training(run_dir: str | os.PathLike, films: Mapping[str, str] | N
         every_policy: show every D_N the learner of *every* point k too (films "the
             learner at k"), so one can ask whether D_N ranks the run's own policies by
             how well they do (:func:`ranking_over_training`); each policy is filmed once.
+        final_d: show only the run's final D (``reward_model.pt``), as the D of the last
+            kept point, every kept policy (implies ``every_policy``): the ranking of a
+            finished run that kept no D's (runs made before the kit kept them).
 
     Returns:
         pandas DataFrame, one row per (point, film): ``run`` (the folder's name),
@@ -372,19 +375,28 @@ def probe_over_training(run_dir: str | os.PathLike, films: Mapping[str, str] | N
 
     run_dir = Path(run_dir)
     policies = dict(kept_policies(run_dir))
-    points = [(steps, f) for steps, f in kept_discriminators(run_dir) if steps in policies]
+    every_policy = every_policy or final_d
+    if final_d:     # the final D, at the last kept point (the final policy's)
+        points = [(max(policies), None)]
+    else:
+        points = [(steps, f) for steps, f in kept_discriminators(run_dir) if steps in policies]
     if not points:
         raise FileNotFoundError(f"{run_dir} kept no D beside a kept policy (runs keep "
-                                "curve_discriminators/ since the kit does; older runs "
-                                "can be probed only at the end)")
-    first = load_run_discriminator(run_dir, points[0][0])
+                                "curve_discriminators/ since the kit does; for an older "
+                                "run, final_d=True shows its final D every kept policy)")
+
+    def d_at(steps: int) -> RunDiscriminator:
+        return load_run_discriminator(run_dir, None if final_d else steps)
+
+    first = d_at(points[0][0])
     env_id, frames_per_step = first.env_id, first.frames_per_step
 
     def film(policy):
         return record_demos(policy, env_id, episodes, seed=seed, progress=False,
                             render_substeps=frames_per_step)
 
-    bar = tqdm(total=1 + len(films or {}) + len(points), desc=f"probing {run_dir.name}",
+    filmed = len(policies) if final_d else len(points)
+    bar = tqdm(total=1 + len(films or {}) + filmed, desc=f"probing {run_dir.name}",
                disable=not progress)
     shared = {}
     for name, policy in {EXPERT_FILM: load_expert(env_id),
@@ -401,8 +413,11 @@ def probe_over_training(run_dir: str | os.PathLike, films: Mapping[str, str] | N
 
     tables = []
     for steps, _ in points:
-        d = load_run_discriminator(run_dir, steps)
-        shown = [k for k, _ in points] if every_policy else [steps]
+        d = first if final_d else d_at(steps)
+        if final_d:
+            shown = sorted(policies)
+        else:
+            shown = [k for k, _ in points] if every_policy else [steps]
         names = {k: LEARNER_FILM if k == steps else f"the learner at {k}" for k in shown}
         table = probe_rewards(d, {**shared, **{names[k]: learner_film(k) for k in shown}})
         film_steps = {name: k for k, name in names.items()}

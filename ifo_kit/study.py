@@ -127,13 +127,16 @@ def substeps_study(env_id: str = "HalfCheetah-v5", steps: int = 200_000,
 #: budget (PPO, 1M env steps, the full-budget table): arm -> its rows' variant, the
 #: paper's D first. Random shift and a stack stride change what D sees (a jittered image;
 #: frames 4 control steps apart, ``--stack-stride 4``), the slower D how fast it learns,
-#: the gradient penalty how steeply its logit may change between the two classes.
+#: the gradient penalty how steeply its logit may change between the two classes, and
+#: the replay (with the penalty) which imitator stacks it learns from: half of each
+#: batch from the five rollouts before the latest.
 WALKER_1M_ARMS = {
     "the paper's D": "",
     "D learning rate 1e-4": "disc_lr=0.0001",
     "random shift 4 px": "random_shift=4",
     "stack stride 4": "stack_stride=4",
     "gradient penalty 10": "gradient_penalty=10.0",
+    "gradient penalty 10 + replay": "gradient_penalty=10.0;replay_size=10240",
 }
 
 

@@ -288,8 +288,14 @@ def test_every_policy_shows_each_d_every_kept_policy_filmed_once(tiny_run, capsy
     k = points[0]
     films = table[table["film_steps"] == k]
     assert films["score"].nunique() == 1 and films["length"].nunique() == 1
+    # the final D alone, shown every kept policy: the every-policy table's last point
+    final = probe_over_training(tiny_run, episodes=2, progress=False, final_d=True)
+    last = table[table["env_steps"] == points[-1]].reset_index(drop=True)
+    assert final["env_steps"].tolist() == [points[-1]] * len(last)
+    assert final["film"].tolist() == last["film"].tolist()
+    np.testing.assert_allclose(final["reward_per_step"], last["reward_per_step"])
     assert main(["probe", str(tiny_run), "--every-policy"]) == 2
-    assert "--every-policy needs --over-training" in capsys.readouterr().err
+    assert "--every-policy and --final-d need --over-training" in capsys.readouterr().err
     assert main(["probe", str(tiny_run), "--over-training", "--every-policy",
                  "--episodes", "1", "--no-progress"]) == 0
     assert "how each D ranks the run's own kept policies" in capsys.readouterr().out
