@@ -438,14 +438,14 @@ def over_training_summary(table):
     per step for each), ``expert_minus_learner`` and ``expert_over_learner`` (the ratio
     means something only under the paper's -log D, where both are > 0), by run and
     steps."""
+    import pandas as pd
+
     keys = ["run", "seed", "env_steps"]
 
     def film(name):
         return table[table["film"] == name].set_index(keys)
 
     learner, expert = film(LEARNER_FILM), film(EXPERT_FILM)
-    import pandas as pd
-
     return pd.DataFrame({
         "learner_score": learner["score"],
         "learner_reward": learner["reward_per_step"],
@@ -512,7 +512,9 @@ def probe_markdown(table, arms: Mapping[str, str]) -> str:
 #: the kit's probe over training of its Walker2d runs that kept their D's
 #: (``probe_over_training`` of each, written with ``python -m ifo_kit probe RUN
 #: --over-training --csv``, the runs' rows one after another)
-OVER_TRAINING_TABLE = Path(__file__).resolve().parent / "results" / "reward_probe_over_training.csv"
+OVER_TRAINING_TABLE = (Path(__file__).resolve().parent / "results"
+                       / "reward_probe_over_training.csv")
+
 
 def load_over_training(path: str | os.PathLike = OVER_TRAINING_TABLE):
     """A :func:`probe_over_training` table written to CSV, as it was: ``variant`` ""

@@ -149,9 +149,9 @@ def make_learner(config: ImitationConfig, observation: str, info_keys: tuple[str
 def curve_policy_saver(config: ImitationConfig, learner: Learner, out_dir: Path,
                        reward_model=None):
     """() -> None that saves the current policy to ``out_dir/curve_policies/step_N``
-    (N: env steps, 8 digits), as ``finish`` saves the final one, and D's weights to
-    ``out_dir/curve_discriminators/step_N.pt`` (:func:`save_curve_discriminator`);
-    ``None`` for a pixel policy.
+    (N: env steps, 8 digits), as ``finish`` saves the final one, and, given
+    ``reward_model``, its network's weights to ``out_dir/curve_discriminators/step_N.pt``
+    (:func:`save_curve_discriminator`); ``None`` for a pixel policy.
 
     An MLP over the state is ~80 KB, so a run keeps all ~20 (about 1.6 MB); a CNN policy
     is several MB a point and is not kept. The kept policies let a curve point be
