@@ -51,7 +51,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -122,7 +122,7 @@ def load_run_discriminator(run_dir: str | os.PathLike, step: int | None = None
         ValueError: the run is not of :data:`VIDEO_D_METHODS` (GAIfO, BCO, TCN, a state
             discriminator) or is a control that trains no D.
     """
-    from ifo_kit.runs import CONTROLS_WITHOUT_D, load_checkpoint
+    from ifo_kit.runs import CONTROLS_WITHOUT_D
 
     run_dir = Path(run_dir)
     if step is None:
@@ -148,13 +148,20 @@ def load_run_discriminator(run_dir: str | os.PathLike, step: int | None = None
     known = {f.name for f in fields(DiscriminatorConfig)}
     disc = {k: tuple(v) if isinstance(v, list) else v
             for k, v in config["disc"].items() if k in known}
-    model = StackDiscriminator(DiscriminatorConfig(**disc))
-    model.load_state_dict(load_checkpoint(weights, required=("model",))["model"])
-    model.eval()
-    return RunDiscriminator(model, record["env_id"],
+    return RunDiscriminator(_load_weights(DiscriminatorConfig(**disc), weights),
+                            record["env_id"],
                             stack_stride=int(config.get("stack_stride") or 1),
                             frames_per_step=int(config.get("render_substeps") or 1),
                             record=record)
+
+
+def _load_weights(config: DiscriminatorConfig, weights: Path) -> StackDiscriminator:
+    """A D of ``config`` with the ``{"model": ...}`` weights saved in ``weights``."""
+    from ifo_kit.runs import load_checkpoint
+
+    model = StackDiscriminator(config)
+    model.load_state_dict(load_checkpoint(weights, required=("model",))["model"])
+    return model.eval()
 
 
 def episode_logits(d: RunDiscriminator, video: np.ndarray) -> np.ndarray:
@@ -375,7 +382,6 @@ def probe_over_training(run_dir: str | os.PathLike, films: Mapping[str, str] | N
 
     run_dir = Path(run_dir)
     policies = dict(kept_policies(run_dir))
-    every_policy = every_policy or final_d
     if final_d:     # the final D, at the last kept point (the final policy's)
         points = [(max(policies), None)]
     else:
@@ -384,11 +390,9 @@ def probe_over_training(run_dir: str | os.PathLike, films: Mapping[str, str] | N
         raise FileNotFoundError(f"{run_dir} kept no D beside a kept policy (runs keep "
                                 "curve_discriminators/ since the kit does; for an older "
                                 "run, final_d=True shows its final D every kept policy)")
-
-    def d_at(steps: int) -> RunDiscriminator:
-        return load_run_discriminator(run_dir, None if final_d else steps)
-
-    first = d_at(points[0][0])
+    # the run's record and D's config once (a running run's come from its checkpoint,
+    # replay and all); each later point only swaps the weights
+    first = load_run_discriminator(run_dir, None if final_d else points[0][0])
     env_id, frames_per_step = first.env_id, first.frames_per_step
 
     def film(policy):
@@ -412,8 +416,9 @@ def probe_over_training(run_dir: str | os.PathLike, films: Mapping[str, str] | N
         return learners[steps]
 
     tables = []
-    for steps, _ in points:
-        d = first if final_d else d_at(steps)
+    for steps, weights in points:
+        d = first if final_d or steps == points[0][0] else replace(
+            first, model=_load_weights(first.model.config, weights))
         if final_d:
             shown = sorted(policies)
         else:
