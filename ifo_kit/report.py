@@ -33,6 +33,9 @@ Blocks (:data:`BLOCKS`):
   runs that kept theirs paid the expert and the learner of that point, by quarter of
   training (``reward_probe.over_training_markdown`` of
   ``results/reward_probe_over_training.csv``);
+- ``reward-probe-final-ranking-Walker2d-v5``: how well the final D of each run that kept
+  its policies ranks them, beside the run's score (``reward_probe.final_ranking_markdown``
+  of ``results/reward_probe_final_ranking.csv``);
 - ``proprio-sac``: the off-policy route's runs and controls, in the same form
   (``results/proprio_sac.csv``);
 - ``sac-levers-Walker2d-v5``: D's levers under the off-policy route on Walker2d at 100k env
@@ -177,6 +180,18 @@ def reward_probe_over_training_block() -> str:
     return over_training_markdown(over_training_summary(table), ranking_over_training(table))
 
 
+def reward_probe_final_ranking_block() -> str:
+    """How well each Walker2d 1M run's final D ranks the run's kept policies, beside the
+    run's score."""
+    from ifo_kit.reward_probe import (FINAL_RANKING_TABLE, final_ranking,
+                                      final_ranking_markdown, load_over_training)
+    from ifo_kit.study import WALKER_1M_ARMS, full_budget_study
+
+    runs, _ = full_budget_study()
+    return final_ranking_markdown(final_ranking(load_over_training(FINAL_RANKING_TABLE), runs),
+                                  WALKER_1M_ARMS)
+
+
 def full_budget_block() -> str:
     """The full-budget runs and the targets' verdicts."""
     from ifo_kit.results import load_results
@@ -221,6 +236,7 @@ BLOCKS = {
     "walker-1m-levers": walker_1m_block,
     "reward-probe-Walker2d-v5": reward_probe_block,
     "reward-probe-over-training-Walker2d-v5": reward_probe_over_training_block,
+    "reward-probe-final-ranking-Walker2d-v5": reward_probe_final_ranking_block,
     "substeps-HalfCheetah-v5": substeps_block,
     "proprio-sac": proprio_sac_block,
     "sac-levers-Walker2d-v5": sac_levers_block,

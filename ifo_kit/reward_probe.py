@@ -607,3 +607,74 @@ def over_training_markdown(summary, ranking=None) -> str:
         cells = [_median_range(quarters[c][q].dropna()) for c in columns]
         lines.append(f"| {span} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+#: the final D of each Walker2d 1M run that kept its policies, shown every kept policy
+#: (``python -m ifo_kit probe RUN --over-training --final-d --csv``; for a run that kept
+#: its D's, the same rows are its ``--every-policy`` table's last point), one run after
+#: another
+FINAL_RANKING_TABLE = (Path(__file__).resolve().parent / "results"
+                       / "reward_probe_final_ranking.csv")
+
+
+def final_ranking(table, runs):
+    """How well each run's final D ranks the run's own kept policies, beside the run's
+    evaluated score: one row per run of ``table`` (:func:`probe_over_training` rows with
+    ``final_d=True`` of several runs) with ``run``, ``variant``, ``seed``, ``rho``, ``p``,
+    ``policies`` (as :func:`ranking_over_training`) and ``score`` (the run's
+    ``normalized_score`` in ``runs``, matched on variant and seed: the evaluation over
+    many episodes, not the probe's films).
+
+    Raises:
+        ValueError: ``table`` has more than one D per run, or a run has no row in ``runs``
+            (or more than one).
+    """
+    import pandas as pd
+
+    points = table.groupby("run")["env_steps"].nunique()
+    if (points > 1).any():
+        raise ValueError(f"final_ranking wants each run's final D alone; "
+                         f"{list(points[points > 1].index)} have several "
+                         "(probe_over_training(..., final_d=True))")
+    ranking = ranking_over_training(table)
+    variants = table.drop_duplicates("run").set_index("run")["variant"]
+    ranking = ranking.assign(variant=ranking["run"].map(variants))
+    scores = runs.groupby(["variant", "seed"])["normalized_score"]
+    counts, firsts = scores.size(), scores.first()
+    rows = []
+    for _, row in ranking.iterrows():
+        key = (row["variant"], row["seed"])
+        if counts.get(key, 0) != 1:
+            raise ValueError(f"run {row['run']} {key} has {counts.get(key, 0)} rows in runs; "
+                             "wants exactly one")
+        rows.append({**row[["run", "variant", "seed", "rho", "p", "policies"]].to_dict(),
+                     "score": float(firsts[key])})
+    return pd.DataFrame(rows)
+
+
+def final_ranking_markdown(ranking, arms: Mapping[str, str], n_permutations: int = 10_000
+                           ) -> str:
+    """:func:`final_ranking` as a Markdown table, one row per arm (display name ->
+    variant, in order; arms without runs are left out): the final D's rho over the run's
+    kept policies and the run's score, seed by seed, then a line with Spearman's rho of
+    the two over all runs and its permutation p-value (``study.rank_correlation``).
+
+    Pitfall: the cause can run either way; a run that learned leaves kept policies that
+    differ more, which are easier to rank."""
+    from ifo_kit.study import rank_correlation
+
+    lines = ["| arm (seeds) | the final D's rho over the run's kept policies | the run's score |",
+             "|---|---|---|"]
+    for name, variant in arms.items():
+        rows = ranking[ranking["variant"] == variant].sort_values("seed")
+        if rows.empty:
+            continue
+        seeds = ",".join(str(s) for s in rows["seed"])
+        rho = ", ".join(f"{r:.2f}" for r in rows["rho"])
+        score = ", ".join(f"{s:.3f}" for s in rows["score"])
+        lines.append(f"| {name} ({seeds}) | {rho} | {score} |")
+    rho, p = rank_correlation(ranking["rho"], ranking["score"], n_permutations)
+    p_text = "< 0.001" if p < 0.001 else f"= {p:.3f}"
+    return ("\n".join(lines) + f"\n\nOver the {len(ranking)} runs, the final D's rho and the "
+            f"run's score: Spearman {rho:.2f} (permutation p {p_text}, "
+            f"{n_permutations:,} permutations).\n")

@@ -325,3 +325,60 @@ def test_the_ranking_says_whether_each_d_pays_the_better_policies_more():
     assert np.isnan(ranking.loc[3, "better_paid_more"])   # nothing scores above the last
     with pytest.raises(ValueError, match="every_policy=True"):
         ranking_over_training(table[table["film"].isin([EXPERT_FILM, LEARNER_FILM])])
+
+
+def _final_d_rows(run, variant, seed, pays, scores, steps=3):
+    """Rows of probe_over_training(final_d=True): the final D (at ``steps``) shown the
+    expert and each kept policy k, paying ``pays[k]`` to a policy scoring ``scores[k]``."""
+    from ifo_kit.reward_probe import EXPERT_FILM, LEARNER_FILM
+
+    rows = [{"run": run, "variant": variant, "seed": seed, "env_steps": steps,
+             "film": EXPERT_FILM, "film_steps": pd.NA, "reward_per_step": 2.0, "score": 1.0}]
+    rows += [{"run": run, "variant": variant, "seed": seed, "env_steps": steps,
+              "film": LEARNER_FILM if k == steps else f"the learner at {k}", "film_steps": k,
+              "reward_per_step": pays[k], "score": scores[k]} for k in pays]
+    return rows
+
+
+def test_the_final_ranking_pairs_each_runs_rho_with_its_evaluated_score():
+    from ifo_kit.reward_probe import final_ranking, final_ranking_markdown
+
+    scores = {1: 0.1, 2: 0.2, 3: 0.3}
+    up, down, flat_up = {1: 0.1, 2: 0.2, 3: 0.3}, {1: 0.3, 2: 0.2, 3: 0.1}, {1: 0.1, 2: 0.3, 3: 0.2}
+    rows = (_final_d_rows("a0", "A", 0, up, scores) + _final_d_rows("a1", "A", 1, flat_up, scores)
+            + _final_d_rows("b0", "B", 0, down, scores))
+    table = pd.DataFrame(rows).astype({"film_steps": "Int64"})
+    runs = pd.DataFrame({"variant": ["A", "A", "B", "C"], "seed": [0, 1, 0, 0],
+                         "normalized_score": [0.7, 0.5, 0.1, 0.9]})
+    final = final_ranking(table, runs).set_index("run")
+    assert final.loc[["a0", "a1", "b0"], "rho"].tolist() == pytest.approx([1.0, 0.5, -1.0])
+    # the score is the evaluated one from runs, not the probe's films
+    assert final.loc[["a0", "a1", "b0"], "score"].tolist() == [0.7, 0.5, 0.1]
+    text = final_ranking_markdown(final.reset_index(), {"arm B": "B", "arm C": "C", "arm A": "A"},
+                                  n_permutations=200)
+    lines = text.splitlines()
+    assert lines[2] == "| arm B (0) | -1.00 | 0.100 |"      # arms in the given order
+    assert lines[3] == "| arm A (0,1) | 1.00, 0.50 | 0.700, 0.500 |"
+    assert "arm C" not in text                                # no run: left out
+    assert "Over the 3 runs" in text and "Spearman 1.00" in text
+    # two D's of one run, or a run with no (or two) rows in runs, are refused
+    later = pd.DataFrame(_final_d_rows("a0", "A", 0, up, scores, steps=2)).astype(
+        {"film_steps": "Int64"})
+    with pytest.raises(ValueError, match="final D alone"):
+        final_ranking(pd.concat([table, later]), runs)
+    with pytest.raises(ValueError, match="b0"):
+        final_ranking(table, runs[runs["variant"] != "B"])
+    with pytest.raises(ValueError, match="a0"):
+        final_ranking(table, pd.concat([runs, runs.iloc[:1]]))
+
+
+def test_the_shipped_final_ranking_holds_one_final_d_per_run_of_the_walker_arms():
+    from ifo_kit.reward_probe import FINAL_RANKING_TABLE, final_ranking, load_over_training
+    from ifo_kit.study import WALKER_1M_ARMS, full_budget_study
+
+    table = load_over_training(FINAL_RANKING_TABLE)
+    runs, _ = full_budget_study()
+    final = final_ranking(table, runs)
+    assert set(final["variant"]) <= set(WALKER_1M_ARMS.values())
+    assert final["run"].is_unique and (final["policies"] >= 20).all()
+    assert final["rho"].between(-1, 1).all()
