@@ -657,24 +657,26 @@ def final_ranking_markdown(ranking, arms: Mapping[str, str], n_permutations: int
     """:func:`final_ranking` as a Markdown table, one row per arm (display name ->
     variant, in order; arms without runs are left out): the final D's rho over the run's
     kept policies and the run's score, seed by seed, then a line with Spearman's rho of
-    the two over all runs and its permutation p-value (``study.rank_correlation``).
+    the two over the runs shown (of ``arms``, with a rho) and its permutation p-value
+    (``study.rank_correlation``).
 
     Pitfall: the cause can run either way; a run that learned leaves kept policies that
     differ more, which are easier to rank."""
     from ifo_kit.study import rank_correlation
 
+    shown = ranking[ranking["variant"].isin(list(arms.values()))].dropna(subset=["rho"])
     lines = ["| arm (seeds) | the final D's rho over the run's kept policies | the run's score |",
              "|---|---|---|"]
     for name, variant in arms.items():
-        rows = ranking[ranking["variant"] == variant].sort_values("seed")
+        rows = shown[shown["variant"] == variant].sort_values("seed")
         if rows.empty:
             continue
         seeds = ",".join(str(s) for s in rows["seed"])
         rho = ", ".join(f"{r:.2f}" for r in rows["rho"])
         score = ", ".join(f"{s:.3f}" for s in rows["score"])
         lines.append(f"| {name} ({seeds}) | {rho} | {score} |")
-    rho, p = rank_correlation(ranking["rho"], ranking["score"], n_permutations)
+    rho, p = rank_correlation(shown["rho"], shown["score"], n_permutations)
     p_text = "< 0.001" if p < 0.001 else f"= {p:.3f}"
-    return ("\n".join(lines) + f"\n\nOver the {len(ranking)} runs, the final D's rho and the "
+    return ("\n".join(lines) + f"\n\nOver the {len(shown)} runs, the final D's rho and the "
             f"run's score: Spearman {rho:.2f} (permutation p {p_text}, "
             f"{n_permutations:,} permutations).\n")

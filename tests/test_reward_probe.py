@@ -361,6 +361,12 @@ def test_the_final_ranking_pairs_each_runs_rho_with_its_evaluated_score():
     assert lines[3] == "| arm A (0,1) | 1.00, 0.50 | 0.700, 0.500 |"
     assert "arm C" not in text                                # no run: left out
     assert "Over the 3 runs" in text and "Spearman 1.00" in text
+    # the correlation line counts only the arms shown
+    extra = pd.DataFrame([{"run": "d0", "variant": "D", "seed": 0, "rho": -1.0, "p": 0.1,
+                           "policies": 3, "score": 0.9}])
+    text = final_ranking_markdown(pd.concat([final.reset_index(), extra]),
+                                  {"arm A": "A", "arm B": "B"}, n_permutations=200)
+    assert "Over the 3 runs" in text and "Spearman 1.00" in text   # with d0: 4 runs, lower
     # two D's of one run, or a run with no (or two) rows in runs, are refused
     later = pd.DataFrame(_final_d_rows("a0", "A", 0, up, scores, steps=2)).astype(
         {"film_steps": "Int64"})
