@@ -30,7 +30,7 @@ Blocks (:data:`BLOCKS`):
 - ``reward-probe-Walker2d-v5``: what the final D of those runs pays for films of other
   policies (``reward_probe.probe_markdown`` of ``results/reward_probe.csv``);
 - ``reward-probe-over-training-Walker2d-v5``: what the D kept at each curve point of the
-  runs that kept theirs paid the expert and the learner of that point, by quarter of
+  penalty-with-replay runs paid the expert and the learner of that point, by quarter of
   training (``reward_probe.over_training_markdown`` of
   ``results/reward_probe_over_training.csv``);
 - ``reward-probe-final-ranking-Walker2d-v5``: how well the final D of each run that kept
@@ -171,12 +171,13 @@ def reward_probe_block() -> str:
 
 
 def reward_probe_over_training_block() -> str:
-    """What the D's kept over a Walker2d 1M run paid the expert and the learner of their
-    point, by quarter of training, median over seeds."""
+    """What the D's kept over the Walker2d 1M runs of the penalty with a replay paid the
+    expert and the learner of their point, by quarter of training, median over seeds."""
     from ifo_kit.reward_probe import (load_over_training, over_training_markdown,
                                       over_training_summary, ranking_over_training)
+    from ifo_kit.study import WALKER_1M_ARMS
 
-    table = load_over_training()
+    table = load_over_training(variant=WALKER_1M_ARMS["gradient penalty 10 + replay"])
     return over_training_markdown(over_training_summary(table), ranking_over_training(table))
 
 

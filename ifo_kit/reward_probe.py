@@ -516,18 +516,30 @@ def probe_markdown(table, arms: Mapping[str, str]) -> str:
 
 #: the kit's probe over training of its Walker2d runs that kept their D's
 #: (``probe_over_training`` of each, written with ``python -m ifo_kit probe RUN
-#: --over-training --csv``, the runs' rows one after another)
+#: --over-training --every-policy --csv``, the runs' rows one after another; several
+#: arms, so read one with ``load_over_training(variant=...)``)
 OVER_TRAINING_TABLE = (Path(__file__).resolve().parent / "results"
                        / "reward_probe_over_training.csv")
 
 
-def load_over_training(path: str | os.PathLike = OVER_TRAINING_TABLE):
+def load_over_training(path: str | os.PathLike = OVER_TRAINING_TABLE,
+                       variant: str | None = None):
     """A :func:`probe_over_training` table written to CSV, as it was: ``variant`` ""
     (the method's defaults) kept a string, ``film_steps`` an integer column with NA for
-    the films that are not the learner's."""
+    the films that are not the learner's. With ``variant``, only that arm's rows (the
+    table's summaries pool every run they are given).
+
+    Raises:
+        ValueError: no row of ``variant``; the message lists the table's variants.
+    """
     import pandas as pd
 
     table = pd.read_csv(path, keep_default_na=False)
+    if variant is not None:
+        if not (table["variant"] == variant).any():
+            raise ValueError(f"no run of variant {variant!r} in {path} (its variants: "
+                             f"{sorted(set(table['variant']))})")
+        table = table[table["variant"] == variant].reset_index(drop=True)
     steps = pd.to_numeric(table["film_steps"].replace("", None), errors="raise")
     return table.assign(film_steps=steps.astype("Int64"))
 

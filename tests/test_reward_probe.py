@@ -284,6 +284,13 @@ def test_every_policy_shows_each_d_every_kept_policy_filmed_once(tiny_run, capsy
     again = load_over_training(tmp_path / "t.csv")
     assert again["film_steps"].isna().sum() == table["film_steps"].isna().sum() > 0
     assert again["film_steps"].dropna().tolist() == table["film_steps"].dropna().tolist()
+    # one arm of a table that holds several
+    table.assign(variant="other").iloc[:3].pipe(
+        lambda other: pd.concat([table, other])).to_csv(tmp_path / "two.csv", index=False)
+    arm = load_over_training(tmp_path / "two.csv", variant=table["variant"].iloc[0])
+    assert len(arm) == len(table) and set(arm["variant"]) == set(table["variant"])
+    with pytest.raises(ValueError, match="its variants"):
+        load_over_training(tmp_path / "two.csv", variant="none such")
     # policy k's film is the same film in every D's rows (filmed once)
     k = points[0]
     films = table[table["film_steps"] == k]
