@@ -315,14 +315,7 @@ def test_the_ranking_says_whether_each_d_pays_the_better_policies_more():
     paid = {1: {1: 0.3, 2: 0.5, 3: 0.7},    # D at point 1 pays the better ones more
             2: {1: 0.5, 2: 0.4, 3: 0.3},    # D at 2 pays worse ones more
             3: {1: 0.9, 2: 0.5, 3: 0.1}}
-    rows = []
-    for d, pays in paid.items():
-        rows.append({"run": "r", "seed": 0, "env_steps": d, "film": EXPERT_FILM,
-                     "film_steps": pd.NA, "reward_per_step": 2.0, "score": 1.0})
-        rows += [{"run": "r", "seed": 0, "env_steps": d,
-                  "film": LEARNER_FILM if k == d else f"the learner at {k}",
-                  "film_steps": k, "reward_per_step": r, "score": scores[k]}
-                 for k, r in pays.items()]
+    rows = [row for d, pays in paid.items() for row in _d_rows("r", "", 0, pays, scores, d)]
     table = pd.DataFrame(rows).astype({"film_steps": "Int64"})
     ranking = ranking_over_training(table, n_permutations=200).set_index("env_steps")
     assert ranking["rho"].tolist() == pytest.approx([1.0, -1.0, -1.0])
@@ -334,9 +327,10 @@ def test_the_ranking_says_whether_each_d_pays_the_better_policies_more():
         ranking_over_training(table[table["film"].isin([EXPERT_FILM, LEARNER_FILM])])
 
 
-def _final_d_rows(run, variant, seed, pays, scores, steps=3):
-    """Rows of probe_over_training(final_d=True): the final D (at ``steps``) shown the
-    expert and each kept policy k, paying ``pays[k]`` to a policy scoring ``scores[k]``."""
+def _d_rows(run, variant, seed, pays, scores, steps=3):
+    """Rows of probe_over_training(every_policy=True) at one point: the D of ``steps``
+    shown the expert and each kept policy k, paying ``pays[k]`` to a policy scoring
+    ``scores[k]`` (with final_d=True, the whole table of a run)."""
     from ifo_kit.reward_probe import EXPERT_FILM, LEARNER_FILM
 
     rows = [{"run": run, "variant": variant, "seed": seed, "env_steps": steps,
@@ -352,8 +346,8 @@ def test_the_final_ranking_pairs_each_runs_rho_with_its_evaluated_score():
 
     scores = {1: 0.1, 2: 0.2, 3: 0.3}
     up, down, flat_up = {1: 0.1, 2: 0.2, 3: 0.3}, {1: 0.3, 2: 0.2, 3: 0.1}, {1: 0.1, 2: 0.3, 3: 0.2}
-    rows = (_final_d_rows("a0", "A", 0, up, scores) + _final_d_rows("a1", "A", 1, flat_up, scores)
-            + _final_d_rows("b0", "B", 0, down, scores))
+    rows = (_d_rows("a0", "A", 0, up, scores) + _d_rows("a1", "A", 1, flat_up, scores)
+            + _d_rows("b0", "B", 0, down, scores))
     table = pd.DataFrame(rows).astype({"film_steps": "Int64"})
     runs = pd.DataFrame({"variant": ["A", "A", "B", "C"], "seed": [0, 1, 0, 0],
                          "normalized_score": [0.7, 0.5, 0.1, 0.9]})
@@ -375,7 +369,7 @@ def test_the_final_ranking_pairs_each_runs_rho_with_its_evaluated_score():
                                   {"arm A": "A", "arm B": "B"}, n_permutations=200)
     assert "Over the 3 runs" in text and "Spearman 1.00" in text   # with d0: 4 runs, lower
     # two D's of one run, or a run with no (or two) rows in runs, are refused
-    later = pd.DataFrame(_final_d_rows("a0", "A", 0, up, scores, steps=2)).astype(
+    later = pd.DataFrame(_d_rows("a0", "A", 0, up, scores, steps=2)).astype(
         {"film_steps": "Int64"})
     with pytest.raises(ValueError, match="final D alone"):
         final_ranking(pd.concat([table, later]), runs)
