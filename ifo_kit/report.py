@@ -32,7 +32,8 @@ Blocks (:data:`BLOCKS`):
 - ``reward-probe-over-training-Walker2d-v5``: what the D kept at each curve point of the
   penalty-with-replay runs paid the expert and the learner of that point, by quarter of
   training (``reward_probe.over_training_markdown`` of
-  ``results/reward_probe_over_training.csv``);
+  ``results/reward_probe_over_training.csv``); ``reward-probe-over-training-paper-Walker2d-v5``
+  the same of the paper's D's runs that kept their D's;
 - ``reward-probe-final-ranking-Walker2d-v5``: how well the final D of each run that kept
   its policies ranks them, beside the run's score (``reward_probe.final_ranking_markdown``
   of ``results/reward_probe_final_ranking.csv``);
@@ -170,14 +171,15 @@ def reward_probe_block() -> str:
     return probe_markdown(pd.read_csv(PROBE_TABLE, keep_default_na=False), WALKER_1M_ARMS)
 
 
-def reward_probe_over_training_block() -> str:
-    """What the D's kept over the Walker2d 1M runs of the penalty with a replay paid the
-    expert and the learner of their point, by quarter of training, median over seeds."""
+def reward_probe_over_training_block(arm: str) -> str:
+    """What the D's kept over the Walker2d 1M runs of ``arm`` (a name of
+    ``study.WALKER_1M_ARMS``) paid the expert and the learner of their point, by quarter
+    of training, median over seeds."""
     from ifo_kit.reward_probe import (load_over_training, over_training_markdown,
                                       over_training_summary, ranking_over_training)
     from ifo_kit.study import WALKER_1M_ARMS
 
-    table = load_over_training(variant=WALKER_1M_ARMS["gradient penalty 10 + replay"])
+    table = load_over_training(variant=WALKER_1M_ARMS[arm])
     return over_training_markdown(over_training_summary(table), ranking_over_training(table))
 
 
@@ -236,7 +238,10 @@ BLOCKS = {
     "full-budget": full_budget_block,
     "walker-1m-levers": walker_1m_block,
     "reward-probe-Walker2d-v5": reward_probe_block,
-    "reward-probe-over-training-Walker2d-v5": reward_probe_over_training_block,
+    "reward-probe-over-training-Walker2d-v5":
+        lambda: reward_probe_over_training_block("gradient penalty 10 + replay"),
+    "reward-probe-over-training-paper-Walker2d-v5":
+        lambda: reward_probe_over_training_block("the paper's D"),
     "reward-probe-final-ranking-Walker2d-v5": reward_probe_final_ranking_block,
     "substeps-HalfCheetah-v5": substeps_block,
     "proprio-sac": proprio_sac_block,
