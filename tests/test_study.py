@@ -308,6 +308,28 @@ def test_the_walker_1m_levers_are_the_methods_runs_only():
         full_budget_study("Hopper-v5", arms={"stack stride 4": "stack_stride=4"})
 
 
+def test_each_walker_1m_arm_names_the_variant_its_runs_are_recorded_under():
+    """The arms' variants are what ``variant_of`` writes for those runs today, so a change of
+    the domain's default D cannot leave the lesson reading another arm's rows."""
+    from dataclasses import asdict
+
+    from ifo_kit.discriminator import DiscriminatorConfig
+    from ifo_kit.results import variant_of
+    from ifo_kit.study import WALKER_1M_ARMS
+
+    runs = {"the paper's D": ({}, 1), "D learning rate 1e-4": ({"learning_rate": 1e-4}, 1),
+            "random shift 4 px": ({"random_shift": 4}, 1), "stack stride 4": ({}, 4),
+            "gradient penalty 10": ({"gradient_penalty": 10.0}, 1),
+            "gradient penalty 10 + replay": ({"gradient_penalty": 10.0,
+                                              "replay_size": 10240}, 1)}
+    assert set(runs) == set(WALKER_1M_ARMS)
+    for arm, (options, stride) in runs.items():
+        record = {"env_id": "Walker2d-v5", "method": "proprio",
+                  "config": {"disc": asdict(DiscriminatorConfig(**options)),
+                             "stack_stride": stride}}
+        assert variant_of(record) == WALKER_1M_ARMS[arm], arm
+
+
 def test_each_seed_is_listed_under_every_arm_that_ran_it():
     from ifo_kit.study import per_seed_markdown
 
