@@ -62,7 +62,7 @@ def reward_from_logits(logits: torch.Tensor, form: str = "neg_log_d") -> torch.T
 class DiscriminatorConfig:
     """Architecture and training schedule of D. The field defaults are the paper's D; a
     run that asks nothing of D gets :func:`default_disc_config` of its domain and method,
-    which differs from them only for the method on HalfCheetah-v5.
+    which differs from them only for the method on HalfCheetah-v5 and Walker2d-v5.
 
     Attributes:
         channels: output channels of the three conv layers (8x8/4, 4x4/2, 3x3/1, as the
@@ -125,8 +125,9 @@ def default_disc_config(env_id: str, method: str = "proprio", **options) -> Disc
     ``options`` (``DiscriminatorConfig`` fields) over it.
 
     For the paper's method that is the domain's ``method_disc`` over the paper's D (on
-    HalfCheetah-v5: random shift 4 px and ``reward_form="logit"``); for every other
-    method, the paper's D. ``default_disc_config("HalfCheetah-v5", reward_form="neg_log_d",
+    HalfCheetah-v5: random shift 4 px and ``reward_form="logit"``; on Walker2d-v5:
+    gradient penalty 10 and a replay of 10,240 stacks); for every other method, the
+    paper's D. ``default_disc_config("HalfCheetah-v5", reward_form="neg_log_d",
     random_shift=0)`` is the paper's D there.
 
     Raises:

@@ -149,8 +149,9 @@ class ImitationConfig:
         seed: seeds PPO, D, the envs, torch, numpy and Python's ``random``.
         disc: the discriminator's architecture and schedule; ``None`` (the default) =
             ``discriminator.default_disc_config(env_id, method)``, the domain's D for the
-            paper's method (random shift with ``-logit D`` on HalfCheetah, the paper's D
-            elsewhere) and the paper's D for every other method. Resolved when the config
+            paper's method (random shift with ``-logit D`` on HalfCheetah, a gradient
+            penalty with a replay on Walker2d, the paper's D elsewhere) and the paper's D
+            for every other method. Resolved when the config
             is made, so the run's record always holds the D it trained.
         ppo_overrides: keyword arguments over the domain table's imitation PPO settings.
         scale_rewards: divide learned rewards by a running std of their discounted return.

@@ -129,14 +129,16 @@ def substeps_study(env_id: str = "HalfCheetah-v5", steps: int = 200_000,
 #: frames 4 control steps apart, ``--stack-stride 4``), the slower D how fast it learns,
 #: the gradient penalty how steeply its logit may change between the two classes, and
 #: the replay (with the penalty) which imitator stacks it learns from: half of each
-#: batch from the five rollouts before the latest.
+#: batch from the five rollouts before the latest. The penalty with the replay won, and
+#: is the method's default D on Walker2d-v5 (``DomainSpec.method_disc``), so its rows'
+#: variant is ``""`` and the paper's D's rows name the two options they turn off.
 WALKER_1M_ARMS = {
-    "the paper's D": "",
-    "D learning rate 1e-4": "disc_lr=0.0001",
-    "random shift 4 px": "random_shift=4",
-    "stack stride 4": "stack_stride=4",
-    "gradient penalty 10": "gradient_penalty=10.0",
-    "gradient penalty 10 + replay": "gradient_penalty=10.0;replay_size=10240",
+    "the paper's D": "gradient_penalty=0.0;replay_size=0",
+    "D learning rate 1e-4": "disc_lr=0.0001;gradient_penalty=0.0;replay_size=0",
+    "random shift 4 px": "gradient_penalty=0.0;random_shift=4;replay_size=0",
+    "stack stride 4": "gradient_penalty=0.0;replay_size=0;stack_stride=4",
+    "gradient penalty 10": "replay_size=0",
+    "gradient penalty 10 + replay": "",
 }
 
 

@@ -116,6 +116,23 @@ def test_the_methods_d_is_the_domains_and_every_other_method_keeps_the_papers():
         "reward_form=logit;random_shift=4")
     assert variant(paper, control="constant-reward") == ""   # that control trains no D
 
+    # Walker2d-v5: the penalty and the replay are the default; the paper's D is a variant
+    walker = default_disc_config("Walker2d-v5")
+    assert (walker.gradient_penalty, walker.replay_size, walker.reward_form) == (
+        10.0, 10240, "neg_log_d")
+    assert default_disc_config("Walker2d-v5", "gaifo") == paper
+    def walker_variant(config, **record):
+        return variant_of({"env_id": "Walker2d-v5", "method": "proprio",
+                           "config": {"disc": asdict(config)}, **record})
+    assert walker_variant(walker) == ""
+    assert walker_variant(paper) == "gradient_penalty=0.0;replay_size=0"
+    assert walker_variant(DiscriminatorConfig(gradient_penalty=10.0, random_shift=4)) == (
+        "random_shift=4;replay_size=0")
+    assert walker_variant(paper, method="gaifo") == ""
+    args = parser.parse_args(["train", "--env", "Walker2d-v5", "--out", "x", "--disc-option",
+                              "gradient_penalty=10", "--disc-option", "replay_size=10240"])
+    assert _train_overrides(args)["disc"] == walker   # asking for the default is the default
+
 
 def test_train_help_names_every_domain_whose_d_is_not_the_papers(monkeypatch):
     """The help text reads the domain table, so a new domain default cannot leave it wrong."""
@@ -127,6 +144,7 @@ def test_train_help_names_every_domain_whose_d_is_not_the_papers(monkeypatch):
         return " ".join(_subcommands(build_parser())["train"].format_help().split())
 
     assert "HalfCheetah-v5: random_shift=4, reward_form=logit" in train_help()
+    assert "Walker2d-v5: gradient_penalty=10.0, replay_size=10240" in train_help()
     assert "Hopper-v5:" not in train_help()
     tuned = dict(domains.DOMAINS, **{"Hopper-v5": replace(
         domains.DOMAINS["Hopper-v5"], method_disc={"gradient_penalty": 10})})

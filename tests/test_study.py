@@ -296,9 +296,11 @@ def test_the_walker_1m_levers_are_the_methods_runs_only():
     assert (rows["method"] == "proprio").all() and (rows["control"] == "").all()
     assert (rows["steps"] == 1_000_000).all() and set(rows["env_id"]) == {"Walker2d-v5"}
     assert not rows.duplicated(["variant", "seed"]).any()
-    # the paper's D and the slower D ran at least four seeds each; the oracle's six rows
-    # share the paper's empty variant and are kept out by the method check above
-    assert (rows["variant"] == "").sum() >= 4 and (rows["variant"] == "disc_lr=0.0001").sum() >= 4
+    # the paper's D, the slower D and the default ran at least four seeds each; the
+    # oracle's rows share the default's empty variant and are kept out by the method
+    # check above
+    for arm in ("the paper's D", "D learning rate 1e-4", "gradient penalty 10 + replay"):
+        assert (rows["variant"] == WALKER_1M_ARMS[arm]).sum() >= 4
     table = study_table(rows, curves, arms=WALKER_1M_ARMS)
     assert list(table["arm"]) == list(WALKER_1M_ARMS)
     # every shipped curve is of a run in the rows
