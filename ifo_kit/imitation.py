@@ -14,7 +14,8 @@ A run folder holds::
                        (state policies only; ``ifo_kit.curve_policies`` evaluates them again)
     curve_discriminators/  step_N.pt: D's weights at the same points (with the kept
                        policies; ``ifo_kit.reward_probe.probe_over_training`` reads them)
-    reward_model.pt    the final reward model's state (e.g. D's weights)
+    reward_model.pt    the final reward model's state (e.g. D's weights; D's replay is
+                       left out, checkpoint.pt keeps it)
 
 A folder with a checkpoint is resumed, but only by the same run: the same config (only
 ``steps`` may grow, and ``eval_episodes`` may differ), the same number of demos and the

@@ -151,8 +151,8 @@ class ImitationConfig:
             ``discriminator.default_disc_config(env_id, method)``, the domain's D for the
             paper's method (random shift with ``-logit D`` on HalfCheetah, a gradient
             penalty with a replay on Walker2d, the paper's D elsewhere) and the paper's D
-            for every other method. Resolved when the config
-            is made, so the run's record always holds the D it trained.
+            for every other method. Resolved when the config is made, so the run's
+            record always holds the D it trained.
         ppo_overrides: keyword arguments over the domain table's imitation PPO settings.
         scale_rewards: divide learned rewards by a running std of their discounted return.
         fixed_horizon: remove early termination (e.g. ``terminate_when_unhealthy=False``),

@@ -121,6 +121,7 @@ def test_the_methods_d_is_the_domains_and_every_other_method_keeps_the_papers():
     assert (walker.gradient_penalty, walker.replay_size, walker.reward_form) == (
         10.0, 10240, "neg_log_d")
     assert default_disc_config("Walker2d-v5", "gaifo") == paper
+
     def walker_variant(config, **record):
         return variant_of({"env_id": "Walker2d-v5", "method": "proprio",
                            "config": {"disc": asdict(config)}, **record})

@@ -389,3 +389,15 @@ def test_a_tiny_run_completes_with_each_discriminator_option(option, video, tmp_
     assert len(log) == 2 and np.isfinite(log["disc/loss"]).all()
     assert log["disc/acc_imitator"].between(0, 1).all()
     assert np.isfinite(log["imitation/learned_reward_mean"]).all()
+    if option.get("replay_size"):
+        # the final D keeps its weights and leaves the replay (training state, up to
+        # 168 MB) to the checkpoint, which a resume reads
+        from ifo_kit.runs import load_checkpoint
+
+        final = load_checkpoint(tmp_path / "reward_model.pt")
+        resume = load_checkpoint(tmp_path / "checkpoint.pt")["reward_model"]
+        assert final["replay"] is None and final["replay_count"] == 0
+        assert np.asarray(resume["replay"]).shape == (512, 4, 64, 64)
+        assert resume["replay_count"] > 0
+        for name, weights in final["model"].items():
+            assert torch.equal(weights, resume["model"][name]), name

@@ -270,7 +270,8 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     from ifo_kit.evaluation import FINAL_EVAL_SEED, evaluate
     from ifo_kit.experts import Expert
     from ifo_kit.logs import PROGRESS_CSV, IterationLog, iteration_logger
-    from ifo_kit.methods.runner import CURVE_POLICIES, save_curve_discriminator
+    from ifo_kit.methods.runner import (CURVE_POLICIES, final_reward_state,
+                                        save_curve_discriminator)
     from ifo_kit.rewards import (ConstantReward, DiscriminatorReward, HideTrueReward,
                                  TaskReward, TransitionReward, constant_reward_sign,
                                  expert_batch)
@@ -421,7 +422,7 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
 
     final = snapshot(model.num_timesteps)
     final.save(out_dir / "policy")
-    save_checkpoint(out_dir / "reward_model.pt", reward_model.state_dict())
+    save_checkpoint(out_dir / "reward_model.pt", final_reward_state(reward_model))
     evaluation = evaluate(final, config.env_id, config.eval_episodes, seed=FINAL_EVAL_SEED)
     record = result_record(
         config, video.n_episodes, profile, evaluation, model.num_timesteps,

@@ -174,6 +174,18 @@ def curve_policy_saver(config: ImitationConfig, learner: Learner, out_dir: Path,
     return keep
 
 
+def final_reward_state(reward_model) -> dict:
+    """What a finished run keeps of its reward model in ``reward_model.pt``: its
+    ``state_dict()`` without D's replay of older imitator stacks (``replay_size`` x 4 x 64
+    x 64 uint8: 168 MB at Walker2d's default 10,240). The replay is training state; a
+    resume reads it from ``checkpoint.pt``, which keeps it. Loaded back, the D starts with
+    an empty replay (``replay_count`` 0), never with slots it did not fill."""
+    state = dict(reward_model.state_dict())
+    if state.get("replay") is not None:
+        state.update(replay=None, replay_count=0)
+    return state
+
+
 def save_curve_discriminator(reward_model, out_dir: Path, steps: int) -> Path | None:
     """Save the weights of ``reward_model``'s network (its ``state_dict()["model"]``) to
     ``out_dir/curve_discriminators/step_N.pt`` as ``{"model": weights}``; the optimiser
@@ -340,7 +352,7 @@ def finish(run: RunState, demos, out_dir: Path, profile: str, timings: dict,
     final = learner.snapshot({"env_id": config.env_id, "method": config.method,
                               "seed": config.seed, "steps": int(model.num_timesteps)})
     final.save(out_dir / "policy")
-    save_checkpoint(out_dir / "reward_model.pt", run.reward_model.state_dict())
+    save_checkpoint(out_dir / "reward_model.pt", final_reward_state(run.reward_model))
     evaluation = evaluate(final, config.env_id, config.eval_episodes, seed=FINAL_EVAL_SEED)
     record = result_record(
         config, demos.n_episodes, profile, evaluation, model.num_timesteps,

@@ -50,8 +50,8 @@ def variant_of(record: dict) -> str:
     ``"reward_form=neg_log_d;random_shift=0"``; on Walker2d-v5 (gradient penalty 10 and a
     replay of 10,240 stacks) it is ``"gradient_penalty=0.0;replay_size=0"``. A record must
     carry every field of D (``dataclasses.asdict``): a field it lacks is read as the
-    default's. The constant-reward and task-reward
-    controls have no D, so D's settings in their records are not part of their variant."""
+    default's. The constant-reward and task-reward controls have no D, so D's settings in
+    their records are not part of their variant."""
     config = record.get("config") or {}
     parts = []
     from ifo_kit.discriminator import DiscriminatorConfig, default_disc_config
