@@ -189,8 +189,8 @@ DOMAINS: dict[str, DomainSpec] = {
         expert_steps={"quick": 50_000, "full": 3_000_000, "paper": 3_000_000},
         fixed_horizon_kwargs={"terminate_when_unhealthy": False},
         episode_end="failure",  # unhealthy: it falls
-        # the Walker2d 1M study's decided win over the paper's D (8 seeds against 8,
-        # mean lead +0.33, 95% CI [+0.11, +0.55]): DAC's gradient penalty, and half of
+        # the Walker2d 1M study's decided win over the paper's D (10 seeds against 8,
+        # mean lead +0.28, 95% CI [+0.06, +0.49]): DAC's gradient penalty, and half of
         # each D batch of imitator stacks drawn from the last 10,240 (older policies), so
         # D does not forget what the learner did before; -log D stays: its reward is
         # positive, so a fall never pays
