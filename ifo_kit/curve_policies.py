@@ -155,6 +155,59 @@ def peak_against_final(table: pd.DataFrame) -> dict:
             else given_back != 0.0}
 
 
+#: the columns :func:`rescore_peaks` adds to a ``results.curve_peaks`` table
+RESCORED_COLUMNS = ("peak_rescored", "peak_rescored_stderr", "last_rescored",
+                    "last_rescored_stderr", "given_back_rescored",
+                    "given_back_rescored_stderr", "given_back_decided")
+
+
+def rescore_peaks(peaks: pd.DataFrame, reevaluations: pd.DataFrame) -> pd.DataFrame:
+    """``results.curve_peaks``'s table with the gap from the peak measured again, on new
+    episodes, for every run that was re-evaluated.
+
+    ``given_back`` (peak - final) compares the largest of ~20 noisy 3-episode points with
+    a 100-episode score, so it is biased towards "gave back". Here the peak is still
+    *chosen* on the recorded points, but its policy and the last kept policy are both
+    *scored* on the same new episodes (:func:`peak_against_final`).
+
+    Args:
+        peaks: ``results.curve_peaks`` rows (with ``RUN_COLUMNS``).
+        reevaluations: :func:`load_reevaluations` rows, any runs.
+
+    Returns:
+        ``peaks`` with ``RESCORED_COLUMNS`` added: ``peak_rescored`` ± its SE (the recorded
+        peak's policy over the new episodes), ``last_rescored`` ± its SE (the last kept
+        policy), ``given_back_rescored`` = their difference ± its SE, and
+        ``given_back_decided`` (more than 1.96 SE from zero, either sign: a negative
+        value is a last policy decidedly better than the "peak"). NaN, and ``<NA>`` for
+        ``given_back_decided``, where the run was not re-evaluated.
+
+    Raises:
+        ValueError: ``peaks`` lacks a column of ``RUN_COLUMNS``.
+    """
+    missing = [column for column in RUN_COLUMNS if column not in peaks.columns]
+    if missing:
+        raise ValueError(f"peaks lacks {missing}: pass results.curve_peaks' table")
+    verdicts = {run: peak_against_final(table)
+                for run, table in reevaluations.groupby(list(RUN_COLUMNS))}
+    lines = []
+    for _, line in peaks.iterrows():
+        verdict = verdicts.get(tuple(line[column] for column in RUN_COLUMNS))
+        if verdict is None:
+            lines.append({column: np.nan for column in RESCORED_COLUMNS[:-1]}
+                         | {"given_back_decided": pd.NA})
+            continue
+        lines.append({"peak_rescored": verdict["peak_score"],
+                      "peak_rescored_stderr": verdict["peak_stderr"],
+                      "last_rescored": verdict["final_score"],
+                      "last_rescored_stderr": verdict["final_stderr"],
+                      "given_back_rescored": verdict["given_back"],
+                      "given_back_rescored_stderr": verdict["given_back_stderr"],
+                      "given_back_decided": verdict["decided"]})
+    added = pd.DataFrame(lines, index=peaks.index, columns=list(RESCORED_COLUMNS))
+    return pd.concat([peaks, added.astype({"given_back_decided": "boolean"})], axis=1)
+
+
 def median_curve(table: pd.DataFrame, column: str = "score") -> pd.Series:
     """The median over seeds of one arm's re-evaluated curves, point by point.
 

@@ -6,8 +6,9 @@ import pytest
 
 from ifo_kit import load_expert, make_env
 from ifo_kit.__main__ import main
-from ifo_kit.curve_policies import (COLUMNS, kept_policies, median_curve, peak_against_final,
-                                    reevaluate_curve, steps_to)
+from ifo_kit.curve_policies import (COLUMNS, RESCORED_COLUMNS, kept_policies, median_curve,
+                                    peak_against_final, reevaluate_curve, rescore_peaks,
+                                    steps_to)
 from ifo_kit.demos import record_demos
 from ifo_kit.evaluation import RandomPolicy, evaluate
 from ifo_kit.imitation import train_imitator
@@ -117,6 +118,41 @@ def test_the_peak_is_chosen_on_the_recorded_points_not_the_new_scores():
     assert not peak_against_final(close)["decided"]
     with pytest.raises(ValueError, match="no kept policy has a learning-curve point"):
         peak_against_final(table.assign(point=np.nan))
+
+
+def test_rescored_peaks_measure_the_gap_on_new_episodes_only_where_a_run_was_rescored():
+    from ifo_kit.results import curve_peaks, record_to_row
+
+    def row(seed, variant=""):
+        curve = [{"iteration": k + 1, "env_steps": 100 * (k + 1), "normalized_return": v}
+                 for k, v in enumerate([0.9, 0.2, 0.5])]
+        return {**record_to_row({"env_id": ENV, "method": "proprio", "n_demos": 10,
+                                 "seed": seed, "profile": "full", "normalized_score": 0.3,
+                                 "normalized_score_stderr": 0.01, "learning_curve": curve},
+                                steps_budget=300), "variant": variant}
+
+    peaks = curve_peaks(pd.DataFrame([row(0), row(1), row(0, variant="replay_size=0")]))
+    # seed 0's kept policies scored again: its recorded peak (0.9 at 100) scores 0.35 on the
+    # new episodes, its last 0.45, so the recorded gap (0.6) was the peak's luck, and the
+    # last policy is decidedly the better one
+    rescored = pd.DataFrame({"env_id": ENV, "method": "proprio", "control": "", "variant": "",
+                             "seed": 0, "steps": 300, "env_steps": [100, 200, 300],
+                             "point": [0.9, 0.2, 0.5], "score": [0.35, 0.2, 0.45],
+                             "score_stderr": [0.03, 0.03, 0.04],
+                             "terminated_fraction": 0.0, "episodes": 20})
+    table = rescore_peaks(peaks, rescored)
+    assert list(table.columns) == list(peaks.columns) + list(RESCORED_COLUMNS)
+    first = table.iloc[0]
+    assert first["given_back"] == pytest.approx(0.6)
+    assert (first["peak_rescored"], first["last_rescored"]) == (0.35, 0.45)
+    assert first["given_back_rescored"] == pytest.approx(-0.1)
+    assert first["given_back_rescored_stderr"] == pytest.approx(0.05)
+    assert bool(first["given_back_decided"])                # |-0.1| > 1.96 * 0.05
+    # another seed, and the same seed of another variant, were not re-evaluated
+    for _, other in table.iloc[1:].iterrows():
+        assert np.isnan(other["peak_rescored"]) and pd.isna(other["given_back_decided"])
+    with pytest.raises(ValueError, match="peaks lacks"):
+        rescore_peaks(peaks.drop(columns="variant"), rescored)
 
 
 def test_reevaluation_needs_two_episodes_for_a_standard_error(run_dir):

@@ -18,8 +18,8 @@ import pandas as pd
 from ifo_kit.results.records import curve_array
 
 #: the columns of ``curve_peaks``
-PEAK_COLUMNS = ("env_id", "method", "seed", "steps", "peak", "peak_at", "last_point",
-                "final", "final_stderr", "given_back")
+PEAK_COLUMNS = ("env_id", "method", "control", "variant", "seed", "steps", "peak", "peak_at",
+                "last_point", "final", "final_stderr", "given_back")
 
 
 def curve_peaks(rows, until: int | None = None) -> pd.DataFrame:
@@ -32,11 +32,15 @@ def curve_peaks(rows, until: int | None = None) -> pd.DataFrame:
             learners at the same number of env steps. ``final`` is still the row's score.
 
     Returns:
-        A DataFrame with ``PEAK_COLUMNS``: ``peak`` (the largest normalised return of the
+        A DataFrame with ``PEAK_COLUMNS``: the run (``control`` "" for the method itself,
+        ``variant`` "" for its domain's defaults), ``peak`` (the largest normalised return of the
         curve) and ``peak_at`` (its env steps), ``last_point`` (the curve's last
         evaluation), ``final`` ± ``final_stderr`` (the row's normalised score and its
         standard error over episodes) and ``given_back`` = peak - final. A run without a
         curve (with ``until``: without a point by then) gets NaN in the curve's columns.
+        ``given_back`` reads a biased maximum against a score; where the run's kept
+        policies were evaluated again, :func:`ifo_kit.curve_policies.rescore_peaks` adds
+        the same gap measured on new episodes.
     """
     lines = []
     for _, row in rows.iterrows():
@@ -49,7 +53,9 @@ def curve_peaks(rows, until: int | None = None) -> pd.DataFrame:
         else:
             peak, peak_at, last = np.nan, pd.NA, np.nan
         final = float(row["normalized_score"])
-        lines.append({"env_id": row["env_id"], "method": row["method"], "seed": row["seed"],
+        lines.append({"env_id": row["env_id"], "method": row["method"],
+                      "control": row.get("control", ""), "variant": row.get("variant", ""),
+                      "seed": row["seed"],
                       "steps": row["steps"], "peak": peak, "peak_at": peak_at,
                       "last_point": last, "final": final,
                       "final_stderr": float(row["normalized_score_stderr"]),
