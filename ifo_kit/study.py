@@ -131,7 +131,8 @@ def substeps_study(env_id: str = "HalfCheetah-v5", steps: int = 200_000,
 #: the replay (with the penalty) which imitator stacks it learns from: half of each
 #: batch from the five rollouts before the latest. The penalty with the replay won, and
 #: is the method's default D on Walker2d-v5 (``DomainSpec.method_disc``), so its rows'
-#: variant is ``""`` and the paper's D's rows name the two options they turn off.
+#: variant is ``""`` and the paper's D's rows name the two options they turn off. The
+#: last arm adds the slower D (Hopper's lever at 1M) to the default, run after the switch.
 WALKER_1M_ARMS = {
     "the paper's D": "gradient_penalty=0.0;replay_size=0",
     "D learning rate 1e-4": "disc_lr=0.0001;gradient_penalty=0.0;replay_size=0",
@@ -139,12 +140,13 @@ WALKER_1M_ARMS = {
     "stack stride 4": "gradient_penalty=0.0;replay_size=0;stack_stride=4",
     "gradient penalty 10": "replay_size=0",
     "gradient penalty 10 + replay": "",
+    "gradient penalty 10 + replay, D learning rate 1e-4": "disc_lr=0.0001",
 }
 
 
 #: D's statistics per iteration of the Walker2d 1M runs of :data:`WALKER_1M_ARMS` whose
 #: logs were kept (random shift, stack stride, the gradient penalty with and without the
-#: replay, and the paper's D's seeds from 4 on; the slower D's were not, and its table row
+#: replay, with the slower D too, and the paper's D's seeds from 4 on; the slower D alone's were not, and its table row
 #: shows "-" for D; the paper's D's row gives its D's statistics over those seeds only)
 WALKER_1M_CURVES = Path(__file__).resolve().parent / "results" / "walker_1m_curves.csv"
 

@@ -323,7 +323,9 @@ def test_each_walker_1m_arm_names_the_variant_its_runs_are_recorded_under():
             "random shift 4 px": ({"random_shift": 4}, 1), "stack stride 4": ({}, 4),
             "gradient penalty 10": ({"gradient_penalty": 10.0}, 1),
             "gradient penalty 10 + replay": ({"gradient_penalty": 10.0,
-                                              "replay_size": 10240}, 1)}
+                                              "replay_size": 10240}, 1),
+            "gradient penalty 10 + replay, D learning rate 1e-4": (
+                {"gradient_penalty": 10.0, "replay_size": 10240, "learning_rate": 1e-4}, 1)}
     assert set(runs) == set(WALKER_1M_ARMS)
     for arm, (options, stride) in runs.items():
         record = {"env_id": "Walker2d-v5", "method": "proprio",
