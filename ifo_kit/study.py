@@ -146,8 +146,9 @@ WALKER_1M_ARMS = {
 
 #: D's statistics per iteration of the Walker2d 1M runs of :data:`WALKER_1M_ARMS` whose
 #: logs were kept (random shift, stack stride, the gradient penalty with and without the
-#: replay, with the slower D too, and the paper's D's seeds from 4 on; the slower D alone's were not, and its table row
-#: shows "-" for D; the paper's D's row gives its D's statistics over those seeds only)
+#: replay, the replay's slowed down, and the paper's D's seeds from 4 on; the slower D
+#: alone's were not, and its table row shows "-" for D; the paper's D's row gives its D's
+#: statistics over those seeds only)
 WALKER_1M_CURVES = Path(__file__).resolve().parent / "results" / "walker_1m_curves.csv"
 
 
