@@ -332,14 +332,14 @@ def _cmd_evaluate(args) -> int:
 
 
 def _cmd_curve(args) -> int:
-    from ifo_kit.curve_policies import peak_against_final, reevaluate_curve
+    from ifo_kit.research.curve_policies import peak_against_final, reevaluate_curve
 
     table = reevaluate_curve(args.run, episodes=args.episodes, seed=args.seed,
                              progress=not args.no_progress)
     if args.csv:
         table.to_csv(args.csv, index=False)
     if args.add_to:
-        from ifo_kit.curve_policies import add_reevaluation
+        from ifo_kit.research.curve_policies import add_reevaluation
 
         add_reevaluation(args.run, table, args.add_to)
     if args.json:
@@ -475,7 +475,7 @@ def _train_overrides(args) -> dict:
 
 
 def _cmd_probe(args) -> int:
-    from ifo_kit.reward_probe import probe_runs
+    from ifo_kit.research.reward_probe import probe_runs
 
     films = {}
     for spec in args.film:
@@ -506,8 +506,8 @@ def _cmd_probe(args) -> int:
 
 
 def _probe_over_training(args, films: dict) -> int:
-    from ifo_kit.reward_probe import (over_training_summary, probe_over_training,
-                                      ranking_over_training)
+    from ifo_kit.research.reward_probe import (over_training_summary, probe_over_training,
+                                               ranking_over_training)
 
     if len(args.runs) != 1:
         raise UsageError(f"--over-training probes one run folder, got {len(args.runs)}")
@@ -711,7 +711,7 @@ def _add_evaluate(sub) -> None:
 
 
 def _add_curve(sub) -> None:
-    from ifo_kit.curve_policies import REEVALUATION_SEED
+    from ifo_kit.research.curve_policies import REEVALUATION_SEED
 
     p = sub.add_parser("curve", help="evaluate a run's kept learning-curve policies again, "
                        "over many episodes: did it give back what it reached?")
@@ -732,7 +732,7 @@ def _add_curve(sub) -> None:
 
 
 def _add_probe(sub) -> None:
-    from ifo_kit.reward_probe import FILM_SEED
+    from ifo_kit.research.reward_probe import FILM_SEED
 
     p = sub.add_parser("probe", help="what a run's final video D pays for films of other "
                        "policies: does the learned reward rank them above the learner?")

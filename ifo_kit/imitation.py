@@ -11,9 +11,11 @@ A run folder holds::
     logs/events.*      the same for TensorBoard
     policy/            the final imitator (``ifo_kit.load_expert`` reads it)
     curve_policies/    step_N/: the policy at each learning-curve point, N its env steps
-                       (state policies only; ``ifo_kit.curve_policies`` evaluates them again)
+                       (state policies only; ``ifo_kit.research.curve_policies``
+                       evaluates them again)
     curve_discriminators/  step_N.pt: D's weights at the same points (with the kept
-                       policies; ``ifo_kit.reward_probe.probe_over_training`` reads them)
+                       policies; ``ifo_kit.research.reward_probe.probe_over_training``
+                       reads them)
     reward_model.pt    the final reward model's state (e.g. D's weights; D's replay is
                        left out, checkpoint.pt keeps it)
 

@@ -6,12 +6,12 @@ import pytest
 
 from ifo_kit import load_expert, make_env
 from ifo_kit.__main__ import main
-from ifo_kit.curve_policies import (COLUMNS, RESCORED_COLUMNS, kept_policies, median_curve,
-                                    peak_against_final, reevaluate_curve, rescore_peaks,
-                                    steps_to)
 from ifo_kit.demos import record_demos
 from ifo_kit.evaluation import RandomPolicy, evaluate
 from ifo_kit.imitation import train_imitator
+from ifo_kit.research.curve_policies import (COLUMNS, RESCORED_COLUMNS, kept_policies, median_curve,
+                                             reevaluate_curve, rescore_peaks, steps_to)
+from ifo_kit.results import peak_against_final
 
 ENV = "InvertedPendulum-v5"
 TINY = dict(ppo_overrides={"n_steps": 256, "batch_size": 64}, eval_episodes=3,
@@ -76,7 +76,7 @@ def test_reevaluation_scores_every_kept_policy_beside_its_recorded_point(run_dir
         [p["normalized_return"] for p in record["learning_curve"]])
     assert (table["score_stderr"] >= 0).all() and (table["episodes"] == 4).all()
     # each score is that kept policy's normalised return on the re-evaluation's resets
-    from ifo_kit.curve_policies import REEVALUATION_SEED
+    from ifo_kit.research.curve_policies import REEVALUATION_SEED
     from ifo_kit.evaluation import normalized_score
 
     for (_, folder), score in zip(kept_policies(run_dir), table["score"]):
@@ -182,7 +182,7 @@ def test_cli_curve_on_a_folder_without_kept_policies_is_one_line(tmp_path, capsy
 
 def test_a_runs_reevaluation_is_added_under_its_name_and_replaced_when_redone(run_dir,
                                                                               tmp_path):
-    from ifo_kit.curve_policies import RUN_COLUMNS, add_reevaluation, load_reevaluations
+    from ifo_kit.research.curve_policies import RUN_COLUMNS, add_reevaluation, load_reevaluations
 
     path = tmp_path / "reevaluations.csv"
     table = reevaluate_curve(run_dir, episodes=2, progress=False)
@@ -245,8 +245,8 @@ def test_the_shipped_reevaluations_are_of_the_shipped_runs(which):
     scores are not the same policy's."""
     import math
 
-    from ifo_kit.curve_policies import (REEVALUATION_TABLE, RUN_COLUMNS,
-                                        SAC_REEVALUATION_TABLE, load_reevaluations)
+    from ifo_kit.research.curve_policies import (REEVALUATION_TABLE, RUN_COLUMNS,
+                                                 SAC_REEVALUATION_TABLE, load_reevaluations)
     from ifo_kit.results import FULL_BUDGET_TABLE, curve_array, load_results
     from ifo_kit.results.records import PROPRIO_SAC_TABLE
 

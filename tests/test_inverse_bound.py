@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ifo_kit.experts import load_expert
-from ifo_kit.inverse_bound import _transitions, state_inverse_bound
+from ifo_kit.research.inverse_bound import _transitions, state_inverse_bound
 
 
 def test_with_the_state_the_inverse_model_labels_the_pendulum_expert():

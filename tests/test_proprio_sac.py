@@ -364,7 +364,7 @@ def test_a_tiny_run_learns_above_random_and_resumes_from_its_checkpoint(tmp_path
     assert record["iterations"] == 7  # D updates at 1000, 1500, ..., 4000
     # each curve point's policy is kept (both sessions), and it is the one evaluated:
     # its curve episodes repeat exactly
-    from ifo_kit.curve_policies import kept_policies
+    from ifo_kit.research.curve_policies import kept_policies
     kept = kept_policies(tmp_path)
     assert [steps for steps, _ in kept] == [p["env_steps"] for p in record["learning_curve"]]
     steps, folder = kept[2]
@@ -377,8 +377,8 @@ def test_a_tiny_run_learns_above_random_and_resumes_from_its_checkpoint(tmp_path
     assert kept[-1][0] == 4000
     np.testing.assert_array_equal(final.predict(obs)[0], last.predict(obs)[0])
     # D's weights are kept at the same points, and the last are the final D's
-    from ifo_kit.reward_probe import (episode_logits, kept_discriminators,
-                                      load_run_discriminator)
+    from ifo_kit.research.reward_probe import (episode_logits, kept_discriminators,
+                                               load_run_discriminator)
     assert [s for s, _ in kept_discriminators(tmp_path)] == [s for s, _ in kept]
     final_d, last_d = load_run_discriminator(tmp_path), load_run_discriminator(tmp_path, 4000)
     frames = np.asarray(demos.videos[0][:8])

@@ -8,8 +8,8 @@ import pytest
 from ifo_kit.demos import VideoDemos
 from ifo_kit.discriminator import DiscriminatorConfig, DiscriminatorTrainer
 from ifo_kit.envs import frame_stacks
-from ifo_kit.reward_probe import (OWN_FILM, episode_logits, episode_rewards,
-                                  load_run_discriminator, probe_rewards, probe_runs)
+from ifo_kit.research.reward_probe import (OWN_FILM, episode_logits, episode_rewards,
+                                           load_run_discriminator, probe_rewards, probe_runs)
 from ifo_kit.runs import save_checkpoint
 
 ENV = "InvertedPendulum-v5"
@@ -153,8 +153,8 @@ def test_the_probe_command_prints_a_table_and_refuses_a_bad_film(tiny_run, capsy
 
 
 def test_each_kept_d_is_shown_the_learner_of_its_point_and_the_last_is_the_final_d(tiny_run):
-    from ifo_kit.reward_probe import (EXPERT_FILM, LEARNER_FILM, over_training_summary,
-                                      probe_over_training)
+    from ifo_kit.research.reward_probe import (EXPERT_FILM, LEARNER_FILM, over_training_summary,
+                                               probe_over_training)
 
     record = json.loads((tiny_run / "result.json").read_text())
     points = [p["env_steps"] for p in record["learning_curve"]]
@@ -189,7 +189,7 @@ def test_a_kept_d_loads_while_the_run_is_unfinished_and_a_missing_step_is_named(
                                                                                tmp_path):
     import shutil
 
-    from ifo_kit.reward_probe import kept_discriminators
+    from ifo_kit.research.reward_probe import kept_discriminators
 
     unfinished = tmp_path / "unfinished"
     shutil.copytree(tiny_run, unfinished)
@@ -218,7 +218,7 @@ def test_the_probe_command_over_training_prints_one_row_a_point(tiny_run, capsys
 
 
 def test_probe_markdown_gives_each_arms_median_and_range_and_leaves_out_arms_not_run():
-    from ifo_kit.reward_probe import OWN_FILM, probe_markdown
+    from ifo_kit.research.reward_probe import OWN_FILM, probe_markdown
 
     rows = []
     for variant, seed, expert_r, own_r, own_score in (("a=1", 0, 8.0, 0.1, 0.2),
@@ -238,7 +238,7 @@ def test_probe_markdown_gives_each_arms_median_and_range_and_leaves_out_arms_not
 
 
 def test_the_over_training_table_gives_each_quarters_median_over_seeds():
-    from ifo_kit.reward_probe import over_training_markdown
+    from ifo_kit.research.reward_probe import over_training_markdown
 
     # seed s, point i (1..8): learner reward i * (s + 1) / 10, expert 2; two points a quarter
     summary = pd.DataFrame([{"run": f"r{s}", "seed": s, "env_steps": 1000 * i,
@@ -263,7 +263,7 @@ def test_the_over_training_table_gives_each_quarters_median_over_seeds():
 
 def test_every_policy_shows_each_d_every_kept_policy_filmed_once(tiny_run, capsys, tmp_path):
     from ifo_kit.__main__ import main
-    from ifo_kit.reward_probe import LEARNER_FILM, probe_over_training
+    from ifo_kit.research.reward_probe import LEARNER_FILM, probe_over_training
 
     diagonal = probe_over_training(tiny_run, episodes=2, progress=False)
     table = probe_over_training(tiny_run, episodes=2, progress=False, every_policy=True)
@@ -279,7 +279,7 @@ def test_every_policy_shows_each_d_every_kept_policy_filmed_once(tiny_run, capsy
         assert shown.loc[LEARNER_FILM, "reward_per_step"] == pytest.approx(
             same.loc[LEARNER_FILM, "reward_per_step"])
     # written to CSV and read back, the table is the same (NA steps, "" variants kept)
-    from ifo_kit.reward_probe import load_over_training
+    from ifo_kit.research.reward_probe import load_over_training
     table.to_csv(tmp_path / "t.csv", index=False)
     again = load_over_training(tmp_path / "t.csv")
     assert again["film_steps"].isna().sum() == table["film_steps"].isna().sum() > 0
@@ -309,7 +309,7 @@ def test_every_policy_shows_each_d_every_kept_policy_filmed_once(tiny_run, capsy
 
 
 def test_the_ranking_says_whether_each_d_pays_the_better_policies_more():
-    from ifo_kit.reward_probe import EXPERT_FILM, LEARNER_FILM, ranking_over_training
+    from ifo_kit.research.reward_probe import EXPERT_FILM, LEARNER_FILM, ranking_over_training
 
     scores = {1: 0.1, 2: 0.2, 3: 0.3}
     paid = {1: {1: 0.3, 2: 0.5, 3: 0.7},    # D at point 1 pays the better ones more
@@ -331,7 +331,7 @@ def _d_rows(run, variant, seed, pays, scores, steps=3):
     """Rows of probe_over_training(every_policy=True) at one point: the D of ``steps``
     shown the expert and each kept policy k, paying ``pays[k]`` to a policy scoring
     ``scores[k]`` (with final_d=True, the whole table of a run)."""
-    from ifo_kit.reward_probe import EXPERT_FILM, LEARNER_FILM
+    from ifo_kit.research.reward_probe import EXPERT_FILM, LEARNER_FILM
 
     rows = [{"run": run, "variant": variant, "seed": seed, "env_steps": steps,
              "film": EXPERT_FILM, "film_steps": pd.NA, "reward_per_step": 2.0, "score": 1.0}]
@@ -342,7 +342,7 @@ def _d_rows(run, variant, seed, pays, scores, steps=3):
 
 
 def test_the_final_ranking_pairs_each_runs_rho_with_its_evaluated_score():
-    from ifo_kit.reward_probe import final_ranking, final_ranking_markdown
+    from ifo_kit.research.reward_probe import final_ranking, final_ranking_markdown
 
     scores = {1: 0.1, 2: 0.2, 3: 0.3}
     up, down, flat_up = {1: 0.1, 2: 0.2, 3: 0.3}, {1: 0.3, 2: 0.2, 3: 0.1}, {1: 0.1, 2: 0.3, 3: 0.2}
@@ -380,8 +380,8 @@ def test_the_final_ranking_pairs_each_runs_rho_with_its_evaluated_score():
 
 
 def test_the_shipped_final_ranking_holds_one_final_d_per_run_of_the_walker_arms():
-    from ifo_kit.reward_probe import FINAL_RANKING_TABLE, final_ranking, load_over_training
-    from ifo_kit.study import WALKER_1M_ARMS, full_budget_study
+    from ifo_kit.research.reward_probe import FINAL_RANKING_TABLE, final_ranking, load_over_training
+    from ifo_kit.research.study import WALKER_1M_ARMS, full_budget_study
 
     table = load_over_training(FINAL_RANKING_TABLE)
     runs, _ = full_budget_study()

@@ -5,9 +5,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from ifo_kit.study import (ARMS, arm_variants, collect_curves, last_quarter, quarter_means,
-                           rank_correlation, read_curve, run_statistics, study_markdown,
-                           study_table)
+from ifo_kit.research.study import (ARMS, arm_variants, collect_curves, last_quarter, quarter_means,
+                                    read_curve, run_statistics, study_markdown, study_table)
+from ifo_kit.results import rank_correlation
 from synthetic_tables import run
 
 
@@ -146,7 +146,7 @@ def test_curves_of_another_domain_do_not_enter_a_domains_table():
 
 
 def test_the_shipped_study_is_read_one_domain_at_a_time():
-    from ifo_kit.study import shipped_study
+    from ifo_kit.research.study import shipped_study
 
     rows, curves = shipped_study("Hopper-v5")
     assert set(rows["env_id"]) == {"Hopper-v5"} and set(curves["env_id"]) == {"Hopper-v5"}
@@ -166,7 +166,7 @@ def test_the_shipped_sac_curves_are_of_the_shipped_runs():
     D and seed, and covers that run's longest budget (its last D update within 2,000 env steps
     of it); D's accuracies are fractions."""
     from ifo_kit.results import PROPRIO_SAC_TABLE, load_results
-    from ifo_kit.study import SAC_CURVES, shipped_sac_curves
+    from ifo_kit.research.study import SAC_CURVES, shipped_sac_curves
 
     shipped = pd.read_csv(SAC_CURVES, keep_default_na=False)
     table = load_results(PROPRIO_SAC_TABLE)
@@ -191,7 +191,7 @@ def test_the_shipped_sac_curves_at_a_shorter_budget_are_the_runs_up_to_it():
     """Walker2d's 300k runs with HalfCheetah's D were evaluated at 100k too: asked for 100k,
     the rows are those evaluations and the curves stop at 100k, the same values as the whole
     curves' first stretch."""
-    from ifo_kit.study import shipped_sac_curves
+    from ifo_kit.research.study import shipped_sac_curves
 
     cheetah_d = "reward_form=logit;random_shift=4"
     longest_rows, whole = shipped_sac_curves("Walker2d-v5", cheetah_d)
@@ -212,8 +212,8 @@ def test_the_sac_levers_study_holds_each_arm_up_to_its_budget():
     """Every run in the off-policy levers study is at 100k with 10 demos, one row per (arm,
     seed); each curve stops at 100k, so the runs trained on to 300k are summarised over
     their first 100k; an arm without runs is left out and the table says "not run"."""
-    from ifo_kit.study import (SAC_LEVER_ARMS, last_quarter, sac_levers_study,
-                               shipped_sac_curves, study_markdown, study_table)
+    from ifo_kit.research.study import (SAC_LEVER_ARMS, last_quarter, sac_levers_study,
+                                        shipped_sac_curves, study_markdown, study_table)
 
     rows, curves = sac_levers_study()
     assert (rows["steps"] == 100_000).all() and (rows["n_demos"] == 10).all()
@@ -251,7 +251,7 @@ def test_the_sac_oracle_study_puts_each_d_beside_the_other_on_the_same_seeds():
     """Video D and state D under SAC on Walker2d: each arm's rows are its own method's at
     100k, on the same seeds, with D's curves cut at 100k; two arms of one variant are
     refused (the table tells arms apart by variant)."""
-    from ifo_kit.study import SAC_ORACLE_ARMS, sac_oracle_study, study_table
+    from ifo_kit.research.study import SAC_ORACLE_ARMS, sac_oracle_study, study_table
 
     rows, curves, arms = sac_oracle_study()
     assert list(arms) == list(SAC_ORACLE_ARMS)
@@ -273,7 +273,7 @@ def test_the_sac_oracle_study_puts_each_d_beside_the_other_on_the_same_seeds():
 
 
 def test_the_substeps_lever_reads_the_study_and_the_full_budget_table():
-    from ifo_kit.study import SUBSTEP_ARMS, study_table, substeps_study
+    from ifo_kit.research.study import SUBSTEP_ARMS, study_table, substeps_study
 
     rows, curves = substeps_study()
     assert set(rows["env_id"]) == {"HalfCheetah-v5"} and (rows["steps"] == 200_000).all()
@@ -290,7 +290,7 @@ def test_the_substeps_lever_reads_the_study_and_the_full_budget_table():
 
 
 def test_the_walker_1m_levers_are_the_methods_runs_only():
-    from ifo_kit.study import WALKER_1M_ARMS, full_budget_study, study_table
+    from ifo_kit.research.study import WALKER_1M_ARMS, full_budget_study, study_table
 
     rows, curves = full_budget_study()
     assert (rows["method"] == "proprio").all() and (rows["control"] == "").all()
@@ -317,7 +317,7 @@ def test_each_walker_1m_arm_names_the_variant_its_runs_are_recorded_under():
 
     from ifo_kit.discriminator import DiscriminatorConfig
     from ifo_kit.results import variant_of
-    from ifo_kit.study import WALKER_1M_ARMS
+    from ifo_kit.research.study import WALKER_1M_ARMS
 
     runs = {"the paper's D": ({}, 1), "D learning rate 1e-4": ({"learning_rate": 1e-4}, 1),
             "random shift 4 px": ({"random_shift": 4}, 1), "stack stride 4": ({}, 4),
@@ -335,7 +335,7 @@ def test_each_walker_1m_arm_names_the_variant_its_runs_are_recorded_under():
 
 
 def test_each_seed_is_listed_under_every_arm_that_ran_it():
-    from ifo_kit.study import per_seed_markdown
+    from ifo_kit.research.study import per_seed_markdown
 
     rows = pd.DataFrame([run("HalfCheetah-v5", "proprio", 10, 0, 0.16, variant=""),
                          run("HalfCheetah-v5", "proprio", 10, 0, 0.04,

@@ -6,8 +6,8 @@ import torch
 
 import numpy as np
 
-from ifo_kit.viewpoint import (CAMERA_RANGE, COLUMNS, VIEWS, StudySize, random_camera, run_study,
-                               summarize)
+from ifo_kit.research.viewpoint import (CAMERA_RANGE, COLUMNS, VIEWS, StudySize, random_camera,
+                                        run_study, summarize)
 
 TINY = StudySize(expert_episodes=1, random_episodes=15, test_expert_episodes=1,
                  test_random_episodes=10, d_steps=80)

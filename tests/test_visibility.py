@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from ifo_kit.experts import load_expert
-from ifo_kit.visibility import action_visibility
+from ifo_kit.research.visibility import action_visibility
 
 
 class ConstantPolicy:

@@ -86,7 +86,7 @@ actions (Pitfalls).
 
 The labels have the expert's scale and track its actions a little, but (with frames and
 Adam 1e-3) carry a seed-dependent constant offset (0.004 and -0.089 above) larger than the
-expert's actions. The cause, measured with :func:`ifo_kit.visibility.action_visibility` on
+expert's actions. The cause, measured with :func:`ifo_kit.research.visibility.action_visibility` on
 the same three episodes: on 84% of the expert's transitions the next frame is pixel for
 pixel the one a zero action gives, so no inverse model can read those actions from the
 video, and M returns what its exploration data did in frames like these. On

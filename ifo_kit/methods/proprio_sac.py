@@ -387,7 +387,7 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
                       **{f"disc_{key}": value for key, value in schedule.last_stats.items()}})
         model.logger.record("eval/true_return", result.mean)
         # kept, so that the point can be evaluated again over many episodes
-        # (ifo_kit.curve_policies): a 3-episode point cannot tell a worse policy from an
+        # (ifo_kit.research.curve_policies): a 3-episode point cannot tell a worse policy from an
         # unlucky evaluation
         policy.save(out_dir / CURVE_POLICIES / f"step_{steps:08d}")
         save_curve_discriminator(reward_model, out_dir, steps)   # what D paid then

@@ -215,7 +215,7 @@ def plot_curve_reevaluation(tables: dict, survival: float | dict | None = None,
     """
     import matplotlib.pyplot as plt
 
-    from ifo_kit.curve_policies import peak_against_final
+    from ifo_kit.results.curves import peak_against_final
 
     if not tables:
         raise ValueError("plot_curve_reevaluation needs at least one run's table")

@@ -30,7 +30,7 @@ def _finish_step_panels(fig, axes, ylabels, title: str | None):
 def plot_discriminator_curves(curves, arms: dict[str, str], window: int = 5):
     """D's accuracy on imitator stacks and the learned reward's spread per iteration, one
     line per arm (mean over its seeds at each iteration, drawn at their mean env steps, and
-    smoothed over ``window`` iterations), from ``ifo_kit.study.collect_curves``.
+    smoothed over ``window`` iterations), from ``ifo_kit.research.study.collect_curves``.
 
     Args:
         arms: label -> ``variant`` of the runs to draw, e.g. ``{"default": ""}``.
@@ -116,9 +116,9 @@ def plot_seed_d_curves(rows, curves, survival: float | None = None,
 
 def plot_score_against_d_statistics(runs, arms: dict[str, str], n_permutations: int = 10_000):
     """Each run's final score against D's accuracy on imitator stacks and the reward's
-    spread over its last quarter of training (``ifo_kit.study.run_statistics``), one colour
+    spread over its last quarter of training (``ifo_kit.research.study.run_statistics``), one colour
     per arm; each panel's title gives Spearman's rho over the drawn runs and its
-    permutation p-value (``study.rank_correlation``).
+    permutation p-value (``results.rank_correlation``).
 
     Args:
         runs: ``study.run_statistics`` frame.
@@ -128,7 +128,7 @@ def plot_score_against_d_statistics(runs, arms: dict[str, str], n_permutations: 
     """
     import matplotlib.pyplot as plt
 
-    from ifo_kit.study import rank_correlation
+    from ifo_kit.results.uncertainty import rank_correlation
 
     drawn = runs[runs["variant"].isin(list(arms.values()))]
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6), sharey=True)

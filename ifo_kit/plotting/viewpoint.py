@@ -8,13 +8,13 @@ import numpy as np
 from ifo_kit.plotting.style import SURVIVAL_LABEL, SURVIVAL_STYLE
 
 
-#: the bars of each remedy in the viewpoint figures (``ifo_kit.viewpoint.REMEDIES``)
+#: the bars of each remedy in the viewpoint figures (``ifo_kit.research.viewpoint.REMEDIES``)
 REMEDY_COLORS = {"none": "tab:gray", "view_augment": "tab:cyan",
                  "random_imitator_camera": "tab:olive"}
 
 
 def plot_viewpoint_study(study):
-    """The viewpoint study (``ifo_kit.viewpoint.run_study``) as two bar panels per camera
+    """The viewpoint study (``ifo_kit.research.viewpoint.run_study``) as two bar panels per camera
     change: D's reward margin (nats per step) and the fraction of the perfect imitator's
     stacks D calls expert, one bar per remedy; bars are means over seeds with
     standard-error whiskers, dots the seeds.

@@ -11,7 +11,8 @@ The package's modules, each with one job:
   control, whose score is a domain's survival level) and ``ceiling_runs`` (the
   task-reward control: the learner on the env's own reward, the budget's ceiling).
 - ``uncertainty``: statistics over seeds (runs), never over evaluation episodes:
-  ``mean_and_stderr``, Welch-t ``compare_means``, ``iqm`` and ``bootstrap_ci``.
+  ``mean_and_stderr``, Welch-t ``compare_means``, ``iqm`` and ``bootstrap_ci``, and
+  ``rank_correlation`` (Spearman's rho across runs with its permutation p-value).
 - ``claims``: ``paper_claims``, the paper's three claims, each "held", "did not hold" or
   "undecidable", with the effects, intervals and seed counts behind the verdict.
 - ``per_domain``: ``comparison_table`` / ``comparison_markdown``: per (domain, budget,
@@ -21,8 +22,9 @@ The package's modules, each with one job:
   intervals over the domains every compared method ran, refusing strata with fewer than
   ``MIN_SEEDS`` runs.
 - ``curves``: ``curve_peaks``, the peak of each run's learning curve beside its final
-  score (what a run gave back on the way). Whether a peak was luck is answered by
-  evaluating the run's kept policies again (``ifo_kit.curve_policies``); those
+  score (what a run gave back on the way), and ``peak_against_final`` for a curve whose
+  kept policies were evaluated again. Whether a peak was luck is answered by
+  evaluating the run's kept policies again (``ifo_kit.research.curve_policies``); those
   re-evaluations ship as ``results/curve_reevaluation.csv`` (the off-policy runs' as
   ``results/curve_reevaluation_sac.csv``).
 - ``targets``: ``TARGETS``, the method's targets at the full budget (the median over three
@@ -36,7 +38,7 @@ from ifo_kit.results.claims import (HELD, HOLD_SHARE, NOT_HELD, ClaimVerdict,
                                     claim_beats_baselines, claim_learns_faster,
                                     claim_more_demos_help, first_reach, paper_claims,
                                     verdict_of)
-from ifo_kit.results.curves import PEAK_COLUMNS, curve_peaks, first_reached
+from ifo_kit.results.curves import PEAK_COLUMNS, curve_peaks, first_reached, peak_against_final
 from ifo_kit.results.per_domain import (COMPARISON_COLUMNS, comparison_markdown,
                                         comparison_table)
 from ifo_kit.results.records import (COLUMNS, PROPRIO_SAC_TABLE, RUN_KEY, SHIPPED_TABLE,
@@ -50,7 +52,7 @@ from ifo_kit.results.targets import (FULL_BUDGET_TABLE, TARGET_SEEDS, TARGETS, T
                                      full_budget_markdown, median_verdict, target_verdict)
 from ifo_kit.results.uncertainty import (CEILING_TOLERANCE, CONFIDENCE, LOSS, MIN_SEEDS,
                                          UNDECIDED, WIN, Effect, bootstrap_ci, compare_means,
-                                         iqm, mean_and_stderr, t_quantile)
+                                         iqm, mean_and_stderr, rank_correlation, t_quantile)
 
 __all__ = [
     # records
@@ -63,13 +65,14 @@ __all__ = [
     "stale_rows", "survival_runs",
     # uncertainty
     "CEILING_TOLERANCE", "CONFIDENCE", "LOSS", "MIN_SEEDS", "UNDECIDED", "WIN", "Effect",
-    "bootstrap_ci", "compare_means", "iqm", "mean_and_stderr", "t_quantile",
+    "bootstrap_ci", "compare_means", "iqm", "mean_and_stderr", "rank_correlation",
+    "t_quantile",
     # claims
     "HELD", "HOLD_SHARE", "NOT_HELD", "ClaimVerdict", "claim_beats_baselines",
     "claim_learns_faster", "claim_more_demos_help", "first_reach", "paper_claims",
     "verdict_of",
     # curves
-    "PEAK_COLUMNS", "curve_peaks", "first_reached",
+    "PEAK_COLUMNS", "curve_peaks", "first_reached", "peak_against_final",
     # per domain
     "COMPARISON_COLUMNS", "comparison_markdown", "comparison_table",
     # aggregation

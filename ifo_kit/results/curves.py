@@ -7,10 +7,14 @@ at the full budget). Where the peak is far above the final score the run gave ba
 it had learned, and its last policy is a poor summary of it. The peak is the largest of
 many noisy short evaluations, so it is biased upward: read it as "reached at least once",
 never as a score. :func:`first_reached` asks the other question of a curve: how many env
-steps until it first got somewhere.
+steps until it first got somewhere. :func:`peak_against_final` reads a curve whose kept
+policies were evaluated again on new episodes: the peak chosen on the short evaluations,
+scored on the new ones, against the last kept policy.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pandas as pd
@@ -39,8 +43,8 @@ def curve_peaks(rows, until: int | None = None) -> pd.DataFrame:
         standard error over episodes) and ``given_back`` = peak - final. A run without a
         curve (with ``until``: without a point by then) gets NaN in the curve's columns.
         ``given_back`` reads a biased maximum against a score; where the run's kept
-        policies were evaluated again, :func:`ifo_kit.curve_policies.rescore_peaks` adds
-        the same gap measured on new episodes.
+        policies were evaluated again, ``ifo_kit.research.curve_policies.rescore_peaks``
+        adds the same gap measured on new episodes.
     """
     lines = []
     for _, row in rows.iterrows():
@@ -78,3 +82,40 @@ def first_reached(row, level: float) -> int | None:
     curve = curve_array(row)
     reached = curve[curve[:, 2] >= level]
     return int(reached[0, 1]) if len(reached) else None
+
+
+def peak_against_final(table: pd.DataFrame) -> dict:
+    """The curve's peak, chosen on the training-time points and scored on the new
+    episodes, against the last kept policy.
+
+    Args:
+        table: one row per kept policy of a run, with ``env_steps``, ``point`` (its
+            training-time evaluation, NaN where none was recorded), ``score`` and
+            ``score_stderr`` (its normalised score over the new episodes), as
+            ``ifo_kit.research.curve_policies.reevaluate_curve`` returns.
+
+    Returns:
+        dict: ``peak_at`` (env steps of the highest recorded point), ``peak_point`` (that
+        point), ``peak_score`` ± ``peak_stderr`` (its policy over the new episodes),
+        ``final_at``, ``final_score`` ± ``final_stderr`` (the last kept policy),
+        ``given_back`` = peak_score - final_score with ``given_back_stderr`` (the two SEs
+        in quadrature; the shared reset seeds make it conservative) and ``decided``:
+        whether ``given_back`` is more than 1.96 of its SE from zero.
+
+    Raises:
+        ValueError: no kept policy has a recorded point.
+    """
+    recorded = table.dropna(subset=["point"])
+    if recorded.empty:
+        raise ValueError("no kept policy has a learning-curve point to choose the peak by")
+    peak = recorded.loc[recorded["point"].idxmax()]
+    final = table.loc[table["env_steps"].idxmax()]
+    given_back = float(peak["score"] - final["score"])
+    stderr = math.hypot(float(peak["score_stderr"]), float(final["score_stderr"]))
+    return {"peak_at": int(peak["env_steps"]), "peak_point": float(peak["point"]),
+            "peak_score": float(peak["score"]), "peak_stderr": float(peak["score_stderr"]),
+            "final_at": int(final["env_steps"]), "final_score": float(final["score"]),
+            "final_stderr": float(final["score_stderr"]), "given_back": given_back,
+            "given_back_stderr": stderr,
+            "decided": bool(abs(given_back) > 1.96 * stderr) if stderr > 0
+            else given_back != 0.0}

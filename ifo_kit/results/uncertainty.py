@@ -1,4 +1,5 @@
-"""Uncertainty over seeds: means with standard errors, Welch-t effects, IQM and bootstrap.
+"""Uncertainty over seeds: means with standard errors, Welch-t effects, IQM and bootstrap,
+and a rank correlation across runs with its permutation test.
 
 Every statistic here is over runs (seeds), never over evaluation episodes.
 
@@ -174,3 +175,34 @@ def compare_means(a, b, label: str, ceiling: float | None = None) -> Effect:
     if high < 0:
         return Effect(label, effect, low, high, n_a, n_b, LOSS)
     return undecided("the CI contains 0", low, high)
+
+
+def rank_correlation(x, y, n_permutations: int = 10_000, seed: int = 0) -> tuple[float, float]:
+    """Spearman's rank correlation of ``x`` and ``y`` and its two-sided permutation p-value
+    (the share of random pairings of the ranks with |rho| at least as large).
+
+    Args:
+        x, y: (n,) paired values, n >= 3, without NaN (ties get average ranks).
+
+    Returns:
+        (rho in [-1, 1], p in (0, 1]).
+    """
+    import numpy as np
+    import pandas as pd
+
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if x.shape != y.shape or x.ndim != 1 or len(x) < 3:
+        raise ValueError(f"need two (n,) arrays with n >= 3, got {x.shape} and {y.shape}")
+    if np.isnan(x).any() or np.isnan(y).any():
+        raise ValueError("rank_correlation got NaN; drop those runs first")
+    rank_x = pd.Series(x).rank().to_numpy() - (len(x) + 1) / 2
+    rank_y = pd.Series(y).rank().to_numpy() - (len(y) + 1) / 2
+    norm = np.sqrt((rank_x ** 2).sum() * (rank_y ** 2).sum())
+    if norm == 0:
+        raise ValueError("rank_correlation needs values that are not all equal")
+    rho = float(rank_x @ rank_y / norm)
+    rng = np.random.default_rng(seed)
+    shuffled = np.stack([rng.permutation(rank_y) for _ in range(n_permutations)])
+    null = shuffled @ rank_x / norm
+    p = (1 + np.sum(np.abs(null) >= abs(rho) - 1e-12)) / (1 + n_permutations)
+    return rho, float(p)

@@ -33,7 +33,7 @@ rewards earlier in the run (the D's kept at the curve points do).
 Usage::
 
     from ifo_kit import load_expert, record_demos
-    from ifo_kit.reward_probe import load_run_discriminator, probe_rewards
+    from ifo_kit.research.reward_probe import load_run_discriminator, probe_rewards
 
     ENV = "Walker2d-v5"
     d = load_run_discriminator("runs/walker_1m_s0")
@@ -42,7 +42,7 @@ Usage::
                                                   ENV, 3, seed=700_000)}
     probe_rewards(d, films)       # a DataFrame, one row per film
 
-    from ifo_kit.reward_probe import over_training_summary, probe_over_training
+    from ifo_kit.research.reward_probe import over_training_summary, probe_over_training
     over_training_summary(probe_over_training("runs/walker_1m_s0"))   # a row a point
 """
 
@@ -375,7 +375,7 @@ def probe_over_training(run_dir: str | os.PathLike, films: Mapping[str, str] | N
     import pandas as pd
     from tqdm.auto import tqdm
 
-    from ifo_kit.curve_policies import kept_policies
+    from ifo_kit.research.curve_policies import kept_policies
     from ifo_kit.demos import record_demos
     from ifo_kit.experts import load_expert
     from ifo_kit.results import variant_of
@@ -462,7 +462,7 @@ def over_training_summary(table):
 
 #: the kit's probe of its Walker2d runs at 1M env steps (``probe_runs`` of each arm's
 #: seeds, written with ``python -m ifo_kit probe ... --csv``)
-PROBE_TABLE = Path(__file__).resolve().parent / "results" / "reward_probe.csv"
+PROBE_TABLE = Path(__file__).resolve().parent.parent / "results" / "reward_probe.csv"
 
 #: the film that differs per run
 OWN_FILM = "the run's own policy"
@@ -518,7 +518,7 @@ def probe_markdown(table, arms: Mapping[str, str]) -> str:
 #: (``probe_over_training`` of each, written with ``python -m ifo_kit probe RUN
 #: --over-training --every-policy --csv``, the runs' rows one after another; several
 #: arms, so read one with ``load_over_training(variant=...)``)
-OVER_TRAINING_TABLE = (Path(__file__).resolve().parent / "results"
+OVER_TRAINING_TABLE = (Path(__file__).resolve().parent.parent / "results"
                        / "reward_probe_over_training.csv")
 
 
@@ -557,7 +557,7 @@ def ranking_over_training(table, n_permutations: int = 2_000):
     """Does each kept D rank the run's own kept policies by how well they do? From
     :func:`probe_over_training` with ``every_policy=True``, one row per run and D's point:
     ``rho`` and ``p`` (Spearman's rank correlation of D_N's reward per step with the true
-    score over the learner films, and its permutation p-value, ``study.rank_correlation``;
+    score over the learner films, and its permutation p-value, ``results.rank_correlation``;
     NaN under three films or where all are paid or score alike),
     ``policies`` (how many), ``better`` (films that score above the learner of point N)
     and ``better_paid_more`` (the share of those that D_N pays more per step than it; NaN
@@ -571,7 +571,7 @@ def ranking_over_training(table, n_permutations: int = 2_000):
     """
     import pandas as pd
 
-    from ifo_kit.study import rank_correlation
+    from ifo_kit.results.uncertainty import rank_correlation
 
     learners = table[table["film_steps"].notna()]
     if (learners["film_steps"] == learners["env_steps"]).all():
@@ -600,7 +600,7 @@ def over_training_markdown(summary, ranking=None) -> str:
     steps in ((q-1)/4, q/4] of the run's last). With ``ranking``
     (:func:`ranking_over_training` of the same runs), a last column gives ``rho``
     likewise: how well D ranked the run's own policies by their score."""
-    from ifo_kit.study import quarter_means
+    from ifo_kit.research.study import quarter_means
 
     columns = dict(OVER_TRAINING_COLUMNS)
     frame = summary
@@ -625,7 +625,7 @@ def over_training_markdown(summary, ranking=None) -> str:
 #: (``python -m ifo_kit probe RUN --over-training --final-d --csv``; for a run that kept
 #: its D's, the same rows are its ``--every-policy`` table's last point), one run after
 #: another
-FINAL_RANKING_TABLE = (Path(__file__).resolve().parent / "results"
+FINAL_RANKING_TABLE = (Path(__file__).resolve().parent.parent / "results"
                        / "reward_probe_final_ranking.csv")
 
 
@@ -670,11 +670,11 @@ def final_ranking_markdown(ranking, arms: Mapping[str, str], n_permutations: int
     variant, in order; arms without runs are left out): the final D's rho over the run's
     kept policies and the run's score, seed by seed, then a line with Spearman's rho of
     the two over the runs shown (of ``arms``, with a rho) and its permutation p-value
-    (``study.rank_correlation``).
+    (``results.rank_correlation``).
 
     Pitfall: the cause can run either way; a run that learned leaves kept policies that
     differ more, which are easier to rank."""
-    from ifo_kit.study import rank_correlation
+    from ifo_kit.results.uncertainty import rank_correlation
 
     shown = ranking[ranking["variant"].isin(list(arms.values()))].dropna(subset=["rho"])
     lines = ["| arm (seeds) | the final D's rho over the run's kept policies | the run's score |",

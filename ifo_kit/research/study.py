@@ -34,6 +34,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ifo_kit.results.uncertainty import rank_correlation  # noqa: F401  (public here too)
+
 #: arm -> its D, as ``DiscriminatorConfig`` fields over the paper's D, in display order;
 #: the first arm is the one every other is compared with
 ARMS = {
@@ -65,7 +67,7 @@ def arm_variants(env_id: str, arms: dict[str, dict] = ARMS) -> dict[str, str]:
 
 
 #: D's statistics per iteration of the shipped study's runs (:func:`collect_curves`)
-STUDY_CURVES = Path(__file__).resolve().parent / "results" / "discriminator_study_curves.csv"
+STUDY_CURVES = Path(__file__).resolve().parent.parent / "results" / "discriminator_study_curves.csv"
 
 #: per-iteration columns of ``progress.csv`` the study reads -> its own names
 CURVE_COLUMNS = {"imitation/iteration": "iteration", "time/total_timesteps": "env_steps",
@@ -149,7 +151,7 @@ WALKER_1M_ARMS = {
 #: replay, the replay's slowed down, and the paper's D's seeds from 4 on; the slower D
 #: alone's were not, and its table row shows "-" for D; the paper's D's row gives its D's
 #: statistics over those seeds only)
-WALKER_1M_CURVES = Path(__file__).resolve().parent / "results" / "walker_1m_curves.csv"
+WALKER_1M_CURVES = Path(__file__).resolve().parent.parent / "results" / "walker_1m_curves.csv"
 
 
 def full_budget_study(env_id: str = "Walker2d-v5", steps: int = 1_000_000,
@@ -179,7 +181,7 @@ def full_budget_study(env_id: str = "Walker2d-v5", steps: int = 1_000_000,
 #: (``proprio-sac`` and its oracle ``gaifo-state-sac``), one curve per (env_id, method,
 #: variant, seed): that run's longest stretch, of which its rows at shorter budgets (the
 #: same run, trained on from a checkpoint) are prefixes
-SAC_CURVES = Path(__file__).resolve().parent / "results" / "proprio_sac_curves.csv"
+SAC_CURVES = Path(__file__).resolve().parent.parent / "results" / "proprio_sac_curves.csv"
 
 
 def shipped_sac_curves(env_id: str, variant: str, steps: int | None = None,
@@ -444,34 +446,6 @@ def run_statistics(rows: pd.DataFrame, curves: pd.DataFrame) -> pd.DataFrame:
         raise ValueError("more than one results row for a (variant, seed); pass one study")
     tails = last_quarter(one_domain(rows, curves)).astype({"seed": int})
     return scores.merge(tails, on=["variant", "seed"], how="inner")
-
-
-def rank_correlation(x, y, n_permutations: int = 10_000, seed: int = 0) -> tuple[float, float]:
-    """Spearman's rank correlation of ``x`` and ``y`` and its two-sided permutation p-value
-    (the share of random pairings of the ranks with |rho| at least as large).
-
-    Args:
-        x, y: (n,) paired values, n >= 3, without NaN (ties get average ranks).
-
-    Returns:
-        (rho in [-1, 1], p in (0, 1]).
-    """
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    if x.shape != y.shape or x.ndim != 1 or len(x) < 3:
-        raise ValueError(f"need two (n,) arrays with n >= 3, got {x.shape} and {y.shape}")
-    if np.isnan(x).any() or np.isnan(y).any():
-        raise ValueError("rank_correlation got NaN; drop those runs first")
-    rank_x = pd.Series(x).rank().to_numpy() - (len(x) + 1) / 2
-    rank_y = pd.Series(y).rank().to_numpy() - (len(y) + 1) / 2
-    norm = np.sqrt((rank_x ** 2).sum() * (rank_y ** 2).sum())
-    if norm == 0:
-        raise ValueError("rank_correlation needs values that are not all equal")
-    rho = float(rank_x @ rank_y / norm)
-    rng = np.random.default_rng(seed)
-    shuffled = np.stack([rng.permutation(rank_y) for _ in range(n_permutations)])
-    null = shuffled @ rank_x / norm
-    p = (1 + np.sum(np.abs(null) >= abs(rho) - 1e-12)) / (1 + n_permutations)
-    return rho, float(p)
 
 
 def per_seed_markdown(rows: pd.DataFrame, arms: dict[str, str]) -> str:

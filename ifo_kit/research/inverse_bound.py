@@ -1,7 +1,7 @@
 """How well could BCO's inverse model label the expert if it saw the state, not frames?
 
 BCO's labels can be poor for two separate reasons: the frames may not show the action
-(``ifo_kit.visibility``), or the exploration data may never visit states like the
+(``ifo_kit.research.visibility``), or the exploration data may never visit states like the
 expert's, so that an inverse model, however good its input, is asked about states it never
 saw. This module measures the second reason alone: it trains an MLP inverse model on the
 *proprioceptive* transitions of BCO's own exploration (the same policies,

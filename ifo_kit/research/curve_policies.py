@@ -22,13 +22,13 @@ agent that learns from video does not have.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from ifo_kit.methods.runner import CHECKPOINT, CURVE_POLICIES
+from ifo_kit.results.curves import peak_against_final  # noqa: F401  (public here too)
 
 #: the reset seed of a re-evaluation: episode i of every kept policy is reset with
 #: ``REEVALUATION_SEED + i`` (training uses the run's seed, curve points 500_000 + its
@@ -42,11 +42,11 @@ COLUMNS = ("env_steps", "point", "score", "score_stderr", "terminated_fraction",
 #: ``control``: "" for the method, else the control's name)
 RUN_COLUMNS = ("env_id", "method", "control", "variant", "seed", "steps")
 #: the re-evaluations shipped with the kit (``load_reevaluations``), one row per kept policy
-REEVALUATION_TABLE = Path(__file__).parent / "results" / "curve_reevaluation.csv"
+REEVALUATION_TABLE = Path(__file__).parent.parent / "results" / "curve_reevaluation.csv"
 #: the same for the off-policy route's runs (``results/proprio_sac.csv``); its 300k
 #: HalfCheetah runs kept their policies from the 110k point on (their first 100k env steps
 #: were trained before ``proprio-sac`` kept them)
-SAC_REEVALUATION_TABLE = Path(__file__).parent / "results" / "curve_reevaluation_sac.csv"
+SAC_REEVALUATION_TABLE = Path(__file__).parent.parent / "results" / "curve_reevaluation_sac.csv"
 
 
 def kept_policies(run_dir: str | Path) -> list[tuple[int, Path]]:
@@ -119,40 +119,6 @@ def reevaluate_curve(run_dir: str | Path, episodes: int = 20, seed: int = REEVAL
                      "terminated_fraction": result.terminated_fraction,
                      "episodes": episodes})
     return pd.DataFrame(rows, columns=list(COLUMNS))
-
-
-def peak_against_final(table: pd.DataFrame) -> dict:
-    """The curve's peak, chosen on the training-time points and scored on the new
-    episodes, against the last kept policy.
-
-    Args:
-        table: :func:`reevaluate_curve`'s rows.
-
-    Returns:
-        dict: ``peak_at`` (env steps of the highest recorded point), ``peak_point`` (that
-        point), ``peak_score`` ± ``peak_stderr`` (its policy over the new episodes),
-        ``final_at``, ``final_score`` ± ``final_stderr`` (the last kept policy),
-        ``given_back`` = peak_score - final_score with ``given_back_stderr`` (the two SEs
-        in quadrature; the shared reset seeds make it conservative) and ``decided``:
-        whether ``given_back`` is more than 1.96 of its SE from zero.
-
-    Raises:
-        ValueError: no kept policy has a recorded point.
-    """
-    recorded = table.dropna(subset=["point"])
-    if recorded.empty:
-        raise ValueError("no kept policy has a learning-curve point to choose the peak by")
-    peak = recorded.loc[recorded["point"].idxmax()]
-    final = table.loc[table["env_steps"].idxmax()]
-    given_back = float(peak["score"] - final["score"])
-    stderr = math.hypot(float(peak["score_stderr"]), float(final["score_stderr"]))
-    return {"peak_at": int(peak["env_steps"]), "peak_point": float(peak["point"]),
-            "peak_score": float(peak["score"]), "peak_stderr": float(peak["score_stderr"]),
-            "final_at": int(final["env_steps"]), "final_score": float(final["score"]),
-            "final_stderr": float(final["score_stderr"]), "given_back": given_back,
-            "given_back_stderr": stderr,
-            "decided": bool(abs(given_back) > 1.96 * stderr) if stderr > 0
-            else given_back != 0.0}
 
 
 #: the columns :func:`rescore_peaks` adds to a ``results.curve_peaks`` table

@@ -90,8 +90,8 @@ SIZES = {"quick": StudySize(expert_episodes=2, random_episodes=60, test_expert_e
                             test_random_episodes=30, d_steps=300),
          "full": StudySize(d_steps=800), "paper": StudySize()}
 
-#: the study the kit ships (``python -m ifo_kit.viewpoint``, full size, seeds 0-2)
-SHIPPED_STUDY = Path(__file__).resolve().parent / "results" / "viewpoint_discriminator.csv"
+#: the study the kit ships (``python -m ifo_kit.research.viewpoint``, full size, seeds 0-2)
+SHIPPED_STUDY = Path(__file__).resolve().parent.parent / "results" / "viewpoint_discriminator.csv"
 
 
 def _stacks(policy, env_id: str, episodes: int, seed: int, camera) -> np.ndarray:
@@ -203,13 +203,13 @@ def summarize(study: pd.DataFrame) -> pd.DataFrame:
 
 
 def main(argv=None) -> None:
-    """``python -m ifo_kit.viewpoint``: the study, one (seed, remedy) at a time, appended to
-    a CSV; those already in it are not rerun, so an interrupted study resumes."""
+    """``python -m ifo_kit.research.viewpoint``: the study, one (seed, remedy) at a time,
+    appended to a CSV; those already in it are not rerun, so an interrupted study resumes."""
     import torch
 
     from ifo_kit.runs import atomic_write_text
 
-    parser = argparse.ArgumentParser(prog="python -m ifo_kit.viewpoint",
+    parser = argparse.ArgumentParser(prog="python -m ifo_kit.research.viewpoint",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--env", default="Hopper-v5")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
