@@ -1,18 +1,28 @@
 """Exercises for the lesson notebooks: stubs the student writes, checks, hidden solutions.
 
-A notebook cell holds the student's stub and one call to :func:`check`::
+A notebook cell holds the student's stub and one call to :func:`check`, whose result is
+the answer the rest of the lesson uses::
 
-    def my_normalized_score(R, R_expert, R_random):
+    def clipped_surrogate(ratio, advantage, clip_eps):
         raise NotImplementedError("your code here")
 
-    exercises.check("01.normalized_score", my_normalized_score)
+    clipped_surrogate = exercises.check("01.clipped_surrogate", clipped_surrogate)
 
-``check`` runs the exercise's test on the answer and raises :class:`ExerciseNotDone` on a
-stub (``raise NotImplementedError`` or ``...``) and :class:`WrongAnswer` (with what was
-expected) on a wrong answer. The reference solutions live in
-:mod:`ifo_kit.exercises.solutions`, out of the student's sight; when ``IFO_SOLUTIONS=1`` (the
-pipeline sets it, so CI executes every notebook end to end) ``check`` tests the reference
-solution instead of the cell's answer and says so.
+``x = exercises.check(KEY, x)`` is the one form: ``check`` returns what to use from then on.
+
+* A stub (``raise NotImplementedError`` in the function, or a value answer left as ``...``)
+  is not an error: ``check`` prints that the exercise is not done yet and how to do it, and
+  returns the reference solution, so Run All on a fresh kernel reaches the end of the lesson.
+* A correct answer prints ``correct`` and is returned as it is.
+* A wrong answer raises :class:`WrongAnswer`. Its message says what is wrong (a shape, a
+  sign, an input on which the answer misbehaves), never the expected expression or value.
+* With ``IFO_SOLUTIONS=1`` every check tests the reference solution instead of the cell's
+  answer, says so, and returns it (the pipeline sets it when it executes the lessons).
+
+Every check tests the answer against the kit's own code on inputs of its own (random,
+seeded, and a few chosen to tell common slips apart), so a check runs without a notebook.
+The reference solutions live in :mod:`ifo_kit.exercises.solutions`, out of the student's
+sight.
 
 Predict-then-run experiments use :func:`reveal`: the student writes a guess into a cell
 before running the experiment, and ``reveal`` prints the guess beside the measurement.
@@ -31,11 +41,20 @@ SOLUTIONS_ENV = "IFO_SOLUTIONS"
 
 
 class ExerciseNotDone(AssertionError):
-    """The answer is still the stub."""
+    """The answer is still the stub (raised by a test; :func:`check` reports it and goes on)."""
 
 
 class WrongAnswer(AssertionError):
-    """The answer disagrees with the exercise's test."""
+    """The answer disagrees with the exercise's test.
+
+    ``str(error)`` is the feedback shown to the student. ``expected`` keeps, out of the
+    message, what the test compared against, so the kit's tests can make sure the
+    feedback never gives it away.
+    """
+
+    def __init__(self, message: str, expected: Any = None):
+        super().__init__(message)
+        self.expected = expected
 
 
 def solutions_enabled() -> bool:
@@ -45,7 +64,10 @@ def solutions_enabled() -> bool:
 
 @dataclass(frozen=True)
 class Exercise:
-    """One exercise: ``test(answer, **context)`` raises ``WrongAnswer`` or returns a message."""
+    """One exercise: ``test(answer, **context)`` raises ``WrongAnswer`` or returns a message.
+
+    ``prompt`` says what to write, in words that do not give the answer away.
+    """
 
     key: str
     prompt: str
@@ -70,48 +92,94 @@ def reference_solution(key: str) -> Any:
     return solutions.SOLUTIONS[key]
 
 
-def check(key: str, answer: Any, **context) -> None:
-    """Test ``answer`` to exercise ``key`` and print the verdict.
+def check(key: str, answer: Any, **context) -> Any:
+    """Test ``answer`` to exercise ``key``, print the verdict and return what to use next.
 
-    With ``IFO_SOLUTIONS=1`` the reference solution is tested instead of ``answer``.
-    ``context`` passes what the test needs from the notebook (e.g. trained runs).
+    Use it as ``x = exercises.check(KEY, x)``. ``context`` passes what the test needs
+    from the notebook (e.g. a table of the runs).
+
+    Returns:
+        ``answer`` when it passes; the reference solution when ``answer`` is still the
+        stub (after printing that the exercise is not done yet) or when ``IFO_SOLUTIONS=1``.
 
     Raises:
         KeyError: ``key`` names no exercise.
-        ExerciseNotDone: ``answer`` is the stub.
-        WrongAnswer: ``answer`` fails the test; the message says what was expected.
+        WrongAnswer: ``answer`` fails the test; the message says what is wrong.
     """
     entry = EXERCISES[key]
-    using_solution = solutions_enabled()
-    if using_solution:
-        answer = reference_solution(key)
+    if solutions_enabled():
+        reference = reference_solution(key)
+        message = entry.test(reference, **context)
+        print(f"Exercise {key}: correct. {message}".strip()
+              + f"  [{SOLUTIONS_ENV}=1: the reference solution was checked and is used below]")
+        return reference
     if answer is Ellipsis:
-        raise ExerciseNotDone(_not_done(entry))
+        print(_not_done(entry))
+        return reference_solution(key)
     try:
         message = entry.test(answer, **context)
-    except NotImplementedError:
-        raise ExerciseNotDone(_not_done(entry)) from None
-    verdict = f"Exercise {key}: correct. {message}".strip()
-    if using_solution:
-        verdict += f"  [{SOLUTIONS_ENV}=1: the reference solution was checked]"
-    print(verdict)
+    except (NotImplementedError, ExerciseNotDone):
+        print(_not_done(entry))
+        return reference_solution(key)
+    print(f"Exercise {key}: correct. {message}".strip())
+    return answer
+
+
+def is_done(key: str, answer: Any, **context) -> bool:
+    """True when ``answer`` passes exercise ``key``'s test (False for the stub); prints nothing.
+
+    Raises ``WrongAnswer`` like :func:`check` for an answer that is written but wrong.
+    """
+    if answer is Ellipsis:
+        return False
+    try:
+        EXERCISES[key].test(answer, **context)
+    except (NotImplementedError, ExerciseNotDone):
+        return False
+    return True
 
 
 def _not_done(entry: Exercise) -> str:
-    return (f"Exercise {entry.key} is yours to write: {entry.prompt} Replace the stub "
-            f"(`raise NotImplementedError` or `...`) and run the cell again. "
-            f"(To run the notebook with the reference solutions, start Jupyter with "
+    return (f"Exercise {entry.key} is not done yet: {entry.prompt} Replace the stub "
+            f"(`raise NotImplementedError` or `...`) with your code and run the cell again; "
+            f"until then the lesson goes on with the kit's reference solution. "
+            f"(To run every exercise with the reference solutions, start Jupyter with "
             f"{SOLUTIONS_ENV}=1.)")
 
 
+def as_numpy(value) -> np.ndarray | None:
+    """A torch tensor, array or number as a float64 array (None stays None)."""
+    if value is None:
+        return None
+    if hasattr(value, "detach"):
+        value = value.detach().cpu().numpy()
+    return np.asarray(value, dtype=float)
+
+
 def expect_close(got, expected, what: str, rtol: float = 1e-6, atol: float = 1e-8) -> None:
-    """Raise ``WrongAnswer`` unless ``got`` matches ``expected`` (numbers or arrays)."""
-    got_array = np.asarray(got, dtype=float) if got is not None else None
+    """Raise ``WrongAnswer`` unless ``got`` matches ``expected`` (numbers or arrays).
+
+    The message names the case (``what``), the shape when it differs and the student's
+    value, never ``expected``.
+    """
     expected = np.asarray(expected, dtype=float)
-    if got_array is None or got_array.shape != expected.shape or not np.allclose(
-            got_array, expected, rtol=rtol, atol=atol):
-        raise WrongAnswer(f"{what}: expected {np.round(expected, 6).tolist()}, got "
-                          f"{None if got_array is None else np.round(got_array, 6).tolist()}")
+    try:
+        got_array = as_numpy(got)
+    except (TypeError, ValueError):
+        raise WrongAnswer(f"{what}: your answer {got!r} is not a number or an array of "
+                          f"numbers", expected) from None
+    if got_array is None:
+        raise WrongAnswer(f"{what}: your function returned None (is a `return` missing?)",
+                          expected)
+    if got_array.shape != expected.shape:
+        raise WrongAnswer(f"{what}: your answer has shape {got_array.shape}; the exercise asks "
+                          f"for shape {expected.shape}", expected)
+    if not np.isfinite(got_array).all():
+        raise WrongAnswer(f"{what}: your answer is not finite (inf or nan) where it should be",
+                          expected)
+    if not np.allclose(got_array, expected, rtol=rtol, atol=atol):
+        shown = np.round(got_array, 6).tolist() if got_array.size <= 8 else "an array"
+        raise WrongAnswer(f"{what}: your answer ({shown}) differs from the kit's", expected)
 
 
 def reveal(guess, measured, what: str, fmt: str = "{:.3f}") -> None:
