@@ -184,15 +184,9 @@ def _cmd_pipeline(args) -> int:
 
 
 def _cmd_report(args) -> int:
-    from ifo_kit.report import README, update_readme
+    from ifo_kit.research.report import run_report
 
-    path = args.readme or README
-    stale = update_readme(path, check=args.check)
-    if not stale:
-        print(f"{path}: every generated block matches the committed tables")
-        return 0
-    print(f"{path}: {'stale' if args.check else 'rewrote'} {', '.join(stale)}")
-    return 1 if args.check else 0
+    return run_report(args.page, check=args.check)
 
 
 def _cmd_references(args) -> int:
@@ -908,11 +902,13 @@ def _add_pipeline(sub) -> None:
 
 
 def _add_report(sub) -> None:
-    p = sub.add_parser("report", help="rewrite the README's generated result tables")
-    p.add_argument("--readme", default=None, type=Path,
-                   help="the Markdown file to update (default: the kit's README.md)")
+    p = sub.add_parser("report", help="rewrite the report's generated result tables (docs/)")
+    p.add_argument("--page", "--readme", dest="page", action="append", default=None, type=Path,
+                   help="a Markdown file to update, repeatable (default: every page of docs/ "
+                   "that holds a generated table, each checked to hold its tables)")
     p.add_argument("--check", action="store_true",
-                   help="change nothing; exit 1 if a block differs from the committed tables")
+                   help="change nothing; exit 1 if a block differs from the committed tables "
+                   "or is not on its page")
     p.set_defaults(func=_cmd_report)
 
 

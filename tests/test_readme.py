@@ -1,33 +1,34 @@
-"""The README's result tables are what the kit prints from the committed result tables.
+"""The report's result tables are what the kit prints from the committed result tables.
 
-A number in the README that no longer matches ``ifo_kit/results/*.csv`` is a stale claim;
-these tests fail on it, so a results row that lands without ``python -m ifo_kit report``
-is caught. The machinery itself (``ifo_kit.report``) is tested on small texts below.
+A number in the report (``docs/``) that no longer matches ``ifo_kit/results/*.csv`` is a
+stale claim; these tests fail on it, so a results row that lands without ``python -m
+ifo_kit report`` is caught. The machinery itself (``ifo_kit.research.report``) is tested on
+small texts below.
 """
 
 import pytest
 
-from ifo_kit import report
 from ifo_kit.__main__ import main
 from ifo_kit.methods import COMPARISON_METHODS
+from ifo_kit.research import report
 from ifo_kit.results import SHIPPED_TABLE, aggregate, load_results
 
-README = report.README.read_text()
 
-
-def test_the_readme_has_every_generated_block():
-    assert sorted(report.block_spans(README)) == sorted(report.BLOCKS)
+def test_every_generated_block_is_on_its_page():
+    assert sorted(report.PAGES) == sorted(report.BLOCKS)
+    assert report.misplaced_blocks() == []
 
 
 @pytest.mark.parametrize("name", list(report.BLOCKS))
 def test_each_generated_block_matches_the_committed_tables(name):
-    start, end = report.block_spans(README)[name]
-    assert README[start:end].strip("\n") == report.render_block(name), (
-        f"README block {name!r} is stale: run python -m ifo_kit report")
+    text = (report.DOCS / report.PAGES[name]).read_text()
+    start, end = report.block_spans(text)[name]
+    assert text[start:end].strip("\n") == report.render_block(name), (
+        f"block {name!r} of docs/{report.PAGES[name]} is stale: run python -m ifo_kit report")
 
 
 def test_the_aggregate_prose_still_holds():
-    # the README says every method's interval lies below the survival level's
+    # the comparison page says every method's interval lies below the survival level's
     agg = aggregate(load_results(SHIPPED_TABLE), COMPARISON_METHODS, verbose=False)
     assert all(agg.ci[m][1] < agg.survival[1][0] for m in agg.methods)
 
@@ -62,13 +63,27 @@ def test_malformed_markers_are_refused(text, message):
         report.render(text, RENDERERS)
 
 
+def test_a_block_out_of_place_is_named(tmp_path):
+    block = "<!-- begin generated: grid-status -->\n<!-- end generated: grid-status -->\n"
+    home, other = tmp_path / report.PAGES["grid-status"], tmp_path / "walker2d.md"
+    home.write_text(block)
+    other.write_text(block)
+    problems = report.misplaced_blocks([home, other, tmp_path / "gone.md"])
+    assert any("'grid-status'" in p and "walker2d.md" in p for p in problems)
+    assert any("'comparison'" in p and "no page" in p for p in problems)
+    assert any("gone.md: no such page" in p for p in problems)
+    other.write_text("")
+    assert not any("'grid-status'" in p for p in report.misplaced_blocks([home, other]))
+
+
 def test_report_check_fails_on_a_stale_block_and_report_mends_it(tmp_path, capsys):
-    readme = tmp_path / "README.md"
-    readme.write_text("# kit\n<!-- begin generated: grid-status -->\n| stale |\n"
-                      "<!-- end generated: grid-status -->\n")
-    assert main(["report", "--readme", str(readme), "--check"]) == 1
+    page = tmp_path / "page.md"
+    page.write_text("# kit\n<!-- begin generated: grid-status -->\n| stale |\n"
+                    "<!-- end generated: grid-status -->\n")
+    assert main(["report", "--page", str(page), "--check"]) == 1
     assert "stale grid-status" in capsys.readouterr().out
-    assert "| stale |" in readme.read_text()  # --check changes nothing
-    assert main(["report", "--readme", str(readme)]) == 0
-    assert report.render_block("grid-status") in readme.read_text()
-    assert main(["report", "--readme", str(readme), "--check"]) == 0
+    assert "| stale |" in page.read_text()  # --check changes nothing
+    assert main(["report", "--page", str(page)]) == 0
+    assert report.render_block("grid-status") in page.read_text()
+    assert main(["report", "--readme", str(page), "--check"]) == 0  # the old spelling
+

@@ -1,15 +1,18 @@
-"""The README's result tables, generated from the committed result tables.
+"""The report's result tables, generated from the committed result tables.
 
-Every table of results in ``README.md`` that the kit can print sits between two markers::
+The report is ``docs/`` (one Markdown page per study, ``docs/index.md`` its table of
+contents). Every table of results on its pages that the kit can print sits between two
+markers::
 
     <!-- begin generated: comparison -->
     ...what :func:`render_block` ("comparison") returns...
     <!-- end generated: comparison -->
 
-and the prose around it is written by hand. After a results row lands,
-``python -m ifo_kit report`` rewrites the blocks in place; ``python -m ifo_kit report
---check`` (and ``tests/test_readme.py``) fails while any block differs from what the
-committed tables give, so a number in the README cannot go stale unnoticed.
+and the prose around it is written by hand. Each block lives on one page (:data:`PAGES`).
+After a results row lands, ``python -m ifo_kit report`` rewrites the blocks in place;
+``python -m ifo_kit report --check`` (and ``tests/test_readme.py``) fails while any block
+differs from what the committed tables give, or is missing from its page, so a number in
+the report cannot go stale unnoticed.
 
 Blocks (:data:`BLOCKS`):
 
@@ -50,8 +53,12 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-#: the kit's README (the repository root's)
-README = Path(__file__).resolve().parents[1] / "README.md"
+#: the repository root (the kit's checkout)
+ROOT = Path(__file__).resolve().parents[2]
+#: the kit's README, the front door
+README = ROOT / "README.md"
+#: the report's folder: one page per study
+DOCS = ROOT / "docs"
 
 _BEGIN = "<!-- begin generated: {} -->"
 _END = "<!-- end generated: {} -->"
@@ -133,14 +140,14 @@ def aggregate_block() -> str:
 
 def study_block(env_id: str) -> str:
     """The discriminator study's table of one domain."""
-    from ifo_kit.study import shipped_study, study_markdown, study_table
+    from ifo_kit.research.study import shipped_study, study_markdown, study_table
 
     return study_markdown(study_table(*shipped_study(env_id)))
 
 
 def arms_block(rows, curves, arms: dict[str, str]) -> str:
     """A lever's arms in the study's table form, then each seed's score per arm."""
-    from ifo_kit.study import per_seed_markdown, study_markdown, study_table
+    from ifo_kit.research.study import per_seed_markdown, study_markdown, study_table
 
     return (study_markdown(study_table(rows, curves, arms=arms)) + "\n\nEach seed:\n\n"
             + per_seed_markdown(rows, arms))
@@ -148,7 +155,7 @@ def arms_block(rows, curves, arms: dict[str, str]) -> str:
 
 def substeps_block() -> str:
     """HalfCheetah's render-substeps lever, with and without D's random shift."""
-    from ifo_kit.study import SUBSTEP_ARMS, substeps_study
+    from ifo_kit.research.study import SUBSTEP_ARMS, substeps_study
 
     return arms_block(*substeps_study(), SUBSTEP_ARMS)
 
@@ -156,7 +163,7 @@ def substeps_block() -> str:
 def walker_1m_block() -> str:
     """The method's levers on Walker2d at 1M env steps (what D sees, how fast it learns),
     and each seed."""
-    from ifo_kit.study import WALKER_1M_ARMS, full_budget_study
+    from ifo_kit.research.study import WALKER_1M_ARMS, full_budget_study
 
     return arms_block(*full_budget_study(), WALKER_1M_ARMS)
 
@@ -165,8 +172,8 @@ def reward_probe_block() -> str:
     """What the Walker2d 1M runs' final D pays for films of other policies, per arm."""
     import pandas as pd
 
-    from ifo_kit.reward_probe import PROBE_TABLE, probe_markdown
-    from ifo_kit.study import WALKER_1M_ARMS
+    from ifo_kit.research.reward_probe import PROBE_TABLE, probe_markdown
+    from ifo_kit.research.study import WALKER_1M_ARMS
 
     return probe_markdown(pd.read_csv(PROBE_TABLE, keep_default_na=False), WALKER_1M_ARMS)
 
@@ -175,9 +182,9 @@ def reward_probe_over_training_block(arm: str) -> str:
     """What the D's kept over the Walker2d 1M runs of ``arm`` (a name of
     ``study.WALKER_1M_ARMS``) paid the expert and the learner of their point, by quarter
     of training, median over seeds."""
-    from ifo_kit.reward_probe import (load_over_training, over_training_markdown,
+    from ifo_kit.research.reward_probe import (load_over_training, over_training_markdown,
                                       over_training_summary, ranking_over_training)
-    from ifo_kit.study import WALKER_1M_ARMS
+    from ifo_kit.research.study import WALKER_1M_ARMS
 
     table = load_over_training(variant=WALKER_1M_ARMS[arm])
     return over_training_markdown(over_training_summary(table), ranking_over_training(table))
@@ -186,9 +193,9 @@ def reward_probe_over_training_block(arm: str) -> str:
 def reward_probe_final_ranking_block() -> str:
     """How well each Walker2d 1M run's final D ranks the run's kept policies, beside the
     run's score."""
-    from ifo_kit.reward_probe import (FINAL_RANKING_TABLE, final_ranking,
+    from ifo_kit.research.reward_probe import (FINAL_RANKING_TABLE, final_ranking,
                                       final_ranking_markdown, load_over_training)
-    from ifo_kit.study import WALKER_1M_ARMS, full_budget_study
+    from ifo_kit.research.study import WALKER_1M_ARMS, full_budget_study
 
     runs, _ = full_budget_study()
     return final_ranking_markdown(final_ranking(load_over_training(FINAL_RANKING_TABLE), runs),
@@ -213,7 +220,7 @@ def proprio_sac_block() -> str:
 
 def sac_levers_block() -> str:
     """D's levers under ``proprio-sac`` on Walker2d at 100k env steps, and each seed."""
-    from ifo_kit.study import SAC_LEVER_ARMS, sac_levers_study
+    from ifo_kit.research.study import SAC_LEVER_ARMS, sac_levers_study
 
     return arms_block(*sac_levers_study(), SAC_LEVER_ARMS)
 
@@ -221,7 +228,7 @@ def sac_levers_block() -> str:
 def sac_oracle_block() -> str:
     """D over video against D over the expert's states under SAC on Walker2d at 100k env
     steps, and each seed."""
-    from ifo_kit.study import sac_oracle_study
+    from ifo_kit.research.study import sac_oracle_study
 
     rows, curves, arms = sac_oracle_study()
     return arms_block(rows, curves, arms)
@@ -247,6 +254,26 @@ BLOCKS = {
     "proprio-sac": proprio_sac_block,
     "sac-levers-Walker2d-v5": sac_levers_block,
     "sac-oracle-Walker2d-v5": sac_oracle_block,
+}
+
+#: block name -> the report page that holds it (a file of :data:`DOCS`)
+PAGES = {
+    "grid-status": "comparison_grid.md",
+    "comparison": "comparison_grid.md",
+    "aggregate": "comparison_grid.md",
+    "claims": "comparison_grid.md",
+    "study-Hopper-v5": "discriminator_study.md",
+    "study-HalfCheetah-v5": "discriminator_study.md",
+    "substeps-HalfCheetah-v5": "discriminator_study.md",
+    "full-budget": "method_full_budget.md",
+    "walker-1m-levers": "walker2d.md",
+    "reward-probe-Walker2d-v5": "walker2d.md",
+    "reward-probe-over-training-Walker2d-v5": "walker2d.md",
+    "reward-probe-over-training-paper-Walker2d-v5": "walker2d.md",
+    "reward-probe-final-ranking-Walker2d-v5": "walker2d.md",
+    "proprio-sac": "off_policy.md",
+    "sac-levers-Walker2d-v5": "off_policy.md",
+    "sac-oracle-Walker2d-v5": "off_policy.md",
 }
 
 
@@ -318,8 +345,9 @@ def stale_blocks(text: str, renderers: dict | None = None) -> list[str]:
     return changed_blocks(text, render(text, renderers))
 
 
-def update_readme(path: str | Path = README, check: bool = False) -> list[str]:
-    """Rewrite the generated blocks of ``path`` (or, with ``check``, only report them).
+def update_page(path: str | Path, check: bool = False) -> list[str]:
+    """Rewrite the generated blocks of the Markdown file ``path`` (or, with ``check``, only
+    report them).
 
     Returns:
         the names of the blocks that were (or, with ``check``, would be) changed.
@@ -331,3 +359,62 @@ def update_readme(path: str | Path = README, check: bool = False) -> list[str]:
     if stale and not check:
         path.write_text(fresh)
     return stale
+
+
+def report_pages() -> list[Path]:
+    """The report's pages that hold generated blocks (each once, in :data:`PAGES` order)."""
+    return [DOCS / name for name in dict.fromkeys(PAGES.values())]
+
+
+def misplaced_blocks(pages: list[Path] | None = None) -> list[str]:
+    """What is wrong with where the blocks are: one line per block of :data:`BLOCKS` that
+    is not on its page of :data:`PAGES` exactly once (missing, or on another page too),
+    and per page of ``pages`` (default :func:`report_pages`) that does not exist.
+
+    Raises:
+        ValueError: a page's markers are malformed (see :func:`block_spans`).
+    """
+    pages = report_pages() if pages is None else [Path(p) for p in pages]
+    found: dict[str, list[str]] = {name: [] for name in BLOCKS}
+    problems = []
+    for page in pages:
+        if not page.is_file():
+            problems.append(f"{_shown(page)}: no such page")
+            continue
+        for name in block_spans(page.read_text()):
+            found.setdefault(name, []).append(page.name)
+    for name, where in found.items():
+        if name in PAGES and where != [PAGES[name]]:
+            problems.append(f"block {name!r} belongs on docs/{PAGES[name]} once, found on "
+                            f"{', '.join(where) or 'no page'}")
+    return problems
+
+
+def _shown(page: Path) -> str:
+    """``page`` relative to the repository root where it lies inside it."""
+    try:
+        return str(page.resolve().relative_to(ROOT))
+    except ValueError:
+        return str(page)
+
+
+def run_report(pages: list[Path] | None = None, check: bool = False) -> int:
+    """``python -m ifo_kit report``: rewrite (or, with ``check``, only check) the generated
+    blocks of ``pages`` (default: every page of the report, which are then also checked to
+    hold every block in its place). Prints one line per page; returns the exit code: 1 when
+    checking found a stale block, or a block out of place on the default pages, else 0."""
+    problems = misplaced_blocks() if pages is None else []
+    code = 0
+    for line in problems:
+        print(f"error: {line}")
+        code = 1
+    for page in (report_pages() if pages is None else [Path(p) for p in pages]):
+        if not page.is_file():
+            continue
+        stale = update_page(page, check=check)
+        if not stale:
+            print(f"{_shown(page)}: every generated block matches the committed tables")
+            continue
+        print(f"{_shown(page)}: {'stale' if check else 'rewrote'} {', '.join(stale)}")
+        code = 1 if check else code
+    return code
