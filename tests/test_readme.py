@@ -1,4 +1,5 @@
-"""The report's result tables are what the kit prints from the committed result tables.
+"""The report's result tables are what the kit prints from the committed result tables, and
+the README stays a front door whose links, commands and code work.
 
 A number in the report (``docs/``) that no longer matches ``ifo_kit/results/*.csv`` is a
 stale claim; these tests fail on it, so a results row that lands without ``python -m
@@ -6,12 +7,21 @@ ifo_kit report`` is caught. The machinery itself (``ifo_kit.research.report``) i
 small texts below.
 """
 
+import importlib.util
+import re
+import shlex
+from pathlib import Path
+
+import numpy as np
 import pytest
 
-from ifo_kit.__main__ import main
+from ifo_kit.__main__ import build_parser, main
 from ifo_kit.methods import COMPARISON_METHODS
 from ifo_kit.research import report
 from ifo_kit.results import SHIPPED_TABLE, aggregate, load_results
+
+README = report.README.read_text()
+DOC_FILES = sorted(report.DOCS.glob("*.md"))
 
 
 def test_every_generated_block_is_on_its_page():
@@ -31,6 +41,94 @@ def test_the_aggregate_prose_still_holds():
     # the comparison page says every method's interval lies below the survival level's
     agg = aggregate(load_results(SHIPPED_TABLE), COMPARISON_METHODS, verbose=False)
     assert all(agg.ci[m][1] < agg.survival[1][0] for m in agg.methods)
+
+
+# ----------------------------------------------------------------- the front door
+
+def test_the_readme_is_a_front_door():
+    assert README.count("\n") <= 350  # what `wc -l README.md` counts
+
+
+def _prose(text: str) -> str:
+    """``text`` without its fenced code blocks (a link there is code, not a link)."""
+    return re.sub(r"^```.*?^```", "", text, flags=re.S | re.M)
+
+
+def _anchors(text: str) -> set[str]:
+    """The anchors GitHub gives a Markdown file's headings."""
+    anchors = set()
+    for heading in re.findall(r"^#{1,6} (.+)$", _prose(text), flags=re.M):
+        slug = re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+        anchors.add(slug)
+    return anchors
+
+
+@pytest.mark.parametrize("page", [report.README] + DOC_FILES, ids=lambda p: p.name)
+def test_every_relative_link_points_to_a_file_that_exists(page):
+    targets = re.findall(r"\]\(([^)\s]+)\)", _prose(page.read_text()))
+    assert targets or page.name != "index.md"
+    for target in targets:
+        if re.match(r"[a-z]+:", target):
+            continue  # a web address
+        path, _, anchor = target.partition("#")
+        resolved = (page.parent / path) if path else page
+        assert resolved.exists(), f"{page.name} links to {target}, which does not exist"
+        if anchor and resolved.suffix == ".md":
+            assert anchor in _anchors(resolved.read_text()), (
+                f"{page.name} links to {target}: no such heading")
+
+
+def test_every_command_the_readme_names_is_real():
+    commands = set(re.findall(r"python -m ifo_kit ([a-z][\w-]*)", README))
+    assert {"pipeline", "report", "sweep", "train"} <= commands
+    for command in sorted(commands):
+        with pytest.raises(SystemExit) as exit_:
+            build_parser().parse_args([command, "--help"])
+        assert exit_.value.code == 0, command
+    for module in set(re.findall(r"python -m (ifo_kit\.[\w.]+)", README)):
+        assert importlib.util.find_spec(module) is not None, module
+
+
+def test_every_command_line_in_the_readme_parses():
+    blocks = re.findall(r"^```bash\n(.*?)^```", README, flags=re.S | re.M)
+    lines = "\n".join(blocks).replace("\\\n", " ").splitlines()
+    parsed = 0
+    for line in lines:
+        line = line.split(" #")[0].strip()
+        if not line.startswith("python -m ifo_kit "):
+            continue
+        build_parser().parse_args(shlex.split(line)[3:])  # an unknown option exits
+        parsed += 1
+    assert parsed >= 10
+
+
+def _section(text: str, heading: str) -> str:
+    start = text.index(f"\n{heading}\n")
+    end = text.find("\n## ", start + 1)
+    return text[start:end if end >= 0 else None]
+
+
+def test_the_readme_results_summary_quotes_the_report():
+    # every score in the one-screen summary is a number the report's pages hold
+    summary = _section(README, "## Results at a glance")
+    report_text = "\n".join(page.read_text() for page in DOC_FILES)
+    numbers = set(re.findall(r"(?<![\w.])-?\d+\.\d+", summary))
+    assert len(numbers) >= 10
+    missing = [n for n in sorted(numbers)
+               if not re.search(rf"(?<![\w.]){re.escape(n)}(?!\d)", report_text)]
+    assert missing == []
+
+
+def test_the_readme_loads_a_shipped_policy_with_plain_sb3():
+    from ifo_kit.experts import load_expert
+
+    section = _section(README, "### Loading a shipped policy with plain Stable-Baselines3")
+    code = re.search(r"```python\n(.*?)```", section, flags=re.S).group(1)
+    assert not re.search(r"^\s*(import|from) ifo_kit", code, flags=re.M)  # plain SB3
+    names: dict = {}
+    exec(compile(code, "README snippet", "exec"), names)
+    expected, _ = load_expert(names["folder"]).predict(names["obs"])
+    np.testing.assert_allclose(names["action"], expected, rtol=1e-6, atol=1e-6)
 
 
 # ----------------------------------------------------------------- the machinery
