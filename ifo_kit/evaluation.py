@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ifo_kit.runs import atomic_write_json
+from ifo_kit.files import atomic_write_json
 
 REFERENCE_FILE = Path(__file__).parent / "pretrained" / "reference_returns.json"
 

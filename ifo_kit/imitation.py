@@ -46,8 +46,8 @@ from ifo_kit.domains import get_spec
 # they are re-exported here so that ``from ifo_kit.imitation import ...`` keeps working.
 from ifo_kit.runs import (CONTROLS, CONTROLS_WITHOUT_D, STACK_STRIDE_METHODS,  # noqa: F401
                           TASK_REWARD_METHODS, ImitationConfig, atomic_write_json,
-                          config_dict, result_record, rng_state, safe_score, set_rng_state,
-                          torch_threads)
+                          config_dict, hold_run_folder, result_record, rng_state, safe_score,
+                          set_rng_state, torch_threads)
 
 
 def _video_demos(demos, env_id: str):
@@ -180,7 +180,7 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
         raise ValueError("bco has no per-iteration checkpoint to finish from")
     module = importlib.import_module(module_name(config.method))
     extra = {"finish_early": True} if finish_early else {}
-    with torch_threads(threads):
+    with hold_run_folder(out_dir), torch_threads(threads):   # one process a run folder
         return module.run(config, video, Path(out_dir), profile=profile,
                           progress_bar=progress_bar, random_video=_random_policy_video,
                           **extra)

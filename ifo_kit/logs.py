@@ -42,10 +42,16 @@ class IterationLog(KVWriter):
 
     def __init__(self, rows: list[dict[str, Any]] | None = None):
         self.rows: list[dict[str, Any]] = [dict(row) for row in rows or []]
+        #: iterations of earlier sessions: SB3 counts ``time/iterations`` from 1 in each
+        #: ``learn`` call, the row counts them over the whole run
+        self.iterations_before = 0
 
     def write(self, key_values: dict[str, Any], key_excluded: dict, step: int = 0) -> None:
-        row = filter_excluded_keys(key_values, key_excluded, "csv")
-        self.rows.append({key: _scalar(value) for key, value in row.items()})
+        row = {key: _scalar(value) for key, value in
+               filter_excluded_keys(key_values, key_excluded, "csv").items()}
+        if "time/iterations" in row:
+            row["time/iterations"] += self.iterations_before
+        self.rows.append(row)
 
     def close(self) -> None:
         pass

@@ -1,5 +1,5 @@
 """Plumbing every layer imports and that imports no method: the run config, the result
-record, RNG state, checkpoints and atomic file writes.
+record, RNG state, checkpoints, and the lock that gives a run folder to one process.
 
 ``ifo_kit.imitation`` (the entry point) and ``ifo_kit.methods`` (the algorithms) both
 import this module and never each other.
@@ -19,13 +19,8 @@ converts numpy arrays and scalars), so :func:`load_checkpoint` reads them with
 ``torch.load(weights_only=True)``, which never runs pickled code. A file that cannot be
 read is reported in one line with its path and what to do.
 
-Atomic writes
--------------
-A file the kit writes (checkpoint, result record, demo file, results table, expert) is
-written to a hidden temporary file beside it, then moved over the target with
-``os.replace``, which is atomic on POSIX: a reader, or a run killed mid-save, sees the old
-file or the new one, never half of one. A save killed with ``kill -9`` can leave its
-temporary file behind; the next save of the same target removes it.
+Atomic file writes live in :mod:`ifo_kit.files` (imported here for the modules that
+name them from this one).
 """
 
 from __future__ import annotations
@@ -35,7 +30,7 @@ import json
 import os
 import random
 import re
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -43,80 +38,8 @@ from pathlib import Path
 import numpy as np
 
 from ifo_kit.discriminator import DiscriminatorConfig
-
-_TMP_SUFFIX = ".tmp"
-
-
-def _temp_name(path: Path) -> Path:
-    """``dir/name`` -> ``dir/.name.<pid>.tmp`` (hidden; one per writing process)."""
-    return path.with_name(f".{path.name}.{os.getpid()}{_TMP_SUFFIX}")
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # alive, owned by someone else
-        return True
-    return True
-
-
-def remove_stale_temp_files(path: str | os.PathLike) -> list[Path]:
-    """Delete temporary files of ``path`` left by writers that no longer run.
-
-    Returns:
-        the paths removed.
-    """
-    path = Path(path)
-    removed = []
-    for tmp in path.parent.glob(f".{path.name}.*{_TMP_SUFFIX}"):
-        pid_text = tmp.name[len(path.name) + 2:-len(_TMP_SUFFIX)]
-        if pid_text.isdigit() and int(pid_text) != os.getpid() and not _pid_alive(int(pid_text)):
-            try:
-                tmp.unlink()
-                removed.append(tmp)
-            except FileNotFoundError:
-                pass
-    return removed
-
-
-def atomic_write(path: str | os.PathLike, write: Callable[[Path], None]) -> Path:
-    """Write ``path`` all at once: ``write(tmp)`` fills a temporary file, which then
-    replaces ``path``.
-
-    Args:
-        path: the target file.
-        write: called with the temporary file's path; must create that exact file (pass
-            an open file object to writers that add suffixes, such as ``np.savez``).
-
-    Returns:
-        ``path`` as a Path. On an exception the temporary file is removed and the target
-        is left as it was.
-    """
-    path = Path(path)
-    remove_stale_temp_files(path)
-    tmp = _temp_name(path)
-    try:
-        write(tmp)
-        with open(tmp, "rb+") as handle:  # on disk before the rename makes it visible
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
-    """:func:`atomic_write` of a text file (UTF-8)."""
-    return atomic_write(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
-
-
-def atomic_write_json(path: str | os.PathLike, obj) -> Path:
-    """:func:`atomic_write` of ``obj`` as indented JSON with a final newline."""
-    return atomic_write_text(path, json.dumps(obj, indent=2) + "\n")
-
+from ifo_kit.files import (atomic_write, atomic_write_json, atomic_write_text,  # noqa: F401
+                           remove_stale_temp_files)
 
 # --------------------------------------------------------------------------- run config
 
@@ -263,6 +186,53 @@ def demo_camera(demos) -> dict | None:
     if camera is None:
         camera = (getattr(demos, "meta", None) or {}).get("camera")
     return camera or None
+
+
+# ------------------------------------------------------------------- one process a folder
+
+#: the lock file of a run folder (held with ``flock`` while a process trains there)
+RUN_LOCK = "run.lock"
+
+
+class RunFolderBusy(ValueError):
+    """Another live process holds the run folder."""
+
+
+@contextmanager
+def hold_run_folder(out_dir: str | os.PathLike) -> Iterator[Path]:
+    """Hold ``out_dir`` for this process for the body of the ``with`` block.
+
+    An exclusive ``flock`` on ``out_dir/run.lock``: the kernel releases it when the
+    process ends, however it ends (a ``kill -9`` leaves no stale lock). The file names
+    the holder (pid, command line) for the error a second process gets.
+
+    Raises:
+        RunFolderBusy: another process holds it; the message names that process.
+    """
+    import fcntl
+    import sys
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / RUN_LOCK
+    handle = open(path, "a+")
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.seek(0)
+        holder = handle.read().strip() or "another process"
+        handle.close()
+        raise RunFolderBusy(f"run folder {out_dir} is in use by {holder}: wait for it to "
+                            "finish (rerun the same command then to resume) or choose "
+                            "another out_dir") from None
+    try:
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"pid {os.getpid()} ({' '.join(sys.argv)[:200]})\n")
+        handle.flush()
+        yield out_dir
+    finally:
+        handle.close()   # closing releases the lock
 
 
 # ---------------------------------------------------------------------------- RNG state

@@ -7,7 +7,9 @@ needs (``--cpus-per-run``, default 1), so a 2-core machine runs two cells at onc
 Nothing is lost when a run or a worker dies:
 
 * a cell with an "ok" row in the results table is skipped, so an interrupted sweep rerun
-  picks up where it stopped;
+  picks up where it stopped, and a cell whose run was killed resumes from its checkpoint
+  exactly where it was (the resumed run is the uninterrupted run, to every digit);
+* each cell is handed to one task, and its run folder is held by one process at a time;
 * a failing task is retried up to ``max_retries`` times by Ray (exceptions and worker
   deaths alike), then recorded with ``status="failed"`` and its error, and the sweep goes
   on;
@@ -46,7 +48,9 @@ def sweep(domains, methods, demo_counts, seeds, steps: int | None, table: str,
     start = time.time()
     cells = grid_cells(domains, methods, demo_counts, seeds, steps, profile, controls, budget)
     done = finished_cells(table)
-    todo = [c for c in cells if c not in done]
+    # each cell once: two tasks on one cell would share its run folder (whose lock would
+    # refuse the second, ``runs.hold_run_folder``)
+    todo = [c for c in dict.fromkeys(cells) if c not in done]
     summary = {"total": len(cells), "skipped": len(cells) - len(todo), "ok": 0, "failed": 0}
     if not todo:
         summary["seconds"] = round(time.time() - start, 1)

@@ -310,9 +310,8 @@ def test_progress_log_has_one_row_per_iteration_after_interrupts(video, tmp_path
     assert _logged_iterations(tmp_path) == [1, 2, 3, 4]  # none lost, none twice
 
 
-def test_a_resumed_session_seeds_its_envs_as_documented(video, tmp_path, monkeypatch):
-    from ifo_kit.methods.runner import RESUME_SEED_STRIDE
-
+def test_a_resumed_session_continues_its_episodes_instead_of_resetting(video, tmp_path,
+                                                                       monkeypatch):
     seeds = []
     original = DummyVecEnv.reset
 
@@ -325,7 +324,7 @@ def test_a_resumed_session_seeds_its_envs_as_documented(video, tmp_path, monkeyp
     assert seeds == [[3]]
     seeds.clear()
     train_imitator(ENV, video, steps=512, seed=3, out_dir=tmp_path, **TINY)  # resumes at 1
-    assert seeds == [[3 + RESUME_SEED_STRIDE * 1]]
+    assert seeds == []   # the checkpoint's envs go on mid-episode (ifo_kit.env_state)
 
 
 @pytest.mark.parametrize("env_id, sign", [("MountainCarContinuous-v0", -1.0),

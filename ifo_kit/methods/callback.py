@@ -67,13 +67,15 @@ class RewardRelabelCallback(BaseCallback):
         self.timings = {"disc_update": 0.0, "disc_reward": 0.0}
         self._rollout: dict[str, np.ndarray] | None = None
         self._step = 0
-        self._learned_return: np.ndarray | None = None
+        #: (n_envs,) learned return of each env's episode so far (a resume restores it)
+        self.episode_learned_return: np.ndarray | None = None
 
     def _on_training_start(self) -> None:
         buffer = self.model.rollout_buffer
         if self.scaler is None:
             self.scaler = ReturnScaler(buffer.n_envs, self.model.gamma)
-        self._learned_return = np.zeros(buffer.n_envs)
+        if self.episode_learned_return is None:
+            self.episode_learned_return = np.zeros(buffer.n_envs)
 
     def _on_rollout_start(self) -> None:
         self._step = 0
@@ -140,9 +142,9 @@ class RewardRelabelCallback(BaseCallback):
         starts = self.model.rollout_buffer.episode_starts.astype(bool)
         for t in range(self._step):
             if t > 0 or self.iteration > 0:
-                self.learned_returns.extend(self._learned_return[starts[t]].tolist())
-            self._learned_return[starts[t]] = 0.0
-            self._learned_return += learned[t]
+                self.learned_returns.extend(self.episode_learned_return[starts[t]].tolist())
+            self.episode_learned_return[starts[t]] = 0.0
+            self.episode_learned_return += learned[t]
 
     def _log(self, learned: np.ndarray) -> None:
         for key, value in self.last_stats.items():
@@ -160,6 +162,37 @@ class RewardRelabelCallback(BaseCallback):
 
 #: the old name of :class:`RewardRelabelCallback`
 AdversarialRewardCallback = RewardRelabelCallback
+
+
+class ResumeCallback(BaseCallback):
+    """At the first rollout's start of a resumed session, set the RNGs and gSDE's noise
+    to what the checkpoint saved.
+
+    The checkpoint is taken at a rollout's start (after SB3 resampled gSDE's noise), so
+    this is the one point where the resumed run's state can equal the uninterrupted
+    run's: whatever ``learn``'s set-up drew from the RNGs before it is overwritten. Put
+    it first in the callback list.
+
+    Args:
+        pending: ``runner.RunState.pending_resume``, or ``None`` for a fresh run.
+    """
+
+    def __init__(self, pending: dict | None, verbose: int = 0):
+        super().__init__(verbose)
+        self.pending = pending
+
+    def _on_rollout_start(self) -> None:
+        if self.pending is None:
+            return
+        from ifo_kit.methods.runner import set_sde_noise
+        from ifo_kit.runs import set_rng_state
+
+        set_sde_noise(self.model, self.pending["sde"])
+        set_rng_state(self.pending["rng"])
+        self.pending = None
+
+    def _on_step(self) -> bool:
+        return True
 
 
 class IterationEndCallback(BaseCallback):

@@ -29,10 +29,10 @@ from pathlib import Path
 
 from ifo_kit.logs import PROGRESS_CSV
 from ifo_kit.methods.callback import (CheckpointCallback, LearningCurveCallback,
-                                      RewardRelabelCallback)
+                                      ResumeCallback, RewardRelabelCallback)
 from ifo_kit.methods.runner import (CHECKPOINT, RunState, WallClock, curve_policy_saver,
                                     finish, make_learner, make_reward_model, open_run,
-                                    reference_video, resume_env_seed, seed_globals, train)
+                                    reference_video, seed_globals, train)
 from ifo_kit.rewards import info_keys_of
 from ifo_kit.runs import ImitationConfig, run_identity
 
@@ -66,9 +66,8 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
     # reseeds torch (seeded runs repeat exactly).
     tau_e = reference_video(config, video, random_video)                        # line 3
     reward = make_reward_model(config, tau_e, reward_model)                     # line 2
-    first_iteration = checkpoint["iteration"] if checkpoint else 0
     learner = make_learner(config, observation, info_keys_of(reward),           # line 1
-                           env_seed=resume_env_seed(config, first_iteration))
+                           env_seed=config.seed)
     relabel = RewardRelabelCallback(reward, config.scale_rewards)             # lines 5-7
     run = RunState(run_identity(config, video), config, learner, reward, relabel, clock=clock)
     if checkpoint is not None:
@@ -85,10 +84,13 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
     # line 4, the loop: SB3's PPO.learn. Each iteration collects a rollout (line 5), the
     # relabelling callback updates D and rewards the rollout (lines 6, 7), PPO.train
     # updates the policy (line 7), then the curve and checkpoint callbacks run. Their
-    # order matters: they read an iteration's returns before ``relabel`` resets them.
+    # order matters: they read an iteration's returns before ``relabel`` resets them, and
+    # a resumed session's first rollout sets the RNGs before anything draws from them.
+    # A resumed run continues the uninterrupted one exactly: the checkpoint holds the
+    # envs mid-episode, PPO's last observation and every RNG (``RunState.checkpoint``).
     timings = {"curve_eval": 0.0, "learn": 0.0} if finish_early else train(
-        run, [curve_points, checkpoints, relabel], out_dir, progress_bar,
-        resumed=checkpoint is not None)
+        run, [ResumeCallback(run.pending_resume), curve_points, checkpoints, relabel],
+        out_dir, progress_bar, resumed=checkpoint is not None)
     return finish(run, video, out_dir, profile, timings, finish_early)
 
 

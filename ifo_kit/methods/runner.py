@@ -1,5 +1,6 @@
 """The steps of the adversarial loop shared by the paper's method, GAIfO, TCN and the
-oracles; ``methods.proprio.run_adversarial`` calls them in Algorithm 1's order.
+oracles; ``methods.proprio.run_adversarial`` calls them in Algorithm 1's order (this
+module never imports it).
 
 The methods differ only in what the *policy* reads (proprioception through an MLP, or the
 frame stack through a CNN) and in the reward model (``ifo_kit.rewards``).
@@ -30,9 +31,8 @@ CURVE_DISCRIMINATORS = "curve_discriminators"
 #: what every checkpoint holds
 CHECKPOINT_KEYS = ("identity", "config", "iteration", "num_timesteps", "policy",
                    "policy_optimizer", "obs_rms", "reward_model", "scaler", "curve",
-                   "log_rows", "rng", "wall_seconds")
-#: seeds of resumed sessions: iteration i's session seeds its envs with seed + 1000 i
-RESUME_SEED_STRIDE = 1000
+                   "log_rows", "rng", "wall_seconds", "envs", "learner", "relabel",
+                   "logger_pending")
 
 
 def imitation_ppo_kwargs(config: ImitationConfig) -> dict:
@@ -203,12 +203,6 @@ def save_curve_discriminator(reward_model, out_dir: Path, steps: int) -> Path | 
     return save_checkpoint(folder / f"step_{steps:08d}.pt", {"model": state["model"]})
 
 
-def resume_env_seed(config: ImitationConfig, iteration: int) -> int:
-    """The envs' seed of a session that starts at ``iteration`` (0 for a fresh run), so a
-    resumed run does not replay the episodes of its first session."""
-    return config.seed + RESUME_SEED_STRIDE * iteration
-
-
 def build_venv(config: ImitationConfig, seed: int, observation: str = "state",
                info_keys: tuple[str, ...] = VIDEO_KEYS):
     """DummyVecEnv(Monitor(FrameCapture(env))) -> HideTrueReward -> VecNormalize.
@@ -265,6 +259,8 @@ class RunState:
         curve: the learning curve (``result.json``'s ``learning_curve``).
         log: the ``progress.csv`` rows (``logs.IterationLog``).
         clock: wall seconds over all sessions.
+        pending_resume: after :meth:`restore`, what the first resumed rollout applies at
+            its start (the RNGs, gSDE's noise) and the log values of the next row.
     """
 
     identity: dict
@@ -275,9 +271,15 @@ class RunState:
     curve: list = field(default_factory=list)
     log: IterationLog = field(default_factory=IterationLog)
     clock: WallClock = field(default_factory=WallClock)
+    pending_resume: dict | None = None
 
     def checkpoint(self, iteration: int) -> dict:
-        """Everything a resumed run needs, as tensors and plain data (``CHECKPOINT_KEYS``)."""
+        """Everything the next iteration depends on, as tensors and plain data
+        (``CHECKPOINT_KEYS``). Taken when an iteration's PPO update is done and the next
+        rollout is about to start: the envs mid-episode, PPO's last observation, every
+        RNG, and the log values SB3 has recorded but not yet written."""
+        from ifo_kit.env_state import vec_env_state
+
         model, venv = self.learner.model, self.learner.venv
         rms = venv.obs_rms if venv.norm_obs else None
         return {
@@ -290,12 +292,21 @@ class RunState:
             "reward_model": self.reward_model.state_dict(),
             "scaler": self.relabel.scaler.state_dict(), "curve": self.curve,
             "log_rows": self.log.rows, "rng": rng_state(), "wall_seconds": self.clock(),
+            "envs": vec_env_state(venv), "learner": learner_state(model),
+            "relabel": {"learned_return": self.relabel.episode_learned_return},
+            "logger_pending": logger_pending(model.logger),
         }
 
     def restore(self, checkpoint: dict) -> None:
-        """Put the run back in the state :meth:`checkpoint` saved (RNGs last)."""
+        """Put the run back in the state :meth:`checkpoint` saved.
+
+        The envs continue the episodes they were in (no reset). The RNGs are set again
+        at the first rollout's start by :class:`~ifo_kit.methods.callback.ResumeCallback`
+        (``pending_resume``), the point where the checkpoint was taken, so whatever SB3
+        draws while it sets up ``learn`` does not matter."""
         from stable_baselines3.common.running_mean_std import RunningMeanStd
 
+        from ifo_kit.env_state import set_vec_env_state
         from ifo_kit.rewards import ReturnScaler
 
         model, venv = self.learner.model, self.learner.venv
@@ -311,11 +322,77 @@ class RunState:
         self.relabel.scaler = ReturnScaler(venv.num_envs, model.gamma)
         self.relabel.scaler.load_state_dict(checkpoint["scaler"])
         self.relabel.iteration = checkpoint["iteration"]
+        self.relabel.episode_learned_return = _array(checkpoint["relabel"]["learned_return"])
         self.curve.extend(checkpoint["curve"])
         self.log.rows.extend(checkpoint["log_rows"])
+        self.log.iterations_before = checkpoint["iteration"]
         model.num_timesteps = checkpoint["num_timesteps"]
         self.clock.prior = checkpoint["wall_seconds"]
+        set_vec_env_state(venv, checkpoint["envs"])
+        set_learner_state(model, checkpoint["learner"])
+        self.pending_resume = {"rng": checkpoint["rng"], "sde": checkpoint["learner"]["sde"],
+                               "logger": checkpoint["logger_pending"]}
         set_rng_state(checkpoint["rng"])
+
+
+def _array(value):
+    """A checkpoint's tensor (or None) as a numpy array (or None)."""
+    return None if value is None else np.asarray(value.numpy() if hasattr(value, "numpy")
+                                                 else value).copy()
+
+
+def learner_state(model) -> dict:
+    """What SB3's PPO carries from one rollout to the next besides its weights: the last
+    observation and episode starts (the envs are not reset on resume), the update count,
+    the episode-statistics buffers of its logs, and gSDE's exploration noise."""
+    dist = getattr(model.policy, "action_dist", None)
+    sde = None
+    if getattr(model, "use_sde", False) and hasattr(dist, "exploration_mat"):
+        sde = {"exploration_mat": dist.exploration_mat,
+               "exploration_matrices": dist.exploration_matrices}
+    return {"last_obs": model._last_obs, "last_episode_starts": model._last_episode_starts,
+            "n_updates": int(model._n_updates), "episode_num": int(model._episode_num),
+            "ep_info_buffer": [dict(info) for info in model.ep_info_buffer or []],
+            "ep_success_buffer": list(model.ep_success_buffer or []), "sde": sde}
+
+
+def set_learner_state(model, state: dict) -> None:
+    """Restore :func:`learner_state` into ``model`` before ``learn`` (which then resets
+    nothing, as ``_last_obs`` is set)."""
+    from collections import deque
+
+    model._last_obs = _array(state["last_obs"])
+    model._last_episode_starts = _array(state["last_episode_starts"])
+    model._n_updates, model._episode_num = state["n_updates"], state["episode_num"]
+    window = model._stats_window_size
+    model.ep_info_buffer = deque(state["ep_info_buffer"], maxlen=window)
+    model.ep_success_buffer = deque(state["ep_success_buffer"], maxlen=window)
+
+
+def set_sde_noise(model, sde: dict | None) -> None:
+    """gSDE's exploration matrices as the checkpoint saved them (``None``: no gSDE)."""
+    if sde is None:
+        return
+    dist = model.policy.action_dist
+    dist.exploration_mat = sde["exploration_mat"].clone()
+    dist.exploration_matrices = sde["exploration_matrices"].clone()
+
+
+def logger_pending(logger) -> dict:
+    """Values SB3 has recorded since its last dump (the latest PPO update's ``train/``
+    statistics, the curve point's ``eval/``): they belong to the next CSV row."""
+    def plain(value):
+        return value.item() if hasattr(value, "item") else value
+
+    return {"values": {k: plain(v) for k, v in logger.name_to_value.items()},
+            "counts": {k: int(v) for k, v in logger.name_to_count.items()},
+            "excluded": {k: tuple(v) for k, v in logger.name_to_excluded.items()}}
+
+
+def restore_logger_pending(logger, pending: dict) -> None:
+    logger.name_to_value.update(pending["values"])
+    logger.name_to_count.update(pending["counts"])
+    logger.name_to_excluded.update(pending["excluded"])
 
 
 def train(run: RunState, callbacks: list, out_dir: Path, progress_bar: bool,
@@ -332,6 +409,8 @@ def train(run: RunState, callbacks: list, out_dir: Path, progress_bar: bool,
         return {"curve_eval": 0.0, "learn": 0.0}
     start = time.perf_counter()
     model.set_logger(iteration_logger(out_dir / "logs", run.log))
+    if run.pending_resume is not None:
+        restore_logger_pending(model.logger, run.pending_resume["logger"])
     run.log.save_csv(out_dir / "logs" / PROGRESS_CSV)  # drops rows no checkpoint has
     model.learn(remaining, callback=CallbackList(callbacks), progress_bar=progress_bar,
                 reset_num_timesteps=not resumed)
@@ -365,10 +444,3 @@ def finish(run: RunState, demos, out_dir: Path, profile: str, timings: dict,
     atomic_write_json(out_dir / "result.json", record)
     learner.venv.close()
     return record
-
-
-def run_adversarial(*args, **kwargs) -> dict:
-    """``methods.proprio.run_adversarial`` (the loop moved there; this name is kept)."""
-    from ifo_kit.methods.proprio import run_adversarial as loop
-
-    return loop(*args, **kwargs)

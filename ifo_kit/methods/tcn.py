@@ -74,7 +74,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from ifo_kit.methods.options import MethodOptions
-from ifo_kit.methods.runner import run_adversarial
+from ifo_kit.methods.proprio import run_adversarial
 from ifo_kit.nets import batched_inference, nature_cnn, to_unit_float
 
 #: reward forms of the squared embedding distance d^2 in [0, 4], with their ranges.

@@ -1,0 +1,121 @@
+"""A run killed with ``kill -9`` and resumed is the uninterrupted run, to every digit.
+
+Each case trains once without a break, and once killed twice (SIGKILL at two points,
+while the process is mid-iteration) and resumed by rerunning the same command; the
+learning curves, the final evaluation and the progress log must agree exactly (wall
+seconds aside). A second process on a held run folder is refused.
+"""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+pytestmark = pytest.mark.slow
+
+#: (env, method, env steps, iterations after which the two kills fall)
+CASES = [("InvertedPendulum-v5", "proprio", 5120, (3, 7)),     # 512 env steps an iteration
+         ("InvertedPendulum-v5", "gaifo", 3072, (2, 4)),
+         ("Hopper-v5", "proprio", 8192, (1, 3)),              # 2048 env steps an iteration
+         ("Hopper-v5", "gaifo", 6144, (1, 2))]
+#: what differs between two runs of one command: wall-clock timings
+TIMING_KEYS = {"loop_seconds", "time/fps", "time/time_elapsed"}
+
+
+def _command(env_id, method, steps, out):
+    return [sys.executable, "-m", "ifo_kit", "train", "--env", env_id, "--method", method,
+            "--demos", "2", "--steps", str(steps), "--seed", "3", "--eval-episodes", "2",
+            "--no-progress", "--out", str(out)]
+
+
+def _environment():
+    return {**os.environ, "OMP_NUM_THREADS": "1", "IFO_PROFILE": "quick"}
+
+
+def _rows(out: Path) -> int:
+    try:
+        return len(pd.read_csv(out / "logs" / "progress.csv"))
+    except (FileNotFoundError, pd.errors.EmptyDataError):
+        return 0
+
+
+def _kill_after(command, out: Path, rows: int, timeout: float = 600) -> None:
+    """Start ``command``; SIGKILL it once ``progress.csv`` holds ``rows`` rows."""
+    process = subprocess.Popen(command, env=_environment(), stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL)
+    deadline = time.time() + timeout
+    while _rows(out) < rows:
+        if process.poll() is not None:
+            pytest.fail(f"the run ended before iteration {rows}: make the budget larger")
+        if time.time() > deadline:
+            process.kill()
+            pytest.fail(f"no row {rows} within {timeout} s")
+        time.sleep(0.02)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    assert process.returncode == -signal.SIGKILL
+
+
+def _finish(command) -> None:
+    subprocess.run(command, env=_environment(), check=True, capture_output=True, timeout=900)
+
+
+def _without_timings(points):
+    return [{k: v for k, v in point.items() if k not in TIMING_KEYS} for point in points]
+
+
+@pytest.mark.parametrize("env_id, method, steps, kills", CASES,
+                         ids=[f"{e}-{m}" for e, m, _, _ in CASES])
+def test_a_killed_and_resumed_run_is_the_uninterrupted_run(env_id, method, steps, kills,
+                                                            tmp_path):
+    whole, broken = tmp_path / "uninterrupted", tmp_path / "killed"
+    _finish(_command(env_id, method, steps, whole))
+    for rows in kills:
+        _kill_after(_command(env_id, method, steps, broken), broken, rows)
+    assert not (broken / "result.json").exists()
+    _finish(_command(env_id, method, steps, broken))
+
+    a = json.loads((whole / "result.json").read_text())
+    b = json.loads((broken / "result.json").read_text())
+    assert _without_timings(b["learning_curve"]) == _without_timings(a["learning_curve"])
+    assert (b["return_mean"], b["return_stderr"], b["iterations"], b["env_steps"]) == \
+        (a["return_mean"], a["return_stderr"], a["iterations"], a["env_steps"])
+    # every point after a resume measured what it claims: no 0.0 stands for "not measured"
+    for point in b["learning_curve"]:
+        assert point["learned_return"] is None or point["learned_return"] != 0.0
+    log_a = pd.read_csv(whole / "logs" / "progress.csv")
+    log_b = pd.read_csv(broken / "logs" / "progress.csv")
+    assert list(log_b.columns) == list(log_a.columns)
+    columns = [c for c in log_a.columns if c not in TIMING_KEYS]
+    pd.testing.assert_frame_equal(log_b[columns], log_a[columns])
+
+
+def test_a_second_process_on_a_held_run_folder_is_refused(tmp_path):
+    out = tmp_path / "run"
+    command = _command("InvertedPendulum-v5", "proprio", 20_000, out)
+    first = subprocess.Popen(command, env=_environment(), stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 300
+        while not (out / "checkpoint.pt").exists():   # the first one is training
+            assert first.poll() is None and time.time() < deadline
+            time.sleep(0.05)
+        second = subprocess.run(command, env=_environment(), capture_output=True, text=True,
+                                timeout=300)
+        assert second.returncode == 2
+        message = second.stderr.strip().splitlines()
+        assert len(message) == 1 and message[0].startswith("error: run folder")
+        assert f"pid {first.pid}" in message[0]
+    finally:
+        first.kill()
+        first.wait()
+    # a killed holder leaves no stale lock: the same command now resumes
+    resumed = subprocess.run(command[:-2] + ["--out", str(out), "--finish-early"],
+                             env=_environment(), capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
