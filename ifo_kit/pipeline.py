@@ -1,4 +1,5 @@
-"""Execute the lesson notebooks headlessly, in order, as the README's main job.
+"""Execute the notebooks headlessly, in order (the lessons, then the appendices), as the
+README's main job.
 
 Each notebook runs in a fresh kernel with ``IFO_PROFILE`` (budgets), ``IFO_OUTPUT_DIR``
 (where it writes artifacts) and ``IFO_SOLUTIONS=1`` (exercise checks test the reference
@@ -15,7 +16,7 @@ from pathlib import Path
 NOTEBOOK_DIR = Path(__file__).resolve().parent.parent / "notebooks"
 
 #: The lessons, in the order they build on each other.
-NOTEBOOKS = (
+LESSONS = (
     "01_expert_training.ipynb",
     "02_video_capture.ipynb",
     "03_discriminator.ipynb",
@@ -23,6 +24,63 @@ NOTEBOOKS = (
     "05_baseline_comparison.ipynb",
     "06_viewpoint_mismatch.ipynb",
 )
+
+#: The appendices: the studies behind the lessons, read from the shipped tables (no
+#: training); they may import ``ifo_kit.research``.
+APPENDICES = (
+    "07_discriminator_study.ipynb",
+    "08_off_policy.ipynb",
+    "09_walker2d.ipynb",
+    "10_reevaluated_peaks.ipynb",
+)
+
+#: Every notebook the pipeline runs: the lessons, then the appendices.
+NOTEBOOKS = LESSONS + APPENDICES
+
+#: Reading speed (markdown words per minute) of a notebook's size in minutes.
+WORDS_PER_MINUTE = 200
+
+#: Most markdown words, and most minutes (words / WORDS_PER_MINUTE + its quick-profile
+#: run time), of any lesson or appendix.
+MAX_MARKDOWN_WORDS = 2500
+MAX_MINUTES = 15.0
+
+#: Seconds each notebook took to execute on the quick profile, measured on the kit's
+#: 2-core CPU machine (shared with other jobs) with
+#:     OMP_NUM_THREADS=1 IFO_SOLUTIONS=1 IFO_OUTPUT_DIR=<a fresh folder> \
+#:         jupyter nbconvert --to notebook --execute notebooks/NAME --output <outside the repo>
+#: (``time`` around it; a fresh output folder, so nothing resumes). ``None``: not measured
+#: yet with the notebook as it is now.
+QUICK_PROFILE_SECONDS = {
+    "01_expert_training.ipynb": None,
+    "02_video_capture.ipynb": None,
+    "03_discriminator.ipynb": None,
+    "04_proprioceptive_ppo.ipynb": None,
+    "05_baseline_comparison.ipynb": None,
+    "06_viewpoint_mismatch.ipynb": None,
+    "07_discriminator_study.ipynb": 41,
+    "08_off_policy.ipynb": 42,
+    "09_walker2d.ipynb": 57,
+    "10_reevaluated_peaks.ipynb": 44,
+}
+
+
+def markdown_words(name: str, notebook_dir: Path = NOTEBOOK_DIR) -> int:
+    """Whitespace-separated words in a notebook's markdown cells."""
+    import json
+
+    cells = json.loads((Path(notebook_dir) / name).read_text())["cells"]
+    return sum(len("".join(c["source"]).split()) for c in cells if c["cell_type"] == "markdown")
+
+
+def notebook_minutes(name: str, notebook_dir: Path = NOTEBOOK_DIR) -> float | None:
+    """A notebook's size in minutes: markdown words / WORDS_PER_MINUTE plus its measured
+    quick-profile run time (``None`` where that is not measured)."""
+    seconds = QUICK_PROFILE_SECONDS.get(name)
+    if seconds is None:
+        return None
+    return markdown_words(name, notebook_dir) / WORDS_PER_MINUTE + seconds / 60
+
 
 #: Wall-clock limit (s) for any one notebook cell, per profile.
 CELL_TIMEOUT_S = {"quick": 1800, "full": 24 * 3600, "paper": 72 * 3600}
