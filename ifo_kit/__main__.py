@@ -183,6 +183,16 @@ def _cmd_pipeline(args) -> int:
     return 0
 
 
+def _cmd_site(args) -> int:
+    from ifo_kit.pipeline import APPENDICES, LESSONS, NOTEBOOK_DIR
+    from ifo_kit.site import build_site
+
+    out = Path(args.out)
+    print("site written to", build_site(out / "notebooks", NOTEBOOK_DIR.parent / "docs",
+                                        out / "site", LESSONS, APPENDICES))
+    return 0
+
+
 def _cmd_report(args) -> int:
     from ifo_kit.research.report import run_report
 
@@ -912,6 +922,15 @@ def _add_report(sub) -> None:
     p.set_defaults(func=_cmd_report)
 
 
+def _add_site(sub) -> None:
+    p = sub.add_parser("site", help="the executed notebooks and the report (docs/) as HTML "
+                       "pages, with an index: OUT/site/index.html")
+    p.add_argument("--out", "--output", default="output", type=_folder,
+                   help="the pipeline's folder: reads OUT/notebooks, writes OUT/site "
+                   "(default output); --output is another spelling")
+    p.set_defaults(func=_cmd_site)
+
+
 def _tuned_domains() -> str:
     """The domains whose D for the method is not the paper's, with their options, for
     help texts: read from the domain table, so a new domain default shows up here."""
@@ -929,7 +948,8 @@ def _profiles() -> tuple[str, ...]:
 
 
 SUBCOMMANDS = (_add_expert, _add_bench, _add_references, _add_train, _add_evaluate,
-               _add_curve, _add_probe, _add_compare, _add_sweep, _add_pipeline, _add_report)
+               _add_curve, _add_probe, _add_compare, _add_sweep, _add_pipeline, _add_report,
+               _add_site)
 
 
 def build_parser() -> argparse.ArgumentParser:
