@@ -129,13 +129,25 @@ def execute_notebook(name: str, output_dir: str | os.PathLike = "output",
 
 def run_pipeline(output_dir: str | os.PathLike = "output", profile: str = "quick",
                  notebooks=NOTEBOOKS) -> list[tuple[str, float]]:
-    """Execute ``notebooks`` in order; stops at the first failure. Returns (name, seconds)."""
+    """Execute ``notebooks`` in order; stops at the first failure. Returns (name, seconds).
+
+    Then, a failure included, writes the site (:func:`ifo_kit.site.build_site`) to
+    ``<output>/site/``."""
     timings = []
-    for index, name in enumerate(notebooks, 1):
-        print(f"[{index}/{len(notebooks)}] {name} ({profile} profile) ...", flush=True)
-        start = time.time()
-        execute_notebook(name, output_dir, profile)
-        timings.append((name, time.time() - start))
-        print(f"[{index}/{len(notebooks)}] {name} done in {timings[-1][1]:.0f} s", flush=True)
+    try:
+        for index, name in enumerate(notebooks, 1):
+            print(f"[{index}/{len(notebooks)}] {name} ({profile} profile) ...", flush=True)
+            start = time.time()
+            execute_notebook(name, output_dir, profile)
+            timings.append((name, time.time() - start))
+            print(f"[{index}/{len(notebooks)}] {name} done in {timings[-1][1]:.0f} s",
+                  flush=True)
+    finally:   # the pages, a failed notebook's too (marked on the index)
+        from ifo_kit.site import build_site
+
+        out = Path(output_dir)
+        if (out / "notebooks").is_dir():
+            print("site written to", build_site(out / "notebooks", NOTEBOOK_DIR.parent / "docs",
+                                                out / "site", LESSONS, APPENDICES))
     print(f"executed notebooks written to {Path(output_dir).resolve() / 'notebooks'}")
     return timings
