@@ -106,7 +106,7 @@ def _plain_ppo_steps_per_second(env_id: str, steps: int, seed: int) -> float:
 
     from ifo_kit.domains import get_spec
     from ifo_kit.envs import make_env
-    from ifo_kit.experts import _policy_kwargs
+    from ifo_kit.experts import policy_kwargs_for
     from ifo_kit.imitation import ImitationConfig
     from ifo_kit.methods.runner import imitation_ppo_kwargs
 
@@ -115,7 +115,7 @@ def _plain_ppo_steps_per_second(env_id: str, steps: int, seed: int) -> float:
     venv.seed(seed)
     venv = VecNormalize(venv, norm_obs=True, norm_reward=False, gamma=kwargs["gamma"])
     model = PPO("MlpPolicy", venv, seed=seed, device="cpu",
-                policy_kwargs=_policy_kwargs(get_spec(env_id)), **kwargs)
+                policy_kwargs=policy_kwargs_for(get_spec(env_id)), **kwargs)
     start = time.perf_counter()
     model.learn(steps)
     return model.num_timesteps / (time.perf_counter() - start)

@@ -5,8 +5,11 @@ it was trained with, frozen. :class:`Expert` folds the normalisation in, so
 ``expert.predict(raw_obs)`` works on plain env observations.
 
 Shipped experts live in ``ifo_kit/pretrained/<env_id>/``:
-``policy.zip`` (SB3 PPO, no optimiser state), ``obs_norm.npz`` (mean, var, clip, epsilon)
-and ``meta.json`` (command, seed, steps, measured return).
+``policy.zip`` (SB3 PPO: ``stable_baselines3.PPO.load`` reads it; the optimiser's
+hyperparameters but not its moments), ``obs_norm.npz`` (mean, var, clip, epsilon) and
+``meta.json`` (command, seed, steps, measured return). SB3's ``predict`` on such a zip
+takes *normalised* observations, clip((obs - mean) / sqrt(var + epsilon), +-clip_obs) as
+float32 (:meth:`Expert.normalize`); :meth:`Expert.predict` applies it to raw ones.
 """
 
 from __future__ import annotations
@@ -44,7 +47,11 @@ def ppo_kwargs(table: dict) -> dict:
     return kwargs
 
 
-def _policy_kwargs(spec) -> dict:
+def policy_kwargs_for(spec) -> dict:
+    """The domain's ``policy_kwargs`` (``DomainSpec.policy_kwargs``, plain data) as SB3's
+    ``policy_kwargs``: an ``"activation"`` name ("relu" or "tanh") becomes ``activation_fn``
+    (the torch module class), and a ``net_arch`` dict (``{"pi": [256, 256], "vf": [256,
+    256]}``) gets fresh lists; every other key passes through unchanged."""
     import torch.nn as nn
 
     kwargs = dict(spec.policy_kwargs)
@@ -53,6 +60,10 @@ def _policy_kwargs(spec) -> dict:
     if "net_arch" in kwargs and isinstance(kwargs["net_arch"], dict):
         kwargs["net_arch"] = {k: list(v) for k, v in kwargs["net_arch"].items()}
     return kwargs
+
+
+#: the former private name of :func:`policy_kwargs_for`, kept until every caller uses it
+_policy_kwargs = policy_kwargs_for
 
 
 @dataclass
@@ -142,7 +153,14 @@ class Expert:
                                    episode_start=episode_start, deterministic=deterministic)
 
     def save(self, directory: str | os.PathLike) -> Path:
-        """Write policy.zip (SB3 format, no optimiser), obs_norm.npz, meta.json."""
+        """Write policy.zip, obs_norm.npz, meta.json.
+
+        policy.zip is SB3's format, complete enough for ``PPO.load`` (``SAC.load`` for a
+        ``SACPolicy``): the policy's parameters, SB3's saved attributes and every
+        optimiser state dict SB3 expects beside them (:func:`sb3_optimizer_states`: the
+        hyperparameters, no moments). Saving creates no network and draws no random
+        number, so it can run inside a training run without changing it.
+        """
         from stable_baselines3.common.save_util import save_to_zip_file
 
         if self.zip_data is None:
@@ -150,7 +168,8 @@ class Expert:
                              "Expert.from_algorithm or load_expert")
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
-        params = {"policy": self.policy.state_dict()}
+        params = {"policy": self.policy.state_dict(),
+                  **sb3_optimizer_states(self.policy, self.zip_data)}
         normalised = self.obs_mean is not None
         norm = dict(mean=self.obs_mean if normalised else np.zeros(0),
                     var=self.obs_var if normalised else np.zeros(0), normalised=normalised,
@@ -170,6 +189,40 @@ class Expert:
         if self.meta is not None:
             atomic_write_json(directory / "meta.json", self.meta)
         return directory
+
+
+def sb3_optimizer_states(policy, zip_data: dict) -> dict:
+    """The optimiser state dicts SB3's ``load`` requires beside ``"policy"`` (its
+    ``_get_torch_save_params``), each with its hyperparameters and an empty ``state``
+    (no Adam moments: a shipped policy is for acting; training from it starts from a
+    fresh optimiser).
+
+    Args:
+        policy: an SB3 ``ActorCriticPolicy`` (PPO) or ``SACPolicy``.
+        zip_data: SB3's saved attributes (``Expert.zip_data``); SAC's ``ent_coef`` there
+            says whether SAC tunes the entropy coefficient with an optimiser of its own.
+
+    Returns:
+        PPO: ``{"policy.optimizer": ...}``; SAC: ``{"actor.optimizer": ...,
+        "critic.optimizer": ...}`` and, with ``ent_coef="auto..."``,
+        ``"ent_coef_optimizer"`` (Adam over one parameter, as SAC builds it).
+    """
+    import torch
+    from stable_baselines3.sac.policies import SACPolicy
+
+    def fresh(optimizer) -> dict:
+        return {"state": {}, "param_groups": optimizer.state_dict()["param_groups"]}
+
+    if not isinstance(policy, SACPolicy):
+        return {"policy.optimizer": fresh(policy.optimizer)}
+    states = {"actor.optimizer": fresh(policy.actor.optimizer),
+              "critic.optimizer": fresh(policy.critic.optimizer)}
+    ent_coef = (zip_data or {}).get("ent_coef")
+    if isinstance(ent_coef, str) and ent_coef.startswith("auto"):
+        rate = policy.actor.optimizer.param_groups[0]["lr"]
+        states["ent_coef_optimizer"] = fresh(
+            torch.optim.Adam([torch.zeros(1, requires_grad=True)], lr=rate))
+    return states
 
 
 def _load_policy(zip_path: Path):
@@ -296,7 +349,7 @@ def _train_expert(env_id, spec, steps, seed, out_dir, checkpoint_every, progress
     else:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=ppo_settings["gamma"])
         model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=verbose,
-                    policy_kwargs=_policy_kwargs(spec), **ppo_settings)
+                    policy_kwargs=policy_kwargs_for(spec), **ppo_settings)
     callbacks = []
     if out_dir:
         callbacks.append(CheckpointCallback(

@@ -1,6 +1,6 @@
 """State-only GAIfO, an oracle reference (privileged): D over the expert's
 proprioceptive transitions (s_t, s_{t+1}) (Torabi, Warnell, Stone 2018). See
-``ifo_kit.methods.oracle``."""
+``ifo_kit.methods`` (the oracle references) and ``ifo_kit.rewards.TransitionReward``."""
 
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
 """GAIL, an oracle reference (privileged): D over the expert's proprioceptive
-(state, action) pairs (Ho & Ermon 2016). See ``ifo_kit.methods.oracle``."""
+(state, action) pairs (Ho & Ermon 2016). See ``ifo_kit.methods`` (the oracle
+references) and ``ifo_kit.rewards.TransitionReward``."""
 
 from __future__ import annotations
 
