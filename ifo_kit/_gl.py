@@ -5,7 +5,8 @@ must run before anything imports ``mujoco`` (``ifo_kit/__init__.py`` imports it 
 
 Order of preference: the user's own ``MUJOCO_GL``; else EGL (GPU or Mesa's llvmpipe);
 else OSMesa. ``LP_NUM_THREADS=0`` keeps llvmpipe from spawning render worker threads,
-which at 64x64 cost more in synchronisation than they save (measured ~1.5x faster).
+which at 64x64 cost more in synchronisation than they save
+(``docs/implementation_notes.md``).
 """
 
 from __future__ import annotations

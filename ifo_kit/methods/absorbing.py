@@ -28,18 +28,15 @@ more than the worst state, whatever the reward's sign. Under the paper's
 ``-log D >= 0`` that removes no survival bonus (ending still stops a positive pay, as
 under PPO); under the sign-neutral ``-logit`` it makes ending the worst outcome.
 
-Pitfall (measured): DAC *learns* D's output on x_abs, and a CNN given x_abs as four
-black frames could not. Its output on an all-zero input moves only through the
-network's biases, by at most about the learning rate per Adam step, while x_abs was
-under 1% of each batch. On Hopper at 100k steps D's r_abs stayed at 0.19-0.73, above
-the mean pay of the imitator's own stacks in 93 of 95 D updates: falling paid more
-than living, and over the second half of training episodes lasted 107-174 steps.
-The closed form has no such lag.
+Why the closed form: DAC *learns* D's output on x_abs, and a CNN given x_abs as four
+black frames barely can. Its output on an all-zero input moves only through the
+network's biases, by at most about the learning rate per Adam step, while x_abs is a
+small share of each batch; a lagging r_abs can pay falling more than living. The closed
+form has no such lag.
 
 DAC learns Q(x_abs, .) with the critic, from zero like every other value. Using the
 converged r_abs / (1 - gamma) from the first update instead would make ending look
-far better than living while the critics' values are still near zero (measured:
-InvertedPendulum imitators then learned to fall at once). The kit keeps the
+far better than living while the critics' values are still near zero. The kit keeps the
 absorbing value V_abs as one number, learned by the same fixed-point iteration as the
 target critics, one step per SAC gradient step, starting at 0::
 
@@ -50,15 +47,15 @@ target critics, one step per SAC gradient step, starting at 0::
 alpha log pi(a|s) (a cost, since the temperature is tuned until E[-log pi] = -dim(A),
 i.e. E[log pi] = +3 on Hopper). DAC's absorbing state has a policy like any state, so
 its soft value pays that cost too; leaving it out (V_abs = r_abs / (1 - gamma)) makes
-ending an episode the way to stop paying it. Measured on Hopper (100k steps, the
-absorbing state without the term): over the second half of training D paid the
-imitator 0.10-0.14 a step and alpha E[log pi] cost it 0.15-0.18, so every step lived
-lowered the soft value, and the imitator fell after 100-217 steps. The kit estimates
-alpha E[log pi] at every D update from the current actor on the latest window's
-states (:func:`entropy_cost`, ``RelabelledReplayBuffer.entropy_cost``) under the option
-``absorbing_entropy``, so that ending compares r_abs with r. Measured with it (the same
-run, seed 0): 0.067 against 0.092 without, the episodes as short as before; the term
-is consistent, not decisive, and stays off by default.
+ending an episode the way to stop paying it whenever that cost exceeds what D pays a
+step. The kit estimates alpha E[log pi] at every D update from the current actor on the
+latest window's states (:func:`entropy_cost`, ``RelabelledReplayBuffer.entropy_cost``)
+under the option ``absorbing_entropy`` (off by default), so that ending compares r_abs
+with r.
+
+What was measured on the way (Hopper and InvertedPendulum runs of ``proprio-sac``, with
+and without each of these choices) is in the report's implementation notes
+(``docs/implementation_notes.md``, absorbing), with the commands.
 
 The constant-reward control pays nothing after the episode ends (r_abs = 0): its
 survival level is the constant paid while alive.

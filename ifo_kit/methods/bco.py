@@ -43,60 +43,26 @@ Exploration that covers the expert's action scale
 -------------------------------------------------
 An inverse dynamics model is only right on the actions and states it was trained on.
 Uniform random actions over the whole box (``exploration="uniform"``, BCO's original
-choice) miss experts that act gently: the shipped InvertedPendulum expert's actions have
-mean |a| 0.0013 in a box of [-3, 3], and uniform random episodes fall within 5-25
-steps, so neither its action scale nor its upright states are in D_explore. The default
+choice) miss experts that act gently: neither their small actions nor the states such
+actions keep the system in (a balanced pendulum) are then in D_explore. The default
 ``exploration="multiscale"`` draws one scale per episode, log-uniformly::
 
     sigma ~ exp(U(log min_action_scale, log max_action_scale)) * (high - low) / 2
     a_t   ~ clip(N((high + low) / 2, sigma^2), low, high)
 
 so small-action episodes (which also stay near the start state longer) and large-action
-episodes are equally common on a log scale. It suits the two pendulums, whose experts
-act gently (action std 0.008 and 0.28 of the half-range), not the domains whose expert
-acts across the whole box (0.43-0.91: MountainCar and the three locomotion domains):
-there multi-scale exploration spends most of its steps on actions far smaller than the
-expert's, and an inverse model trained on 30k steps of it labelled HalfCheetah's expert
-worse than one trained on uniform actions (below).
+episodes are equally common on a log scale. It suits experts whose actions are small
+against the action box; where the expert acts across the whole box, multi-scale
+exploration spends most of its steps on actions far smaller than the expert's, and
+``exploration="uniform"`` covers it better.
 
-Label quality, measured on 3 held-out episodes of the shipped InvertedPendulum expert
-(true actions: mean |a| 0.0013, std 0.020; read for this check only, never by BCO):
-
-::
-
-    inverse model trained on                       correlation  label std  mean |err|
-    uniform, 10,000 steps, 10 epochs, frames, Adam 1e-3   0.136    0.107       0.306
-    multi-scale, 6,000 steps, 12 epochs, same (seed 0)    0.169    0.025       0.011
-    multi-scale, 6,000 steps, 12 epochs, same (seed 1)    0.216    0.020       0.090
-
-The candidate defaults (``inputs="frames+differences"``, ``learning_rate=1e-4``; the same
-multi-scale exploration, 6,000 steps, 12 epochs; measured on 2 episodes, true std 0.024)
-give a correlation of 0.402 (seed 0) and 0.366 (seed 1), label std 0.027 and 0.026, mean
-|err| 0.020 and 0.020 (``tests/test_baselines.py`` asserts the first). Why, measured on
-HalfCheetah (``collect`` of 30,000 steps of ``exploration_policy(BCOOptions(
-exploration="uniform"), low, high, 0)``, the last tenth held out; 15 epochs of Adam on
-minibatches of 64 after ``torch.manual_seed(0)``; ``label_quality`` on
-``record_demos(load_expert(env_id), env_id, 3, seed=123)``): with Adam 1e-3 on frames
-alone M's output collapsed to a constant (validation loss 0.335, the actions' variance);
-at 1e-4 it learned slowly (0.285) with correlations -0.11 to 0.34 over the six actions;
-with the differences as inputs it learned faster (0.270) and every correlation was
-positive (0.06 to 0.60). On Hopper both learned the exploration, but neither labelled the
-expert (correlations -0.26 to 0.39): its expert's states are never reached by random
-actions (Pitfalls).
-
-The labels have the expert's scale and track its actions a little, but (with frames and
-Adam 1e-3) carry a seed-dependent constant offset (0.004 and -0.089 above) larger than the
-expert's actions. The cause, measured with :func:`ifo_kit.research.visibility.action_visibility` on
-the same three episodes: on 84% of the expert's transitions the next frame is pixel for
-pixel the one a zero action gives, so no inverse model can read those actions from the
-video, and M returns what its exploration data did in frames like these. On
-InvertedPendulum a clone of such labels does not beat doing nothing: ``python -m ifo_kit
-train --env InvertedPendulum-v5 --method bco --demos 1 --steps 10000 --seed 0
---eval-episodes 20`` scored 0.0129 +- 0.0007 and BCO(alpha) with the same budget and demo
-(``method_options={"alpha": 0.5, "iterations": 2}``) 0.0187 +- 0.0013, against 0.0192 +-
-0.0006 for a zero-action policy (100 episodes): a tie with doing nothing at best. (With
-BCO(alpha) data the validation tail holds the clone's own rollouts, so the inverse model's
-later validation losses are not comparable with the first round's.)
+How well M labels the expert is measured by :func:`label_quality` (against the expert's
+true actions, which BCO itself never reads). The measurements behind these options (the
+label quality of each exploration and input, why Adam 1e-3 on frames alone collapses M to
+a constant, the candidate defaults ``inputs="frames+differences"`` with
+``learning_rate=1e-4``, and what a clone of the labels scores on InvertedPendulum) are in
+the report's implementation notes (``docs/implementation_notes.md``, BCO), each with its
+command.
 
 Pitfalls
 --------
@@ -105,12 +71,14 @@ Pitfalls
   to M, not to pi.
 - Label bias: on states unlike D_explore's, M can be wrong by a constant; the clone then
   reproduces the bias at every step.
-- Invisible actions: where an action does not change the next frame (most of the
-  InvertedPendulum expert's transitions, ``visibility.action_visibility``), no inverse
-  model can label it; check that before tuning M.
-- Uncovered states: where random exploration never reaches the expert's states (Hopper),
-  even an inverse model that reads the state labels the expert poorly
-  (``inverse_bound.state_inverse_bound``); only BCO(alpha)'s rounds bring such states.
+- Invisible actions: where an action does not change the next frame, no inverse model
+  can label it, and M returns what its exploration data did in frames like these, a
+  constant offset the clone replays; check that before tuning M
+  (``ifo_kit.research.visibility.action_visibility``).
+- Uncovered states: where random exploration never reaches the expert's states (a
+  hopping gait is never reached by chance), even an inverse model that reads the state
+  labels the expert poorly (``ifo_kit.research.inverse_bound.state_inverse_bound``);
+  only BCO(alpha)'s rounds bring such states.
 - BCO has no learned reward, so the survival-bias controls do not apply to it.
 
 Options: :class:`BCOOptions` (``config.method_options``). The total env interaction

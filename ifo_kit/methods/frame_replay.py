@@ -59,9 +59,9 @@ class RelabelledReplayBuffer(ReplayBuffer):
     With ``reward_version`` set (() -> int, e.g. the reward model's update count), a
     slot's reward is also computed once per D and reused while the version stays the
     same: between two D updates SAC draws each slot many times (1,000 gradient steps of
-    256 draw 256,000 slots, from a buffer of 100,000 about 92,000 distinct ones), and D's
-    forward pass took 45% of SAC's training time in a profile. Without it every draw asks
-    D again.
+    256 draw 256,000 slots, from a buffer of 100,000 about 92,000 distinct ones), and each
+    draw would otherwise run D's forward pass again (its share of SAC's training time:
+    ``docs/implementation_notes.md``).
 
     Subclasses say what D reads: :meth:`batch` (slots -> the reward model's inputs) and,
     where some slots cannot give them, :meth:`valid`.

@@ -17,7 +17,7 @@ Three details make a video reward work off-policy:
    (:class:`~ifo_kit.methods.frame_replay.FrameReplayBuffer`).
 3. **Absorbing states for terminal transitions (DAC)**: a fall leads to an absorbing
    state whose reward is D's, so what ending is worth is D's judgement, not a fixed zero
-   (:mod:`ifo_kit.methods.absorbing`, with the pitfalls measured on the way)::
+   (:mod:`ifo_kit.methods.absorbing`, with its pitfalls)::
 
        y_t = r_t + gamma V_abs                                  (terminal; not a time limit)
        V_abs <- (1 - tau) V_abs + tau (r_abs + gamma V_abs)     (per SAC gradient step)

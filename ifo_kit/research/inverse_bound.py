@@ -10,31 +10,14 @@ saw. This module measures the second reason alone: it trains an MLP inverse mode
     M_state(s_t, s_{t+1} - s_t) ~ a_t      fitted by MSE on the exploration data
     bound = corr(M_state(s^e_t, s^e_{t+1} - s^e_t), a^e_t)   per action dimension
 
-A pixel model is unlikely to beat this bound, since it sees less than the state. Measured
-(``state_inverse_bound(load_expert(ENV), ENV, exploration=E, steps=N)``; three expert
-episodes from reset seeds 123-125; correlation per action dimension; *far* = share of
-expert states with a coordinate more than 3 exploration standard deviations from the
-exploration mean)::
-
-    domain              exploration  steps    validation MSE / action var  correlation        far
-    InvertedPendulum    multiscale     6,000  0.000 / 0.219               1.00               0.00
-    Hopper              uniform       20,000  0.012 / 0.333               0.54, 0.59, 0.24   1.00
-    Hopper              uniform      100,000  0.004 / 0.334               0.61, 0.22, 0.25   1.00
-    Hopper              multiscale    20,000  0.002 / 0.019               0.56, 0.58, 0.10   1.00
-    MountainCar         multiscale    20,000  0.000 / 0.076               0.94               0.87
-    InvertedDoublePend. multiscale    20,000  0.000 / 0.040               1.00               0.01
-    Walker2d            uniform       20,000  0.129 / 0.333               0.01-0.78 (6 dims) 0.97
-    HalfCheetah         uniform       20,000  0.007 / 0.333               0.93-0.98 (6 dims) 0.98
-
-On InvertedPendulum the state labels the expert perfectly, so BCO's poor labels there are
-all the frames' doing. On Hopper the state model fits its own exploration closely (a
-validation MSE of 1-11% of the actions' variance) yet labels the expert poorly, and five
-times more exploration does not help: every expert state lies far outside what random
-actions visit (hopping is never reached by chance). Such states can only come from the
-clone itself, which is what BCO(alpha)'s rounds add. Being far from the exploration is not
-always fatal: HalfCheetah's and MountainCar's expert states are just as far out, but their
-dynamics carry over, and the state model labels their experts well (0.93-0.98, 0.94).
-Walker2d is like Hopper. InvertedDoublePendulum is covered and labelled perfectly.
+A pixel model is unlikely to beat this bound, since it sees less than the state. The
+*far* share says why a bound is low: the share of expert states with a coordinate more
+than 3 exploration standard deviations from the exploration mean. States that random
+actions never visit (a hopping gait is never reached by chance) can only come from the
+clone itself, which is what BCO(alpha)'s rounds add; being far from the exploration is
+not always fatal where the dynamics carry over. What the bound measured on each shipped
+domain, with the command, is in the report's implementation notes
+(``docs/implementation_notes.md``, inverse_bound).
 
 Privileged: reads proprioceptive states and the expert's actions; a diagnostic for the
 lesson, never an input of a method.

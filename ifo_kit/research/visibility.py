@@ -16,27 +16,12 @@ nothing"), render both next frames, compare them::
 ``action change / step change`` says how much of a frame's change from one step to the
 next the action itself makes; the rest is the motion the state already carried.
 
-Measured on the shipped experts, three episodes each (``action_visibility(load_expert(ENV),
-ENV, n_episodes=3, seed=123)``):
-
-::
-
-    domain                       mean |a|  invisible share  changed pixels  action / step change
-                                                          (median of 4096)
-    MountainCarContinuous-v0       0.97         0.670             0               0.058
-    InvertedPendulum-v5            0.0013       0.839             0               0.075
-    InvertedDoublePendulum-v5      0.10         0.002            91               0.12
-    Hopper-v5                      0.61         0.000            87               0.012
-    Walker2d-v5                    0.65         0.000           189               0.028
-    HalfCheetah-v5                 0.56         0.000           366               0.31
-
-On InvertedPendulum the expert's next frame is the zero action's, pixel for pixel, on
-five transitions in six; on MountainCar on two in three (what one step of full throttle
-adds to the car's position is mostly under a pixel). There the expert's actions cannot
-be read from one transition of video, so BCO's labels are the exploration data's bias,
-not the expert's actions. On the locomotion domains every action shows, but on Hopper and Walker2d it makes
-1-3% of a frame's change per step: a small signal beside the moving floor and body, which
-an inverse model has to find. HalfCheetah's actions are the most visible (31%).
+Where the invisible share is high, the expert's actions cannot be read from one
+transition of video, so BCO's labels are the exploration data's bias, not the expert's
+actions; where every action shows but makes a small share of a frame's change, it is a
+small signal beside the moving floor and body, which an inverse model has to find. What
+the check measured on each shipped expert, with the command, is in the report's
+implementation notes (``docs/implementation_notes.md``, visibility).
 
 Privileged: the check restores simulator states and runs the policy's actions, so it is a
 diagnostic for the lesson, never an input of a method.
