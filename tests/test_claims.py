@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from ifo_kit.results import (HELD, NOT_HELD, UNDECIDED, ClaimVerdict, compare_means,
-                             load_results, paper_claims, t_quantile, verdict_of)
+from ifo_kit.results import (HELD, NOT_HELD, TIE, UNDECIDED, ClaimVerdict, claims_by_budget,
+                             claims_table, compare_means, load_results, paper_claims,
+                             t_quantile, verdict_of)
 from synthetic_tables import make_table, run
 
 HOPPER, IP = "Hopper-v5", "InvertedPendulum-v5"
@@ -65,13 +66,25 @@ def test_verdict_rule_needs_strict_wins_in_almost_all_cells():
     assert verdict_of([]) == UNDECIDED
 
 
+def test_one_loss_vetoes_a_claim_and_ties_at_the_ceiling_leave_the_count():
+    win = compare_means([1.0, 1.1, 1.2], [0.0, 0.1, 0.2], "")
+    loss = compare_means([0.0, 0.1, 0.2], [1.0, 1.1, 1.2], "")
+    tie = compare_means([1.0] * 3, [1.0] * 3, "", ceiling=1.0)
+    open_ = compare_means([0.5, 0.6, 0.7], [0.5, 0.6, 0.7], "")
+    assert tie.outcome == TIE and "ceiling" in tie.reason
+    assert verdict_of([win] * 9 + [loss]) == NOT_HELD          # 90% wins, but a loss
+    assert verdict_of([win, win, tie, tie, tie]) == HELD       # 2 of 2 pairs left
+    assert verdict_of([win, win, win, open_, tie, tie]) == UNDECIDED   # 3 of 4: 75%
+    assert verdict_of([tie, tie]) == UNDECIDED                 # nothing left to compare
+
+
 # --- claim 1: proprio beats the baselines ----------------------------------------------
 
 def test_beats_baselines_held_on_strict_wins(tmp_path):
     table = make_table(tmp_path, scores("proprio", [0.8, 0.85, 0.9]) + baselines([0.5, 0.55, 0.6]))
     claim = paper_claims(table)[BEATS]
     assert isinstance(claim, ClaimVerdict) and claim.verdict == HELD
-    assert claim.counts == {"win": 3, "loss": 0, "undecidable": 0}
+    assert claim.counts == {"win": 3, "loss": 0, TIE: 0, "undecidable": 0}
     gaifo = claim.evidence[0]
     assert gaifo.label.endswith("proprio - gaifo") and gaifo.effect == pytest.approx(0.3)
     assert gaifo.ci_low > 0 and (gaifo.n_a, gaifo.n_b) == (3, 3)
@@ -87,7 +100,8 @@ def test_beats_baselines_undecidable_at_the_ceiling_and_within_the_ci(tmp_path):
     ceiling = make_table(tmp_path, scores("proprio", [1.0] * 3, env_id=IP)
                          + scores("gaifo", [1.0] * 3, env_id=IP))
     claim = paper_claims(ceiling)[BEATS]
-    assert claim.verdict == UNDECIDED and "ceiling" in claim.evidence[0].reason
+    assert claim.verdict == UNDECIDED and claim.evidence[0].outcome == TIE
+    assert "ceiling" in claim.evidence[0].reason
     noisy = make_table(tmp_path / "b", scores("proprio", [0.4, 0.6, 0.8])
                        + scores("gaifo", [0.45, 0.55, 0.65]))
     claim = paper_claims(noisy)[BEATS]
@@ -182,8 +196,7 @@ def test_shipped_table_no_longer_counts_a_flat_line_or_ties():
     assert beats.verdict == UNDECIDED
     ip_pairs = [e for e in beats.evidence if e.label.startswith("InvertedPendulum-v5")]
     ties = [e for e in ip_pairs if not e.label.endswith("- bco")]
-    assert len(ties) == 2 and all("ceiling" in e.reason and e.outcome == UNDECIDED
-                                  for e in ties)
+    assert len(ties) == 2 and all("ceiling" in e.reason and e.outcome == TIE for e in ties)
     (bco,) = [e for e in ip_pairs if e.label.endswith("- bco")]
     assert bco.outcome == "win" and bco.ci_low > 0.9
     verdict, summary = claims[FASTER]  # unpacks as (verdict, summary)
@@ -197,3 +210,34 @@ def test_a_verdict_unpacks_into_its_word_and_a_printable_summary(tmp_path):
     verdict, summary = paper_claims(make_table(tmp_path, rows))[BEATS]
     assert verdict == HELD
     assert isinstance(summary, str) and "proprio - gaifo" in summary
+
+
+def test_learning_speed_is_compared_per_cell_never_pooled(tmp_path):
+    rows = []
+    for n_demos, (fast, slow) in ((1, (2, 8)), (10, (8, 2))):   # opposite in the two cells
+        for seed in range(3):
+            rows.append(run(IP, "proprio", n_demos, seed, 1.0, reach=fast + seed % 2))
+            rows.append(run(IP, "gaifo", n_demos, seed, 1.0, reach=slow + seed % 2))
+    claim = paper_claims(make_table(tmp_path, rows))[FASTER]
+    assert len(claim.evidence) == 2 and [c["n_demos"] for c in claim.cells] == [1, 10]
+    assert [e.outcome for e in claim.evidence] == ["win", "loss"]
+    assert claim.verdict == NOT_HELD     # pooled, the two cells would cancel to a tie
+
+
+def test_claims_are_read_at_each_budget_apart_and_tabled_per_pair(tmp_path):
+    from ifo_kit.domains import get_spec
+
+    lesson, full = get_spec(HOPPER).lesson_steps, get_spec(HOPPER).steps("imitation", "full")
+    rows = (scores("proprio", [0.3, 0.32, 0.31], steps=lesson)
+            + baselines([0.3, 0.33, 0.29], steps=lesson)
+            + scores("proprio", [0.9, 0.92, 0.91], steps=full)
+            + baselines([0.3, 0.33, 0.29], steps=full)
+            + scores("proprio", [0.5, 0.5, 0.5], steps=12_345))   # neither budget
+    by_budget = claims_by_budget(make_table(tmp_path, rows))
+    assert by_budget["full"][BEATS].verdict == HELD
+    assert by_budget["lesson"][BEATS].verdict != HELD
+    table = claims_table(by_budget["full"])
+    beats = table[table["claim"] == BEATS]
+    assert sorted(beats["against"]) == ["bco", "gaifo", "tcn"]
+    assert set(beats["steps"]) == {full} and (beats["outcome"] == "win").all()
+    assert (beats["ci_low"] > 0).all() and (beats["n_proprio"] == 3).all()

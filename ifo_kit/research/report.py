@@ -97,12 +97,14 @@ def comparison_block() -> str:
 
 
 def claim_line(number: int, claim: str, verdict) -> str:
-    """One claim's headline, e.g. ``1. *claim*: **undecidable** (7 win, 0 loss, 10
-    undecidable of 17 compared cells).``"""
+    """One claim's headline, e.g. ``1. *claim*: **undecidable** (7 win, 0 loss, 2 ties at
+    the ceiling, 8 undecidable of 17 compared cells).``"""
+    from ifo_kit.results import TIE
+
     counts = verdict.counts
     return (f"{number}. *{claim}*: **{verdict.verdict}** ({counts['win']} win, "
-            f"{counts['loss']} loss, {counts['undecidable']} undecidable of "
-            f"{len(verdict.evidence)} compared cells).")
+            f"{counts['loss']} loss, {counts[TIE]} ties at the ceiling, "
+            f"{counts['undecidable']} undecidable of {len(verdict.evidence)} compared cells).")
 
 
 def claims_block() -> str:

@@ -34,10 +34,10 @@ Everything public is importable from ``ifo_kit.results`` itself.
 """
 
 from ifo_kit.results.aggregation import Aggregate, aggregate
-from ifo_kit.results.claims import (HELD, HOLD_SHARE, NOT_HELD, ClaimVerdict,
-                                    claim_beats_baselines, claim_learns_faster,
-                                    claim_more_demos_help, first_reach, paper_claims,
-                                    verdict_of)
+from ifo_kit.results.claims import (HELD, HOLD_SHARE, NOT_HELD, OUTCOMES, ClaimVerdict,
+                                    budget_of, claim_beats_baselines, claim_learns_faster,
+                                    claim_more_demos_help, claims_by_budget, claims_table,
+                                    first_reach, paper_claims, verdict_of)
 from ifo_kit.results.curves import PEAK_COLUMNS, curve_peaks, first_reached, peak_against_final
 from ifo_kit.results.per_domain import (COMPARISON_COLUMNS, comparison_markdown,
                                         comparison_table)
@@ -51,7 +51,7 @@ from ifo_kit.results.selection import (CEILING_CONTROL, SURVIVAL_CONTROL,
 from ifo_kit.results.targets import (FULL_BUDGET_TABLE, TARGET_SEEDS, TARGETS, Target,
                                      full_budget_markdown, median_verdict, target_verdict)
 from ifo_kit.results.uncertainty import (CEILING_TOLERANCE, CONFIDENCE, LOSS, MIN_SEEDS,
-                                         UNDECIDED, WIN, Effect, bootstrap_ci, compare_means,
+                                         TIE, UNDECIDED, WIN, Effect, bootstrap_ci, compare_means,
                                          iqm, mean_and_stderr, rank_correlation, t_quantile)
 
 __all__ = [
@@ -64,13 +64,13 @@ __all__ = [
     "published_runs", "shipped_expert",
     "stale_rows", "survival_runs",
     # uncertainty
-    "CEILING_TOLERANCE", "CONFIDENCE", "LOSS", "MIN_SEEDS", "UNDECIDED", "WIN", "Effect",
+    "CEILING_TOLERANCE", "CONFIDENCE", "LOSS", "MIN_SEEDS", "TIE", "UNDECIDED", "WIN", "Effect",
     "bootstrap_ci", "compare_means", "iqm", "mean_and_stderr", "rank_correlation",
     "t_quantile",
     # claims
-    "HELD", "HOLD_SHARE", "NOT_HELD", "ClaimVerdict", "claim_beats_baselines",
-    "claim_learns_faster", "claim_more_demos_help", "first_reach", "paper_claims",
-    "verdict_of",
+    "HELD", "HOLD_SHARE", "NOT_HELD", "OUTCOMES", "ClaimVerdict", "budget_of",
+    "claim_beats_baselines", "claim_learns_faster", "claim_more_demos_help",
+    "claims_by_budget", "claims_table", "first_reach", "paper_claims", "verdict_of",
     # curves
     "PEAK_COLUMNS", "curve_peaks", "first_reached", "peak_against_final",
     # per domain

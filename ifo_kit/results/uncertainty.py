@@ -99,6 +99,8 @@ def bootstrap_ci(values, statistic=iqm, n_resamples: int = 2000, confidence: flo
 
 
 WIN, LOSS, UNDECIDED = "win", "loss", "undecidable"
+#: both sides at the domain's ceiling: nothing left to tell them apart by
+TIE = "tie at the ceiling"
 
 
 @dataclass(frozen=True)
@@ -112,9 +114,10 @@ class Effect:
         ci_low, ci_high: the ``CONFIDENCE`` interval of the effect (NaN when none is stated).
         n_a, n_b: seeds on each side.
         outcome: ``"win"`` (the whole interval is above 0), ``"loss"`` (the whole interval is
-            below 0) or ``"undecidable"``.
-        reason: why an outcome is undecidable (at the ceiling, too few seeds, the interval
-            contains 0), "" otherwise.
+            below 0), ``"tie at the ceiling"`` (both sides at the ceiling) or
+            ``"undecidable"``.
+        reason: why an outcome is a tie or undecidable (at the ceiling, too few seeds,
+            the interval contains 0), "" otherwise.
     """
 
     label: str
@@ -142,7 +145,8 @@ def compare_means(a, b, label: str, ceiling: float | None = None) -> Effect:
         a, b: per-seed values of the two sides (e.g. normalised scores).
         label: names the comparison in reports.
         ceiling: when given and both means are at or above ``ceiling - CEILING_TOLERANCE``,
-            the comparison is undecidable: both sides reached what the domain can show.
+            the comparison is a tie at the ceiling: both sides reached what the domain
+            can show.
 
     Returns:
         An ``Effect``. ``"win"``/``"loss"`` only when each side has at least ``MIN_SEEDS``
@@ -158,7 +162,8 @@ def compare_means(a, b, label: str, ceiling: float | None = None) -> Effect:
         return Effect(label, effect, low, high, n_a, n_b, UNDECIDED, reason)
 
     if ceiling is not None and min(mean_a, mean_b) >= ceiling - CEILING_TOLERANCE:
-        return undecided(f"both at the ceiling: means >= {ceiling - CEILING_TOLERANCE:.2f}")
+        return Effect(label, effect, float("nan"), float("nan"), n_a, n_b, TIE,
+                      f"both at the ceiling: means >= {ceiling - CEILING_TOLERANCE:.2f}")
     if min(n_a, n_b) < MIN_SEEDS:
         return undecided(f"fewer than {MIN_SEEDS} seeds on a side")
     var_a, var_b = se_a ** 2, se_b ** 2
