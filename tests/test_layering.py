@@ -8,14 +8,20 @@ a package ``ifo_kit.x`` is an edge to ``ifo_kit/x/__init__.py``.
 - the core (everything outside ``ifo_kit/research/``, except the command line:
   ``ifo_kit/__main__.py`` and ``ifo_kit/cli*``) never imports the research wing;
 - the import graph within ``ifo_kit`` has no cycle;
-- every import of an ``ifo_kit`` module names a module that exists.
+- every import of an ``ifo_kit`` module names a module that exists;
+- every third-party module the package imports is a dependency ``pyproject.toml`` declares.
 """
 
 from __future__ import annotations
 
 import ast
+import re
+import sys
 from collections import deque
+from importlib.metadata import packages_distributions
 from pathlib import Path
+
+import pytest
 
 PACKAGE = Path(__file__).resolve().parent.parent / "ifo_kit"
 WING = "ifo_kit.research"
@@ -231,3 +237,41 @@ def test_the_import_graph_has_no_cycle():
     cycles = _cycles(_graph())
     assert not cycles, "import cycles within ifo_kit:\n" + "\n".join(
         " -> ".join(cycle) for cycle in cycles)
+
+
+def _third_party_imports() -> dict[str, list[str]]:
+    """Top-level third-party module -> the kit modules that import it (stdlib and the kit
+    itself left out; relative imports are the kit's)."""
+    found: dict[str, list[str]] = {}
+    for module, path in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+                names = [node.module]
+            else:
+                continue
+            for name in names:
+                top = name.partition(".")[0]
+                if top != "ifo_kit" and top not in sys.stdlib_module_names:
+                    found.setdefault(top, []).append(module)
+    return found
+
+
+def _normalised(name: str) -> str:
+    return re.sub(r"[-_.]+", "-", name).lower()
+
+
+def test_every_third_party_import_is_a_declared_dependency():
+    tomllib = pytest.importorskip("tomllib")
+    project = tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text())["project"]
+    declared = {_normalised(re.split(r"[\[<>=!~; ]", requirement, maxsplit=1)[0])
+                for requirement in project["dependencies"]}
+    distributions = packages_distributions()
+    imports = _third_party_imports()
+    assert {"numpy", "torch", "pandas"} <= set(imports)  # the walk sees them
+    undeclared = [f"{top} (imported by {', '.join(sorted(set(modules)))})"
+                  for top, modules in sorted(imports.items())
+                  if not {_normalised(d) for d in distributions.get(top, [top])} & declared]
+    assert not undeclared, "imported but not in pyproject's dependencies:\n" + "\n".join(
+        undeclared)
