@@ -17,12 +17,10 @@ from ifo_kit.exercises import solutions
 from ifo_kit.exercises.solutions import SOLUTIONS
 
 #: the exercises answered with a value (a set), not a function
-VALUE_ANSWERS = ("05.video_only_policies", "06.viewpoint_fields")
+VALUE_ANSWERS = ("06.viewpoint_fields",)
 
-#: what a notebook hands the checks that need its runs
-CONTEXT = {"05.video_only_policies": {"declared": {"proprio": "state", "gaifo": "pixels",
-                                                   "bco": "pixels", "tcn": "pixels",
-                                                   "gail": "state", "gaifo-state": "state"}}}
+#: what a notebook hands the checks that need its runs (none need any today)
+CONTEXT = {}
 
 
 def stub(*args, **kwargs):
@@ -164,25 +162,12 @@ WRONG_ANSWERS = {
         "not reshaped": lambda s, fn, r: F.softplus(-t(fn(np.asarray(s).reshape(-1, 4, 64, 64))))
         .numpy(),
     },
-    "04.survival_return": {
-        "undiscounted": lambda c, gamma, T: c * T,
-        "last step only": lambda c, gamma, T: c * gamma ** T,
-    },
     "05.survival_margin": {
         "pooled variance": _welch_like(_pooled),
         "normal quantile": _welch_like(_z),
         "std, not stderr": _welch_like(_std_not_stderr),
         "control minus method": _welch_like(_welch, centre_sign=-1.0),
         "verdict not from the interval": _welch_like(_welch, verdict_flip=True),
-    },
-    "05.iqm": {
-        "plain mean": lambda scores: float(np.mean(scores)),
-        "median": lambda scores: float(np.median(scores)),
-    },
-    "05.video_only_policies": {
-        "with the paper's method": {"proprio", "gaifo", "bco", "tcn"},
-        "empty": set(),
-        "a list": ["gaifo", "bco", "tcn"],
     },
     "06.reward_margin": {
         "returns per episode": lambda e, i: np.mean([r.sum() for r in e]) - np.mean(

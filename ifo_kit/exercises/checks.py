@@ -565,19 +565,6 @@ def _relabel(fn) -> str:
             "(reward scaling off).")
 
 
-@exercise("04.survival_return", "return the discounted return of an episode of T steps that "
-          "pays the same reward c every step.")
-def _survival_return(fn) -> str:
-    for c, gamma, T in [(0.7, 0.999, 10), (0.7, 0.999, 1000), (1.0, 0.99, 1), (0.3, 0.9, 50)]:
-        expected = sum(c * gamma ** k for k in range(T))
-        got = as_numpy(fn(c, gamma, T))
-        what = f"c={c}, gamma={gamma}, T={T}"
-        if got is not None and got.size == 1 and T > 1 and _close(float(got.reshape(())), c * T):
-            raise WrongAnswer(f"{what}: your return ({_fmt(got)}) is not discounted", expected)
-        expect_close(got, expected, what, rtol=1e-6)
-    return "a constant reward pays longer episodes more, until gamma^T is small."
-
-
 # ============================================================================ notebook 05
 
 VERDICTS = ("above", "below", "undecided")
@@ -686,42 +673,6 @@ def _normal_quantile(level: float) -> float:
         mid = (lo + hi) / 2
         lo, hi = (mid, hi) if math.erf(mid / math.sqrt(2)) < level else (lo, mid)
     return (lo + hi) / 2
-
-
-@exercise("05.iqm", "return the mean of the middle 50% of `scores` (len divisible by 4).")
-def _iqm(fn) -> str:
-    from ifo_kit.results import iqm
-
-    rng = np.random.default_rng(2)
-    cases = [[0.1, 0.9, 1.0, 1.0, 1.0, 1.0, 0.95, 0.0], [0.0, 1.0, 2.0, 100.0]]
-    cases += [rng.uniform(size=n).tolist() for n in (4, 12, 40)]
-    for scores in cases:
-        got = as_numpy(fn(list(scores)))
-        what = f"scores {_fmt(scores, 2)} ({len(scores)} of them)"
-        if got is not None and got.size == 1 and _close(float(got.reshape(())),
-                                                        float(np.mean(scores)), 1e-9) \
-                and not _close(float(np.mean(scores)), iqm(scores), 1e-9):
-            raise WrongAnswer(f"{what}: your answer ({_fmt(got)}) is the plain mean: which "
-                              f"scores should be left out?", iqm(scores))
-        expect_close(got, iqm(scores), what)
-    return "the top and bottom quarters are dropped, so one outlier run moves it little."
-
-
-@exercise("05.video_only_policies", "give the set of methods whose policy reads only pixels.")
-def _video_only_policies(answer, declared: dict) -> str:
-    expected = {method for method, observation in declared.items() if observation == "pixels"}
-    if not isinstance(answer, (set, frozenset)):
-        raise WrongAnswer(f"your answer {answer!r} is not a set of method names", expected)
-    unknown = set(answer) - set(declared)
-    if unknown:
-        raise WrongAnswer(f"{sorted(unknown)} name no method of the table", expected)
-    extra, missing = set(answer) - expected, expected - set(answer)
-    if extra:
-        raise WrongAnswer(f"{sorted(extra)} in your set read more than pixels", expected)
-    if missing:
-        raise WrongAnswer(f"your set misses {len(missing)} method(s) whose policy reads only "
-                          f"pixels", expected)
-    return f"{sorted(expected)} read pixels; the paper's method reads proprioception."
 
 
 # ============================================================================ notebook 06

@@ -85,10 +85,6 @@ def relabel(frame_stacks, discriminator_logits_fn, buffer_rewards):
     return np.asarray(buffer_rewards) + learned
 
 
-def survival_return(c, gamma, T):
-    return c * (1 - gamma ** T) / (1 - gamma)
-
-
 # ----------------------------------------------------------------------------- lesson 05
 
 def survival_margin(method_scores, control_scores, level=0.95):
@@ -103,13 +99,6 @@ def survival_margin(method_scores, control_scores, level=0.95):
     low, high = mean_m - mean_c - half, mean_m - mean_c + half
     verdict = "above" if low > 0 else "below" if high < 0 else "undecided"
     return low, high, verdict
-
-
-def iqm(scores):
-    ordered = sorted(scores)
-    quarter = len(ordered) // 4
-    middle = ordered[quarter:len(ordered) - quarter]
-    return sum(middle) / len(middle)
 
 
 # ----------------------------------------------------------------------------- lesson 06
@@ -130,10 +119,7 @@ SOLUTIONS = {
     "03.reward_from_logits": reward_from_logits,
     "03.reward_if_expert_is_one": reward_if_expert_is_one,
     "04.relabel": relabel,
-    "04.survival_return": survival_return,
     "05.survival_margin": survival_margin,
-    "05.iqm": iqm,
-    "05.video_only_policies": {"gaifo", "bco", "tcn"},
     "06.reward_margin": reward_margin,
     "06.viewpoint_fields": {"track_body", "lookat", "distance", "elevation", "azimuth"},
 }
