@@ -55,7 +55,7 @@ QUICK_PROFILE_SECONDS = {
     "01_expert_training.ipynb": None,
     "02_video_capture.ipynb": None,
     "03_discriminator.ipynb": None,
-    "04_proprioceptive_ppo.ipynb": None,
+    "04_proprioceptive_ppo.ipynb": 461,
     "05_baseline_comparison.ipynb": None,
     "06_viewpoint_mismatch.ipynb": None,
     "07_discriminator_study.ipynb": 41,
