@@ -30,28 +30,27 @@ def _fmt(values, digits: int = 3) -> str:
 
 
 def _call(fn, *args, what: str):
-    """``fn(*args)`` with torch tensors; if that fails, with numpy arrays.
+    """``fn(*args)`` with numpy arrays; if that fails, with torch tensors.
 
-    ``args`` are numpy arrays or plain values; arrays go in as float tensors first (what
-    PPO's and D's code pass) and as arrays second, so an answer written for either works.
+    ``args`` are numpy arrays or plain values; arrays go in as arrays first and as float
+    tensors second (what PPO's and D's code pass), so an answer written for either works.
     A ``NotImplementedError`` (the stub) goes through.
     """
     import torch
 
-    as_tensor = [torch.as_tensor(a) if isinstance(a, np.ndarray) else a for a in args]
     try:
-        return fn(*as_tensor)
+        return fn(*[a.copy() if isinstance(a, np.ndarray) else a for a in args])
     except NotImplementedError:
         raise
-    except Exception as torch_error:  # noqa: BLE001  try numpy before reporting
+    except Exception as numpy_error:  # noqa: BLE001  try torch before reporting
         try:
-            return fn(*[a.copy() if isinstance(a, np.ndarray) else a for a in args])
+            return fn(*[torch.as_tensor(a) if isinstance(a, np.ndarray) else a for a in args])
         except NotImplementedError:
             raise
-        except Exception as numpy_error:  # noqa: BLE001
-            raise WrongAnswer(f"{what}: your function fails on torch tensors "
-                              f"({type(torch_error).__name__}: {torch_error}) and on numpy "
-                              f"arrays ({type(numpy_error).__name__}: {numpy_error})") from None
+        except Exception as torch_error:  # noqa: BLE001
+            raise WrongAnswer(f"{what}: your function fails on numpy arrays "
+                              f"({type(numpy_error).__name__}: {numpy_error}) and on torch "
+                              f"tensors ({type(torch_error).__name__}: {torch_error})") from None
 
 
 def _scalar(value, what: str, expected=None) -> float:
