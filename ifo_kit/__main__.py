@@ -167,6 +167,9 @@ def _cmd_bench(args) -> int:
     elif args.what == "throughput":
         bench.bench_throughput(_one_env(args, "Hopper-v5"), steps=args.steps or 8192,
                                disc_epochs=args.disc_epochs)
+    elif args.what == "methods":
+        bench.bench_methods(_one_env(args, "Hopper-v5"), methods=args.methods,
+                            steps=args.steps or 8192)
     elif args.what == "learning":
         _check_folder("--out", args.out)
         bench.bench_learning(_one_env(args, "InvertedPendulum-v5"), seeds=_seeds(args.seeds),
@@ -650,9 +653,13 @@ def _add_expert(sub) -> None:
 
 def _add_bench(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks: the kit beside its baseline")
-    p.add_argument("what", choices=["capture", "throughput", "learning"],
+    p.add_argument("what", choices=["capture", "throughput", "learning", "methods"],
                    help="capture: frames/s beside gymnasium's render(); throughput: the "
-                   "imitation loop beside plain PPO; learning: steps to an expert's score")
+                   "imitation loop beside plain PPO; learning: steps to an expert's score; "
+                   "methods: each method's env steps/s beside the paper's method, and the "
+                   "hours of one 1M-step run (the grid's cost plan)")
+    p.add_argument("--methods", nargs="+", default=["proprio", "gaifo", "tcn", "bco"],
+                   help="methods: the methods to time (default proprio gaifo tcn bco)")
     p.add_argument("--env", "--domains", nargs="+", type=_env_id, default=None,
                    help="capture: the domains (default: the paper's six); throughput and "
                    "learning: one domain (default Hopper-v5 / InvertedPendulum-v5). "

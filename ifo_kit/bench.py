@@ -162,6 +162,53 @@ def bench_throughput(env_id: str = "Hopper-v5", steps: int = 8192, seed: int = 0
     return rows
 
 
+def bench_methods(env_id: str = "Hopper-v5", methods=("proprio", "gaifo", "tcn", "bco"),
+                  steps: int = 8192, seed: int = 0, n_demos: int = 2, budget: int = 1_000_000,
+                  print_table: bool = True):
+    """Env steps/s of each method's training on one domain, beside the paper's method
+    (a ratio from one process, one run each), and the wall-clock hours one run of
+    ``budget`` env steps would take at that rate: the cost plan of a full-budget grid.
+
+    Each method runs ``steps`` env steps (at least one iteration of its PPO) with one
+    evaluation episode; its rate counts the loop only (training, capture, the reward
+    model, checkpoints), not the learning-curve evaluations. Demos come from the shipped
+    expert. Returns one row per method.
+    """
+    import tempfile
+
+    import torch
+
+    from ifo_kit.demos import record_demos
+    from ifo_kit.experts import load_expert
+    from ifo_kit.imitation import train_imitator
+
+    torch.set_num_threads(1)
+    demos = record_demos(load_expert(env_id), env_id, n_demos, seed=seed, progress=False)
+    rows = []
+    for method in methods:
+        with tempfile.TemporaryDirectory() as out:
+            start = time.perf_counter()
+            record = train_imitator(env_id, demos, method=method, steps=steps, seed=seed,
+                                    out_dir=out, progress_bar=False, eval_episodes=1,
+                                    curve_points=1, curve_episodes=1)
+            seconds = time.perf_counter() - start
+        t = record.get("timings", {})
+        loop = t["learn"] - t["curve_eval"] if "learn" in t else seconds
+        rate = record["env_steps"] / loop
+        rows.append({"env_id": env_id, "method": method, "steps": record["env_steps"],
+                     "sps": rate, "budget_hours": budget / rate / 3600})
+    base = next((r["sps"] for r in rows if r["method"] == "proprio"), rows[0]["sps"])
+    for row in rows:
+        row["slowdown"] = base / row["sps"]
+    if print_table:
+        print(f"{'domain':12s} {'method':8s} {'env steps':>9s} {'steps/s':>8s} "
+              f"{'x proprio':>9s} {f'h per {budget:,}':>14s}")
+        for r in rows:
+            print(f"{r['env_id']:12s} {r['method']:8s} {r['steps']:9d} {r['sps']:8.0f} "
+                  f"{r['slowdown']:9.2f} {r['budget_hours']:14.2f}")
+    return rows
+
+
 def steps_to_threshold(curve: list[dict], threshold: float):
     """(env_steps, loop_seconds) of the first curve point at or above ``threshold``, or
     (None, None) if it never got there."""

@@ -36,11 +36,11 @@ frame_stack   (4, 64, 64)  uint8    FrameCapture,            methods.callback ->
                                                              methods.tcn, methods.bco,
                                                              PixelObservation (observation)
 frames        (k, 64, 64)  uint8    RenderSubsteps: step     demos.record_demos
-state         (obs_dim,)   float64  ProprioTransition: step  methods.oracle (GAIL, state-only
-                                    (s_t, privileged)        GAIfO)
-action        (act_dim,)   float32  ProprioTransition: step  methods.oracle (GAIL)
+state         (obs_dim,)   float64  ProprioTransition: step  methods.gail, methods.
+                                    (s_t, privileged)        gaifo_state
+action        (act_dim,)   float32  ProprioTransition: step  methods.gail
                                     (a_t as executed)
-next_state    (obs_dim,)   float64  ProprioTransition: step  methods.oracle (state-only GAIfO)
+next_state    (obs_dim,)   float64  ProprioTransition: step  methods.gaifo_state
                                     (s_{t+1})
 true_reward   ()           float    rewards.HideTrueReward:  nothing in the kit: kept for
                                     VecEnv step              diagnostics (learner sees 0)

@@ -26,7 +26,7 @@ CHECKPOINT = "checkpoint.pt"
 #: the run folder's subfolder of policies kept at the learning curve's points
 CURVE_POLICIES = "curve_policies"
 #: the run folder's subfolder of D's weights kept at the learning curve's points
-#: (``step_N.pt``; ``ifo_kit.reward_probe`` reads them to ask what D paid at step N)
+#: (``step_N.pt``; ``ifo_kit.research.reward_probe`` reads them to ask what D paid at step N)
 CURVE_DISCRIMINATORS = "curve_discriminators"
 #: what every checkpoint holds
 CHECKPOINT_KEYS = ("identity", "config", "iteration", "num_timesteps", "policy",
@@ -133,11 +133,11 @@ def make_learner(config: ImitationConfig, observation: str, info_keys: tuple[str
     the frame stack (``"pixels"``), on envs seeded with ``env_seed``."""
     from stable_baselines3 import PPO
 
-    from ifo_kit.experts import _policy_kwargs
+    from ifo_kit.experts import policy_kwargs_for
 
     venv = build_venv(config, env_seed, observation, info_keys)
     if observation == "state":
-        policy, policy_kwargs = "MlpPolicy", _policy_kwargs(get_spec(config.env_id))
+        policy, policy_kwargs = "MlpPolicy", policy_kwargs_for(get_spec(config.env_id))
     else:  # SB3's Nature-DQN encoder, shared by actor and critic
         policy, policy_kwargs = "CnnPolicy", {}
     model = PPO(policy, venv, seed=config.seed, device="cpu", policy_kwargs=policy_kwargs,
@@ -155,7 +155,7 @@ def curve_policy_saver(config: ImitationConfig, learner: Learner, out_dir: Path,
 
     An MLP over the state is ~80 KB, so a run keeps all ~20 (about 1.6 MB); a CNN policy
     is several MB a point and is not kept. The kept policies let a curve point be
-    evaluated again over many episodes (``ifo_kit.curve_policies``): a 3-episode point
+    evaluated again over many episodes (``ifo_kit.research.curve_policies``): a 3-episode point
     cannot tell a policy that got worse from an unlucky evaluation. The kept D's let the
     reward be probed as it was at that point, not only at the end.
     """

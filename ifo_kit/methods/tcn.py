@@ -29,14 +29,7 @@ at the time limit): every per-step reward is >= 0, so no episode earns more by e
 early; a return can only grow with the episode's length. The form of Sermanet et al.,
 ``r_t = -d_t^2`` (``reward_form="neg_sq_distance"``, in [-4, 0]), is never positive:
 where episodes end on failure (InvertedPendulum, Hopper, Walker2d) it pays the agent to
-fall as soon as it can (the kit's shipped
-results table: a normalised score of -0.003 in all four InvertedPendulum runs with it,
-i.e. returns below the random policy's 5.23). Measured at a tiny budget, 2 expert
-videos, seed 0 (``train_imitator("InvertedPendulum-v5", video, method="tcn", steps=2048,
-seed=0, method_options={"tcn_steps": 50, "reward_form": FORM}, ppo_overrides={"n_steps":
-256, "batch_size": 64}, eval_episodes=5)``): "neg_sq_distance" returned 2.4 +- 0.2 (its
-learned return per episode climbed from -4.8 to -0.05: it learned to fall at once),
-"similarity" 17.6 +- 2.2. The two forms
+fall as soon as it can (measured: ``docs/implementation_notes.md``). The two forms
 differ by an affine map, 1 - d^2/4 = 1 + (-d^2)/4, so on fixed-length episodes
 (HalfCheetah) they order policies alike. Like -log D, the similarity form also pays for
 surviving; read its scores beside the survival level.
