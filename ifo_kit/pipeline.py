@@ -56,7 +56,7 @@ QUICK_PROFILE_SECONDS = {
     "02_video_capture.ipynb": None,
     "03_discriminator.ipynb": None,
     "04_proprioceptive_ppo.ipynb": 461,
-    "05_baseline_comparison.ipynb": None,
+    "05_baseline_comparison.ipynb": 155,
     "06_viewpoint_mismatch.ipynb": None,
     "07_discriminator_study.ipynb": 41,
     "08_off_policy.ipynb": 42,
