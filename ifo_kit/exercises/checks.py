@@ -14,7 +14,7 @@ import functools
 
 import numpy as np
 
-from ifo_kit.exercises import WrongAnswer, as_numpy, exercise, expect_close
+from ifo_kit.exercises.core import WrongAnswer, as_numpy, exercise, expect_close
 
 # Kept under its old name for code that imported it from here.
 _as_numpy = as_numpy
