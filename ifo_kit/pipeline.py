@@ -49,13 +49,14 @@ MAX_MINUTES = 15.0
 #: 2-core CPU machine (shared with other jobs) with
 #:     OMP_NUM_THREADS=1 IFO_SOLUTIONS=1 IFO_OUTPUT_DIR=<a fresh folder> \
 #:         jupyter nbconvert --to notebook --execute notebooks/NAME --output <outside the repo>
-#: (``time`` around it; a fresh output folder, so nothing resumes). ``None``: not measured
-#: yet with the notebook as it is now.
+#: (``time`` around it; a fresh output folder, so nothing resumes), one notebook at a time,
+#: the machine's load average between 2 and 8 from other jobs: the same notebook's time
+#: varies with that load. ``None``: not measured yet with the notebook as it is now.
 QUICK_PROFILE_SECONDS = {
     "01_expert_training.ipynb": None,
     "02_video_capture.ipynb": None,
     "03_discriminator.ipynb": None,
-    "04_proprioceptive_ppo.ipynb": 461,
+    "04_proprioceptive_ppo.ipynb": 269,   # 461 s in an earlier run at a load average near 8
     "05_baseline_comparison.ipynb": 155,
     "06_viewpoint_mismatch.ipynb": None,
     "07_discriminator_study.ipynb": 41,
