@@ -1,6 +1,8 @@
 import pytest
 
-from ifo_kit.__main__ import UsageError, _disc_options, build_parser
+from ifo_kit.cli import build_parser
+from ifo_kit.cli.common import UsageError
+from ifo_kit.cli.train import _disc_options
 from ifo_kit.results import variant_of
 
 
@@ -18,7 +20,7 @@ def test_disc_options_are_cast_to_the_fields_types():
 
 
 def test_method_options_are_cast_and_checked_by_the_methods_own_class():
-    from ifo_kit.__main__ import _method_options
+    from ifo_kit.cli.train import _method_options
 
     assert _method_options("proprio-sac", ["learning_starts=1000", "absorbing=false",
                                            "net_arch=64,64", "disc_epochs=0.5"]) == {
@@ -76,7 +78,7 @@ def test_train_accepts_every_method_and_names_variants():
 def test_the_methods_d_is_the_domains_and_every_other_method_keeps_the_papers():
     from dataclasses import asdict
 
-    from ifo_kit.__main__ import _train_overrides
+    from ifo_kit.cli.train import _train_overrides
     from ifo_kit.discriminator import DiscriminatorConfig, default_disc_config
     from ifo_kit.domains import DOMAINS
     from ifo_kit.runs import ImitationConfig
@@ -185,7 +187,7 @@ def test_env_is_one_option_with_the_old_spellings_as_aliases(argv, expected):
 @pytest.mark.parametrize("command, default_out", [("compare", "runs/compare"),
                                                   ("sweep", "runs/sweep")])
 def test_the_results_table_lives_in_the_run_folder_by_default(command, default_out, tmp_path):
-    from ifo_kit.__main__ import _results_table
+    from ifo_kit.cli.grid import _results_table
 
     parser = build_parser()
     args = parser.parse_args([command])
@@ -199,12 +201,12 @@ def test_the_results_table_lives_in_the_run_folder_by_default(command, default_o
 
 
 def test_compare_seeds_take_ranges_and_lists_as_sweeps_do():
-    from ifo_kit.__main__ import _seeds
+    from ifo_kit.cli.common import seeds
 
     parser = build_parser()
     for command in ("compare", "sweep"):
         args = parser.parse_args([command, "--seeds", "0-2", "7", "3,5"])
-        assert _seeds(args.seeds) == [0, 1, 2, 7, 3, 5]
+        assert seeds(args.seeds) == [0, 1, 2, 7, 3, 5]
 
 
 def test_the_grid_takes_a_budget_controls_and_evaluation_episodes():
@@ -222,7 +224,7 @@ def test_the_grid_takes_a_budget_controls_and_evaluation_episodes():
 
 
 def test_a_dry_run_prints_the_plan_and_runs_nothing(tmp_path, capsys):
-    from ifo_kit.__main__ import main
+    from ifo_kit.cli import main
 
     out = tmp_path / "grid"
     assert main(["sweep", "--env", "InvertedPendulum-v5", "--methods", "proprio", "--demos",
@@ -235,7 +237,7 @@ def test_a_dry_run_prints_the_plan_and_runs_nothing(tmp_path, capsys):
 
 
 def test_compare_end_to_end_writes_its_table_inside_out(tmp_path, capsys):
-    from ifo_kit.__main__ import main
+    from ifo_kit.cli import main
     from ifo_kit.results import load_results
 
     out = tmp_path / "grid"
@@ -254,7 +256,7 @@ def test_evaluate_reproduces_a_runs_final_evaluation_and_says_how_episodes_ended
         tmp_path, capsys):
     import json
 
-    from ifo_kit.__main__ import main
+    from ifo_kit.cli import main
 
     out = tmp_path / "run"
     assert main(["train", "--env", "InvertedPendulum-v5", "--demos", "1", "--steps", "512",
@@ -285,7 +287,7 @@ def test_evaluate_sampled_draws_actions_and_repeats_with_its_seed(tmp_path, caps
     import json
 
     from ifo_kit import evaluation
-    from ifo_kit.__main__ import main
+    from ifo_kit.cli import main
 
     out = tmp_path / "run"
     assert main(["train", "--env", "InvertedPendulum-v5", "--demos", "1", "--steps", "512",
@@ -312,7 +314,7 @@ def test_evaluate_sampled_draws_actions_and_repeats_with_its_seed(tmp_path, caps
 
 def test_evaluate_reads_the_shipped_expert_and_refuses_a_folder_without_a_policy(
         tmp_path, capsys):
-    from ifo_kit.__main__ import main
+    from ifo_kit.cli import main
 
     assert main(["evaluate", "InvertedPendulum-v5", "--episodes", "2"]) == 0
     assert "ran to the time limit: 2" in capsys.readouterr().out   # the expert never falls
@@ -324,7 +326,7 @@ def test_evaluate_reads_the_shipped_expert_and_refuses_a_folder_without_a_policy
 
 
 def test_evaluate_reads_a_bco_run_whose_policy_reads_pixels(tmp_path, capsys):
-    from ifo_kit.__main__ import main
+    from ifo_kit.cli import main
 
     out = tmp_path / "bco"
     assert main(["train", "--env", "InvertedPendulum-v5", "--method", "bco", "--demos", "1",
@@ -339,7 +341,7 @@ def test_evaluate_reads_a_bco_run_whose_policy_reads_pixels(tmp_path, capsys):
 
 def test_references_check_measures_the_stored_constants_again_and_writes_nothing(capsys):
     from ifo_kit import evaluation
-    from ifo_kit.__main__ import main
+    from ifo_kit.cli import main
 
     before = evaluation.REFERENCE_FILE.read_bytes()
     assert main(["references", "--check", "--env", "MountainCarContinuous-v0"]) == 0
@@ -353,7 +355,7 @@ def test_references_check_names_a_constant_that_differs(tmp_path, monkeypatch, c
     import json
 
     from ifo_kit import evaluation
-    from ifo_kit.__main__ import main
+    from ifo_kit.cli import main
 
     env_id = "MountainCarContinuous-v0"
     true = evaluation.load_references()[env_id]

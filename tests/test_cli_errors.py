@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ifo_kit.__main__ import main
+from ifo_kit.cli import main
 
 IP = "InvertedPendulum-v5"
 
@@ -123,7 +123,7 @@ def test_debug_shows_the_traceback(tmp_path):
 
 
 def test_unexpected_errors_still_show_their_traceback(monkeypatch):
-    import ifo_kit.__main__ as cli
+    import ifo_kit.cli.experts as cli
 
     def broken(args):
         raise RuntimeError("a bug, not bad input")
@@ -149,7 +149,8 @@ def test_as_a_subprocess(tmp_path, argv, phrase):
 
 
 def test_no_progress_hides_the_demo_recording_bar(capsys):
-    from ifo_kit.__main__ import _train_demos, build_parser
+    from ifo_kit.cli import build_parser
+    from ifo_kit.cli.train import _train_demos
 
     argv = ["train", "--env", IP, "--demos", "1", "--out", "unused", "--demo-seed", "3"]
     shown = _train_demos(build_parser().parse_args(argv))
@@ -160,7 +161,7 @@ def test_no_progress_hides_the_demo_recording_bar(capsys):
 
 
 def test_a_missing_render_backend_is_reported_with_what_to_install(capsys, monkeypatch):
-    import ifo_kit.__main__ as cli
+    import ifo_kit.cli.experts as cli
     from ifo_kit._gl import ensure_backend_works
 
     def no_gl(args):

@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 
 from ifo_kit import load_expert, make_env
-from ifo_kit.__main__ import main
+from ifo_kit.cli import main
 from ifo_kit.demos import record_demos
 from ifo_kit.evaluation import RandomPolicy, evaluate
 from ifo_kit.imitation import train_imitator

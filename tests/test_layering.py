@@ -191,13 +191,14 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 def test_the_walk_sees_the_package_and_its_wing():
     """Guards the walk itself: it finds the core, the wing and the command line, and
     resolves the import forms the kit uses."""
-    assert {"ifo_kit", "ifo_kit.__main__", "ifo_kit.methods.proprio", WING} <= set(MODULES)
+    assert {"ifo_kit", "ifo_kit.__main__", "ifo_kit.cli", "ifo_kit.methods.proprio",
+            WING} <= set(MODULES)
     assert sum(_in_wing(module) for module in MODULES) >= 6
     rendering = {target for _, _, target in _imports("ifo_kit.rendering")}
     assert "ifo_kit._gl" in rendering  # `from ifo_kit import _gl` is the submodule
     assert EXPORTS["load_expert"] == "ifo_kit.experts"
-    main = {target for _, _, target in _imports("ifo_kit.__main__")}
-    assert any(_in_wing(target) for target in main)  # imports inside functions count
+    cli = {target for _, _, target in _imports("ifo_kit.cli.research")}
+    assert any(_in_wing(target) for target in cli)  # imports inside functions count
 
 
 def test_imports_resolve_as_python_resolves_them():

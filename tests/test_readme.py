@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ifo_kit.__main__ import build_parser, main
+from ifo_kit.cli import build_parser, main
 from ifo_kit.methods import COMPARISON_METHODS
 from ifo_kit.research import report
 from ifo_kit.results import SHIPPED_TABLE, aggregate, load_results

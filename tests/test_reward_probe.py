@@ -138,7 +138,7 @@ def test_probe_runs_films_the_expert_the_run_and_named_policies(tiny_run):
 
 
 def test_the_probe_command_prints_a_table_and_refuses_a_bad_film(tiny_run, capsys, tmp_path):
-    from ifo_kit.__main__ import main
+    from ifo_kit.cli import main
 
     assert main(["probe", str(tiny_run), "--film", "no-equals-sign"]) == 2
     assert "--film takes NAME=POLICY" in capsys.readouterr().err
@@ -205,7 +205,7 @@ def test_a_kept_d_loads_while_the_run_is_unfinished_and_a_missing_step_is_named(
 
 
 def test_the_probe_command_over_training_prints_one_row_a_point(tiny_run, capsys):
-    from ifo_kit.__main__ import main
+    from ifo_kit.cli import main
 
     assert main(["probe", str(tiny_run), str(tiny_run), "--over-training"]) == 2
     assert "--over-training probes one run folder, got 2" in capsys.readouterr().err
@@ -262,7 +262,7 @@ def test_the_over_training_table_gives_each_quarters_median_over_seeds():
 
 
 def test_every_policy_shows_each_d_every_kept_policy_filmed_once(tiny_run, capsys, tmp_path):
-    from ifo_kit.__main__ import main
+    from ifo_kit.cli import main
     from ifo_kit.research.reward_probe import LEARNER_FILM, probe_over_training
 
     diagonal = probe_over_training(tiny_run, episodes=2, progress=False)

@@ -18,7 +18,7 @@ import pytest
 from matplotlib.figure import Figure
 from PIL import Image
 
-from ifo_kit.__main__ import main
+from ifo_kit.cli import main
 from ifo_kit.pipeline import APPENDICES, LESSONS, NOTEBOOK_DIR
 from ifo_kit.site import build_site
 
