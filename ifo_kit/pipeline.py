@@ -57,7 +57,7 @@ QUICK_PROFILE_SECONDS = {
     "02_video_capture.ipynb": None,
     "03_discriminator.ipynb": None,
     "04_proprioceptive_ppo.ipynb": 269,   # 461 s in an earlier run at a load average near 8
-    "05_baseline_comparison.ipynb": 155,
+    "05_baseline_comparison.ipynb": 120,   # 155 s in an earlier run under a heavier load
     "06_viewpoint_mismatch.ipynb": None,
     "07_discriminator_study.ipynb": 41,
     "08_off_policy.ipynb": 42,
