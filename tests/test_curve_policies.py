@@ -10,8 +10,8 @@ from ifo_kit.demos import record_demos
 from ifo_kit.evaluation import RandomPolicy, evaluate
 from ifo_kit.imitation import train_imitator
 from ifo_kit.research.curve_policies import (COLUMNS, RESCORED_COLUMNS, kept_policies, median_curve,
-                                             reevaluate_curve, rescore_peaks, steps_to)
-from ifo_kit.results import peak_against_final
+                                             reevaluate_curve, rescore_peaks)
+from ifo_kit.results import first_reached, peak_against_final
 
 ENV = "InvertedPendulum-v5"
 TINY = dict(ppo_overrides={"n_steps": 256, "batch_size": 64}, eval_episodes=3,
@@ -211,14 +211,15 @@ def _arm(scores_by_seed, steps=(100, 200, 300), **run):
                          for at, score in zip(steps, scores)])
 
 
-def test_the_median_curve_is_taken_point_by_point_and_steps_to_finds_its_first_crossing():
+def test_the_median_curve_is_taken_point_by_point_and_first_reached_finds_its_crossing():
     # seed 2 stands still; seed 0 dips at 200 steps where seed 1 peaks
     arm = _arm({0: [0.5, 0.3, 0.95], 1: [0.2, 0.92, 0.91], 2: [0.1, 0.1, 0.1]})
     median = median_curve(arm)
     assert median.index.tolist() == [100, 200, 300]
     assert median.tolist() == pytest.approx([0.2, 0.3, 0.91])
-    assert steps_to(median, 0.9) == 300            # no seed's own crossing (200) counts
-    assert steps_to(median, 0.2) == 100 and steps_to(median, 0.95) is None
+    assert first_reached(median, 0.9) == (300, True)     # no seed's own crossing (200) counts
+    assert first_reached(median, 0.2) == (100, True)
+    assert first_reached(median, 0.95) == (300, False)   # never: its last point, censored
     recorded = median_curve(arm.assign(point=arm["score"] + 1.0), column="point")
     assert recorded.tolist() == pytest.approx([1.2, 1.3, 1.91])
 

@@ -57,7 +57,24 @@ def test_until_keeps_only_the_points_at_or_before_it():
 
 def test_first_reached_is_the_env_steps_of_the_first_point_at_or_above_the_level():
     run = row([0.1, 0.5, 0.3, 0.9], final=0.35)
-    assert first_reached(run, 0.5) == 2000          # at or above: 0.5 itself counts
-    assert first_reached(run, 0.6) == 4000          # the first, not the best, point above
-    assert first_reached(run, 0.95) is None         # never reached
-    assert first_reached(row([], final=0.3), 0.0) is None   # no curve: nothing reached
+    assert first_reached(run, 0.5) == (2000, True)          # at or above: 0.5 itself counts
+    assert first_reached(run, 0.6) == (4000, True)          # the first, not the best, point
+    assert first_reached(run, 0.95) == (4000, False)        # never: the last point, censored
+    assert first_reached(row([], final=0.3), 0.0) == (None, False)   # no curve: nothing
+
+
+def test_first_reached_counts_iterations_of_points_and_env_steps_of_a_series():
+    from ifo_kit.results import curve_of
+
+    points = curve_of(row([0.1, 0.5, 0.3, 0.9], final=0.35))
+    assert first_reached(points, 0.5, unit="iteration") == (2, True)
+    assert first_reached(points, 0.95, unit="iteration") == (4, False)
+    assert first_reached(points, 0.6) == (4000, True)
+    assert first_reached([], 0.5, unit="iteration") == (None, False)
+    median = pd.Series([0.2, 0.3, 0.91], index=[100, 200, 300])
+    assert first_reached(median, 0.9) == (300, True)
+    assert first_reached(median, 0.95) == (300, False)
+    with pytest.raises(ValueError, match="iterations"):
+        first_reached(median, 0.9, unit="iteration")
+    with pytest.raises(ValueError, match="unit"):
+        first_reached(points, 0.9, unit="seconds")

@@ -202,13 +202,6 @@ def median_curve(table: pd.DataFrame, column: str = "score") -> pd.Series:
     return scores.median(axis=1).rename(f"median_{column}")
 
 
-def steps_to(curve: pd.Series, threshold: float) -> int | None:
-    """The first env steps at which ``curve`` (e.g. :func:`median_curve`) reaches
-    ``threshold``; None if it never does. Says nothing about staying there."""
-    reached = curve.index[curve.to_numpy() >= threshold]
-    return int(reached[0]) if len(reached) else None
-
-
 def run_columns(run_dir: str | Path) -> dict:
     """``RUN_COLUMNS`` of a finished run, from its ``result.json`` (the variant as the
     results table names it, ``results.records.variant_of``)."""

@@ -37,7 +37,7 @@ from ifo_kit.results.aggregation import Aggregate, aggregate
 from ifo_kit.results.claims import (HELD, HOLD_SHARE, NOT_HELD, OUTCOMES, ClaimVerdict,
                                     budget_of, claim_beats_baselines, claim_learns_faster,
                                     claim_more_demos_help, claims_by_budget, claims_table,
-                                    first_reach, paper_claims, verdict_of)
+                                    paper_claims, verdict_of)
 from ifo_kit.results.curves import PEAK_COLUMNS, curve_peaks, first_reached, peak_against_final
 from ifo_kit.results.per_domain import (COMPARISON_COLUMNS, comparison_markdown,
                                         comparison_table)
@@ -70,7 +70,7 @@ __all__ = [
     # claims
     "HELD", "HOLD_SHARE", "NOT_HELD", "OUTCOMES", "ClaimVerdict", "budget_of",
     "claim_beats_baselines", "claim_learns_faster", "claim_more_demos_help",
-    "claims_by_budget", "claims_table", "first_reach", "paper_claims", "verdict_of",
+    "claims_by_budget", "claims_table", "paper_claims", "verdict_of",
     # curves
     "PEAK_COLUMNS", "curve_peaks", "first_reached", "peak_against_final",
     # per domain

@@ -18,8 +18,10 @@ demo counts or budgets.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
+from ifo_kit.results.curves import first_reached
 from ifo_kit.results.records import curve_of
 from ifo_kit.results.selection import published_runs
 from ifo_kit.results.uncertainty import LOSS, TIE, UNDECIDED, WIN, Effect, compare_means
@@ -125,22 +127,6 @@ def claim_beats_baselines(table) -> ClaimVerdict:
                         RULE.replace("the pairs", "the (cell, baseline) pairs"), tuple(cells))
 
 
-def first_reach(curve, threshold: float) -> tuple[float, bool]:
-    """Iterations until a learning curve first reaches ``threshold``.
-
-    Args:
-        curve: ``[(iteration, env_steps, normalized_return), ...]`` as ``curve_of`` gives.
-
-    Returns:
-        (iteration, reached). A curve that never reaches it gives its last iteration and
-        ``False``: a lower bound on the true count (censored).
-    """
-    for iteration, _, score in curve:
-        if score >= threshold:
-            return float(iteration), True
-    return (float(curve[-1][0]) if curve else float("nan")), False
-
-
 def claim_learns_faster(table, env_id: str = "InvertedPendulum-v5",
                         threshold: float = 0.95) -> ClaimVerdict:
     """Claim 2: proprio reaches ``threshold`` (normalised return of the evaluation during
@@ -161,11 +147,12 @@ def claim_learns_faster(table, env_id: str = "InvertedPendulum-v5",
     for (steps, n_demos), cell in rows.groupby(["steps", "n_demos"]):
         if not {"proprio", "gaifo"} <= set(cell["method"]):
             continue
-        reach = {method: [first_reach(curve_of(row), threshold) for _, row in
-                          cell[cell["method"] == method].iterrows()]
+        reach = {method: [first_reached(curve_of(row), threshold, unit="iteration")
+                          for _, row in cell[cell["method"] == method].iterrows()]
                  for method in ("proprio", "gaifo")}
-        effect = compare_means([i for i, _ in reach["gaifo"]],
-                               [i for i, _ in reach["proprio"]],
+        iterations = {m: [math.nan if i is None else float(i) for i, _ in reach[m]]
+                      for m in reach}   # a run without a curve: NaN
+        effect = compare_means(iterations["gaifo"], iterations["proprio"],
                                f"{env_id}, {steps} steps, {n_demos} demos: iterations to "
                                f"{threshold:g}, GAIfO - proprio")
         censored = {m: sum(not ok for _, ok in reach[m]) for m in reach}

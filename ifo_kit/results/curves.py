@@ -7,14 +7,15 @@ at the full budget). Where the peak is far above the final score the run gave ba
 it had learned, and its last policy is a poor summary of it. The peak is the largest of
 many noisy short evaluations, so it is biased upward: read it as "reached at least once",
 never as a score. :func:`first_reached` asks the other question of a curve: how many env
-steps until it first got somewhere. :func:`peak_against_final` reads a curve whose kept
-policies were evaluated again on new episodes: the peak chosen on the short evaluations,
-scored on the new ones, against the last kept policy.
+steps (or iterations) until it first got somewhere. :func:`peak_against_final` reads a
+curve whose kept policies were evaluated again on new episodes: the peak chosen on the
+short evaluations, scored on the new ones, against the last kept policy.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 import pandas as pd
@@ -67,21 +68,46 @@ def curve_peaks(rows, until: int | None = None) -> pd.DataFrame:
     return pd.DataFrame(lines, columns=list(PEAK_COLUMNS))
 
 
-def first_reached(row, level: float) -> int | None:
-    """Env steps of a row's first learning-curve point at or above ``level``.
+#: the columns of a curve's points (``curve_of``) that :func:`first_reached` counts in
+UNITS = {"iteration": 0, "env_steps": 1}
+
+
+def first_reached(curve, level: float, unit: str = "env_steps") -> tuple[int | None, bool]:
+    """When a learning curve first reaches ``level``, in env steps or in iterations.
 
     Args:
-        row: one results-table row, with a ``learning_curve``.
-        level: a normalised return, e.g. 0.5 for "first walked halfway to the expert".
+        curve: a results-table row (its ``learning_curve``); the points
+            ``[(iteration, env_steps, normalized_return), ...]`` of ``curve_of``, or that
+            array (``curve_array``); or a Series of normalised returns indexed by env
+            steps, ascending (e.g. ``ifo_kit.research.curve_policies.median_curve``).
+        level: a normalised return, e.g. 0.5 for "first walked halfway to the expert"; a
+            point at ``level`` counts.
+        unit: ``"env_steps"`` or ``"iteration"`` (a Series holds no iterations).
 
     Returns:
-        The env steps of that point, or ``None`` if no point reached ``level`` (never
-        reached, or no curve). One short evaluation reaching it says "got there once",
-        not "stayed there". :func:`ifo_kit.results.first_reach` counts iterations instead.
+        (value, reached): the ``unit`` of the first point at or above ``level`` and
+        ``True``; for a curve that never gets there, the ``unit`` of its last point and
+        ``False``, a lower bound on the true count (censored); ``(None, False)`` for a
+        curve without points. One point reaching ``level`` says "got there once", not
+        "stayed there".
+
+    Raises:
+        ValueError: ``unit`` is neither, or ``"iteration"`` of a Series.
     """
-    curve = curve_array(row)
-    reached = curve[curve[:, 2] >= level]
-    return int(reached[0, 1]) if len(reached) else None
+    if unit not in UNITS:
+        raise ValueError(f"unit must be one of {sorted(UNITS)}, got {unit!r}")
+    if isinstance(curve, pd.Series) and "learning_curve" not in curve.index:
+        if unit != "env_steps":
+            raise ValueError("a Series of scores by env steps holds no iterations")
+        at, scores = curve.index.to_numpy(), curve.to_numpy(dtype=float)
+    else:
+        points = (curve_array(curve) if isinstance(curve, (pd.Series, Mapping))
+                  else np.asarray(curve, dtype=float).reshape(-1, 3))
+        at, scores = points[:, UNITS[unit]], points[:, 2]
+    if not len(at):
+        return None, False
+    reached = np.flatnonzero(scores >= level)
+    return (int(at[reached[0]]), True) if len(reached) else (int(at[-1]), False)
 
 
 def peak_against_final(table: pd.DataFrame) -> dict:
