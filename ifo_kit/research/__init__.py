@@ -8,6 +8,6 @@ run as ``python -m ifo_kit.research.viewpoint``) and their figures (``plots``). 
 tables shipped under ``ifo_kit/results/`` and the run folders the core writes.
 
 The layering is one way: the wing imports the core, the core (everything outside this
-package, except the command line in ``ifo_kit/__main__.py``) never imports the wing, not even
+package, except the command line in ``ifo_kit/cli/``) never imports the wing, not even
 inside a function; ``tests/test_layering.py`` checks it.
 """
