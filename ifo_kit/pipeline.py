@@ -56,13 +56,13 @@ QUICK_PROFILE_SECONDS = {
     "01_expert_training.ipynb": None,
     "02_video_capture.ipynb": None,
     "03_discriminator.ipynb": None,
-    "04_proprioceptive_ppo.ipynb": 269,   # 461 s in an earlier run at a load average near 8
+    "04_proprioceptive_ppo.ipynb": 172,   # 269 s and 461 s in earlier versions under heavier loads
     "05_baseline_comparison.ipynb": 120,   # 155 s in an earlier run under a heavier load
     "06_viewpoint_mismatch.ipynb": None,
-    "07_discriminator_study.ipynb": 41,
-    "08_off_policy.ipynb": 42,
-    "09_walker2d.ipynb": 57,
-    "10_reevaluated_peaks.ipynb": 44,
+    "07_discriminator_study.ipynb": 22,
+    "08_off_policy.ipynb": 19,
+    "09_walker2d.ipynb": 26,
+    "10_reevaluated_peaks.ipynb": 20,
 }
 
 
