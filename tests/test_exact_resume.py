@@ -19,19 +19,27 @@ import pytest
 
 pytestmark = pytest.mark.slow
 
-#: (env, method, env steps, iterations after which the two kills fall)
-CASES = [("InvertedPendulum-v5", "proprio", 5120, (3, 7)),     # 512 env steps an iteration
-         ("InvertedPendulum-v5", "gaifo", 3072, (2, 4)),
-         ("Hopper-v5", "proprio", 8192, (1, 3)),              # 2048 env steps an iteration
-         ("Hopper-v5", "gaifo", 6144, (1, 2))]
+#: (env, method, env steps, iterations after which the two kills fall); 256 env steps an
+#: iteration (tests/resume_driver.py)
+CASES = [("InvertedPendulum-v5", "proprio", 2048, (2, 5)),
+         ("InvertedPendulum-v5", "gaifo", 1536, (2, 4)),
+         ("Hopper-v5", "proprio", 2048, (2, 5)),
+         ("Hopper-v5", "gaifo", 1536, (2, 4))]
+DRIVER = Path(__file__).with_name("resume_driver.py")
 #: what differs between two runs of one command: wall-clock timings
 TIMING_KEYS = {"loop_seconds", "time/fps", "time/time_elapsed"}
 
 
 def _command(env_id, method, steps, out):
+    """The CLI's ``train`` (its default PPO rollouts)."""
     return [sys.executable, "-m", "ifo_kit", "train", "--env", env_id, "--method", method,
             "--demos", "2", "--steps", str(steps), "--seed", "3", "--eval-episodes", "2",
             "--no-progress", "--out", str(out)]
+
+
+def _small_run(env_id, method, steps, out):
+    """The same run in a process of its own, with rollouts of 256 env steps."""
+    return [sys.executable, str(DRIVER), env_id, method, str(steps), str(out)]
 
 
 def _environment():
@@ -75,11 +83,11 @@ def _without_timings(points):
 def test_a_killed_and_resumed_run_is_the_uninterrupted_run(env_id, method, steps, kills,
                                                             tmp_path):
     whole, broken = tmp_path / "uninterrupted", tmp_path / "killed"
-    _finish(_command(env_id, method, steps, whole))
+    _finish(_small_run(env_id, method, steps, whole))
     for rows in kills:
-        _kill_after(_command(env_id, method, steps, broken), broken, rows)
+        _kill_after(_small_run(env_id, method, steps, broken), broken, rows)
     assert not (broken / "result.json").exists()
-    _finish(_command(env_id, method, steps, broken))
+    _finish(_small_run(env_id, method, steps, broken))
 
     a = json.loads((whole / "result.json").read_text())
     b = json.loads((broken / "result.json").read_text())
