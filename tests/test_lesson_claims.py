@@ -233,3 +233,17 @@ def test_lesson_figure_helpers_draw_one_panel_per_arm():
     assert len([ax for ax in fig.axes if ax.has_data()]) == 2
     assert len(fig.legends[0].get_texts()) <= 8
     assert seed_style(0) != seed_style(1) and seed_style(0) != seed_style(4)
+
+
+def test_lesson_05_fig3_from_the_shipped_table_keeps_its_legend_to_eight_entries(shipped):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from ifo_kit.domains import PAPER_DOMAINS
+    from ifo_kit.plotting import plot_score_by_demos
+    from ifo_kit.plotting.comparison import MAX_LEGEND_ENTRIES
+
+    fig = plot_score_by_demos(shipped, domains=PAPER_DOMAINS)
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert len(labels) <= MAX_LEGEND_ENTRIES == 8, labels
+    assert any("expert (1.0)" in t.get_text() for t in fig.texts) or "expert (1.0)" in labels

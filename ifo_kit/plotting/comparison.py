@@ -11,6 +11,10 @@ from ifo_kit.plotting.style import (CEILING_LABEL, CEILING_STYLE, EXPERT_STYLE, 
 from ifo_kit.results import SURVIVAL_CONTROL, ceiling_runs, published_runs
 
 
+#: most entries a figure's legend holds; beyond it, reference lines are named in a note
+MAX_LEGEND_ENTRIES = 8
+
+
 def _budget_per_domain(frame, budgets: dict | None) -> dict:
     """{env_id: steps}: ``budgets[env_id]`` where given, else the budget with the most
     seeds in the table (the larger one on a tie)."""
@@ -65,7 +69,9 @@ def plot_score_by_demos(table, methods=COMPARISON_METHODS, domains=None,
     domain's survival level (the constant-reward control at the same budget, where the
     table has it), the dash-dotted line the learner's ceiling (the task-reward control:
     the same PPO on the env's own reward, where the table has it) and the dashed line the
-    expert (1.0). One legend serves the figure.
+    expert (1.0). One legend serves the figure, with at most ``MAX_LEGEND_ENTRIES``
+    entries: where the methods and both controls fill it, the note at the top names the
+    expert's line instead.
 
     Args:
         table: a results table (``load_results``).
@@ -127,11 +133,14 @@ def plot_score_by_demos(table, methods=COMPARISON_METHODS, domains=None,
         handles.append(Line2D([], [], label=SURVIVAL_LABEL, **SURVIVAL_STYLE))
     if ceiling_drawn:
         handles.append(Line2D([], [], label=CEILING_LABEL, **CEILING_STYLE))
-    handles.append(Line2D([], [], label="expert (1.0)", **EXPERT_STYLE))
+    note = "numbers above bars: seeds; error bars: standard error over seeds"
+    if len(handles) < MAX_LEGEND_ENTRIES:
+        handles.append(Line2D([], [], label="expert (1.0)", **EXPERT_STYLE))
+    else:   # a full legend: the expert's line is named in the note instead
+        note += "; dashed line: the expert (1.0)"
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4), fontsize=8,
                frameon=False)
-    fig.text(0.99, 0.99, "numbers above bars: seeds; error bars: standard error over seeds",
-             ha="right", va="top", fontsize=7, color="gray")
+    fig.text(0.99, 0.99, note, ha="right", va="top", fontsize=7, color="gray")
     fig.tight_layout(rect=(0, 0.1 if len(handles) > 4 else 0.06, 1, 0.97))
     return fig
 
