@@ -68,6 +68,7 @@ def test_split_tail_holds_out_the_last_transitions():
     assert len(split_tail(10, 0.0)[1]) == 0 and len(split_tail(3, 0.01)[1]) == 1
 
 
+@pytest.mark.slow
 def test_fit_learns_and_keeps_the_best_validation_epoch():
     rng = np.random.default_rng(0)
     x = rng.normal(size=(400, 3)).astype(np.float32)
@@ -98,6 +99,7 @@ def test_fit_stops_early_when_validation_stops_improving():
     (BCOOptions(), 0.08),
     (BCOOptions(inputs="frames+differences", learning_rate=1e-4), 0.18),
 ], ids=["defaults", "frame-differences"])
+@pytest.mark.slow
 def test_inverse_dynamics_labels_held_out_expert_transitions(options, floor):
     """BCO's inverse model, trained only on the kit's multi-scale exploration of
     InvertedPendulum (6,000 steps, 12 epochs), labels the shipped expert's transitions

@@ -236,6 +236,7 @@ def test_a_dry_run_prints_the_plan_and_runs_nothing(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_compare_end_to_end_writes_its_table_inside_out(tmp_path, capsys):
     from ifo_kit.cli import main
     from ifo_kit.results import load_results
@@ -252,6 +253,7 @@ def test_compare_end_to_end_writes_its_table_inside_out(tmp_path, capsys):
     assert len(load_results(out / "results.csv", deduplicate=False)) == 1
 
 
+@pytest.mark.slow
 def test_evaluate_reproduces_a_runs_final_evaluation_and_says_how_episodes_ended(
         tmp_path, capsys):
     import json
@@ -282,6 +284,7 @@ def test_evaluate_reproduces_a_runs_final_evaluation_and_says_how_episodes_ended
     assert summary["actions"] == "deterministic"
 
 
+@pytest.mark.slow
 def test_evaluate_sampled_draws_actions_and_repeats_with_its_seed(tmp_path, capsys,
                                                                   monkeypatch):
     import json
@@ -325,6 +328,7 @@ def test_evaluate_reads_the_shipped_expert_and_refuses_a_folder_without_a_policy
     assert "no imitator shipped for 'InvertedPendulum-v5'" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_evaluate_reads_a_bco_run_whose_policy_reads_pixels(tmp_path, capsys):
     from ifo_kit.cli import main
 
@@ -339,6 +343,7 @@ def test_evaluate_reads_a_bco_run_whose_policy_reads_pixels(tmp_path, capsys):
     assert "reproduces the recorded evaluation" in printed
 
 
+@pytest.mark.slow
 def test_references_check_measures_the_stored_constants_again_and_writes_nothing(capsys):
     from ifo_kit import evaluation
     from ifo_kit.cli import main

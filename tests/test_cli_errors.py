@@ -137,6 +137,7 @@ def test_unexpected_errors_still_show_their_traceback(monkeypatch):
     (["train", "--env", "Hopper-v9", "--out", "{tmp}/r"], "did you mean 'Hopper-v5'?"),
     (["sweep", "--seeds", "5-2", "--out", "{tmp}/r"], "empty seed range"),
 ])
+@pytest.mark.slow
 def test_as_a_subprocess(tmp_path, argv, phrase):
     argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).parents[1]))

@@ -32,6 +32,7 @@ def run_dir(video, tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_a_run_keeps_the_policy_each_curve_point_evaluated(run_dir):
     record = json.loads((run_dir / "result.json").read_text())
     kept = kept_policies(run_dir)
@@ -86,6 +87,7 @@ def test_reevaluation_scores_every_kept_policy_beside_its_recorded_point(run_dir
     assert table["terminated_fraction"].between(0, 1).all()
 
 
+@pytest.mark.slow
 def test_a_resumed_run_keeps_its_first_session_policies(video, tmp_path):
     train_imitator(ENV, video, steps=512, seed=0, out_dir=tmp_path, **TINY)
     first = {steps: (folder / "policy.zip").read_bytes()
@@ -97,6 +99,7 @@ def test_a_resumed_run_keeps_its_first_session_policies(video, tmp_path):
                for steps, data in first.items())
 
 
+@pytest.mark.slow
 def test_pixel_policies_are_not_kept(video, tmp_path):
     train_imitator(ENV, video, method="gaifo", steps=256, seed=0, out_dir=tmp_path, **TINY)
     with pytest.raises(FileNotFoundError, match="no kept policies"):

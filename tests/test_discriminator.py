@@ -75,6 +75,7 @@ def test_chunked_reward_equals_one_pass():
 @pytest.mark.parametrize("option", [{}, {"spectral_norm": True}, {"gradient_penalty": 1.0},
                                     {"random_shift": 4}, {"view_augment": True},
                                     {"replay_size": 256}])
+@pytest.mark.slow
 def test_training_separates_expert_from_imitator(option):
     rng = np.random.default_rng(0)
     expert, imitator = _stacks(rng, 256, "expert"), _stacks(rng, 256, "imitator")

@@ -59,6 +59,7 @@ def test_every_paper_domain_ships_an_expert():
         assert get_spec(env_id).ppo, env_id
 
 
+@pytest.mark.slow
 def test_sb3_evaluate_policy_accepts_an_expert():
     from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.monitor import Monitor
@@ -105,6 +106,7 @@ def test_load_expert_suggests_training_only_for_ids_gymnasium_has():
     assert "Train one" not in str(info.value)
 
 
+@pytest.mark.slow
 def test_a_seeded_expert_repeats_whatever_thread_count_the_caller_set():
     # One thread against two already differs in the weights' last bits after 1024 steps
     # (PPO amplifies them: at 20k steps one seed balances with one thread and falls with

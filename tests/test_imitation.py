@@ -48,6 +48,7 @@ def test_return_scaler_brings_returns_to_unit_scale():
     assert 0.05 < scaled[0, 0] < 1.0  # 5 / std(discounted returns in 5..50)
 
 
+@pytest.mark.slow
 def test_train_writes_a_complete_record(video, tmp_path):
     record = train_imitator(ENV, video, steps=512, seed=0, out_dir=tmp_path, **TINY)
     on_disk = json.loads((tmp_path / "result.json").read_text())
@@ -64,6 +65,7 @@ def test_train_writes_a_complete_record(video, tmp_path):
     assert "imitation/learned_reward_mean" in header and "disc/loss" in header
 
 
+@pytest.mark.slow
 def test_a_stack_stride_reaches_both_of_ds_classes_and_names_the_variant(video, tmp_path,
                                                                           monkeypatch):
     import ifo_kit.discriminator as discriminator
@@ -106,6 +108,7 @@ def test_a_stack_stride_is_refused_where_a_method_reads_frames_its_own_way(video
         VideoDemos(ENV, video.videos, frames_per_step=2).stacks(2)
 
 
+@pytest.mark.slow
 def test_a_seeded_run_repeats_whatever_thread_count_the_caller_set(video, tmp_path):
     # After 512 steps D's learned return already differs in its last bits between one
     # thread and two, so train_imitator must not inherit the caller's count.
@@ -136,6 +139,7 @@ def test_rejects_bad_input(video):
         train_imitator(ENV, video, steps=256, render_substeps=2)
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_from_its_checkpoint(video, tmp_path, capsys):
     train_imitator(ENV, video, steps=512, seed=0, out_dir=tmp_path, **TINY)
     record = train_imitator(ENV, video, steps=1024, seed=0, out_dir=tmp_path, **TINY)
@@ -161,6 +165,7 @@ def test_an_interrupted_run_can_be_finished_from_its_checkpoint(video, tmp_path)
                        **TINY)
 
 
+@pytest.mark.slow
 def test_nan_stops_with_clear_error_and_keeps_last_checkpoint(video, tmp_path, monkeypatch):
     train_imitator(ENV, video, steps=512, seed=0, out_dir=tmp_path, **TINY)
     monkeypatch.setattr(StackDiscriminator, "reward",
@@ -191,6 +196,7 @@ def test_video_only_methods_never_see_privileged_data(demo_set, method, monkeypa
     assert all(a is b for a, b in zip(seen["demos"].videos, demo_set.videos))
 
 
+@pytest.mark.slow
 def test_gaifo_policy_reads_only_pixels(video, tmp_path):
     from ifo_kit import load_expert
 
@@ -206,6 +212,7 @@ def test_gaifo_policy_reads_only_pixels(video, tmp_path):
     assert action.shape == (1,)
 
 
+@pytest.mark.slow
 def test_tcn_runs_end_to_end_with_a_nonnegative_reward(video, tmp_path):
     record = train_imitator(ENV, video, method="tcn", steps=512, seed=0, out_dir=tmp_path,
                             method_options={"tcn_steps": 20, "negative_gap": 2}, **TINY)
@@ -215,6 +222,7 @@ def test_tcn_runs_end_to_end_with_a_nonnegative_reward(video, tmp_path):
     assert all(value is None or value >= 0 for value in learned)
 
 
+@pytest.mark.slow
 def test_bco_runs_end_to_end(video, demo_set, tmp_path):
     record = train_imitator(ENV, video, method="bco", steps=600, seed=0, out_dir=tmp_path,
                             method_options={"alpha": 0.5, "iterations": 1, "epochs": 2},
@@ -237,12 +245,14 @@ def test_bco_runs_end_to_end(video, demo_set, tmp_path):
     assert quality["correlation"].shape == (1,) and np.isfinite(quality["correlation"]).all()
 
 
+@pytest.mark.slow
 def test_resuming_someone_elses_run_is_refused(video, tmp_path):
     train_imitator(ENV, video, steps=512, seed=0, out_dir=tmp_path, **TINY)
     with pytest.raises(ValueError, match="seed=0"):
         train_imitator(ENV, video, steps=1024, seed=1, out_dir=tmp_path, **TINY)
 
 
+@pytest.mark.slow
 def test_resuming_with_other_demos_or_reward_form_is_refused(demo_set, tmp_path):
     two = demo_set.subset(2)
     train_imitator(ENV, two, steps=256, seed=0, out_dir=tmp_path, **TINY)
@@ -262,6 +272,7 @@ def test_resuming_with_other_demos_or_reward_form_is_refused(demo_set, tmp_path)
 
 
 @pytest.mark.parametrize("corruption", [b"", b"\x00" * 64, None])
+@pytest.mark.slow
 def test_a_corrupt_checkpoint_stops_the_run_with_the_fix(video, tmp_path, corruption):
     path = tmp_path / "checkpoint.pt"
     if corruption is None:  # a real checkpoint, truncated
@@ -297,6 +308,7 @@ def _logged_iterations(run_dir) -> list:
     return pd.read_csv(run_dir / "logs" / "progress.csv")["imitation/iteration"].tolist()
 
 
+@pytest.mark.slow
 def test_progress_log_has_one_row_per_iteration_after_interrupts(video, tmp_path):
     for stop_at in (2, 3):  # interrupted twice, each time right after a row is written
         with pytest.MonkeyPatch.context() as patch:
@@ -310,6 +322,7 @@ def test_progress_log_has_one_row_per_iteration_after_interrupts(video, tmp_path
     assert _logged_iterations(tmp_path) == [1, 2, 3, 4]  # none lost, none twice
 
 
+@pytest.mark.slow
 def test_a_resumed_session_continues_its_episodes_instead_of_resetting(video, tmp_path,
                                                                        monkeypatch):
     seeds = []
@@ -329,6 +342,7 @@ def test_a_resumed_session_continues_its_episodes_instead_of_resetting(video, tm
 
 @pytest.mark.parametrize("env_id, sign", [("MountainCarContinuous-v0", -1.0),
                                           ("InvertedPendulum-v5", +1.0)])
+@pytest.mark.slow
 def test_constant_reward_control_pays_the_sign_of_how_episodes_end(env_id, sign, tmp_path):
     import pandas as pd
 
@@ -370,6 +384,7 @@ def test_the_task_reward_control_pays_ppo_the_envs_reward_and_refuses_other_meth
     {"view_augment": True}, {"replay_size": 512}, {"reward_form": "logit"},
     {"learning_rate": 1e-4}, {"steps_per_iteration": 3},
 ])
+@pytest.mark.slow
 def test_a_tiny_run_completes_with_each_discriminator_option(option, video, tmp_path):
     """Two PPO iterations of the method with one D option: the run finishes, its record
     carries the option (so the results table sees a variant), and D trained and was

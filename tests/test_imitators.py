@@ -45,6 +45,7 @@ def test_every_shipped_imitator_loads_and_an_absent_one_is_named():
         load_imitator("Nope-v0")
 
 
+@pytest.mark.slow
 def test_every_shipped_imitator_scores_what_its_meta_records():
     """The first 5 of the 100 episodes its run was scored on (the same reset seeds) land
     where the recorded 100-episode mean says, within 4 standard errors of a 5-episode

@@ -62,6 +62,7 @@ def test_outside_ipython_the_hook_does_nothing():
     assert compact_inline_figures() is False
 
 
+@pytest.mark.slow
 def test_in_a_notebook_every_figure_is_shown_as_a_palette_png():
     import base64
 

@@ -19,6 +19,7 @@ def test_with_the_state_the_inverse_model_labels_the_pendulum_expert():
     assert bound.exploration_steps == 3000 and bound.expert_transitions == 1000
 
 
+@pytest.mark.slow
 def test_hoppers_expert_states_lie_outside_random_exploration():
     bound = state_inverse_bound(load_expert("Hopper-v5"), "Hopper-v5", exploration="uniform",
                                 steps=2000, n_expert_episodes=1, epochs=5)

@@ -54,6 +54,7 @@ def test_transition_info_survives_the_vecenv_auto_reset():
         pytest.fail("the episode never ended")
 
 
+@pytest.mark.slow
 def test_expert_features_pair_each_state_with_its_action_or_successor(expert_demos):
     gail = expert_features(expert_demos, "gail")
     state_only = expert_features(expert_demos, "gaifo-state")
@@ -177,6 +178,7 @@ def test_gail_writes_the_common_record(expert_demos, tmp_path):
     assert (tmp_path / "result.json").exists() and (tmp_path / "policy").exists()
 
 
+@pytest.mark.slow
 def test_state_only_gaifo_learns_the_pendulum_from_expert_states(expert_demos, tmp_path):
     record = train_imitator(ENV, expert_demos, method="gaifo-state", steps=20_000, seed=0,
                             out_dir=tmp_path, eval_episodes=10,
@@ -186,6 +188,7 @@ def test_state_only_gaifo_learns_the_pendulum_from_expert_states(expert_demos, t
     assert record["normalized_score"] >= 0.9, curve  # ... and gets there
 
 
+@pytest.mark.slow
 def test_state_only_gaifo_under_sac_learns_the_pendulum_and_renders_nothing(
         expert_demos, tmp_path, monkeypatch):
     import ifo_kit.envs

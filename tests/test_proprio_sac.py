@@ -342,6 +342,7 @@ def test_options_are_checked():
         FrameReplayBuffer(10, fill_space, fill_space, n_envs=2)
 
 
+@pytest.mark.slow
 def test_a_tiny_run_learns_above_random_and_resumes_from_its_checkpoint(tmp_path):
     from ifo_kit.demos import record_demos
     from ifo_kit.envs import make_env
@@ -412,6 +413,7 @@ def captures(monkeypatch):
     return seen
 
 
+@pytest.mark.slow
 def test_the_constant_reward_control_pays_its_constant_and_renders_nothing(tmp_path, captures):
     from ifo_kit.demos import record_demos
     from ifo_kit.experts import load_expert
@@ -433,6 +435,7 @@ def test_the_constant_reward_control_pays_its_constant_and_renders_nothing(tmp_p
     assert np.allclose(log["imitation/absorbing_value"].dropna(), 0.0)   # ending pays 0 after
 
 
+@pytest.mark.slow
 def test_the_task_reward_control_learns_from_the_envs_reward(tmp_path, captures):
     from ifo_kit.demos import record_demos
     from ifo_kit.envs import make_env

@@ -48,6 +48,7 @@ def trained():
     return trainer, config
 
 
+@pytest.mark.slow
 def test_a_run_folders_d_is_rebuilt_with_its_config_and_stride(trained, tmp_path):
     trainer, config = trained
     d = load_run_discriminator(_fake_run(tmp_path / "run", trainer, config, stack_stride=3))
@@ -121,6 +122,7 @@ def tiny_run(tmp_path_factory):
     return folder
 
 
+@pytest.mark.slow
 def test_probe_runs_films_the_expert_the_run_and_named_policies(tiny_run):
     table = probe_runs([tiny_run], {"the expert again": ENV}, episodes=2, progress=False)
     assert list(table["film"]) == ["the expert, new episodes",
@@ -152,6 +154,7 @@ def test_the_probe_command_prints_a_table_and_refuses_a_bad_film(tiny_run, capsy
     assert len(pd.read_csv(out_csv)) == 3
 
 
+@pytest.mark.slow
 def test_each_kept_d_is_shown_the_learner_of_its_point_and_the_last_is_the_final_d(tiny_run):
     from ifo_kit.research.reward_probe import (EXPERT_FILM, LEARNER_FILM, over_training_summary,
                                                probe_over_training)
@@ -261,6 +264,7 @@ def test_the_over_training_table_gives_each_quarters_median_over_seeds():
     assert lines[5].endswith("| 1.00 [1.00, 1.00] |")
 
 
+@pytest.mark.slow
 def test_every_policy_shows_each_d_every_kept_policy_filmed_once(tiny_run, capsys, tmp_path):
     from ifo_kit.cli import main
     from ifo_kit.research.reward_probe import LEARNER_FILM, probe_over_training

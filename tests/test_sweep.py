@@ -13,6 +13,7 @@ def test_parse_seeds():
     assert parse_seeds(["3,5"]) == [3, 5]
 
 
+@pytest.mark.slow
 def test_tiny_grid_resumes_and_records_failures(tmp_path):
     table, runs = str(tmp_path / "results.csv"), str(tmp_path / "runs")
     common = dict(methods=["proprio"], demo_counts=[1], steps=512, table=table,

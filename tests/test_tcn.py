@@ -133,6 +133,7 @@ def test_reward_is_highest_on_the_time_aligned_demo_frame():
     np.testing.assert_allclose(late, 1.0, atol=1e-5)
 
 
+@pytest.mark.slow
 def test_embedding_training_lowers_the_triplet_loss_and_is_seeded():
     a, _ = _tcn_reward(tcn_steps=60)
     b, _ = _tcn_reward(tcn_steps=60)
@@ -150,6 +151,7 @@ def test_state_dict_round_trip():
     np.testing.assert_array_equal(a.reward(batch), b.reward(batch))
 
 
+@pytest.mark.slow
 def test_tiny_tcn_run_on_inverted_pendulum_is_not_below_random(tmp_path):
     """A few thousand steps with the expert's video: a TCN whose reward paid for falling
     returned less than the random policy here (2.0-2.35 against 5.23)."""

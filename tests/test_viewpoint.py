@@ -13,6 +13,7 @@ TINY = StudySize(expert_episodes=1, random_episodes=15, test_expert_episodes=1,
                  test_random_episodes=10, d_steps=80)
 
 
+@pytest.mark.slow
 def test_a_camera_change_takes_the_reward_margin_away():
     torch.set_num_threads(1)
     study = run_study("Hopper-v5", views=("matched", "all"), remedies=("none",), seeds=(0,),
