@@ -62,10 +62,6 @@ def policy_kwargs_for(spec) -> dict:
     return kwargs
 
 
-#: the former private name of :func:`policy_kwargs_for`, kept until every caller uses it
-_policy_kwargs = policy_kwargs_for
-
-
 @dataclass
 class Expert:
     """A frozen policy that takes *raw* env observations.
