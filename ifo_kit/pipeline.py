@@ -45,24 +45,21 @@ WORDS_PER_MINUTE = 200
 MAX_MARKDOWN_WORDS = 2500
 MAX_MINUTES = 15.0
 
-#: Seconds each notebook took to execute on the quick profile, measured on the kit's
-#: 2-core CPU machine (shared with other jobs) with
-#:     OMP_NUM_THREADS=1 IFO_SOLUTIONS=1 IFO_OUTPUT_DIR=<a fresh folder> \
-#:         jupyter nbconvert --to notebook --execute notebooks/NAME --output <outside the repo>
-#: (``time`` around it; a fresh output folder, so nothing resumes), one notebook at a time,
-#: the machine's load average between 2 and 8 from other jobs: the same notebook's time
-#: varies with that load. ``None``: not measured yet with the notebook as it is now.
+#: Seconds each notebook took on the quick profile, measured on a 2-core CPU machine by
+#:     OMP_NUM_THREADS=1 python -m ifo_kit pipeline --profile quick --out <a fresh folder>
+#: (the pipeline prints "done in N s" per notebook; IFO_SOLUTIONS=1 is its default), with
+#: one other single-threaded job beside it: the same notebook's time varies with the load.
 QUICK_PROFILE_SECONDS = {
-    "01_expert_training.ipynb": None,
-    "02_video_capture.ipynb": None,
-    "03_discriminator.ipynb": None,
-    "04_proprioceptive_ppo.ipynb": 172,   # 269 s and 461 s in earlier versions under heavier loads
-    "05_baseline_comparison.ipynb": 120,   # 155 s in an earlier run under a heavier load
-    "06_viewpoint_mismatch.ipynb": None,
-    "07_discriminator_study.ipynb": 22,
-    "08_off_policy.ipynb": 19,
-    "09_walker2d.ipynb": 26,
-    "10_reevaluated_peaks.ipynb": 20,
+    "01_expert_training.ipynb": 57,
+    "02_video_capture.ipynb": 23,
+    "03_discriminator.ipynb": 36,
+    "04_proprioceptive_ppo.ipynb": 152,
+    "05_baseline_comparison.ipynb": 84,
+    "06_viewpoint_mismatch.ipynb": 44,
+    "07_discriminator_study.ipynb": 11,
+    "08_off_policy.ipynb": 11,
+    "09_walker2d.ipynb": 16,
+    "10_reevaluated_peaks.ipynb": 9,
 }
 
 
