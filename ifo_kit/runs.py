@@ -198,13 +198,19 @@ class RunFolderBusy(ValueError):
     """Another live process holds the run folder."""
 
 
+#: run folders this process holds (a nested hold of one of them is a no-op)
+_HELD: set[Path] = set()
+
+
 @contextmanager
 def hold_run_folder(out_dir: str | os.PathLike) -> Iterator[Path]:
     """Hold ``out_dir`` for this process for the body of the ``with`` block.
 
     An exclusive ``flock`` on ``out_dir/run.lock``: the kernel releases it when the
     process ends, however it ends (a ``kill -9`` leaves no stale lock). The file names
-    the holder (pid, command line) for the error a second process gets.
+    the holder (pid, command line) for the error a second process gets. Nested holds of
+    one folder in one process are allowed (the command line holds the folder before it
+    records demos, ``train_imitator`` again around the run).
 
     Raises:
         RunFolderBusy: another process holds it; the message names that process.
@@ -214,6 +220,9 @@ def hold_run_folder(out_dir: str | os.PathLike) -> Iterator[Path]:
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    if out_dir.resolve() in _HELD:
+        yield out_dir
+        return
     path = out_dir / RUN_LOCK
     handle = open(path, "a+")
     try:
@@ -230,8 +239,10 @@ def hold_run_folder(out_dir: str | os.PathLike) -> Iterator[Path]:
         handle.truncate()
         handle.write(f"pid {os.getpid()} ({' '.join(sys.argv)[:200]})\n")
         handle.flush()
+        _HELD.add(out_dir.resolve())
         yield out_dir
     finally:
+        _HELD.discard(out_dir.resolve())
         handle.close()   # closing releases the lock
 
 

@@ -113,3 +113,23 @@ def test_a_different_run_is_refused_in_one_line_listing_every_difference():
     shorter = run_identity(ImitationConfig(env_id=ENV, steps=512), _video())
     with pytest.raises(ValueError, match="steps may only grow"):
         check_same_run(base, shorter, "run/checkpoint.pt")
+
+
+def test_a_run_folder_is_held_by_one_process_and_released_however_it_ends(tmp_path):
+    import subprocess
+    import sys
+
+    from ifo_kit.runs import RUN_LOCK, hold_run_folder
+
+    probe = ("import sys; from ifo_kit.runs import hold_run_folder, RunFolderBusy\n"
+             "try:\n    with hold_run_folder(sys.argv[1]): print('held')\n"
+             "except RunFolderBusy as e: print(e)")
+    with hold_run_folder(tmp_path):
+        with hold_run_folder(tmp_path):          # nested in one process: allowed
+            assert (tmp_path / RUN_LOCK).read_text().startswith("pid ")
+        other = subprocess.run([sys.executable, "-c", probe, str(tmp_path)],
+                               capture_output=True, text=True, timeout=120).stdout
+        assert other.startswith(f"run folder {tmp_path} is in use by pid ")
+    free = subprocess.run([sys.executable, "-c", probe, str(tmp_path)],
+                          capture_output=True, text=True, timeout=120).stdout
+    assert free.strip() == "held"

@@ -86,14 +86,16 @@ def _cmd_train(args) -> int:
     import torch
 
     from ifo_kit.imitation import train_imitator
+    from ifo_kit.runs import hold_run_folder
 
     torch.set_num_threads(args.threads)
     overrides = _train_overrides(args)  # option errors before the demos are recorded
-    record = train_imitator(args.env, _train_demos(args), method=args.method,
-                            steps=args.steps, seed=args.seed, out_dir=args.out,
-                            profile=args.profile, progress_bar=not args.no_progress,
-                            finish_early=args.finish_early, threads=args.threads,
-                            **overrides)
+    with hold_run_folder(args.out):     # a folder in use is refused before recording demos
+        record = train_imitator(args.env, _train_demos(args), method=args.method,
+                                steps=args.steps, seed=args.seed, out_dir=args.out,
+                                profile=args.profile, progress_bar=not args.no_progress,
+                                finish_early=args.finish_early, threads=args.threads,
+                                **overrides)
     print(json.dumps({k: record[k] for k in ("env_id", "method", "n_demos", "seed",
                                              "normalized_score", "normalized_score_stderr",
                                              "eval_episodes", "env_steps", "wall_seconds")}))
