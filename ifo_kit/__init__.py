@@ -36,8 +36,8 @@ _EXPORTS = {
     "record_demos": "ifo_kit.demos",
     "load_demos": "ifo_kit.demos",
     "DiscriminatorConfig": "ifo_kit.discriminator",
-    "ImitationConfig": "ifo_kit.imitation",
-    "train_imitator": "ifo_kit.imitation",
+    "ImitationConfig": "ifo_kit.train",
+    "train_imitator": "ifo_kit.train",
     "METHODS": "ifo_kit.methods",
     "RenderBackendError": "ifo_kit._gl",
 }

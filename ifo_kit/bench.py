@@ -107,7 +107,7 @@ def _plain_ppo_steps_per_second(env_id: str, steps: int, seed: int) -> float:
     from ifo_kit.domains import get_spec
     from ifo_kit.envs import make_env
     from ifo_kit.experts import policy_kwargs_for
-    from ifo_kit.imitation import ImitationConfig
+    from ifo_kit.train import ImitationConfig
     from ifo_kit.methods.runner import imitation_ppo_kwargs
 
     kwargs = imitation_ppo_kwargs(ImitationConfig(env_id=env_id))
@@ -135,7 +135,7 @@ def bench_throughput(env_id: str = "Hopper-v5", steps: int = 8192, seed: int = 0
     from ifo_kit.demos import record_demos
     from ifo_kit.discriminator import DiscriminatorConfig
     from ifo_kit.experts import load_expert
-    from ifo_kit.imitation import train_imitator
+    from ifo_kit.train import train_imitator
 
     torch.set_num_threads(1)
     demos = record_demos(load_expert(env_id), env_id, n_demos, seed=seed, progress=False)
@@ -180,7 +180,7 @@ def bench_methods(env_id: str = "Hopper-v5", methods=("proprio", "gaifo", "tcn",
 
     from ifo_kit.demos import record_demos
     from ifo_kit.experts import load_expert
-    from ifo_kit.imitation import train_imitator
+    from ifo_kit.train import train_imitator
 
     torch.set_num_threads(1)
     demos = record_demos(load_expert(env_id), env_id, n_demos, seed=seed, progress=False)
@@ -240,7 +240,7 @@ def bench_learning(env_id: str = "InvertedPendulum-v5", seeds=(0, 1, 2, 3, 4),
 
     from ifo_kit.demos import record_demos
     from ifo_kit.experts import load_expert
-    from ifo_kit.imitation import train_imitator
+    from ifo_kit.train import train_imitator
 
     torch.set_num_threads(1)
     demos = record_demos(load_expert(env_id), env_id, n_demos, seed=100_000, progress=False)

@@ -94,7 +94,7 @@ def run_cell(env_id: str, method: str, n_demos: int, seed: int, steps: int, runs
     """
     from ifo_kit.demos import record_demos
     from ifo_kit.experts import load_expert
-    from ifo_kit.imitation import train_imitator
+    from ifo_kit.train import train_imitator
     from ifo_kit.methods import options_variant
     from ifo_kit.runs import torch_threads
 

@@ -1,7 +1,7 @@
 """Plumbing every layer imports and that imports no method: the run config, the result
 record, RNG state, checkpoints, and the lock that gives a run folder to one process.
 
-``ifo_kit.imitation`` (the entry point) and ``ifo_kit.methods`` (the algorithms) both
+``ifo_kit.train`` (the entry point) and ``ifo_kit.methods`` (the algorithms) both
 import this module and never each other.
 
 Run identity
@@ -148,7 +148,7 @@ def safe_score(env_id: str, returns):
 def result_record(config: ImitationConfig, n_demos: int, profile: str, evaluation,
                   env_steps: int, iterations: int, wall_seconds: float,
                   learning_curve: list, **extra) -> dict:
-    """The ``result.json`` record every method writes (schema in ``ifo_kit.imitation``).
+    """The ``result.json`` record every method writes (schema in ``ifo_kit.train``).
 
     Pass ``expert=demo_expert(demos)`` so the row says which expert made the demos, and
     ``expert_camera=demo_camera(demos)`` so a run on video from another camera is a variant."""
@@ -203,14 +203,15 @@ _HELD: set[Path] = set()
 
 
 @contextmanager
-def hold_run_folder(out_dir: str | os.PathLike) -> Iterator[Path]:
+def hold_run_folder(out_dir: str | os.PathLike, create: bool = True) -> Iterator[Path]:
     """Hold ``out_dir`` for this process for the body of the ``with`` block.
 
     An exclusive ``flock`` on ``out_dir/run.lock``: the kernel releases it when the
     process ends, however it ends (a ``kill -9`` leaves no stale lock). The file names
     the holder (pid, command line) for the error a second process gets. Nested holds of
     one folder in one process are allowed (the command line holds the folder before it
-    records demos, ``train_imitator`` again around the run).
+    records demos, ``train_imitator`` again around the run). With ``create=False`` a
+    folder that does not exist yet is left uncreated and unheld (no process can be in it).
 
     Raises:
         RunFolderBusy: another process holds it; the message names that process.
@@ -219,6 +220,9 @@ def hold_run_folder(out_dir: str | os.PathLike) -> Iterator[Path]:
     import sys
 
     out_dir = Path(out_dir)
+    if not create and not out_dir.exists():
+        yield out_dir
+        return
     out_dir.mkdir(parents=True, exist_ok=True)
     if out_dir.resolve() in _HELD:
         yield out_dir

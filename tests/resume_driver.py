@@ -9,7 +9,7 @@ import sys
 
 from ifo_kit.demos import record_demos
 from ifo_kit.experts import load_expert
-from ifo_kit.imitation import train_imitator
+from ifo_kit.train import train_imitator
 
 if __name__ == "__main__":
     env_id, method, steps, out = sys.argv[1], sys.argv[2], int(sys.argv[3]), sys.argv[4]

@@ -8,7 +8,7 @@ from ifo_kit import load_expert, make_env
 from ifo_kit.cli import main
 from ifo_kit.demos import record_demos
 from ifo_kit.evaluation import RandomPolicy, evaluate
-from ifo_kit.imitation import train_imitator
+from ifo_kit.train import train_imitator
 from ifo_kit.research.curve_policies import (COLUMNS, RESCORED_COLUMNS, kept_policies, median_curve,
                                              reevaluate_curve, rescore_peaks)
 from ifo_kit.results import first_reached, peak_against_final

@@ -10,7 +10,7 @@ from ifo_kit import make_env
 from ifo_kit.demos import VideoDemos, record_demos
 from ifo_kit.discriminator import StackDiscriminator
 from ifo_kit.evaluation import RandomPolicy
-from ifo_kit.imitation import ImitationConfig, train_imitator
+from ifo_kit.train import ImitationConfig, train_imitator
 from ifo_kit.methods import VIDEO_METHODS
 from ifo_kit.rewards import HideTrueReward, ReturnScaler
 

@@ -8,7 +8,7 @@ import numpy as np
 
 from ifo_kit.imitators import (META_KEYS, install_imitator, load_imitator, shipped_imitators,
                                side_by_side)
-from ifo_kit.imitation import train_imitator
+from ifo_kit.train import train_imitator
 from ifo_kit.demos import record_demos
 from ifo_kit import load_expert
 

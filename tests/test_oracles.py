@@ -9,7 +9,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from ifo_kit import load_expert, make_env
 from ifo_kit.demos import record_demos
 from ifo_kit.evaluation import RandomPolicy
-from ifo_kit.imitation import ImitationConfig, train_imitator
+from ifo_kit.train import ImitationConfig, train_imitator
 from ifo_kit.rewards import TransitionReward, expert_batch, expert_features
 
 ENV = "InvertedPendulum-v5"

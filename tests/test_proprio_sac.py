@@ -348,7 +348,7 @@ def test_a_tiny_run_learns_above_random_and_resumes_from_its_checkpoint(tmp_path
     from ifo_kit.envs import make_env
     from ifo_kit.evaluation import RandomPolicy, evaluate
     from ifo_kit.experts import load_expert
-    from ifo_kit.imitation import train_imitator
+    from ifo_kit.train import train_imitator
 
     demos = record_demos(load_expert(ENV), ENV, 2, seed=100_000, progress=False)
     options = {"learning_starts": 1000, "disc_every": 500, "checkpoint_every": 1000,
@@ -417,7 +417,7 @@ def captures(monkeypatch):
 def test_the_constant_reward_control_pays_its_constant_and_renders_nothing(tmp_path, captures):
     from ifo_kit.demos import record_demos
     from ifo_kit.experts import load_expert
-    from ifo_kit.imitation import train_imitator
+    from ifo_kit.train import train_imitator
     from ifo_kit.rewards import constant_reward_sign
 
     demos = record_demos(load_expert(ENV), ENV, 2, seed=100_000, progress=False)
@@ -441,7 +441,7 @@ def test_the_task_reward_control_learns_from_the_envs_reward(tmp_path, captures)
     from ifo_kit.envs import make_env
     from ifo_kit.evaluation import RandomPolicy, evaluate
     from ifo_kit.experts import load_expert
-    from ifo_kit.imitation import train_imitator
+    from ifo_kit.train import train_imitator
 
     demos = record_demos(load_expert(ENV), ENV, 2, seed=100_000, progress=False)
     captures.clear()

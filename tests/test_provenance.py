@@ -5,7 +5,7 @@ import csv
 
 from ifo_kit import load_expert
 from ifo_kit.demos import load_demos, record_demos
-from ifo_kit.imitation import train_imitator
+from ifo_kit.train import train_imitator
 from ifo_kit.results import (COLUMNS, append_rows, comparison_table, load_results,
                              published_runs, shipped_expert, survival_runs)
 from synthetic_tables import run

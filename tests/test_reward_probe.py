@@ -111,7 +111,7 @@ def tiny_run(tmp_path_factory):
     from ifo_kit import make_env
     from ifo_kit.demos import record_demos
     from ifo_kit.evaluation import RandomPolicy
-    from ifo_kit.imitation import train_imitator
+    from ifo_kit.train import train_imitator
 
     folder = tmp_path_factory.mktemp("probe") / "run"
     demos = record_demos(RandomPolicy(make_env(ENV).action_space, seed=0), ENV, 3, seed=0,

@@ -157,7 +157,7 @@ def test_tiny_tcn_run_on_inverted_pendulum_is_not_below_random(tmp_path):
     returned less than the random policy here (2.0-2.35 against 5.23)."""
     from ifo_kit import load_expert
     from ifo_kit.demos import record_demos
-    from ifo_kit.imitation import train_imitator
+    from ifo_kit.train import train_imitator
 
     random_return = json.loads((Path(__file__).parents[1] / "ifo_kit" / "pretrained" /
                                 "reference_returns.json").read_text())[ENV]["random_return"]

@@ -85,12 +85,13 @@ def _tuned_domains() -> str:
 def _cmd_train(args) -> int:
     import torch
 
-    from ifo_kit.imitation import train_imitator
+    from ifo_kit.train import train_imitator
     from ifo_kit.runs import hold_run_folder
 
     torch.set_num_threads(args.threads)
     overrides = _train_overrides(args)  # option errors before the demos are recorded
-    with hold_run_folder(args.out):     # a folder in use is refused before recording demos
+    # a folder in use is refused before the demos are recorded; a new one is made by the run
+    with hold_run_folder(args.out, create=False):
         record = train_imitator(args.env, _train_demos(args), method=args.method,
                                 steps=args.steps, seed=args.seed, out_dir=args.out,
                                 profile=args.profile, progress_bar=not args.no_progress,

@@ -1,5 +1,5 @@
 """Imitation methods. Each method is one module, named after it (``gaifo_state`` for
-``"gaifo-state"``), and ``ifo_kit.imitation.train_imitator`` dispatches on that name. The
+``"gaifo-state"``), and ``ifo_kit.train.train_imitator`` dispatches on that name. The
 other modules are parts the methods share: ``runner`` and ``callback`` (the adversarial
 loop's steps and SB3 callbacks), ``options`` (typed method options), ``frame_replay``
 and ``absorbing`` (the off-policy methods' replay and absorbing state).

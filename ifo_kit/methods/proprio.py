@@ -46,7 +46,7 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
         config: the run's settings.
         video: VideoDemos of the expert (the only expert data used), or for the oracle
             baselines a DemoSet whose privileged states and actions their reward reads.
-        out_dir: run folder (``ifo_kit.imitation`` lists what it holds).
+        out_dir: run folder (``ifo_kit.train`` lists what it holds).
         random_video: (env_id, n_episodes, seed, render_substeps) -> VideoDemos of a
             random policy, for ``config.control == "random-video"``.
         observation: what the policy reads: "state" (MLP) or "pixels" (CNN).

@@ -43,7 +43,7 @@ from pathlib import Path
 from ifo_kit.domains import get_spec
 
 # Configs, records and RNG helpers live in ``ifo_kit.runs`` (which the methods import);
-# they are re-exported here so that ``from ifo_kit.imitation import ...`` keeps working.
+# they are re-exported here so that ``from ifo_kit.train import ...`` keeps working.
 from ifo_kit.runs import (CONTROLS, CONTROLS_WITHOUT_D, STACK_STRIDE_METHODS,  # noqa: F401
                           TASK_REWARD_METHODS, ImitationConfig, atomic_write_json,
                           config_dict, hold_run_folder, result_record, rng_state, safe_score,
