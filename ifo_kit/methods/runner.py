@@ -20,7 +20,7 @@ from ifo_kit.logs import IterationLog
 from ifo_kit.rewards import VIDEO_KEYS, ConstantReward, DiscriminatorReward, constant_reward_sign
 from ifo_kit.runs import (ImitationConfig, atomic_write_json, check_same_run, config_dict,
                           demo_camera, demo_expert, load_checkpoint, result_record, rng_state,
-                          run_identity, save_checkpoint, set_rng_state)
+                          run_identity, save_checkpoint)
 
 CHECKPOINT = "checkpoint.pt"
 #: the run folder's subfolder of policies kept at the learning curve's points
@@ -332,7 +332,6 @@ class RunState:
         set_learner_state(model, checkpoint["learner"])
         self.pending_resume = {"rng": checkpoint["rng"], "sde": checkpoint["learner"]["sde"],
                                "logger": checkpoint["logger_pending"]}
-        set_rng_state(checkpoint["rng"])
 
 
 def _array(value):

@@ -21,6 +21,24 @@ def _steps_label(value, _position=None) -> str:
     return f"{value / 1e6:g}M" if value >= 1e6 else f"{value / 1e3:g}k"
 
 
+def _decorate_panel(ax, name: str, n_seeds: int, survival: float | None,
+                    target: float | None) -> None:
+    """One arm's panel: the survival level and the target (where given), the expert's
+    level, env steps on x, and a title naming the arm and its seed count."""
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
+
+    if survival is not None:
+        ax.axhline(survival, gid="survival-level", **SURVIVAL_STYLE)
+    if target is not None:
+        ax.axhline(target, color="tab:green", ls="-.", lw=1, gid="target")
+    ax.axhline(1.0, **EXPERT_STYLE)
+    ax.xaxis.set_major_locator(MaxNLocator(4))
+    ax.xaxis.set_major_formatter(FuncFormatter(_steps_label))
+    ax.set_title(f"{name}\n({n_seeds} seed{'s' if n_seeds != 1 else ''})", fontsize=9)
+    ax.set_xlabel("env steps")
+    ax.grid(alpha=0.3)
+
+
 def plot_reevaluated_arms(panels: dict, survival: dict | None = None,
                           target: dict | None = None, ncols: int = 3,
                           title: str = "Kept policies evaluated again on new episodes"):
@@ -43,7 +61,6 @@ def plot_reevaluated_arms(panels: dict, survival: dict | None = None,
     """
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
-    from matplotlib.ticker import FuncFormatter, MaxNLocator
 
     if not panels:
         raise ValueError("no panels to draw")
@@ -66,18 +83,9 @@ def plot_reevaluated_arms(panels: dict, survival: dict | None = None,
                         color=seed_style(k)["color"])
         median = table.groupby("env_steps")["score"].median()
         ax.plot(median.index, median.values, color="black", lw=2.2, zorder=3, gid="median")
-        if survival.get(name) is not None:
-            ax.axhline(survival[name], gid="survival-level", **SURVIVAL_STYLE)
-            drew_survival = True
-        if target.get(name) is not None:
-            ax.axhline(target[name], color="tab:green", ls="-.", lw=1, gid="target")
-            drew_target = True
-        ax.axhline(1.0, **EXPERT_STYLE)
-        ax.xaxis.set_major_locator(MaxNLocator(4))
-        ax.xaxis.set_major_formatter(FuncFormatter(_steps_label))
-        ax.set_title(f"{name}\n({len(seeds)} seed{'s' if len(seeds) > 1 else ''})", fontsize=9)
-        ax.set_xlabel("env steps")
-        ax.grid(alpha=0.3)
+        drew_survival |= survival.get(name) is not None
+        drew_target |= target.get(name) is not None
+        _decorate_panel(ax, name, len(seeds), survival.get(name), target.get(name))
     for ax in axes[:, 0]:
         ax.set_ylabel("normalised score")
     for ax in list(axes.flat)[len(panels):]:
@@ -116,7 +124,6 @@ def plot_arm_seeds(arms: dict, survival: float | None = None, target: float | No
     """
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
-    from matplotlib.ticker import FuncFormatter, MaxNLocator
 
     from ifo_kit.results import curve_array
 
@@ -139,16 +146,7 @@ def plot_arm_seeds(arms: dict, survival: float | None = None, target: float | No
             ax.annotate(f"s{row['seed']}", (x, row["normalized_score"]), xytext=(4, 0),
                         textcoords="offset points", fontsize=6, va="center",
                         color=style["color"])
-        if survival is not None:
-            ax.axhline(survival, gid="survival-level", **SURVIVAL_STYLE)
-        if target is not None:
-            ax.axhline(target, color="tab:green", ls="-.", lw=1, gid="target")
-        ax.axhline(1.0, **EXPERT_STYLE)
-        ax.xaxis.set_major_locator(MaxNLocator(4))
-        ax.xaxis.set_major_formatter(FuncFormatter(_steps_label))
-        ax.set_title(f"{name}\n({len(rows)} seed{'s' if len(rows) != 1 else ''})", fontsize=9)
-        ax.set_xlabel("env steps")
-        ax.grid(alpha=0.3)
+        _decorate_panel(ax, name, len(rows), survival, target)
     for ax in axes[:, 0]:
         ax.set_ylabel("normalised return")
     for ax in list(axes.flat)[len(arms):]:

@@ -91,6 +91,11 @@ def shipped_study(env_id: str = "Hopper-v5", steps: int = 200_000
     if rows.empty:
         raise ValueError(f"the shipped discriminator study has no {env_id} rows at {steps} "
                          f"env steps")
+    return _with_curves(rows, env_id)
+
+
+def _with_curves(rows: pd.DataFrame, env_id: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """``rows`` renumbered, with :data:`STUDY_CURVES`' rows of ``env_id``."""
     curves = pd.read_csv(STUDY_CURVES, keep_default_na=False)
     return rows.reset_index(drop=True), curves[curves["env_id"] == env_id]
 
@@ -121,8 +126,7 @@ def substeps_study(env_id: str = "HalfCheetah-v5", steps: int = 200_000,
     rows = _arm_rows(load_results(STUDY_TABLE, FULL_BUDGET_TABLE), env_id, steps, arms)
     if not rows["variant"].str.contains("render_substeps").any():
         raise ValueError(f"no render-substeps rows for {env_id} at {steps} env steps")
-    curves = pd.read_csv(STUDY_CURVES, keep_default_na=False)
-    return rows.reset_index(drop=True), curves[curves["env_id"] == env_id]
+    return _with_curves(rows, env_id)
 
 
 #: what D sees, how fast it learns and how smooth it is on Walker2d at the target's
