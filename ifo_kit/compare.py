@@ -71,19 +71,23 @@ class Cell(NamedTuple):
 
 
 def cell_dir(runs_dir, env_id: str, method: str, n_demos: int, seed: int, steps: int,
-             control: str = "", variant: str = "") -> Path:
+             control: str = "", variant: str = "", curve_points: int | None = None) -> Path:
     """The cell's run folder; a variant (``methods.options_variant``) gets its own, so it
-    never reads back, or resumes, the default run of the same cell."""
+    never reads back, or resumes, the default run of the same cell; so does a run with
+    its own learning-curve resolution (``curve_points``), whose curve would otherwise
+    continue a coarser one."""
     name = f"{method}_demos{n_demos}_seed{seed}_steps{steps}"
     if variant:
         name += "_" + re.sub(r"[^A-Za-z0-9.=_-]+", "-", variant)
+    if curve_points is not None:
+        name += f"_curve{int(curve_points)}"
     return Path(runs_dir) / env_id / (f"{control}_{name}" if control else name)
 
 
 def run_cell(env_id: str, method: str, n_demos: int, seed: int, steps: int, runs_dir,
              profile: str = "quick", method_options: dict | None = None,
              progress: bool = False, control: str = "",
-             eval_episodes: int | None = None) -> dict:
+             eval_episodes: int | None = None, curve_points: int | None = None) -> dict:
     """One cell: record demos from the shipped expert, train, return the record. A
     finished cell (``result.json`` present) is read back, not rerun.
 
@@ -91,6 +95,9 @@ def run_cell(env_id: str, method: str, n_demos: int, seed: int, steps: int, runs
         progress: show the training progress bar (demo recording never shows one).
         control: "" (the method) or a control of ``runs.CONTROLS``.
         eval_episodes: evaluation episodes at the end; ``None`` = the profile's.
+        curve_points: about how many learning-curve points; ``None`` = the kit's
+            default (``ImitationConfig.curve_points``). Curve points are evaluated on
+            their own envs and seeds, so they never change what the run learns.
     """
     from ifo_kit.demos import record_demos
     from ifo_kit.experts import load_expert
@@ -99,13 +106,15 @@ def run_cell(env_id: str, method: str, n_demos: int, seed: int, steps: int, runs
     from ifo_kit.runs import torch_threads
 
     run_dir = cell_dir(runs_dir, env_id, method, n_demos, seed, steps, control,
-                       options_variant(method, method_options))
+                       options_variant(method, method_options), curve_points)
     result_path = run_dir / "result.json"
     if result_path.exists():
         return json.loads(result_path.read_text())
     extra = {"control": control} if control else {}
     if eval_episodes is not None:
         extra["eval_episodes"] = int(eval_episodes)
+    if curve_points is not None:
+        extra["curve_points"] = int(curve_points)
     # One thread for the demos too, as the CLI: a cell repeats only at one thread count.
     with torch_threads(1):
         demos = record_demos(load_expert(env_id), env_id, n_demos, seed=100_000,
@@ -240,12 +249,15 @@ def failed_row(cell: Cell, profile: str, error: BaseException,
 def run_grid(domains, methods, demo_counts, seeds, steps: int | None, table: str,
              runs_dir: str = "runs/compare", profile: str = "quick",
              method_options: dict | None = None, progress: bool = True, controls=(),
-             budget: str = "profile", eval_episodes: int | None = None) -> list[dict]:
+             budget: str = "profile", eval_episodes: int | None = None,
+             curve_points: int | None = None) -> list[dict]:
     """Run every cell of the grid in this process; returns the rows appended to ``table``.
 
     Args:
         controls, budget: as in :func:`grid_cells`.
         eval_episodes: evaluation episodes per run; ``None`` = the profile's.
+        curve_points: learning-curve points per run, as in :func:`run_cell`. Give a
+            finer grid its own ``table``: a row does not record its curve's resolution.
         progress: show the grid's progress bar (one step per cell).
     """
     from tqdm.auto import tqdm
@@ -262,11 +274,12 @@ def run_grid(domains, methods, demo_counts, seeds, steps: int | None, table: str
         options = method_options.get(cell.method, {})
         try:
             record = run_cell(*cell[:5], runs_dir, profile, options,
-                              control=cell.control, eval_episodes=eval_episodes)
+                              control=cell.control, eval_episodes=eval_episodes,
+                              curve_points=curve_points)
             row = record_to_row(record, cell.steps)
         except Exception as exc:  # recorded, and the grid goes on
             row = failed_row(cell, profile, exc, options)
-            run_dir = cell_dir(runs_dir, *cell, variants.get(cell.method, ""))
+            run_dir = cell_dir(runs_dir, *cell, variants.get(cell.method, ""), curve_points)
             run_dir.mkdir(parents=True, exist_ok=True)
             atomic_write_text(run_dir / "error.txt", traceback.format_exc())
         append_rows([row], table)

@@ -171,3 +171,21 @@ def test_the_plan_counts_done_and_remaining_cells_per_domain_and_method(tmp_path
     assert plan.loc["proprio", "to run (seed/demos)"] == "0/1d 1/1d 0/10d"
     assert plan.loc["constant-reward: proprio", ["cells", "done", "todo"]].tolist() == [2, 1, 1]
     assert plan.loc["constant-reward: proprio", "to run (seed/demos)"] == "1"
+
+
+@pytest.mark.slow
+def test_a_finer_curve_is_its_own_folder_and_leaves_the_run_unchanged(tmp_path):
+    """Curve points are evaluated on their own envs and seeds: a run with 8 points and
+    one with 2 learn the same policy, and agree on every point they share."""
+    from ifo_kit.compare import run_cell
+
+    runs = tmp_path / "runs"
+    fine, coarse = (run_cell("InvertedPendulum-v5", "proprio", 2, 0, 4096, runs, "quick",
+                             curve_points=points, eval_episodes=5) for points in (8, 2))
+    assert len(fine["learning_curve"]) == 8 and len(coarse["learning_curve"]) == 2
+    assert fine["return_mean"] == coarse["return_mean"]
+    shared = {p["iteration"]: p["true_return"] for p in coarse["learning_curve"]}
+    assert shared == {p["iteration"]: p["true_return"] for p in fine["learning_curve"]
+                      if p["iteration"] in shared}
+    assert sorted(d.name for d in (runs / "InvertedPendulum-v5").iterdir()) == [
+        "proprio_demos2_seed0_steps4096_curve2", "proprio_demos2_seed0_steps4096_curve8"]

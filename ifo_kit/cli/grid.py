@@ -60,6 +60,9 @@ def add_grid_options(p, default_env: list[str], default_demos: list[int],
 def add_compare(sub) -> None:
     p = sub.add_parser("compare", help="run a (domain, method, demos, seed) grid into a table")
     add_grid_options(p, ["InvertedPendulum-v5"], [1, 5], ["0"], "quick", "runs/compare")
+    p.add_argument("--curve-points", type=common.positive_int, default=None,
+                   help="about how many learning-curve points per run (default 20); a "
+                   "finer curve gets its own run folders: give it its own --results table")
     p.set_defaults(func=_cmd_compare)
 
 
@@ -72,7 +75,7 @@ def _cmd_compare(args) -> int:
     rows = run_grid(args.env, args.methods, args.demos, common.seeds(args.seeds), args.steps,
                     table, args.out, args.profile, progress=not args.no_progress,
                     controls=args.controls, budget=args.budget,
-                    eval_episodes=args.eval_episodes)
+                    eval_episodes=args.eval_episodes, curve_points=args.curve_points)
     failed = [r for r in rows if r["status"] == "failed"]
     print(f"{len(rows)} rows appended to {table}; {len(failed)} failed")
     for r in failed:
