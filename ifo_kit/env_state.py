@@ -1,17 +1,11 @@
 """Snapshot and restore of everything an env carries from one step to the next.
 
-A resumed run must continue the episodes it was in, not start new ones: the simulator's
-state, the step count of the time limit, Monitor's running episode return, the frames a
-:class:`ifo_kit.envs.FrameCapture` keeps for the next stack, and every RNG the env draws
-from. :func:`vec_env_state` collects them from each env of a ``DummyVecEnv`` (walking its
-wrapper chain down to the base env) as plain data for a checkpoint;
-:func:`set_vec_env_state` puts them back into a freshly built venv of the same
-construction, after which its next ``step`` returns bit for bit what the original's would
-have.
-
-Every wrapper in the chain must be known here: a wrapper with state of its own that this
-module did not save would make a resumed run depart silently, so an unknown wrapper is an
-error, not a guess.
+A resumed run continues the episodes it was in: the simulator's state, the time limit's
+step count, Monitor's running return, :class:`ifo_kit.envs.FrameCapture`'s frames and
+every RNG the env draws from. :func:`vec_env_state` collects them as plain data from each
+env of a ``DummyVecEnv``; :func:`set_vec_env_state` puts them back into a venv built the
+same way, whose next ``step`` then returns bit for bit what the original's would have. An
+unknown wrapper is an error (its state would be lost silently).
 """
 
 from __future__ import annotations
@@ -31,8 +25,7 @@ WRAPPER_STATE = {
     "FrameCapture": ("_history", "_t"),
     "ProprioTransition": ("_state",),
 }
-#: set on restore: gymnasium's passive checker only checks (its checks ran before the
-#: snapshot), and its data-reuse check would compare against a step it never saw
+#: set on restore (the passive checker's checks ran before the snapshot)
 RESTORED_AS = {"PassiveEnvChecker": {"checked_data_reuse": True, "_previous_data": None}}
 #: wrappers whose every step depends only on the env inside them
 STATELESS_WRAPPERS = {"GrayscaleVideo", "RenderSubsteps", "PixelObservation",
@@ -70,18 +63,19 @@ def _plain(value):
     return value
 
 
-def _unplain(value):
+def from_plain(value):
+    """A checkpoint's value back as the env or learner holds it: a saved deque as a
+    deque, a tensor (or array) as a fresh numpy array; anything else as it is."""
     if isinstance(value, dict) and "deque" in value:
         frames = np.asarray(value["deque"])
         return deque(list(frames) if frames.ndim > 1 else [], maxlen=value["maxlen"])
     if hasattr(value, "numpy"):          # a tensor, as a checkpoint gives arrays back
         return value.numpy().copy()
-    return value
+    return value.copy() if isinstance(value, np.ndarray) else value
 
 
 def _base_state(env) -> dict:
-    """The simulator's state: MuJoCo's full integration state, or a classic-control env's
-    ``state`` array."""
+    """The simulator's state: MuJoCo's integration state, or a classic-control ``state``."""
     state = {"np_random": _rng_state(getattr(env, "_np_random", None))}
     if hasattr(env, "model") and hasattr(env, "data"):
         import mujoco
@@ -91,8 +85,7 @@ def _base_state(env) -> dict:
         mujoco.mj_getState(env.model, env.data, physics, spec)
         state["mujoco"] = physics
     elif hasattr(env, "state"):
-        # as it is, dtype included: MountainCar keeps float32, and float64 would change
-        # every step after the resume in the last bits
+        # dtype kept: MountainCar's float32 as float64 would change the later steps
         state["state"] = None if env.state is None else np.array(env.state)
     else:
         raise TypeError(f"cannot snapshot {type(env).__name__}: neither a MuJoCo env nor an "
@@ -105,10 +98,10 @@ def _set_base_state(env, state: dict) -> None:
     if "mujoco" in state:
         import mujoco
 
-        physics = np.ascontiguousarray(_unplain(state["mujoco"]), dtype=np.float64)
+        physics = np.ascontiguousarray(from_plain(state["mujoco"]), dtype=np.float64)
         mujoco.mj_setState(env.model, env.data, physics, mujoco.mjtState.mjSTATE_INTEGRATION)
     else:
-        env.state = None if state["state"] is None else _unplain(state["state"])
+        env.state = None if state["state"] is None else from_plain(state["state"])
 
 
 def env_state(env: gym.Env) -> dict:
@@ -152,7 +145,7 @@ def set_env_state(env: gym.Env, state: dict) -> None:
         if "base" in layer_state:
             _set_base_state(layer, layer_state["base"])
         for key, value in layer_state.get("fields", {}).items():
-            setattr(layer, key, _unplain(value))
+            setattr(layer, key, from_plain(value))
         for key, value in RESTORED_AS.get(layer_state["class"], {}).items():
             setattr(layer, key, value)
     for key, rng in state["spaces"].items():
@@ -161,7 +154,7 @@ def set_env_state(env: gym.Env, state: dict) -> None:
 
 def vec_env_state(venv) -> list[dict]:
     """:func:`env_state` of each env of ``venv`` (a ``DummyVecEnv``, possibly inside
-    VecEnv wrappers such as VecNormalize, whose statistics are saved apart)."""
+    VecEnv wrappers, whose statistics are saved apart)."""
     return [env_state(env) for env in _dummy(venv).envs]
 
 

@@ -1,26 +1,10 @@
 """Plumbing every layer imports and that imports no method: the run config, the result
 record, RNG state, checkpoints, and the lock that gives a run folder to one process.
 
-``ifo_kit.train`` (the entry point) and ``ifo_kit.methods`` (the algorithms) both
-import this module and never each other.
-
-Run identity
-------------
-A run folder belongs to one run: :func:`run_identity` (the whole config, the number of
-demos and a digest of the demo video) is stored in its checkpoint, and
-:func:`check_same_run` refuses to resume a checkpoint whose identity differs. Only
-``steps`` may grow (a longer budget continues the run) and the evaluation-only settings in
-:data:`EVALUATION_ONLY` may differ.
-
-Checkpoints
------------
-:func:`save_checkpoint` stores tensors and plain Python data only (:func:`plain_data`
-converts numpy arrays and scalars), so :func:`load_checkpoint` reads them with
-``torch.load(weights_only=True)``, which never runs pickled code. A file that cannot be
-read is reported in one line with its path and what to do.
-
-Atomic file writes live in :mod:`ifo_kit.files` (imported here for the modules that
-name them from this one).
+A run folder belongs to one run: :func:`run_identity` is stored in its checkpoint and
+:func:`check_same_run` refuses to resume a different one (only ``steps`` may grow).
+Checkpoints hold tensors and plain data only, read with ``torch.load(weights_only=True)``.
+Atomic writes live in :mod:`ifo_kit.files` (re-exported here).
 """
 
 from __future__ import annotations
@@ -41,23 +25,16 @@ from ifo_kit.discriminator import DiscriminatorConfig
 from ifo_kit.files import (atomic_write, atomic_write_json, atomic_write_text,  # noqa: F401
                            remove_stale_temp_files)
 
-# --------------------------------------------------------------------------- run config
-
-#: ``ImitationConfig.control`` values: None (the method), the two survival controls and
-#: the task-reward control (the learner's ceiling)
+#: ``ImitationConfig.control``: None (the method), two survival controls, the ceiling
 CONTROLS = (None, "random-video", "constant-reward", "task-reward")
 
-#: the methods whose policy and learner the task-reward control runs: the paper's (PPO)
-#: and its off-policy route (SAC), both an MLP over the state
+#: the methods the task-reward control runs (an MLP over the state: PPO and SAC)
 TASK_REWARD_METHODS = ("proprio", "proprio-sac")
 
-#: the controls that train no discriminator (D's settings are not part of their runs)
+#: the controls that train no discriminator
 CONTROLS_WITHOUT_D = ("constant-reward", "task-reward")
 
-#: the methods that can space their stack's frames (``ImitationConfig.stack_stride``):
-#: the paper's, whose D alone reads the rollout's four-frame stack. GAIfO's policy reads
-#: the stack too (and is evaluated on consecutive frames); SAC's frame replay, BCO's
-#: inverse model and TCN's single frames rebuild or read frames their own way
+#: the methods that can space their stack's frames (only the paper's D reads the stack)
 STACK_STRIDE_METHODS = ("proprio",)
 
 
@@ -70,37 +47,24 @@ class ImitationConfig:
         method: one of ``ifo_kit.methods.METHODS``; "proprio" is the paper's method.
         steps: env steps of imitation.
         seed: seeds PPO, D, the envs, torch, numpy and Python's ``random``.
-        disc: the discriminator's architecture and schedule; ``None`` (the default) =
-            ``discriminator.default_disc_config(env_id, method)``, the domain's D for the
-            paper's method (random shift with ``-logit D`` on HalfCheetah, a gradient
-            penalty with a replay on Walker2d, the paper's D elsewhere) and the paper's D
-            for every other method. Resolved when the config is made, so the run's
-            record always holds the D it trained.
+        disc: the discriminator; ``None`` = ``discriminator.default_disc_config(env_id,
+            method)``, resolved when the config is made.
         ppo_overrides: keyword arguments over the domain table's imitation PPO settings.
         scale_rewards: divide learned rewards by a running std of their discounted return.
-        fixed_horizon: remove early termination (e.g. ``terminate_when_unhealthy=False``),
-            so survival cannot be rewarded by itself.
-        control: None (the method), "random-video" (D compares against a random policy's
-            video instead of the expert's) or "constant-reward" (a constant reward per
-            step, no D; its sign is ``rewards.constant_reward_sign`` of the domain).
-            Both controls measure how much a domain rewards mere survival.
-            "task-reward" (``TASK_REWARD_METHODS`` only) pays the env's own reward, no
-            D, the demos unused: not imitation but the learner's ceiling on the budget.
+        fixed_horizon: remove early termination, so survival is not rewarded by itself.
+        control: None (the method), "random-video" (D against a random policy's video),
+            "constant-reward" (no D; sign: ``rewards.constant_reward_sign``) or
+            "task-reward" (the env's reward, no D: the learner's ceiling;
+            ``TASK_REWARD_METHODS`` only).
         eval_episodes: deterministic evaluation episodes at the end.
         curve_episodes: deterministic episodes per learning-curve point.
         curve_points: about how many learning-curve points per run.
-        method_options: settings of one method only (e.g. TCN's embedding steps, BCO's
-            alpha); each method documents its own keys.
-        stop_at_normalized_return: end training at the first learning-curve point at or
-            above this normalised return (``None`` = run all ``steps``); for measuring
-            steps-to-threshold cheaply.
-        render_substeps: frames rendered per control step, so D's four-frame stack spans
-            less motion (``envs.RenderSubsteps``; the paper's proposed lever for
-            HalfCheetah). The demos must be recorded with the same value. 1 = the paper.
-        stack_stride: control steps between the four frames of D's stack, the expert's
-            and the imitator's alike (``envs.stack_offsets``): a stack spans 3k steps of
-            motion instead of 3. The demos are the same frames; only the stacks change.
-            1 = the paper's consecutive frames. ``STACK_STRIDE_METHODS`` only.
+        method_options: settings of one method (each method documents its keys).
+        stop_at_normalized_return: end at the first curve point at or above this score.
+        render_substeps: frames rendered per control step (``envs.RenderSubsteps``); the
+            demos must be recorded with the same value.
+        stack_stride: control steps between the frames of D's stack
+            (``envs.stack_offsets``); ``STACK_STRIDE_METHODS`` only.
     """
 
     env_id: str
@@ -132,11 +96,8 @@ def config_dict(config: ImitationConfig) -> dict:
     return json.loads(json.dumps(asdict(config), default=str))
 
 
-# ------------------------------------------------------------------------ result record
-
 def safe_score(env_id: str, returns):
-    """Normalised score, or NaN for a domain without reference returns (the raw return is
-    still in the record)."""
+    """Normalised score, or NaN for a domain without reference returns."""
     from ifo_kit.evaluation import normalized_score
 
     try:
@@ -148,10 +109,8 @@ def safe_score(env_id: str, returns):
 def result_record(config: ImitationConfig, n_demos: int, profile: str, evaluation,
                   env_steps: int, iterations: int, wall_seconds: float,
                   learning_curve: list, **extra) -> dict:
-    """The ``result.json`` record every method writes (schema in ``ifo_kit.train``).
-
-    Pass ``expert=demo_expert(demos)`` so the row says which expert made the demos, and
-    ``expert_camera=demo_camera(demos)`` so a run on video from another camera is a variant."""
+    """The ``result.json`` record every method writes (schema in ``ifo_kit.train``);
+    pass ``expert=demo_expert(demos)`` and ``expert_camera=demo_camera(demos)``."""
     scores = np.asarray(safe_score(config.env_id, evaluation.returns))
     return {
         "env_id": config.env_id, "method": config.method, "n_demos": n_demos,
@@ -162,7 +121,6 @@ def result_record(config: ImitationConfig, n_demos: int, profile: str, evaluatio
         if len(scores) > 1 else 0.0,
         "return_mean": evaluation.mean, "return_stderr": evaluation.stderr,
         "eval_episodes": evaluation.n_episodes,
-        # the share of evaluation episodes the env ended (a fall) before the time limit
         "eval_terminated_fraction": evaluation.terminated_fraction,
         "env_steps": int(env_steps),
         "iterations": iterations, "wall_seconds": round(wall_seconds, 1),
@@ -171,8 +129,7 @@ def result_record(config: ImitationConfig, n_demos: int, profile: str, evaluatio
 
 
 def demo_expert(demos) -> str:
-    """The fingerprint of the expert that made ``demos`` (``Expert.fingerprint``), from a
-    VideoDemos or a DemoSet; "" when unknown (e.g. a random policy's video)."""
+    """The fingerprint of the expert that made ``demos``; "" when unknown."""
     expert = getattr(demos, "expert", None)
     if expert is None:
         expert = (getattr(demos, "meta", None) or {}).get("expert", "")
@@ -180,17 +137,14 @@ def demo_expert(demos) -> str:
 
 
 def demo_camera(demos) -> dict | None:
-    """The camera that filmed ``demos`` when it was not the domain's (``VideoDemos.camera``,
-    ``DemoSet.meta["camera"]``), else ``None``."""
+    """The camera that filmed ``demos`` when it was not the domain's, else ``None``."""
     camera = getattr(demos, "camera", None)
     if camera is None:
         camera = (getattr(demos, "meta", None) or {}).get("camera")
     return camera or None
 
 
-# ------------------------------------------------------------------- one process a folder
-
-#: the lock file of a run folder (held with ``flock`` while a process trains there)
+#: the lock file of a run folder (held with ``flock``)
 RUN_LOCK = "run.lock"
 
 
@@ -198,20 +152,16 @@ class RunFolderBusy(ValueError):
     """Another live process holds the run folder."""
 
 
-#: run folders this process holds (a nested hold of one of them is a no-op)
 _HELD: set[Path] = set()
 
 
 @contextmanager
 def hold_run_folder(out_dir: str | os.PathLike, create: bool = True) -> Iterator[Path]:
-    """Hold ``out_dir`` for this process for the body of the ``with`` block.
+    """Hold ``out_dir`` for this process (an exclusive ``flock`` on ``out_dir/run.lock``,
+    released by the kernel however the process ends) for the body of the ``with`` block.
 
-    An exclusive ``flock`` on ``out_dir/run.lock``: the kernel releases it when the
-    process ends, however it ends (a ``kill -9`` leaves no stale lock). The file names
-    the holder (pid, command line) for the error a second process gets. Nested holds of
-    one folder in one process are allowed (the command line holds the folder before it
-    records demos, ``train_imitator`` again around the run). With ``create=False`` a
-    folder that does not exist yet is left uncreated and unheld (no process can be in it).
+    Nested holds in one process are no-ops; with ``create=False`` a missing folder is
+    left uncreated and unheld.
 
     Raises:
         RunFolderBusy: another process holds it; the message names that process.
@@ -250,8 +200,6 @@ def hold_run_folder(out_dir: str | os.PathLike, create: bool = True) -> Iterator
         handle.close()   # closing releases the lock
 
 
-# ---------------------------------------------------------------------------- RNG state
-
 def rng_state() -> dict:
     """The global RNG states of Python, numpy and torch, as plain data and tensors."""
     import torch
@@ -276,13 +224,8 @@ def set_rng_state(state: dict) -> None:
 
 @contextmanager
 def torch_threads(n: int) -> Iterator[None]:
-    """Run the block with ``n`` torch CPU threads, then restore the caller's count.
-
-    A seed repeats a run only at the same thread count: a matrix product split over two
-    threads sums in another order than over one, and PPO's updates amplify the last-bit
-    difference. A seeded InvertedPendulum expert (seed 0, 20k steps) balances for 1000
-    steps with one thread and falls after 93 with two.
-    """
+    """Run the block with ``n`` torch CPU threads, then restore the caller's count (a
+    seed repeats a run only at the same thread count)."""
     import torch
 
     if int(n) < 1:
@@ -300,9 +243,7 @@ def _as_tuples(value):
     return tuple(_as_tuples(v) for v in value) if isinstance(value, (list, tuple)) else value
 
 
-# ---------------------------------------------------------------------------- run identity
-
-#: config fields that change only the final evaluation, not the training run
+#: config fields that change only the final evaluation
 EVALUATION_ONLY = ("eval_episodes",)
 
 
@@ -317,8 +258,8 @@ def video_digest(demos) -> str:
 
 
 def run_identity(config: ImitationConfig, demos) -> dict:
-    """What defines a run, flattened to ``{"config.disc.hidden": 256, ..., "n_demos": 2,
-    "demo_video_sha256": "..."}`` (plain data, stored in every checkpoint)."""
+    """What defines a run, flattened (``{"config.disc.hidden": 256, ..., "n_demos": 2,
+    "demo_video_sha256": "..."}``)."""
     identity = _flatten(config_dict(config), "config.")
     identity["n_demos"] = int(demos.n_episodes)
     identity["demo_video_sha256"] = video_digest(demos)
@@ -341,9 +282,8 @@ def _short(value):
 
 
 def check_same_run(saved: dict, current: dict, path) -> None:
-    """Refuse (ValueError, one line) to resume ``path`` if ``saved`` and ``current``
-    (:func:`run_identity`) differ anywhere but a grown ``steps`` or an evaluation-only
-    setting."""
+    """Refuse (ValueError) to resume ``path`` if ``saved`` and ``current`` differ anywhere
+    but a grown ``steps`` or an evaluation-only setting."""
     ignored = {"config.steps", *(f"config.{key}" for key in EVALUATION_ONLY)}
     differing = sorted(key for key in saved.keys() | current.keys()
                        if key not in ignored and saved.get(key) != current.get(key))
@@ -361,19 +301,15 @@ def check_same_run(saved: dict, current: dict, path) -> None:
                          f"{current['config.steps']}: steps may only grow")
 
 
-# ---------------------------------------------------------------------------- checkpoints
-
 class CheckpointError(ValueError):
     """A checkpoint file that cannot be read (truncated, empty, not a checkpoint)."""
 
 
 def plain_data(value):
-    """``value`` with numpy arrays turned into tensors and numpy scalars into Python
-    scalars, so that ``torch.load(weights_only=True)`` can read it back.
+    """``value`` with numpy arrays as tensors and numpy scalars as Python scalars.
 
     Raises:
-        TypeError: for anything but tensors, numbers, strings, None and dicts, lists and
-            tuples of them (e.g. an object that would need pickled code to rebuild).
+        TypeError: for anything but tensors, numbers, strings, None and containers of them.
     """
     import torch
 
@@ -403,8 +339,8 @@ def load_checkpoint(path: str | os.PathLike, required: tuple[str, ...] = ()) -> 
     """Read a checkpoint written by :func:`save_checkpoint` (``weights_only=True``).
 
     Raises:
-        CheckpointError: one line naming the file and what to do, if it is truncated,
-            empty, not a checkpoint, or lacks one of the ``required`` keys.
+        CheckpointError: the file is truncated, empty, not a checkpoint, or lacks one of
+            the ``required`` keys.
     """
     import torch
 

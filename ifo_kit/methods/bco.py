@@ -1,88 +1,29 @@
 """BCO baseline: Behavioural Cloning from Observation (Torabi, Warnell, Stone 2018).
 
-Background
-----------
-The expert's video shows *what* happened but not which action caused it. BCO learns the
-imitator's own inverse dynamics from interaction it runs itself, uses it to label the
-expert's transitions with actions, and then clones those labels. Like the paper's other
-video baselines it never sees proprioception: every network reads 64x64 frames.
-
-Key equations
--------------
-With x_t = (o_{t-2}, o_{t-1}, o_t, o_{t+1}) the (4, 64, 64) stack of transition t (the
-discriminator's stack, ``envs.frame_stacks``) and y_t = (o_{t-3}, .., o_t) what the
+BCO learns the imitator's own inverse dynamics from interaction it runs itself, labels
+the expert's transitions with actions, and clones those labels. Every network reads
+64x64 frames (no proprioception). With x_t = (o_{t-2}, .., o_{t+1}) the (4, 64, 64)
+stack of transition t (``envs.frame_stacks``) and y_t = (o_{t-3}, .., o_t) what the
 policy saw before acting (``PixelObservation``)::
 
     inverse dynamics   L_M(psi)    = E_{(x, a) ~ D_explore} || M_psi(x) - a ||^2
     demo labels        a_hat_t     = M_psi(x^demo_t)
     cloning            L_pi(theta) = E_t || pi_theta(y^demo_t) - a_hat_t ||^2
 
-Both M and pi are the Nature-DQN CNN (``nets.nature_cnn``) with a tanh head scaled to the
-action box [low, high]. With ``inputs="frames+differences"`` each also reads its stack's
-three frame differences o_{k+1} - o_k (:func:`with_differences`), where what one action
-changes in the next frame is not buried under the picture that did not change. Each is
-fitted by minibatch MSE for at most ``epochs`` passes, keeping the weights of the epoch
-with the lowest loss on a held-out tail of its data (``validation_fraction``) and stopping
-after ``patience`` epochs without improvement.
-
-Pseudocode
-----------
-::
-
-    N_pre = steps / (1 + alpha * iterations)             # exploration share of the budget
-    D_explore <- N_pre transitions of the exploration policy (below)
+    N_pre = steps / (1 + alpha * iterations); D_explore <- N_pre exploration steps
     for round k = 0 .. iterations:
-        if k > 0:                                         # BCO(alpha)
-            D_explore += alpha * N_pre transitions of pi_theta (deterministic)
-        fit M_psi on D_explore       (validation split, early stopping)
-        a_hat <- M_psi(x^demo)       for every demo transition
-        fit pi_theta on (y^demo, a_hat)  (validation split, early stopping)
-        evaluate pi_theta on the true reward             # one learning-curve point
+        if k > 0: D_explore += alpha * N_pre steps of pi_theta        # BCO(alpha)
+        fit M on D_explore; label the demos; fit pi on them; evaluate pi
 
-Exploration that covers the expert's action scale
--------------------------------------------------
-An inverse dynamics model is only right on the actions and states it was trained on.
-Uniform random actions over the whole box (``exploration="uniform"``, BCO's original
-choice) miss experts that act gently: neither their small actions nor the states such
-actions keep the system in (a balanced pendulum) are then in D_explore. The default
-``exploration="multiscale"`` draws one scale per episode, log-uniformly::
-
-    sigma ~ exp(U(log min_action_scale, log max_action_scale)) * (high - low) / 2
-    a_t   ~ clip(N((high + low) / 2, sigma^2), low, high)
-
-so small-action episodes (which also stay near the start state longer) and large-action
-episodes are equally common on a log scale. It suits experts whose actions are small
-against the action box; where the expert acts across the whole box, multi-scale
-exploration spends most of its steps on actions far smaller than the expert's, and
-``exploration="uniform"`` covers it better.
-
-How well M labels the expert is measured by :func:`label_quality` (against the expert's
-true actions, which BCO itself never reads). The measurements behind these options (the
-label quality of each exploration and input, why Adam 1e-3 on frames alone collapses M to
-a constant, the candidate defaults ``inputs="frames+differences"`` with
-``learning_rate=1e-4``, and what a clone of the labels scores on InvertedPendulum) are in
-the report's implementation notes (``docs/implementation_notes.md``, BCO), each with its
-command.
-
-Pitfalls
---------
-- Compounding errors (the paper's explanation of BCO's low scores): the clone is never
-  trained on the states it drifts into; BCO(alpha) rounds feed the clone's own states
-  to M, not to pi.
-- Label bias: on states unlike D_explore's, M can be wrong by a constant; the clone then
-  reproduces the bias at every step.
-- Invisible actions: where an action does not change the next frame, no inverse model
-  can label it, and M returns what its exploration data did in frames like these, a
-  constant offset the clone replays; check that before tuning M
-  (``ifo_kit.research.visibility.action_visibility``).
-- Uncovered states: where random exploration never reaches the expert's states (a
-  hopping gait is never reached by chance), even an inverse model that reads the state
-  labels the expert poorly (``ifo_kit.research.inverse_bound.state_inverse_bound``);
-  only BCO(alpha)'s rounds bring such states.
-- BCO has no learned reward, so the survival-bias controls do not apply to it.
-
-Options: :class:`BCOOptions` (``config.method_options``). The total env interaction
-(exploration plus post-demonstration rounds) is ``config.steps``.
+M and pi are Nature-DQN CNNs with a tanh head scaled to [low, high]; each fit keeps the
+epoch with the lowest loss on a held-out tail (``validation_fraction``, ``patience``).
+``exploration="multiscale"`` (the default) draws one Gaussian std per episode,
+log-uniformly in [min_action_scale, max_action_scale] x half-range; ``"uniform"`` is
+BCO's original uniform box. :func:`label_quality` measures M against the expert's true
+actions (which BCO never reads). Measurements behind the options and the method's
+pitfalls: ``docs/implementation_notes.md`` (BCO). BCO has no learned reward, so the
+survival-bias controls do not apply. Options: :class:`BCOOptions`; the total env
+interaction is ``config.steps``.
 """
 
 from __future__ import annotations
@@ -100,7 +41,6 @@ from ifo_kit.methods.options import MethodOptions
 from ifo_kit.nets import batched_inference, nature_cnn, to_unit_float
 
 EXPLORATIONS = ("multiscale", "uniform")
-#: what the CNNs read: the 4-frame stack alone, or the stack and its 3 frame differences
 INPUTS = ("frames", "frames+differences")
 
 
@@ -108,35 +48,23 @@ INPUTS = ("frames", "frames+differences")
 class BCOOptions(MethodOptions):
     """BCO's settings (``config.method_options``); unknown keys are refused."""
 
-    #: BCO(alpha): env steps of the cloned policy per round, as a fraction of the
-    #: exploration steps; 0 = plain BCO (one round, exploration only)
+    #: BCO(alpha) policy steps per round, as a fraction of the exploration steps
     alpha: float = 0.0
     #: BCO(alpha) rounds after the first; None = 3 when alpha > 0, else 0
     iterations: int | None = None
-    #: exploration policy: "multiscale" (Gaussian, one log-uniform scale per episode) or
-    #: "uniform" (uniform over the action box)
+    #: "multiscale" (one log-uniform Gaussian std per episode) or "uniform"
     exploration: str = "multiscale"
-    #: smallest exploration std, as a fraction of the action half-range (multiscale)
+    #: smallest / largest exploration std, as a fraction of the action half-range
     min_action_scale: float = 0.001
-    #: largest exploration std, as a fraction of the action half-range (multiscale)
     max_action_scale: float = 1.0
-    #: most passes over the data per fit (inverse model and clone alike)
+    #: most passes over the data per fit; stop after ``patience`` epochs without a new best
     epochs: int = 30
-    #: stop a fit after this many epochs without a lower validation loss (the inverse
-    #: model's loss plateaus for a few epochs before it finds the cart's motion)
     patience: int = 5
-    #: fraction of each fit's data (its last transitions) held out for validation;
-    #: 0 = no validation, train all ``epochs``
+    #: fraction of each fit's data (its last transitions) held out; 0 = no validation
     validation_fraction: float = 0.1
-    #: transitions per gradient step
     batch_size: int = 64
-    #: Adam step size (at 1e-3 the pixel inverse model's output collapsed to a constant
-    #: on HalfCheetah, Hopper and Walker2d; 1e-4 is the candidate default, see the module
-    #: docstring)
     learning_rate: float = 1e-3
-    #: "frames": M and pi read the (4, 64, 64) stack; "frames+differences": the stack and
-    #: its three consecutive differences o_{k+1} - o_k (7 channels), so the small change
-    #: one action makes to the next frame is an input, not something conv1 must find
+    #: "frames" (the 4-frame stack) or "frames+differences" (plus o_{k+1} - o_k, 7 channels)
     inputs: str = "frames"
 
     def __post_init__(self):
@@ -164,13 +92,8 @@ def with_differences(stacks: torch.Tensor) -> torch.Tensor:
 
 
 class StackRegressor(nn.Module):
-    """CNN: (B, 4, 64, 64) uint8 -> (B, act_dim) actions in [low, high] (tanh-scaled).
-    Used both as the inverse dynamics model and as the cloned policy.
-
-    Args:
-        inputs: ``"frames"`` or ``"frames+differences"`` (:data:`INPUTS`; see
-            :class:`BCOOptions`).
-    """
+    """CNN: (B, 4, 64, 64) uint8 -> (B, act_dim) actions in [low, high] (tanh-scaled);
+    both the inverse dynamics model and the cloned policy. ``inputs``: see :data:`INPUTS`."""
 
     def __init__(self, low: np.ndarray, high: np.ndarray, inputs: str = "frames"):
         super().__init__()
@@ -188,8 +111,6 @@ class StackRegressor(nn.Module):
             x = with_differences(x)
         return self.centre + self.half_range * torch.tanh(self.net(x))
 
-
-# ----------------------------------------------------------------------------- fitting
 
 @dataclass
 class FitResult:
@@ -209,9 +130,8 @@ class FitResult:
 
 
 def split_tail(n: int, validation_fraction: float) -> tuple[np.ndarray, np.ndarray]:
-    """Train and validation indices of n transitions in time order: the last
-    ``validation_fraction`` are held out, so neighbouring frames of one episode rarely
-    sit on both sides."""
+    """Train and validation indices of n time-ordered transitions (the last
+    ``validation_fraction`` held out)."""
     n_val = int(round(n * validation_fraction)) if n > 1 else 0
     n_val = min(max(n_val, 1 if validation_fraction > 0 and n > 1 else 0), n - 1)
     return np.arange(n - n_val), np.arange(n - n_val, n)
@@ -225,12 +145,9 @@ def mse(model: nn.Module, inputs: np.ndarray, targets: torch.Tensor) -> float:
 def fit(model: nn.Module, inputs: np.ndarray, targets: np.ndarray, epochs: int,
         batch_size: int, learning_rate: float, rng: np.random.Generator,
         validation_fraction: float = 0.0, patience: int | None = None) -> FitResult:
-    """Minibatch MSE regression of ``targets`` (N, act_dim) on ``inputs`` (N, ...).
-
-    With ``validation_fraction > 0`` the last transitions are held out; after every epoch
-    their loss is measured, training stops after ``patience`` epochs without a new best,
-    and the best epoch's weights are restored.
-    """
+    """Minibatch MSE regression of ``targets`` (N, act_dim) on ``inputs`` (N, ...); with
+    ``validation_fraction > 0`` stops after ``patience`` epochs without a new best held-out
+    loss and restores the best epoch's weights."""
     targets = torch.as_tensor(targets, dtype=torch.float32)
     train, val = split_tail(len(inputs), validation_fraction)
     optimizer = torch.optim.Adam(model.parameters(), lr=learning_rate)
@@ -260,8 +177,6 @@ def fit(model: nn.Module, inputs: np.ndarray, targets: np.ndarray, epochs: int,
     model.eval()
     return result
 
-
-# ----------------------------------------------------------------------------- data
 
 def policy_inputs(frames: np.ndarray) -> np.ndarray:
     """What the policy saw before action t: (o_{t-3}, .., o_t), clamped at 0; (T, 4, H, W)
@@ -296,8 +211,7 @@ class PixelPolicy:
 
 
 class MultiScaleExploration:
-    """Gaussian exploration around the box's centre with one std per episode, drawn
-    log-uniformly from [min_scale, max_scale] x half-range (see the module docstring)."""
+    """Gaussian exploration around the box's centre, one std per episode (log-uniform)."""
 
     def __init__(self, low, high, min_scale: float, max_scale: float,
                  rng: np.random.Generator):
@@ -335,12 +249,11 @@ def exploration_policy(options: BCOOptions, low, high, seed: int):
 
 
 def collect(env_id: str, policy, steps: int, seed: int):
-    """Run ``policy`` (None = the env's uniform random ``action_space.sample``) for
-    ``steps`` steps; a policy with ``new_episode()`` has it called at every reset.
+    """Run ``policy`` (None = uniform ``action_space.sample``) for ``steps`` steps, calling
+    its ``new_episode()`` (if any) at every reset.
 
     Returns:
-        the frame stacks x_t (steps, 4, 64, 64) uint8 and actions a_t (steps, act_dim)
-        float32.
+        frame stacks x_t (steps, 4, 64, 64) uint8 and actions a_t (steps, act_dim) float32.
     """
     from ifo_kit.envs import make_env
 
@@ -362,8 +275,6 @@ def collect(env_id: str, policy, steps: int, seed: int):
     return np.stack(stacks), np.stack(actions)
 
 
-# ----------------------------------------------------------------------------- the method
-
 def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool = True,
         **kwargs) -> dict:
     """Explore, fit the inverse model, label the demos, clone; BCO(alpha) rounds.
@@ -372,11 +283,10 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
         config: the run's ImitationConfig; ``config.method_options`` -> :class:`BCOOptions`.
         video: VideoDemos of the expert (frames only).
         out_dir: run folder; gets ``policy.pt`` and ``result.json``.
-        **kwargs: the adversarial loop's arguments (e.g. ``random_video``), unused here.
+        **kwargs: the adversarial loop's arguments, unused here.
 
     Returns:
-        the result record; each learning-curve point also holds the inverse model's and
-        the clone's best validation losses and epochs.
+        the result record; curve points also hold the fits' best losses and epochs.
     """
     from ifo_kit.envs import make_env
     from ifo_kit.evaluation import FINAL_EVAL_SEED, evaluate
@@ -449,16 +359,12 @@ def load_inverse_dynamics(run_dir) -> StackRegressor:
 
 
 def label_quality(inverse_dynamics: StackRegressor, demos) -> dict:
-    """How well M labels an expert's transitions, against the expert's true actions.
-
-    Args:
-        demos: a ``DemoSet`` *with* privileged actions (a diagnostic: BCO itself never
-            reads them), ideally episodes M's run did not label.
+    """How well M labels ``demos`` (a ``DemoSet`` with privileged actions) against the true
+    actions.
 
     Returns:
-        {"correlation": (act_dim,) Pearson r of label and true action per dimension,
-        "true_std", "label_std": (act_dim,), "mean_abs_error": (act_dim,), all numpy
-        arrays, and "transitions": N}.
+        {"correlation", "true_std", "label_std", "mean_abs_error": (act_dim,) arrays,
+        "transitions": N}.
     """
     _, labels = label_demos(inverse_dynamics, demos.videos)
     true = np.concatenate(demos.privileged.actions).reshape(len(labels), -1)
@@ -470,8 +376,7 @@ def label_quality(inverse_dynamics: StackRegressor, demos) -> dict:
 
 
 def _load_model(run_dir, name: str) -> StackRegressor:
-    """``name`` ("policy" or "inverse_dynamics") of a run's ``policy.pt``, in eval mode
-    (tensors and lists only are read: ``weights_only=True``)."""
+    """``name`` ("policy" or "inverse_dynamics") of a run's ``policy.pt``, in eval mode."""
     path = Path(run_dir) / "policy.pt"
     try:
         state = torch.load(path, weights_only=True)

@@ -1,9 +1,6 @@
 """The steps of the adversarial loop shared by the paper's method, GAIfO, TCN and the
-oracles; ``methods.proprio.run_adversarial`` calls them in Algorithm 1's order (this
-module never imports it).
-
-The methods differ only in what the *policy* reads (proprioception through an MLP, or the
-frame stack through a CNN) and in the reward model (``ifo_kit.rewards``).
+oracles, called in Algorithm 1's order by ``methods.proprio.run_adversarial``. The methods
+differ only in what the policy reads and in the reward model (``ifo_kit.rewards``).
 """
 
 from __future__ import annotations
@@ -23,12 +20,9 @@ from ifo_kit.runs import (ImitationConfig, atomic_write_json, check_same_run, co
                           run_identity, save_checkpoint)
 
 CHECKPOINT = "checkpoint.pt"
-#: the run folder's subfolder of policies kept at the learning curve's points
+#: the run folder's subfolders of policies and D weights kept at the curve's points
 CURVE_POLICIES = "curve_policies"
-#: the run folder's subfolder of D's weights kept at the learning curve's points
-#: (``step_N.pt``; ``ifo_kit.research.reward_probe`` reads them to ask what D paid at step N)
 CURVE_DISCRIMINATORS = "curve_discriminators"
-#: what every checkpoint holds
 CHECKPOINT_KEYS = ("identity", "config", "iteration", "num_timesteps", "policy",
                    "policy_optimizer", "obs_rms", "reward_model", "scaler", "curve",
                    "log_rows", "rng", "wall_seconds", "envs", "learner", "relabel",
@@ -44,15 +38,13 @@ def imitation_ppo_kwargs(config: ImitationConfig) -> dict:
     return ppo_kwargs({**spec.ppo, **spec.imitation_ppo, **config.ppo_overrides})
 
 
-# ------------------------------------------------------------------------- the run folder
-
 def open_run(config: ImitationConfig, demos, out_dir: Path,
              finish_early: bool = False) -> dict | None:
     """Create ``out_dir``; return its checkpoint if it has one (else None).
 
     Raises:
-        ValueError: the checkpoint belongs to another run (``runs.check_same_run``), is
-            unreadable (``runs.CheckpointError``), or ``finish_early`` has none.
+        ValueError: the checkpoint belongs to another run, is unreadable, or
+            ``finish_early`` has none.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / CHECKPOINT
@@ -70,8 +62,6 @@ def seed_globals(seed: int) -> None:
     np.random.seed(seed)
 
 
-# ------------------------------------------------------------- Algorithm 1, lines 1 to 3
-
 def reference_video(config: ImitationConfig, demos, random_video=None):
     """Line 3, tau_e: the expert's demos, or under ``control="random-video"`` a random
     policy's video of as many episodes (``random_video(env_id, n, seed, substeps)``)."""
@@ -82,9 +72,8 @@ def reference_video(config: ImitationConfig, demos, random_video=None):
 
 
 def make_reward_model(config: ImitationConfig, reference, factory=None):
-    """Line 2, D_phi: the video discriminator (``factory=None``), the constant-reward
-    control, the task-reward control (the env's own reward: the learner's ceiling, not
-    imitation), or ``factory(reference, config)`` (TCN, the oracles)."""
+    """Line 2, D_phi: the video discriminator (``factory=None``), a control's reward, or
+    ``factory(reference, config)`` (TCN, the oracles)."""
     from ifo_kit.discriminator import DiscriminatorTrainer
     from ifo_kit.rewards import TaskReward
 
@@ -100,13 +89,8 @@ def make_reward_model(config: ImitationConfig, reference, factory=None):
 
 @dataclass
 class Learner:
-    """Line 1, pi_theta: SB3's PPO over ``venv``.
-
-    Attributes:
-        model: the PPO algorithm.
-        venv: ``build_venv``'s VecNormalize (its ``obs_rms`` is the policy's input scale).
-        observation: "state" or "pixels", what the policy reads.
-    """
+    """Line 1, pi_theta: SB3's PPO (``model``) over ``venv`` (``build_venv``'s
+    VecNormalize), the policy reading ``observation`` ("state" or "pixels")."""
 
     model: object
     venv: object
@@ -114,7 +98,7 @@ class Learner:
 
     def snapshot(self, meta: dict | None = None):
         """The current policy as an ``experts.Expert`` over raw observations (with
-        ``meta``: the full expert with SB3's saved attributes, for ``save``)."""
+        ``meta``: the full expert, for ``save``)."""
         from ifo_kit.experts import Expert
 
         venv = self.venv
@@ -148,17 +132,9 @@ def make_learner(config: ImitationConfig, observation: str, info_keys: tuple[str
 
 def curve_policy_saver(config: ImitationConfig, learner: Learner, out_dir: Path,
                        reward_model=None):
-    """() -> None that saves the current policy to ``out_dir/curve_policies/step_N``
-    (N: env steps, 8 digits), as ``finish`` saves the final one, and, given
-    ``reward_model``, its network's weights to ``out_dir/curve_discriminators/step_N.pt``
-    (:func:`save_curve_discriminator`); ``None`` for a pixel policy.
-
-    An MLP over the state is ~80 KB, so a run keeps all ~20 (about 1.6 MB); a CNN policy
-    is several MB a point and is not kept. The kept policies let a curve point be
-    evaluated again over many episodes (``ifo_kit.research.curve_policies``): a 3-episode point
-    cannot tell a policy that got worse from an unlucky evaluation. The kept D's let the
-    reward be probed as it was at that point, not only at the end.
-    """
+    """() -> None that saves the current policy to ``out_dir/curve_policies/step_N`` (N:
+    env steps, 8 digits) and, given ``reward_model``, D's weights
+    (:func:`save_curve_discriminator`); ``None`` for a pixel policy (too large to keep)."""
     if learner.observation != "state":
         return None
     out_dir = Path(out_dir)
@@ -175,11 +151,8 @@ def curve_policy_saver(config: ImitationConfig, learner: Learner, out_dir: Path,
 
 
 def final_reward_state(reward_model) -> dict:
-    """What a finished run keeps of its reward model in ``reward_model.pt``: its
-    ``state_dict()`` without D's replay of older imitator stacks (``replay_size`` x 4 x 64
-    x 64 uint8: 168 MB at Walker2d's default 10,240). The replay is training state; a
-    resume reads it from ``checkpoint.pt``, which keeps it. Loaded back, the D starts with
-    an empty replay (``replay_count`` 0), never with slots it did not fill."""
+    """``reward_model.state_dict()`` without D's replay (training state, kept only in
+    ``checkpoint.pt``); loaded back, D starts with an empty replay."""
     state = dict(reward_model.state_dict())
     if state.get("replay") is not None:
         state.update(replay=None, replay_count=0)
@@ -187,13 +160,11 @@ def final_reward_state(reward_model) -> dict:
 
 
 def save_curve_discriminator(reward_model, out_dir: Path, steps: int) -> Path | None:
-    """Save the weights of ``reward_model``'s network (its ``state_dict()["model"]``) to
-    ``out_dir/curve_discriminators/step_N.pt`` as ``{"model": weights}``; the optimiser
-    and replay are left out (the replay alone can be 100+ MB). Nothing for a reward model
-    with no network (the constant and task-reward controls).
+    """Save ``reward_model``'s network weights (no optimiser, no replay) to
+    ``out_dir/curve_discriminators/step_N.pt`` as ``{"model": weights}``.
 
     Returns:
-        the file written, or ``None``.
+        the file written, or ``None`` for a reward model with no network.
     """
     state = reward_model.state_dict()
     if "model" not in state:
@@ -205,15 +176,10 @@ def save_curve_discriminator(reward_model, out_dir: Path, steps: int) -> Path | 
 
 def build_venv(config: ImitationConfig, seed: int, observation: str = "state",
                info_keys: tuple[str, ...] = VIDEO_KEYS):
-    """DummyVecEnv(Monitor(FrameCapture(env))) -> HideTrueReward -> VecNormalize.
-
-    ``observation="state"``: the policy reads proprioception, normalised as for the
-    experts. ``"pixels"``: it reads the (4, 64, 64) uint8 frame stack, left as it is
-    (SB3's CNN policies scale images to [0, 1] themselves). Rewards are never normalised
-    here; the callback scales the learned reward. ``info_keys``: what the reward model
-    reads; the env renders only if it reads frames, and records the proprioceptive
-    transition only if it reads ``state`` / ``action`` / ``next_state``.
-    """
+    """DummyVecEnv(Monitor(env)) -> HideTrueReward -> VecNormalize (observations
+    normalised for ``"state"``, never the rewards). The env renders only if
+    ``info_keys`` (what the reward model reads) holds ``frame_stack`` or the policy reads
+    pixels, and records the proprioceptive transition only if it reads one."""
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
@@ -233,11 +199,8 @@ def build_venv(config: ImitationConfig, seed: int, observation: str = "state",
                         norm_reward=False, gamma=imitation_ppo_kwargs(config)["gamma"])
 
 
-# ------------------------------------------------------------------------- checkpoints
-
 class WallClock:
-    """Wall seconds of a run over all its sessions: ``prior`` (earlier sessions) plus the
-    time since this one started."""
+    """Wall seconds of a run over all its sessions (``prior`` plus this session's)."""
 
     def __init__(self):
         self.start, self.prior = time.time(), 0.0
@@ -248,20 +211,9 @@ class WallClock:
 
 @dataclass
 class RunState:
-    """What a checkpoint saves and a resumed run restores.
-
-    Attributes:
-        identity: ``runs.run_identity`` of the run (checked on resume).
-        config: the run's settings.
-        learner: PPO and its envs.
-        reward_model: the run's ``rewards.RewardModel``.
-        relabel: the relabelling callback (iteration count, reward scaler).
-        curve: the learning curve (``result.json``'s ``learning_curve``).
-        log: the ``progress.csv`` rows (``logs.IterationLog``).
-        clock: wall seconds over all sessions.
-        pending_resume: after :meth:`restore`, what the first resumed rollout applies at
-            its start (the RNGs, gSDE's noise) and the log values of the next row.
-    """
+    """What a checkpoint saves and a resumed run restores; ``pending_resume`` (after
+    :meth:`restore`) is what the first resumed rollout applies at its start (the RNGs,
+    gSDE's noise, the log values of the next row)."""
 
     identity: dict
     config: ImitationConfig
@@ -275,9 +227,7 @@ class RunState:
 
     def checkpoint(self, iteration: int) -> dict:
         """Everything the next iteration depends on, as tensors and plain data
-        (``CHECKPOINT_KEYS``). Taken when an iteration's PPO update is done and the next
-        rollout is about to start: the envs mid-episode, PPO's last observation, every
-        RNG, and the log values SB3 has recorded but not yet written."""
+        (``CHECKPOINT_KEYS``), taken between a PPO update and the next rollout."""
         from ifo_kit.env_state import vec_env_state
 
         model, venv = self.learner.model, self.learner.venv
@@ -298,15 +248,12 @@ class RunState:
         }
 
     def restore(self, checkpoint: dict) -> None:
-        """Put the run back in the state :meth:`checkpoint` saved.
-
-        The envs continue the episodes they were in (no reset). The RNGs are set again
-        at the first rollout's start by :class:`~ifo_kit.methods.callback.ResumeCallback`
-        (``pending_resume``), the point where the checkpoint was taken, so whatever SB3
-        draws while it sets up ``learn`` does not matter."""
+        """Put the run back in the state :meth:`checkpoint` saved; the envs continue their
+        episodes and the RNGs are set at the first rollout's start
+        (:class:`~ifo_kit.methods.callback.ResumeCallback`)."""
         from stable_baselines3.common.running_mean_std import RunningMeanStd
 
-        from ifo_kit.env_state import set_vec_env_state
+        from ifo_kit.env_state import from_plain, set_vec_env_state
         from ifo_kit.rewards import ReturnScaler
 
         model, venv = self.learner.model, self.learner.venv
@@ -322,7 +269,7 @@ class RunState:
         self.relabel.scaler = ReturnScaler(venv.num_envs, model.gamma)
         self.relabel.scaler.load_state_dict(checkpoint["scaler"])
         self.relabel.iteration = checkpoint["iteration"]
-        self.relabel.episode_learned_return = _array(checkpoint["relabel"]["learned_return"])
+        self.relabel.episode_learned_return = from_plain(checkpoint["relabel"]["learned_return"])
         self.curve.extend(checkpoint["curve"])
         self.log.rows.extend(checkpoint["log_rows"])
         self.log.iterations_before = checkpoint["iteration"]
@@ -334,16 +281,10 @@ class RunState:
                                "logger": checkpoint["logger_pending"]}
 
 
-def _array(value):
-    """A checkpoint's tensor (or None) as a numpy array (or None)."""
-    return None if value is None else np.asarray(value.numpy() if hasattr(value, "numpy")
-                                                 else value).copy()
-
 
 def learner_state(model) -> dict:
-    """What SB3's PPO carries from one rollout to the next besides its weights: the last
-    observation and episode starts (the envs are not reset on resume), the update count,
-    the episode-statistics buffers of its logs, and gSDE's exploration noise."""
+    """What SB3's PPO carries from one rollout to the next besides its weights (last
+    observation, episode starts, update count, log buffers, gSDE's noise)."""
     dist = getattr(model.policy, "action_dist", None)
     sde = None
     if getattr(model, "use_sde", False) and hasattr(dist, "exploration_mat"):
@@ -356,12 +297,14 @@ def learner_state(model) -> dict:
 
 
 def set_learner_state(model, state: dict) -> None:
-    """Restore :func:`learner_state` into ``model`` before ``learn`` (which then resets
-    nothing, as ``_last_obs`` is set)."""
+    """Restore :func:`learner_state` into ``model`` before ``learn``."""
     from collections import deque
 
-    model._last_obs = _array(state["last_obs"])
-    model._last_episode_starts = _array(state["last_episode_starts"])
+    from ifo_kit.env_state import from_plain
+
+    model._last_obs = from_plain(state["last_obs"])
+    model._last_episode_starts = from_plain(state["last_episode_starts"])
+
     model._n_updates, model._episode_num = state["n_updates"], state["episode_num"]
     window = model._stats_window_size
     model.ep_info_buffer = deque(state["ep_info_buffer"], maxlen=window)
@@ -378,8 +321,7 @@ def set_sde_noise(model, sde: dict | None) -> None:
 
 
 def logger_pending(logger) -> dict:
-    """Values SB3 has recorded since its last dump (the latest PPO update's ``train/``
-    statistics, the curve point's ``eval/``): they belong to the next CSV row."""
+    """Values SB3 has recorded since its last dump: they belong to the next CSV row."""
     def plain(value):
         return value.item() if hasattr(value, "item") else value
 
@@ -397,7 +339,7 @@ def restore_logger_pending(logger, pending: dict) -> None:
 def train(run: RunState, callbacks: list, out_dir: Path, progress_bar: bool,
           resumed: bool) -> dict:
     """Algorithm 1, line 4: ``PPO.learn`` for the rest of the budget, logging to
-    ``out_dir/logs``. Returns timings (seconds: learn, curve_eval)."""
+    ``out_dir/logs``; returns timings (seconds: learn, curve_eval)."""
     from stable_baselines3.common.callbacks import CallbackList
 
     from ifo_kit.logs import PROGRESS_CSV, iteration_logger
@@ -418,8 +360,6 @@ def train(run: RunState, callbacks: list, out_dir: Path, progress_bar: bool,
     return {"curve_eval": curve_seconds, "learn": time.perf_counter() - start}
 
 
-# ------------------------------------------------------------------------------ the end
-
 def finish(run: RunState, demos, out_dir: Path, profile: str, timings: dict,
            finish_early: bool = False) -> dict:
     """Save the final policy and reward model, evaluate, write ``result.json``."""
@@ -435,8 +375,6 @@ def finish(run: RunState, demos, out_dir: Path, profile: str, timings: dict,
     record = result_record(
         config, demos.n_episodes, profile, evaluation, model.num_timesteps,
         run.relabel.iteration, run.clock(), run.curve,
-        # Seconds of this session's model.learn, split: the loop itself (capture, D,
-        # PPO, checkpoints) is learn - curve_eval.
         timings={**timings, **run.relabel.timings}, expert=demo_expert(demos),
         expert_camera=demo_camera(demos),
         **({"finished_early": True} if finish_early else {}))
