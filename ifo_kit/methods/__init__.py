@@ -32,20 +32,28 @@ COMPARISON_METHODS = VIDEO_METHODS + PRIVILEGED_METHODS
 #: the paper's policy and video reward trained off-policy (SAC): the kit's extension;
 #: ``gaifo-state-sac`` is its oracle (D over the expert's states)
 OFF_POLICY_METHODS = ("proprio-sac", "gaifo-state-sac")
-METHODS = COMPARISON_METHODS + OFF_POLICY_METHODS
+#: the paper's policy and loop, D over state transitions read off both videos by an
+#: observer CNN that the imitator trains on its own (frame stack, state) pairs: video only
+OBSERVER_METHODS = ("proprio-observer",)
+METHODS = COMPARISON_METHODS + OFF_POLICY_METHODS + OBSERVER_METHODS
 #: every method that reads the expert's proprioceptive data (a DemoSet, not video only)
 ORACLE_METHODS = PRIVILEGED_METHODS + ("gaifo-state-sac",)
 
 
+#: the methods whose module is not named after them
+MODULES = {"proprio-observer": "observer"}
+
+
 def module_name(method: str) -> str:
-    """``"gaifo-state"`` -> ``"ifo_kit.methods.gaifo_state"``."""
-    return f"ifo_kit.methods.{method.replace('-', '_')}"
+    """``"gaifo-state"`` -> ``"ifo_kit.methods.gaifo_state"`` (``MODULES`` where named)."""
+    return f"ifo_kit.methods.{MODULES.get(method, method.replace('-', '_'))}"
 
 #: the options class of each method that has one (``ImitationConfig.method_options``)
 OPTIONS_CLASSES = {"tcn": "ifo_kit.methods.tcn:TCNOptions",
                    "bco": "ifo_kit.methods.bco:BCOOptions",
                    "proprio-sac": "ifo_kit.methods.proprio_sac:SACOptions",
-                   "gaifo-state-sac": "ifo_kit.methods.proprio_sac:SACOptions"}
+                   "gaifo-state-sac": "ifo_kit.methods.proprio_sac:SACOptions",
+                   "proprio-observer": "ifo_kit.methods.observer:ObserverOptions"}
 
 
 def options_class(method: str):
