@@ -29,6 +29,6 @@ before running the experiment, and ``reveal`` prints the guess beside the measur
 """
 
 from ifo_kit.exercises.core import (  # noqa: F401  the package's API
-    EXERCISES, Exercise, ExerciseNotDone, SOLUTIONS_ENV, WrongAnswer, _not_done, as_numpy,
-    check, exercise, expect_close, is_done, reference_solution, reveal, solutions_enabled)
+    EXERCISES, Exercise, ExerciseNotDone, SOLUTIONS_ENV, WrongAnswer, as_numpy, check,
+    exercise, reference_solution, reveal, solutions_enabled)
 from ifo_kit.exercises import checks as _checks  # noqa: E402,F401  registers the exercises
