@@ -1,26 +1,15 @@
 """Video demonstrations: record, save, load, validate.
 
 A :class:`DemoSet` holds, per episode, the 64x64 grayscale frames ``o_0 .. o_T`` and the
-true return. The expert's states and actions are kept too, for the oracle baselines and
-diagnostics, but only under ``demos.privileged``; video-only methods receive
-``demos.video_only()``, which has no such attribute at all.
+true return; the expert's states and actions only under ``demos.privileged`` (video-only
+methods get ``demos.video_only()``, which has none).
 
-On-disk format, version 1 (``.npz``, a zip of NumPy arrays)
-------------------------------------------------------------
-``header``  uint8 bytes of a JSON object: ``format`` = "ifo-kit-demos", ``version`` = 1,
-            ``env_id``, ``seed``, ``n_episodes``, ``frame_shape`` = [64, 64],
-            ``lengths`` (T per episode), ``sha256`` of every other array, and
-            ``frames_per_step`` (optional, default 1): frames rendered per control step.
-``frames``  (sum(k T_i + 1), 64, 64) uint8, the episodes' frames concatenated
-            (k = ``frames_per_step``).
-``returns`` (n_episodes,) float64 true returns.
-``states``  (sum(T_i + 1), obs_dim) float64 privileged proprioceptive states.
-``actions`` (sum(T_i), act_dim) float32 privileged expert actions.
-
-Saves go through ``runs.atomic_write``: a hidden temporary file in the same folder,
-fsynced, then renamed over the target, so an interrupted save never leaves a half-written
-file under the real name, and the next save removes a killed save's temporary file.
-Loading reads plain arrays only (never pickles) and reports every damaged file as a
+On-disk format, version 1 (``.npz``): ``header`` (uint8 JSON bytes: ``format``,
+``version``, ``env_id``, ``seed``, ``n_episodes``, ``frame_shape``, ``lengths`` (T per
+episode), ``sha256`` of every other array, optional ``frames_per_step`` k and ``meta``),
+``frames`` (sum(k T_i + 1), 64, 64) uint8, ``returns`` (n_episodes,) float64, ``states``
+(sum(T_i + 1), obs_dim) float64 and ``actions`` (sum(T_i), act_dim) float32. Saves are
+atomic; loading reads plain arrays only and reports a damaged file as a
 :class:`DemoFormatError` naming the file and the reason.
 """
 
@@ -50,13 +39,8 @@ class DemoFormatError(ValueError):
 
 @dataclass
 class PrivilegedData:
-    """The expert's proprioceptive states and actions: *not* video. Only the oracle
-    baselines (GAIL, state-only GAIfO) and diagnostics may read these.
-
-    Attributes:
-        states: per episode, (T + 1, obs_dim) float64.
-        actions: per episode, (T, act_dim) float32.
-    """
+    """The expert's proprioceptive states (T + 1, obs_dim) float64 and actions (T,
+    act_dim) float32 per episode: *not* video, for the oracle baselines and diagnostics."""
 
     states: list[np.ndarray]
     actions: list[np.ndarray]
@@ -67,14 +51,11 @@ class VideoDemos:
     """What a video-only method may see: frames and nothing else about the expert.
 
     Attributes:
-        env_id: the domain.
         videos: per episode, (k T + 1, 64, 64) uint8 frames o_0 .. o_{kT}.
         frames_per_step: k, frames rendered per control step (``envs.RenderSubsteps``).
-        expert: the fingerprint of the expert filmed (``Expert.fingerprint``; "" when
-            unknown): provenance for the results table, not data a method learns from.
-        camera: the camera the expert was filmed with, as ``dataclasses.asdict`` of a
-            ``CameraSpec``, when it was not the domain's (``record_demos(camera=...)``);
-            ``None`` = the domain's camera. Provenance, like ``expert``.
+        expert: the fingerprint of the expert filmed ("" when unknown; provenance).
+        camera: the camera as ``dataclasses.asdict`` of a ``CameraSpec`` when it was not
+            the domain's, else ``None`` (provenance).
     """
 
     env_id: str
@@ -88,15 +69,9 @@ class VideoDemos:
         return len(self.videos)
 
     def stacks(self, stride: int = 1) -> np.ndarray:
-        """All discriminator stacks, one per control step, (sum T_i, 4, 64, 64) uint8
-        (see ``envs.frame_stacks``): with k frames per step, the stacks that end at each
-        control step's last frame, as the imitator's ``info["frame_stack"]``.
-
-        Args:
-            stride: control steps between a stack's frames (``envs.stack_offsets``), as
-                the imitator's env was made with (``make_env(stack_stride=...)``); only
-                for one frame per step.
-        """
+        """All discriminator stacks, (sum T_i, 4, 64, 64) uint8: with k frames per step,
+        those ending at each control step's last frame; ``stride`` as
+        ``make_env(stack_stride=...)`` (one frame per step only)."""
         from ifo_kit.envs import frame_stacks
 
         k = self.frames_per_step
@@ -108,16 +83,9 @@ class VideoDemos:
 
 @dataclass
 class DemoSet:
-    """Expert demonstrations of one domain.
-
-    Attributes:
-        env_id: the domain.
-        videos: per episode, (T + 1, 64, 64) uint8 frames.
-        returns: (n_episodes,) true undiscounted returns.
-        privileged: states and actions (see :class:`PrivilegedData`).
-        seed: episode i was reset with ``seed + i``.
-        frames_per_step: frames rendered per control step (videos are then k T + 1 long).
-    """
+    """Expert demonstrations of one domain: ``videos`` (T + 1, 64, 64) uint8 per episode
+    (k T + 1 with ``frames_per_step`` k), ``returns`` (n_episodes,), ``privileged``
+    (:class:`PrivilegedData`); episode i was reset with ``seed + i``."""
 
     env_id: str
     videos: list[np.ndarray]
@@ -188,8 +156,7 @@ _HEADER_FIELDS = {"format": str, "version": int, "env_id": str, "n_episodes": in
 
 
 def _open_error(path: Path) -> OSError | None:
-    """The error to raise for a path that is not a readable file (missing, a directory,
-    no read permission), or ``None``: those are not corrupt files."""
+    """The error for a path that is not a readable file, or ``None``."""
     if not path.exists():
         return FileNotFoundError(f"demo file {path} does not exist")
     if path.is_dir():
@@ -201,9 +168,8 @@ def _open_error(path: Path) -> OSError | None:
 
 
 def _read_npz(path: Path, fail) -> tuple[dict, dict]:
-    """(header, arrays) of a demo file; ``fail(reason)`` for anything that is not a
-    readable ifo-kit zip of plain NumPy arrays. NumPy's own messages are not passed on:
-    some advise unsafe (pickle) loading."""
+    """(header, arrays) of a demo file; ``fail(reason)`` for anything else (NumPy's own
+    messages are not passed on: some advise pickle loading)."""
     with open(path, "rb") as handle:
         magic = handle.read(6)
     if magic.startswith(b"\x93NUMPY"):
@@ -261,22 +227,16 @@ def _check_header(header, fail) -> None:
 
 
 def load_demos(path: str | os.PathLike, env_id: str | None = None) -> DemoSet:
-    """Load and validate a demo file written by :meth:`DemoSet.save`.
-
-    Only plain arrays are read (``allow_pickle=False``): a demo file cannot run code.
+    """Load and validate a demo file written by :meth:`DemoSet.save` (plain arrays only).
 
     Args:
-        path: the ``.npz`` file.
         env_id: if given, the file must be of this domain.
 
     Raises:
-        FileNotFoundError: no such file.
-        IsADirectoryError: ``path`` is a folder.
-        PermissionError: the file cannot be read.
-        DemoFormatError: ``"<path>: <one-line reason>"`` for a corrupt or truncated
-            file, a plain ``.npy`` or a foreign ``.npz``, a missing or mistyped header
-            field, another format version, a checksum, shape or dtype that does not
-            match, or another domain than ``env_id``.
+        FileNotFoundError, IsADirectoryError, PermissionError: the path cannot be read.
+        DemoFormatError: ``"<path>: <one-line reason>"`` for a corrupt, truncated or
+            foreign file, a bad header, another version, a checksum, shape or dtype that
+            does not match, or another domain than ``env_id``.
     """
     path = Path(path)
     error = _open_error(path)
@@ -328,20 +288,16 @@ def load_demos(path: str | os.PathLike, env_id: str | None = None) -> DemoSet:
 def record_demos(expert, env_id: str, n_episodes: int, seed: int = 0,
                  deterministic: bool = True, progress: bool = True,
                  render_substeps: int = 1, camera=None) -> DemoSet:
-    """Run ``expert`` for ``n_episodes`` and record its video, return, states and actions.
+    """Run ``expert`` (``predict(obs, deterministic)`` over raw observations) for
+    ``n_episodes`` and record its video, return, states and actions.
 
     Args:
-        expert: anything with ``predict(obs, deterministic)`` over raw observations.
-        env_id: the domain.
         seed: episode i is reset with ``seed + i``.
         render_substeps: frames rendered per control step (``make_env``).
-        progress: show a progress bar over episodes.
-        camera: the viewpoint (``make_env(camera=...)``): ``None`` = the domain's
-            camera, or a ``CameraSpec`` / dict of overrides, to film the expert from
-            another side; recorded in ``meta["camera"]``.
+        camera: ``make_env(camera=...)``; recorded in ``meta["camera"]``.
 
     Returns:
-        a :class:`DemoSet`; frames are those the kit's env renders (``make_env``).
+        a :class:`DemoSet`.
     """
     from tqdm.auto import tqdm
 
@@ -371,9 +327,9 @@ def record_demos(expert, env_id: str, n_episodes: int, seed: int = 0,
         returns.append(total)
     meta = {}
     fingerprint = getattr(expert, "fingerprint", None)
-    if isinstance(fingerprint, str):  # which expert made these demos (provenance)
+    if isinstance(fingerprint, str):
         meta["expert"] = fingerprint
-    if camera is not None:  # as JSON data, the way the file stores it
+    if camera is not None:
         meta["camera"] = json.loads(json.dumps(dataclasses.asdict(env.get_wrapper_attr("camera"))))
     env.close()
     return DemoSet(env_id, videos, np.asarray(returns), PrivilegedData(states, actions), seed,

@@ -1,33 +1,17 @@
 """The video discriminator D_phi: a CNN over stacks of four 64x64 grayscale frames.
 
-Sign convention (the paper's, named in the code)
-------------------------------------------------
-``D(x) = sigmoid(logit(x))`` is the probability that stack ``x`` came from the
-**imitator**: expert -> label 0, imitator -> label 1 (``EXPERT_LABEL``, ``IMITATOR_LABEL``).
-The network outputs the logit, high = imitator; probabilities are never formed
-explicitly, so the loss and the reward stay finite for any logit.
-
-Loss (minimised), the binary cross-entropy of Algorithm 1:
+Sign convention (the paper's): ``D(x) = sigmoid(logit(x))`` is the probability that
+stack ``x`` came from the **imitator** (expert -> label 0, imitator -> label 1); the
+network outputs the logit, high = imitator, and probabilities are never formed::
 
     L(phi) = -( E_imitator[log D(x)] + E_expert[log(1 - D(x))] )
            = E_imitator[softplus(-logit)] + E_expert[softplus(logit)]
+    r_t    = -log D(x_t) = softplus(-logit(x_t)) > 0      (high = "looks like the expert")
 
-Imitator reward for transition t, always positive:
-
-    r_t = -log D(x_t) = softplus(-logit(x_t))
-
-High reward = "looks like the expert". Because it is positive, an env that ends early pays
-the imitator for surviving whatever it does (see ``methods/proprio.py``), and an env that
-ends at a goal (MountainCar) *charges* the imitator for reaching it: every step after the
-goal is positive reward forgone. ``DiscriminatorConfig.reward_form="logit"`` is the
-sign-neutral alternative ``r_t = log(1 - D) - log D = -logit`` (the form AIRL uses),
-negative wherever the imitator looks like itself, so ending an episode is neither paid
-nor charged by the sign of the reward.
-
-Options (all off by default, so the default is the paper): spectral normalisation of
-every layer, a gradient penalty, random-shift augmentation, a random change of view and
-lighting (for an expert filmed from another camera), and a replay of older imitator
-stacks.
+A positive reward pays for surviving where episodes end early and charges for reaching a
+goal; ``reward_form="logit"`` (r_t = -logit, as AIRL) is sign-neutral. The options
+(spectral norm, gradient penalty, random shift, view augmentation, replay) are all off by
+default, so the default is the paper's D.
 """
 
 from __future__ import annotations
@@ -61,33 +45,25 @@ def reward_from_logits(logits: torch.Tensor, form: str = "neg_log_d") -> torch.T
 @dataclass
 class DiscriminatorConfig:
     """Architecture and training schedule of D. The field defaults are the paper's D; a
-    run that asks nothing of D gets :func:`default_disc_config` of its domain and method,
-    which differs from them only for the method on HalfCheetah-v5 and Walker2d-v5.
+    run that asks nothing of D gets :func:`default_disc_config` of its domain and method.
 
     Attributes:
-        channels: output channels of the three conv layers (8x8/4, 4x4/2, 3x3/1, as the
-            Nature-DQN encoder).
+        channels: output channels of the three conv layers (Nature-DQN's 8x8/4, 4x4/2,
+            3x3/1).
         hidden: width of the fully connected layer.
         learning_rate: Adam step size.
-        batch_size: stacks per class per gradient step (expert and imitator each).
+        batch_size: stacks per class per gradient step.
         epochs_per_iteration: passes over the latest rollout's imitator stacks per
-            imitation iteration, i.e. ``ceil(epochs * rollout / batch_size)`` gradient
-            steps; the cost per env step is then the same for any rollout length.
-        steps_per_iteration: a fixed number of gradient steps instead (``None`` = use
-            ``epochs_per_iteration``).
+            iteration (``ceil(epochs * rollout / batch_size)`` gradient steps).
+        steps_per_iteration: a fixed number of gradient steps instead (``None`` = off).
         spectral_norm: spectral normalisation of every layer (Miyato et al. 2018).
-        gradient_penalty: weight of a penalty (||grad_x logit(x_hat)|| - 1)^2 on random
+        gradient_penalty: weight of (||grad_x logit(x_hat)|| - 1)^2 on random
             interpolates of expert and imitator stacks (Gulrajani et al. 2017); 0 = off.
-        random_shift: pixels of random-shift augmentation (pad, random crop; Kostrikov et
-            al. 2020) applied to both classes during training; 0 = off.
-        view_augment: random zoom (+-20 %), translation (+-4 px at 64x64), brightness
-            (+-0.15) and contrast (x0.7-1.3) per stack, the same for its four frames,
-            applied to both classes during training (``random_view``): a D that cannot
-            tell viewpoints or lighting apart by small changes. Off by default.
-        replay_size: imitator stacks kept from earlier iterations; half of each imitator
-            batch is drawn from them; 0 = off (only the latest rollout, as the paper).
-        reward_form: "neg_log_d" (the paper's r = -log D, always positive) or "logit"
-            (r = log(1 - D) - log D, either sign; for envs that end at a goal).
+        random_shift: pixels of random-shift augmentation of both classes; 0 = off.
+        view_augment: :func:`random_view` of both classes during training.
+        replay_size: imitator stacks kept from earlier iterations, half of each imitator
+            batch drawn from them; 0 = off.
+        reward_form: "neg_log_d" (r = -log D, the paper's) or "logit" (r = -logit).
     """
 
     channels: tuple[int, int, int] = (16, 32, 32)
@@ -114,21 +90,15 @@ class DiscriminatorConfig:
             1, math.ceil(self.epochs_per_iteration * n_imitator / self.batch_size))
 
 
-#: the methods whose D starts from the domain's ``DomainSpec.method_disc``: the paper's
-#: method only, the one the discriminator study tuned; GAIfO, TCN, the oracles and
-#: proprio-sac keep the paper's D on every domain
+#: the methods whose D starts from the domain's ``DomainSpec.method_disc`` (the study
+#: tuned the paper's method only)
 DOMAIN_TUNED_METHODS = ("proprio",)
 
 
 def default_disc_config(env_id: str, method: str = "proprio", **options) -> DiscriminatorConfig:
-    """The D a run of ``method`` on ``env_id`` gets when nothing is asked of it, with
-    ``options`` (``DiscriminatorConfig`` fields) over it.
-
-    For the paper's method that is the domain's ``method_disc`` over the paper's D (on
-    HalfCheetah-v5: random shift 4 px and ``reward_form="logit"``; on Walker2d-v5:
-    gradient penalty 10 and a replay of 10,240 stacks); for every other method, the
-    paper's D. ``default_disc_config("HalfCheetah-v5", reward_form="neg_log_d",
-    random_shift=0)`` is the paper's D there.
+    """The D a run of ``method`` on ``env_id`` gets when nothing is asked of it (the
+    domain's ``method_disc`` over the paper's D for the paper's method, else the paper's
+    D), with ``options`` (``DiscriminatorConfig`` fields) over it.
 
     Raises:
         TypeError: an option that is not a ``DiscriminatorConfig`` field.
@@ -140,12 +110,8 @@ def default_disc_config(env_id: str, method: str = "proprio", **options) -> Disc
 
 
 class StackDiscriminator(nn.Module):
-    """CNN: (B, 4, 64, 64) uint8 stacks -> (B,) logits, high = imitator.
-
-    The Nature-DQN encoder (:func:`ifo_kit.nets.nature_cnn`) with LeakyReLU(0.2) and one
-    output; every conv and linear layer spectrally normalised under
-    ``config.spectral_norm``.
-    """
+    """CNN: (B, 4, 64, 64) uint8 stacks -> (B,) logits, high = imitator (Nature-DQN
+    encoder with LeakyReLU(0.2), spectrally normalised under ``config.spectral_norm``)."""
 
     def __init__(self, config: DiscriminatorConfig | None = None, frames: int = 4):
         super().__init__()
@@ -162,12 +128,11 @@ class StackDiscriminator(nn.Module):
         return self.net(self.to_input(stacks)).squeeze(-1)
 
     def logits(self, stacks, batch_size: int = 1024) -> torch.Tensor:
-        """Logits of any number of stacks, (B,), computed without gradients in chunks."""
+        """Logits of any number of stacks, (B,), without gradients, in chunks."""
         return batched_inference(self, stacks, batch_size)
 
     def reward(self, stacks, batch_size: int = 1024) -> np.ndarray:
-        """r = -log D(x) = softplus(-logit), shape (B,), float32, always > 0; or -logit
-        under ``config.reward_form="logit"``."""
+        """(B,) float32 r = -log D(x) (or -logit under ``reward_form="logit"``)."""
         logits = self.logits(stacks, batch_size)
         return reward_from_logits(logits, self.config.reward_form).numpy().astype(np.float32)
 
@@ -204,12 +169,12 @@ def random_view(images: torch.Tensor, generator: torch.Generator, zoom: float = 
 
     Args:
         images: (N, C, H, W) float in [0, 1]; the C frames of a sample share one change.
-        zoom: scale factors are drawn from [1 - zoom, 1 + zoom] (>1 = closer).
+        zoom: scale factors from [1 - zoom, 1 + zoom] (>1 = closer).
         shift: translation as a fraction of the half-width (0.125 = 4 px at 64).
-        brightness: offset drawn from [-brightness, brightness] (image units).
-        contrast: gain about the sample's mean, drawn from [1 - contrast, 1 + contrast].
+        brightness: offset from [-brightness, brightness] (image units).
+        contrast: gain about the sample's mean, from [1 - contrast, 1 + contrast].
     Returns:
-        (N, C, H, W) float in [0, 1]; borders are filled by repeating the edge.
+        (N, C, H, W) float in [0, 1]; borders repeat the edge.
     """
     n = images.shape[0]
 
@@ -234,7 +199,6 @@ class DiscriminatorTrainer:
 
     Args:
         expert_stacks: (N_e, 4, 64, 64) uint8, all stacks of the expert's videos.
-        config: :class:`DiscriminatorConfig`.
         seed: seeds D's initialisation and the minibatch sampling.
     """
 
@@ -282,8 +246,8 @@ class DiscriminatorTrainer:
         """``steps`` gradient steps on the latest imitator stacks against expert stacks.
 
         Returns:
-            mean ``loss``, ``acc_expert`` (fraction of expert stacks with D < 0.5),
-            ``acc_imitator`` (fraction of imitator stacks with D > 0.5), ``grad_penalty``.
+            mean ``loss``, ``acc_expert`` (share with D < 0.5), ``acc_imitator`` (D > 0.5),
+            ``grad_penalty``.
         Raises:
             FloatingPointError: if the loss becomes NaN or infinite.
         """

@@ -1,15 +1,9 @@
 """PPO experts: train with the RL-Zoo hyperparameters, ship, load.
 
-An expert is a Stable-Baselines3 PPO policy plus the VecNormalize observation statistics
-it was trained with, frozen. :class:`Expert` folds the normalisation in, so
-``expert.predict(raw_obs)`` works on plain env observations.
-
-Shipped experts live in ``ifo_kit/pretrained/<env_id>/``:
-``policy.zip`` (SB3 PPO: ``stable_baselines3.PPO.load`` reads it; the optimiser's
-hyperparameters but not its moments), ``obs_norm.npz`` (mean, var, clip, epsilon) and
-``meta.json`` (command, seed, steps, measured return). SB3's ``predict`` on such a zip
-takes *normalised* observations, clip((obs - mean) / sqrt(var + epsilon), +-clip_obs) as
-float32 (:meth:`Expert.normalize`); :meth:`Expert.predict` applies it to raw ones.
+An expert is an SB3 PPO policy plus its frozen VecNormalize observation statistics;
+``expert.predict(raw_obs)`` works on plain env observations. A shipped expert
+(``ifo_kit/pretrained/<env_id>/``) is ``policy.zip`` (``PPO.load`` reads it),
+``obs_norm.npz`` (mean, var, clip, epsilon) and ``meta.json`` (provenance).
 """
 
 from __future__ import annotations
@@ -35,8 +29,7 @@ def pretrained_path(env_id: str) -> Path:
 
 
 def ppo_kwargs(table: dict) -> dict:
-    """The domain table's PPO settings as SB3 arguments: ``"lin_X"`` learning rates
-    (RL-Zoo's notation) become a schedule annealed linearly from X to 0."""
+    """The domain table's PPO settings as SB3 arguments (``"lin_X"``: linear from X to 0)."""
     kwargs = dict(table)
     rate = kwargs.get("learning_rate")
     if isinstance(rate, str):
@@ -48,10 +41,8 @@ def ppo_kwargs(table: dict) -> dict:
 
 
 def policy_kwargs_for(spec) -> dict:
-    """The domain's ``policy_kwargs`` (``DomainSpec.policy_kwargs``, plain data) as SB3's
-    ``policy_kwargs``: an ``"activation"`` name ("relu" or "tanh") becomes ``activation_fn``
-    (the torch module class), and a ``net_arch`` dict (``{"pi": [256, 256], "vf": [256,
-    256]}``) gets fresh lists; every other key passes through unchanged."""
+    """``DomainSpec.policy_kwargs`` as SB3's: ``"activation"`` ("relu"/"tanh") becomes
+    ``activation_fn``, a ``net_arch`` dict gets fresh lists."""
     import torch.nn as nn
 
     kwargs = dict(spec.policy_kwargs)
@@ -67,14 +58,12 @@ class Expert:
     """A frozen policy that takes *raw* env observations.
 
     Attributes:
-        policy: the SB3 ``ActorCriticPolicy`` (no optimiser, no algorithm).
-        obs_mean, obs_var: VecNormalize running statistics, shape (obs_dim,).
-        clip_obs: VecNormalize observation clip.
-        epsilon: VecNormalize epsilon.
+        policy: the SB3 policy (no optimiser, no algorithm).
+        obs_mean, obs_var: VecNormalize statistics (obs_dim,); None for pixel policies.
+        clip_obs, epsilon: VecNormalize's clip and epsilon.
         meta: provenance (command, seed, steps, measured return).
         zip_data: SB3's saved attributes (spaces, policy class and kwargs), for saving.
-        observation: what the policy reads, "state" or "pixels" (``make_env``'s argument).
-            Pixel policies are not normalised (``obs_mean`` is None).
+        observation: "state" or "pixels" (``make_env``'s argument).
     """
 
     policy: object
@@ -106,9 +95,8 @@ class Expert:
 
     @property
     def fingerprint(self) -> str:
-        """12 hex digits of a SHA-256 over the policy's parameters and the normalisation
-        statistics: which expert made a set of demos, recorded in the demo file and in
-        every result row, so rows of a replaced expert are never mixed with new ones."""
+        """12 hex digits of a SHA-256 over the policy's parameters and normalisation
+        statistics (recorded in demo files and result rows)."""
         import hashlib
 
         digest = hashlib.sha256()
@@ -121,8 +109,7 @@ class Expert:
         return digest.hexdigest()[:12]
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
-        """VecNormalize's transform: clip((obs - mean) / sqrt(var + eps), +-clip);
-        the identity for policies trained without normalisation (pixels)."""
+        """clip((obs - mean) / sqrt(var + eps), +-clip) as float32; identity for pixels."""
         if self.obs_mean is None:
             return obs
         normed = (np.asarray(obs, dtype=np.float64) - self.obs_mean) / np.sqrt(
@@ -131,32 +118,15 @@ class Expert:
 
     def predict(self, obs: np.ndarray, state=None, episode_start: np.ndarray | None = None,
                 deterministic: bool = True):
-        """SB3's ``predict`` contract, over *raw* observations.
-
-        Args:
-            obs: (obs_dim,) one observation or (n_envs, obs_dim) a batch, as the env
-                returns it (not normalised); pixel experts: (4, 64, 64) or a batch.
-            state: recurrent state (SB3's argument; the MLP/CNN policies have none).
-            episode_start: (n_envs,) bools, SB3's argument for recurrent policies.
-            deterministic: the mean action instead of a sample.
-
-        Returns:
-            (action, state): action (act_dim,) or (n_envs, act_dim), clipped to the
-            action space; state as SB3 returns it (``None`` here), so
-            ``stable_baselines3.common.evaluation.evaluate_policy`` accepts an Expert.
-        """
+        """SB3's ``predict`` over *raw* observations: obs (obs_dim,) or (n_envs, obs_dim)
+        (pixels: (4, 64, 64) or a batch) -> (action clipped to the action space, None)."""
         return self.policy.predict(self.normalize(obs), state=state,
                                    episode_start=episode_start, deterministic=deterministic)
 
     def save(self, directory: str | os.PathLike) -> Path:
-        """Write policy.zip, obs_norm.npz, meta.json.
-
-        policy.zip is SB3's format, complete enough for ``PPO.load`` (``SAC.load`` for a
-        ``SACPolicy``): the policy's parameters, SB3's saved attributes and every
-        optimiser state dict SB3 expects beside them (:func:`sb3_optimizer_states`: the
-        hyperparameters, no moments). Saving creates no network and draws no random
-        number, so it can run inside a training run without changing it.
-        """
+        """Write policy.zip (SB3's format, loadable by ``PPO.load``/``SAC.load``, with
+        hyperparameter-only optimiser states), obs_norm.npz and meta.json. Creates no
+        network and draws no random number."""
         from stable_baselines3.common.save_util import save_to_zip_file
 
         if self.zip_data is None:
@@ -173,11 +143,11 @@ class Expert:
                     observation=np.array(self.observation))
 
         def write_policy(tmp: Path) -> None:
-            with open(tmp, "wb") as handle:  # a file object: SB3 adds no ".zip" suffix
+            with open(tmp, "wb") as handle:  # a file object: no suffix is added
                 save_to_zip_file(handle, data=self.zip_data, params=params)
 
         def write_norm(tmp: Path) -> None:
-            with open(tmp, "wb") as handle:  # a file object: NumPy adds no ".npz" suffix
+            with open(tmp, "wb") as handle:
                 np.savez(handle, **norm)
 
         atomic_write(directory / "policy.zip", write_policy)
@@ -188,20 +158,12 @@ class Expert:
 
 
 def sb3_optimizer_states(policy, zip_data: dict) -> dict:
-    """The optimiser state dicts SB3's ``load`` requires beside ``"policy"`` (its
-    ``_get_torch_save_params``), each with its hyperparameters and an empty ``state``
-    (no Adam moments: a shipped policy is for acting; training from it starts from a
-    fresh optimiser).
-
-    Args:
-        policy: an SB3 ``ActorCriticPolicy`` (PPO) or ``SACPolicy``.
-        zip_data: SB3's saved attributes (``Expert.zip_data``); SAC's ``ent_coef`` there
-            says whether SAC tunes the entropy coefficient with an optimiser of its own.
+    """The optimiser state dicts SB3's ``load`` requires beside ``"policy"``, with their
+    hyperparameters and an empty ``state`` (no Adam moments).
 
     Returns:
-        PPO: ``{"policy.optimizer": ...}``; SAC: ``{"actor.optimizer": ...,
-        "critic.optimizer": ...}`` and, with ``ent_coef="auto..."``,
-        ``"ent_coef_optimizer"`` (Adam over one parameter, as SAC builds it).
+        PPO: ``{"policy.optimizer"}``; SAC: ``{"actor.optimizer", "critic.optimizer"}``
+        and, when ``zip_data["ent_coef"]`` is ``"auto..."``, ``"ent_coef_optimizer"``.
     """
     import torch
     from stable_baselines3.sac.policies import SACPolicy
@@ -222,7 +184,7 @@ def sb3_optimizer_states(policy, zip_data: dict) -> dict:
 
 
 def _load_policy(zip_path: Path):
-    """Rebuild the SB3 policy from a zip, with or without optimiser state."""
+    """Rebuild the SB3 policy from a zip."""
     from stable_baselines3.common.save_util import load_from_zip_file
 
     data, params, _ = load_from_zip_file(zip_path, device="cpu")
@@ -237,7 +199,7 @@ def _load_policy(zip_path: Path):
 
 
 def load_expert(env_id_or_dir: str | os.PathLike) -> Expert:
-    """Load a shipped expert by env id, or any expert directory written by :meth:`Expert.save`."""
+    """Load a shipped expert by env id, or an expert directory written by :meth:`Expert.save`."""
     path = Path(env_id_or_dir)
     if not (path / "policy.zip").exists():
         path = pretrained_path(str(env_id_or_dir))
@@ -255,8 +217,7 @@ def load_expert(env_id_or_dir: str | os.PathLike) -> Expert:
 
 
 def _no_expert_message(name: str) -> str:
-    """Why there is no expert for ``name`` and what to do: train one for a gymnasium id
-    the kit supports, or correct the spelling of an id gymnasium does not have."""
+    """Why there is no expert for ``name`` and what to do."""
     from ifo_kit.envs import check_supported_env
 
     shipped = sorted(p.parent.name for p in PRETRAINED_DIR.glob("*/policy.zip"))
@@ -277,23 +238,16 @@ def train_expert(env_id: str, steps: int | None = None, seed: int | None = None,
                  eval_episodes: int = 50, verbose: int = 0, threads: int = 1) -> Expert:
     """Train a PPO expert on the true reward with the domain table's hyperparameters.
 
-    Observations and rewards are normalised with VecNormalize (as RL-Zoo's
-    ``normalize: true``); the statistics are frozen into the returned :class:`Expert`.
-    A checkpoint (model + VecNormalize) is written to ``out_dir/checkpoints`` every
-    ``checkpoint_every`` steps; rerunning with the same ``out_dir`` resumes from the
-    latest one.
+    Observations and rewards are normalised with VecNormalize; the statistics are frozen
+    into the returned :class:`Expert`. Checkpoints go to ``out_dir/checkpoints`` every
+    ``checkpoint_every`` steps; rerunning with the same ``out_dir`` resumes.
 
     Args:
-        env_id: gymnasium id.
-        steps: total env steps; ``None`` takes the domain table's budget for ``profile``.
-        seed: seeds PPO, the env and torch; ``None`` = the domain table's ``expert_seed``,
-            which reproduces the shipped expert.
-        out_dir: where checkpoints, ``progress.csv`` and the final expert go; ``None``
-            keeps everything in memory except nothing is resumable.
+        steps: total env steps; ``None`` = the domain table's budget for ``profile``.
+        seed: ``None`` = the domain's ``expert_seed`` (reproduces the shipped expert).
+        out_dir: checkpoints, ``progress.csv`` and the final expert; ``None`` = memory only.
         eval_episodes: deterministic episodes for the return stored in ``meta``.
-        threads: torch CPU threads while training (the caller's count is restored after).
-            A seed repeats only at the same count; 1 is the CLI's default, with which
-            the shipped experts were trained.
+        threads: torch CPU threads while training (a seed repeats only at the same count).
 
     Returns:
         the trained :class:`Expert`, with ``meta["return_mean"]``, ``["return_std"]``.
@@ -315,7 +269,7 @@ def train_expert(env_id: str, steps: int | None = None, seed: int | None = None,
 
 def _train_expert(env_id, spec, steps, seed, out_dir, checkpoint_every, progress_bar,
                   eval_episodes, verbose, threads) -> Expert:
-    """:func:`train_expert` after its arguments are checked, inside its thread count."""
+    """:func:`train_expert` after its arguments are checked."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CheckpointCallback
@@ -329,10 +283,7 @@ def _train_expert(env_id, spec, steps, seed, out_dir, checkpoint_every, progress
     torch.manual_seed(seed)
     start = time.time()
 
-    def make():
-        return Monitor(make_env(env_id))
-
-    venv = DummyVecEnv([make])
+    venv = DummyVecEnv([lambda: Monitor(make_env(env_id))])
     venv.seed(seed)
     ppo_settings = ppo_kwargs(spec.ppo)
     checkpoint_dir = Path(out_dir) / "checkpoints" if out_dir else None

@@ -1,25 +1,15 @@
-"""Every reward model of the kit's adversarial loop, and the plumbing around them.
+"""Every reward model of the kit's adversarial loop (Algorithm 1's D_phi: updated on each
+rollout, line 6, then paying each of its transitions, line 7), all :class:`RewardModel`:
 
-A reward model is what Algorithm 1 calls D_phi: it is updated on each rollout (line 6)
-and then pays every transition of that rollout (the reward of line 7). They all follow
-:class:`RewardModel`:
+- :class:`DiscriminatorReward` (frame_stack): -log D(o_{t-2}:o_{t+1}), the paper's;
+- :class:`ConstantReward`: +1 or -1 per step (the survival control);
+- :class:`TaskReward`: the env's own reward (the ceiling control);
+- :class:`TransitionReward` (state, action / next_state): -log D(s_t, a_t) or
+  -log D(s_t, s_{t+1}) (the oracles); ``methods.tcn.TCNReward`` is TCN's.
 
-=====================  ==========================  ========================================
-model                  reads ``info`` keys          reward per transition
-=====================  ==========================  ========================================
-DiscriminatorReward    frame_stack, frame_index     -log D(o_{t-2}:o_{t+1})  (the paper)
-ConstantReward         frame_stack, frame_index     +1 or -1 (the survival control)
-TransitionReward       state, action / next_state   -log D(s_t, a_t) or -log D(s_t, s_{t+1})
-methods.tcn.TCNReward  frame_stack, frame_index     -||f(o_{t+1}) - f(o^demo_{t+1})||^2
-=====================  ==========================  ========================================
-
-A method that needs another reward passes a factory ``(reference demos, config) ->
-RewardModel`` to the loop (``methods.proprio.run_adversarial``).
-
-Plumbing: :class:`HideTrueReward` moves the env's reward into ``info["true_reward"]`` and
-hands the learner 0, so a bug in the relabelling cannot silently leave the true reward in
-place (Monitor, inside the VecEnv, still logs true episode returns);
-:class:`ReturnScaler` rescales learned rewards as VecNormalize's ``norm_reward`` would.
+:class:`HideTrueReward` moves the env's reward into ``info["true_reward"]`` and hands the
+learner 0; :class:`ReturnScaler` rescales learned rewards as VecNormalize's
+``norm_reward`` would.
 """
 
 from __future__ import annotations
@@ -34,33 +24,26 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 from ifo_kit.discriminator import DiscriminatorTrainer, discriminator_loss, reward_from_logits
 from ifo_kit.domains import get_spec
 
-#: what the video reward models read: the (4, 64, 64) uint8 frame stack of transition t
-#: and its frame index t+1 in the episode (int)
+#: what the video reward models read: the (4, 64, 64) uint8 stack and its frame index
 VIDEO_KEYS = ("frame_stack", "frame_index")
 
 
 @runtime_checkable
 class RewardModel(Protocol):
-    """What the relabelling callback needs of a reward model.
+    """What the relabelling callback needs of a reward model. A ``batch`` maps each of
+    ``info_keys`` to an (N, ...) array, one row per transition of the latest rollout."""
 
-    A ``batch`` maps each of ``info_keys`` to an (N, ...) array, one row per transition of
-    the latest rollout (N = n_steps * n_envs), e.g. ``batch["frame_stack"]``: (N, 4, 64,
-    64) uint8 and ``batch["frame_index"]``: (N,) int.
-    """
-
-    #: the ``info`` entries the env must provide each step (they also decide whether the
-    #: env renders: only a model that reads ``frame_stack`` makes it render)
+    #: the ``info`` entries the env must provide (only ``frame_stack`` makes it render)
     info_keys: tuple[str, ...]
 
     def update(self, batch: dict[str, np.ndarray]) -> dict[str, float]:
-        """Train on the imitator's latest rollout; returns statistics to log (e.g.
-        ``{"loss": 1.38, "acc_expert": 0.5, ...}``, logged as ``disc/<key>``)."""
+        """Train on the latest rollout; returns statistics to log (as ``disc/<key>``)."""
 
     def reward(self, batch: dict[str, np.ndarray]) -> np.ndarray:
         """(N,) float32 reward of every transition of ``batch`` (after the update)."""
 
     def state_dict(self) -> dict:
-        """Tensors and plain data to checkpoint (numpy arrays are converted on save)."""
+        """Tensors and plain data to checkpoint."""
 
     def load_state_dict(self, state: dict) -> None:
         """Restore what :meth:`state_dict` returned (arrays may come back as tensors)."""
@@ -71,21 +54,15 @@ def info_keys_of(reward_model) -> tuple[str, ...]:
     return tuple(getattr(reward_model, "info_keys", VIDEO_KEYS))
 
 
-# ------------------------------------------------------------------- the paper's reward
-
 class DiscriminatorReward:
-    """The paper's reward model: retrain the video D on every rollout, reward -log D.
-
-    Args:
-        trainer: the discriminator and its schedule (``discriminator.DiscriminatorTrainer``).
-    """
+    """The paper's reward model: retrain the video D (``trainer``) on every rollout,
+    reward -log D."""
 
     info_keys = VIDEO_KEYS
 
     def __init__(self, trainer: DiscriminatorTrainer):
         self.trainer = trainer
-        #: changes each time D's weights do (an update, a load): what a cache of rewards
-        #: keys on (``frame_replay.FrameReplayBuffer.reward_version``)
+        #: changes each time D's weights do (what a cache of rewards keys on)
         self.version = 0
 
     def update(self, batch) -> dict:
@@ -107,13 +84,8 @@ class DiscriminatorReward:
             {**state, "replay": None if replay is None else np.asarray(replay)})
 
 
-# ------------------------------------------------------------- the constant-reward control
-
-#: Sign of the constant-reward control per ``DomainSpec.episode_end``. The control pays
-#: the same for every step, so all it can teach is how long to make an episode: +1 where
-#: episodes end on failure pays for surviving (the survival bias that control measures;
-#: harmless where episodes only end at the time limit), -1 where they end at a goal pays
-#: for arriving soon (+1 there would pay for never arriving).
+#: the constant-reward control's sign per ``DomainSpec.episode_end``: +1 pays for
+#: surviving where episodes end on failure, -1 for arriving soon where they end at a goal
 CONSTANT_REWARD_SIGN = {"failure": +1.0, "time_limit": +1.0, "goal": -1.0}
 
 
@@ -123,17 +95,10 @@ def constant_reward_sign(env_id: str) -> float:
 
 
 class ConstantReward:
-    """Survival-bias control: the same reward for every transition, nothing learned.
+    """Survival-bias control: ``value`` for every transition, nothing learned (under PPO
+    in the method's env, renders included, so its rollouts cost what the method's do)."""
 
-    Args:
-        value: the reward per step (see :data:`CONSTANT_REWARD_SIGN`).
-
-    Under PPO the control runs in the method's env, renders included (``info_keys``), so
-    that its rollouts cost what the method's do; under SAC it reads the replay's state
-    batch and nothing is rendered. :meth:`reward` reads only the batch's length.
-    """
-
-    info_keys = VIDEO_KEYS  # PPO: the same env as the method's, renders included
+    info_keys = VIDEO_KEYS
 
     def __init__(self, value: float = 1.0):
         self.value = float(value)
@@ -142,7 +107,7 @@ class ConstantReward:
         return {}
 
     def reward(self, batch) -> np.ndarray:
-        """(N,) float32, ``value`` for each of the N rows of ``batch`` (any keys)."""
+        """(N,) float32 ``value`` per row of ``batch``."""
         return np.full(len(next(iter(batch.values()))), self.value, np.float32)
 
     def state_dict(self) -> dict:
@@ -153,14 +118,9 @@ class ConstantReward:
 
 
 class TaskReward:
-    """The task-reward control: each transition paid the env's own reward, nothing
-    learned. Not imitation (it reads what an imitator must never see): the score a
-    learner reaches with the task's reward on a budget, the ceiling beside which an
-    imitator's score on that budget is read.
-
-    Reads ``batch["true_reward"]`` ((B,) float32, ``HideTrueReward``'s record of the
-    env's reward, kept by :class:`~ifo_kit.methods.frame_replay.TaskRewardReplayBuffer`).
-    """
+    """The task-reward control: each transition paid the env's own reward
+    (``batch["true_reward"]``, (B,) float32), nothing learned; not imitation but the
+    learner's ceiling on a budget."""
 
     info_keys = ("true_reward",)
 
@@ -177,25 +137,17 @@ class TaskReward:
         pass
 
 
-# ------------------------------------------- the oracles' reward: D over privileged data
-
-#: what D reads for each oracle method, as ``info`` keys of :class:`envs.ProprioTransition`
+#: what D reads for each oracle method (``info`` keys of ``envs.ProprioTransition``)
 FEATURES = {"gail": ("state", "action"), "gaifo-state": ("state", "next_state")}
 
-#: floor of a feature's standard deviation, so a constant feature cannot blow up
+#: floor of a feature's standard deviation
 MIN_STD = 1e-3
 
 
 def expert_batch(demos, kind: str) -> dict[str, np.ndarray]:
-    """The expert's transitions as a batch of D's inputs, keyed as the imitator's ``info``:
-    ``{"state": (sum T_i, obs_dim), "next_state": ...}`` (gaifo-state) or ``{"state",
-    "action"}`` (gail), float32.
-
-    Args:
-        demos: a DemoSet; its ``privileged`` states (T + 1, obs_dim) and actions
-            (T, act_dim) per episode.
-        kind: "gail" -> (s_t, a_t); "gaifo-state" -> (s_t, s_{t+1}).
-    """
+    """The expert's transitions keyed as the imitator's ``info``, float32 (sum T_i, dim):
+    ``{"state", "action"}`` for "gail", ``{"state", "next_state"}`` for "gaifo-state",
+    from a DemoSet's ``privileged`` states (T + 1, obs_dim) and actions (T, act_dim)."""
     if kind not in FEATURES:
         raise ValueError(f"unknown oracle {kind!r}; choose one of {tuple(FEATURES)}")
     privileged = getattr(demos, "privileged", None)
@@ -209,8 +161,7 @@ def expert_batch(demos, kind: str) -> dict[str, np.ndarray]:
 
 
 def expert_features(demos, kind: str) -> np.ndarray:
-    """The expert's D inputs, (sum T_i, feature_dim) float32: :func:`expert_batch`'s
-    arrays side by side ([s_t, a_t] for "gail", [s_t, s_{t+1}] for "gaifo-state")."""
+    """The expert's D inputs, (sum T_i, feature_dim) float32."""
     return imitator_features(expert_batch(demos, kind), kind)
 
 
@@ -221,12 +172,8 @@ def imitator_features(batch: dict, kind: str) -> np.ndarray:
 
 
 class FeatureDiscriminator(nn.Module):
-    """MLP: (B, feature_dim) float -> (B,) logits, high = imitator.
-
-    Inputs are standardised with the expert's feature mean and std (fixed buffers,
-    saved with the weights), so one learning rate suits every domain, and a gradient
-    penalty has one scale for every feature (:meth:`standardise`, then ``net``).
-    """
+    """MLP: (B, feature_dim) float -> (B,) logits, high = imitator; inputs standardised
+    with the expert's feature mean and std (fixed buffers)."""
 
     def __init__(self, mean: np.ndarray, std: np.ndarray, hidden: int = 256):
         super().__init__()
@@ -245,16 +192,13 @@ class FeatureDiscriminator(nn.Module):
 
 
 class TransitionReward:
-    """Reward model of the oracle baselines (see the module docstring).
+    """Reward model of the oracle baselines, D over privileged features.
 
     Args:
         demos: DemoSet of the expert (its privileged states and actions are read).
         config: the run's ImitationConfig; ``config.disc`` gives the schedule, the reward
-            form and ``gradient_penalty``: the weight of (||grad_z logit(z_hat)|| - 1)^2 on
-            random interpolates z_hat of expert and imitator features, z standardised
-            (:meth:`FeatureDiscriminator.standardise`; as DAC's D over states). The
-            video D's other options (spectral norm, random shift, replay) are not
-            implemented here and are refused rather than silently ignored.
+            form and ``gradient_penalty`` (on standardised interpolates, as DAC's); the
+            video D's other options are refused.
         kind: "gail" or "gaifo-state".
     """
 
@@ -273,16 +217,13 @@ class TransitionReward:
                                           self.expert.std(0).numpy(), disc.hidden)
         self.optimizer = torch.optim.Adam(self.model.parameters(), lr=disc.learning_rate)
         self.rng = np.random.default_rng(config.seed)
-        #: draws the interpolation weights of the gradient penalty
         self.generator = torch.Generator().manual_seed(config.seed)
-        #: changes each time D's weights do (an update, a load), as
-        #: :attr:`DiscriminatorReward.version`
+        #: changes each time D's weights do (as :attr:`DiscriminatorReward.version`)
         self.version = 0
 
     def update(self, batch: dict) -> dict:
-        """Gradient steps on the latest rollout's transitions against the expert's;
-        returns mean ``loss``, ``acc_expert`` (D < 0.5), ``acc_imitator`` (D > 0.5) and
-        ``grad_penalty`` (the penalty before its weight; 0 when off)."""
+        """Gradient steps on the latest rollout against the expert; returns mean
+        ``loss``, ``acc_expert``, ``acc_imitator`` and ``grad_penalty`` (before its weight)."""
         self.version += 1
         imitator = torch.from_numpy(imitator_features(batch, self.kind))
         b = self.disc.batch_size
@@ -315,8 +256,7 @@ class TransitionReward:
 
     @torch.no_grad()
     def reward(self, batch: dict) -> np.ndarray:
-        """r = -log D(x) = softplus(-logit), (N,) float32, always > 0 (or -logit under
-        ``reward_form="logit"``)."""
+        """(N,) float32 -log D(x) = softplus(-logit) (or -logit, ``reward_form="logit"``)."""
         logits = self.model(imitator_features(batch, self.kind))
         return reward_from_logits(logits, self.disc.reward_form).numpy()
 
@@ -329,11 +269,9 @@ class TransitionReward:
         self.model.load_state_dict(state["model"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.rng.bit_generator.state = state["rng"]
-        if "generator" in state:   # checkpoints made before the penalty existed have none
+        if "generator" in state:   # absent in checkpoints made before the penalty existed
             self.generator.set_state(torch.as_tensor(state["generator"], dtype=torch.uint8))
 
-
-# ------------------------------------------------------------------------------ plumbing
 
 class HideTrueReward(VecEnvWrapper):
     """Reward seen by the learner = 0; the true reward is in ``info["true_reward"]``."""
@@ -350,12 +288,7 @@ class HideTrueReward(VecEnvWrapper):
 
 class ReturnScaler:
     """Divides rewards by a running std of the discounted return (as VecNormalize's
-    ``norm_reward``), applied to whole rollouts of learned rewards.
-
-    Args:
-        n_envs: parallel envs.
-        gamma: the PPO discount.
-    """
+    ``norm_reward``), applied to whole rollouts of learned rewards."""
 
     def __init__(self, n_envs: int, gamma: float, epsilon: float = 1e-8, clip: float = 10.0):
         self.gamma, self.epsilon, self.clip = gamma, epsilon, clip
@@ -363,7 +296,7 @@ class ReturnScaler:
         self.count, self.mean, self.var = 1e-4, 0.0, 1.0
 
     def _update(self, batch: np.ndarray) -> None:
-        # Chan et al. parallel variance update, as SB3's RunningMeanStd.
+        # Chan et al. parallel variance update, as SB3's RunningMeanStd
         b_mean, b_var, b_count = batch.mean(), batch.var(), batch.size
         delta, total = b_mean - self.mean, self.count + b_count
         self.mean += delta * b_count / total
@@ -371,14 +304,8 @@ class ReturnScaler:
         self.var, self.count = m2 / total, total
 
     def __call__(self, rewards: np.ndarray, episode_starts: np.ndarray) -> np.ndarray:
-        """Scale a rollout.
-
-        Args:
-            rewards: (n_steps, n_envs) learned rewards.
-            episode_starts: (n_steps, n_envs), 1 where step t began a new episode.
-        Returns:
-            (n_steps, n_envs) rewards / sqrt(var(return) + eps), clipped to +-clip.
-        """
+        """(n_steps, n_envs) rewards, ``episode_starts`` 1 where step t began an episode
+        -> rewards / sqrt(var(return) + eps), clipped to +-clip."""
         seen = np.empty_like(rewards, dtype=np.float64)
         for t in range(len(rewards)):
             self.returns = self.returns * self.gamma * (1.0 - episode_starts[t]) + rewards[t]
@@ -391,6 +318,5 @@ class ReturnScaler:
                 "var": self.var}
 
     def load_state_dict(self, state: dict) -> None:
-        # a checkpoint hands the arrays back as tensors and the floats as Python floats
         self.returns = np.array(state["returns"], dtype=np.float64)
         self.count, self.mean, self.var = state["count"], state["mean"], state["var"]

@@ -1,24 +1,17 @@
-"""Algorithm 1's per-iteration work as Stable-Baselines3 callbacks.
+"""Algorithm 1's per-iteration work as Stable-Baselines3 callbacks (``PPO.learn`` runs
+the loop, line 4).
 
-SB3's ``PPO.learn`` runs the loop (Algorithm 1, line 4). In each iteration:
+- line 5: SB3 collects the rollout; :class:`RewardRelabelCallback` keeps, every env
+  step, what the reward model reads from ``info`` (by default the frame stack and its
+  ``frame_index``);
+- line 6: ``_on_rollout_end`` (before PPO's update) calls ``reward_model.update(batch)``;
+- line 7: it writes the updated model's reward into the rollout buffer and recomputes
+  returns and advantages; ``PPO.train`` then does the update.
 
-* line 5, execute pi_theta and record video: SB3 collects the rollout;
-  :class:`RewardRelabelCallback` ``_on_step`` keeps, for every env step, what the reward
-  model reads from ``info`` (by default the frame stack ``info["frame_stack"]`` =
-  (o_{t-2}, o_{t-1}, o_t, o_{t+1}) and its ``frame_index``);
-* line 6, update D: ``_on_rollout_end`` (after the rollout, *before* PPO's update) calls
-  ``reward_model.update(batch)`` on these imitator transitions;
-* line 7, PPO update with r_t = -log D(x_t): ``_on_rollout_end`` writes the *updated*
-  model's reward into the rollout buffer and recomputes returns and advantages; SB3's
-  ``PPO.train`` then does the update.
-
-After each update, :class:`LearningCurveCallback` evaluates the policy on the true reward
-every few iterations and :class:`CheckpointCallback` saves the run's state (in this
-order: the checkpoint holds the curve).
-
-The env hands the learner reward 0 (``rewards.HideTrueReward``), so the buffer holds only
-SB3's time-limit bootstrap ``gamma * V(s_T)`` for truncated episodes; the relabelling adds
-the learned reward to it, which keeps that bootstrap intact.
+After each update :class:`LearningCurveCallback` evaluates the policy every few
+iterations, then :class:`CheckpointCallback` saves the run. The env hands the learner
+reward 0, so the buffer holds only SB3's time-limit bootstrap ``gamma * V(s_T)``, to
+which the learned reward is added.
 """
 
 from __future__ import annotations
@@ -31,7 +24,7 @@ import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
-from ifo_kit.rewards import VIDEO_KEYS, ReturnScaler, RewardModel, info_keys_of  # noqa: F401
+from ifo_kit.rewards import ReturnScaler, RewardModel, info_keys_of
 from ifo_kit.runs import save_checkpoint
 
 
@@ -40,9 +33,7 @@ class RewardRelabelCallback(BaseCallback):
 
     Args:
         reward_model: a :class:`ifo_kit.rewards.RewardModel`; its ``info_keys`` are
-            collected every env step into a batch ``{key: (n_steps * n_envs, ...)
-            array}`` (by default the stacks, (N, 4, 64, 64) uint8, and each stack's frame
-            index t+1 in its episode, (N,) int).
+            collected every env step into a batch ``{key: (n_steps * n_envs, ...)}``.
         scale_rewards: divide the reward by a running std of its discounted return.
 
     Attributes:
@@ -50,7 +41,7 @@ class RewardRelabelCallback(BaseCallback):
         last_stats: the reward model's latest ``update`` statistics.
         true_returns, learned_returns: returns of the episodes that ended in the latest
             rollout, under the env's (hidden) reward and under the learned one.
-        timings: seconds spent in ``update`` and ``reward``, summed over this session.
+        timings: seconds spent in ``update`` and ``reward`` in this session.
     """
 
     def __init__(self, reward_model: RewardModel, scale_rewards: bool = True,
@@ -67,7 +58,7 @@ class RewardRelabelCallback(BaseCallback):
         self.timings = {"disc_update": 0.0, "disc_reward": 0.0}
         self._rollout: dict[str, np.ndarray] | None = None
         self._step = 0
-        #: (n_envs,) learned return of each env's episode so far (a resume restores it)
+        #: (n_envs,) learned return of each env's episode so far
         self.episode_learned_return: np.ndarray | None = None
 
     def _on_training_start(self) -> None:
@@ -131,8 +122,7 @@ class RewardRelabelCallback(BaseCallback):
         """Add the (scaled) learned reward to the buffer and recompute GAE."""
         buffer = self.model.rollout_buffer
         scaled = self.scaler(learned, buffer.episode_starts) if self.scale_rewards else learned
-        # buffer.rewards holds only gamma * V(terminal) of truncated episodes (the env
-        # reward is hidden, i.e. 0): add the learned reward on top of that bootstrap.
+        # buffer.rewards holds only the bootstrap of truncated episodes: add to it
         buffer.rewards += scaled.astype(np.float32)
         buffer.compute_returns_and_advantage(last_values=self.locals["values"],
                                              dones=self.locals["dones"])
@@ -151,7 +141,6 @@ class RewardRelabelCallback(BaseCallback):
             self.logger.record(f"disc/{key}", value)
         self.logger.record("imitation/iteration", self.iteration + 1)
         self.logger.record("imitation/learned_reward_mean", float(learned.mean()))
-        # the spread is what PPO learns from: a saturated D pays every stack the same
         self.logger.record("imitation/learned_reward_std", float(learned.std()))
         if self.learned_returns:
             self.logger.record("imitation/learned_return_mean",
@@ -160,22 +149,10 @@ class RewardRelabelCallback(BaseCallback):
             self.logger.record("imitation/true_return_mean", float(np.mean(self.true_returns)))
 
 
-#: the old name of :class:`RewardRelabelCallback`
-AdversarialRewardCallback = RewardRelabelCallback
-
-
 class ResumeCallback(BaseCallback):
-    """At the first rollout's start of a resumed session, set the RNGs and gSDE's noise
-    to what the checkpoint saved.
-
-    The checkpoint is taken at a rollout's start (after SB3 resampled gSDE's noise), so
-    this is the one point where the resumed run's state can equal the uninterrupted
-    run's: whatever ``learn``'s set-up drew from the RNGs before it is overwritten. Put
-    it first in the callback list.
-
-    Args:
-        pending: ``runner.RunState.pending_resume``, or ``None`` for a fresh run.
-    """
+    """At the first rollout's start of a resumed session (where the checkpoint was
+    taken), set the RNGs and gSDE's noise to what it saved; put it first in the list.
+    ``pending``: ``runner.RunState.pending_resume``, or ``None`` for a fresh run."""
 
     def __init__(self, pending: dict | None, verbose: int = 0):
         super().__init__(verbose)
@@ -196,14 +173,8 @@ class ResumeCallback(BaseCallback):
 
 
 class IterationEndCallback(BaseCallback):
-    """Calls :meth:`on_iteration_end` once after each PPO update.
-
-    SB3 has no after-update hook: the update of iteration i is done when the next rollout
-    starts, or when training ends.
-
-    Args:
-        relabel: the run's relabelling callback, whose ``iteration`` counts the rollouts.
-    """
+    """Calls :meth:`on_iteration_end` once after each PPO update (when the next rollout
+    starts, or training ends: SB3 has no after-update hook)."""
 
     def __init__(self, relabel: RewardRelabelCallback, verbose: int = 0):
         super().__init__(verbose)
@@ -235,8 +206,7 @@ class IterationEndCallback(BaseCallback):
 
 
 def check_policy_finite(model, iteration: int) -> None:
-    """Raise FloatingPointError if the policy's parameters are NaN or inf (the checkpoint
-    of the previous iteration is then the last one written)."""
+    """Raise FloatingPointError if the policy's parameters are NaN or inf."""
     params = torch.nn.utils.parameters_to_vector(model.policy.parameters())
     if not torch.isfinite(params).all():
         raise FloatingPointError(
@@ -246,21 +216,14 @@ def check_policy_finite(model, iteration: int) -> None:
 
 class LearningCurveCallback(IterationEndCallback):
     """Every ``every`` iterations (and at the one that reaches ``steps``): the policy's
-    deterministic true return over ``episodes`` episodes, appended to ``curve``.
+    deterministic true return over ``episodes`` episodes (seeded 500_000 + iteration),
+    appended to ``curve`` in place.
 
     Args:
-        relabel: the run's relabelling callback (its iteration, returns and D statistics).
         policy_snapshot: () -> the current policy over raw observations.
-        env_id: the domain.
-        episodes: evaluation episodes per point (iteration i's are seeded 500_000 + i).
-        every: iterations between points.
-        steps: the run's budget.
-        curve: the learning curve so far (a resumed run's points first); points are
-            appended in place.
         elapsed: () -> wall seconds of the run so far (earlier sessions included).
         stop_at_normalized_return: end training at the first point at or above this.
-        keep_policy: () -> None, called at each point to save the policy just evaluated
-            (``runner.curve_policy_saver``); ``None`` keeps none.
+        keep_policy: () -> None, saves the policy just evaluated; ``None`` keeps none.
     """
 
     def __init__(self, relabel: RewardRelabelCallback, policy_snapshot: Callable[[], object],
@@ -293,7 +256,7 @@ class LearningCurveCallback(IterationEndCallback):
             self.stop = True
 
     def point(self, iteration: int, result) -> dict:
-        """One learning-curve point (the keys of ``result.json``'s ``learning_curve``)."""
+        """One learning-curve point (``result.json``'s ``learning_curve``)."""
         from ifo_kit.runs import safe_score
 
         relabel = self.relabel
@@ -312,16 +275,8 @@ class LearningCurveCallback(IterationEndCallback):
 
 
 class CheckpointCallback(IterationEndCallback):
-    """After every PPO update: save the run's state, then ``progress.csv`` from it.
-
-    Args:
-        relabel: the run's relabelling callback.
-        path: the checkpoint file (written atomically).
-        run_state: iteration -> the state to save (tensors and plain data).
-        log: the run's CSV rows (``logs.IterationLog``); the state must include them.
-        csv_path: ``progress.csv``, rewritten from ``log`` after each checkpoint, so it
-            never holds a row the checkpoint does not.
-    """
+    """After every PPO update: save ``run_state(iteration)`` to ``path``, then rewrite
+    ``csv_path`` from ``log``, so it never holds a row the checkpoint does not."""
 
     def __init__(self, relabel: RewardRelabelCallback, path: Path,
                  run_state: Callable[[int], dict], log, csv_path: Path):

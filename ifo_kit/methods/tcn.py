@@ -1,59 +1,25 @@
 """TCN baseline: a time-contrastive embedding of the demo video as the reward.
 
-Background
-----------
 Single-view Time-Contrastive Networks (Sermanet et al. 2018) learn an embedding f(o) of
-one 64x64 frame in which frames close in time lie close together and frames far apart in
-time lie far apart. The imitator is then rewarded for producing, at step t, a frame whose
-embedding is near the expert's frame at the same step. As in the paper's TCN baseline the
-policy sees no proprioception: a CNN over the frame stack, trained by PPO in the shared
-adversarial loop (here the reward model is trained once and then fixed).
-
-Key equations
--------------
-Triplet loss on the expert's videos (anchor a, positive p, negative n from one episode)::
+one 64x64 frame in which frames close in time lie close together; the imitator (a CNN
+policy over the frame stack, trained by PPO in the shared loop) is rewarded for a frame
+whose embedding is near the expert's frame at the same step. f is trained once, before
+the RL loop, on the expert's videos (anchor a, positive p, negative n of one episode)::
 
     L(f) = E[ max(0, ||f(a) - f(p)||^2 - ||f(a) - f(n)||^2 + margin) ],
     1 <= |t_p - t_a| <= positive_window,    |t_n - t_a| >= negative_gap
 
-f ends in an L2 normalisation, so ||f(o)|| = 1 and the squared distance of two
-embeddings is d^2 = 2 - 2 cos(f(o), f(o')), in [0, 4]. The reward for transition t
-compares the imitator's newest frame o_{t+1} with the *time-aligned* demo frames (same
-index, each demo clamped to its last frame), averaged over the K demos::
+f is L2-normalised, so d^2 = 2 - 2 cos in [0, 4]. Transition t compares the newest frame
+o_{t+1} with the time-aligned demo frames (each demo clamped to its last frame)::
 
     d_t^2 = (1/K) sum_k || f(o_{t+1}) - f(o^{(k)}_{t+1}) ||^2          in [0, 4]
-    r_t   = 1 - d_t^2 / 4  =  (1/K) sum_k (1 + cos_k) / 2              in [0, 1]
+    r_t   = 1 - d_t^2 / 4   ("similarity", in [0, 1])   or   -d_t^2   ("neg_sq_distance")
 
-Why this form (``reward_form="similarity"``, the default where episodes end on failure or
-at the time limit): every per-step reward is >= 0, so no episode earns more by ending
-early; a return can only grow with the episode's length. The form of Sermanet et al.,
-``r_t = -d_t^2`` (``reward_form="neg_sq_distance"``, in [-4, 0]), is never positive:
-where episodes end on failure (InvertedPendulum, Hopper, Walker2d) it pays the agent to
-fall as soon as it can (measured: ``docs/implementation_notes.md``). The two forms
-differ by an affine map, 1 - d^2/4 = 1 + (-d^2)/4, so on fixed-length episodes
-(HalfCheetah) they order policies alike. Like -log D, the similarity form also pays for
-surviving; read its scores beside the survival level.
-
-Where episodes end at a goal (MountainCar: the car reaches the flag) the same argument
-runs the other way: a reward >= 0 pays for *never* arriving, so there the default
-(``reward_form="auto"``, :func:`fair_reward_form`) is the never-positive -d^2, which, like
-the constant-reward control's -1 per step, pays for arriving soon. The sign follows
-``DomainSpec.episode_end``, as the control's does (``rewards.CONSTANT_REWARD_SIGN``).
-
-Pseudocode
-----------
-::
-
-    for step = 1 .. tcn_steps:                         # once, before the RL loop
-        sample batch_size triplets (a, p, n) from the demo videos
-        f <- f - lr * grad L(f)                          (Adam)
-    E[k, t] <- f(o^{(k)}_t)   for every demo k and frame t   (fixed from now on)
-    for each PPO iteration:                              (the shared loop)
-        roll out the CNN policy, recording frames o_{t+1} and their indices t + 1
-        r_t <- 1 - mean_k || f(o_{t+1}) - E[k, t + 1] ||^2 / 4
-        PPO update on r_t
-
-Options: :class:`TCNOptions` (``config.method_options``).
+``reward_form="auto"`` (:func:`fair_reward_form`) picks the form whose sign is the
+constant-reward control's on the domain: "similarity" where episodes end on failure or at
+the time limit (-d^2 would pay for falling at once), "neg_sq_distance" where they end at
+a goal. Why: ``docs/implementation_notes.md`` (methods/tcn.py). Options:
+:class:`TCNOptions` (``config.method_options``).
 """
 
 from __future__ import annotations
@@ -70,24 +36,19 @@ from ifo_kit.methods.options import MethodOptions
 from ifo_kit.methods.proprio import run_adversarial
 from ifo_kit.nets import batched_inference, nature_cnn, to_unit_float
 
-#: reward forms of the squared embedding distance d^2 in [0, 4], with their ranges.
-#: "similarity": r = 1 - d^2/4, high = like the demo, never negative (the default);
-#: "neg_sq_distance": r = -d^2, high = like the demo, never positive (Sermanet et al.)
+#: reward forms of the squared embedding distance d^2 in [0, 4], with their ranges
 REWARD_RANGES = {"similarity": (0.0, 1.0), "neg_sq_distance": (-4.0, 0.0)}
 
 def fair_reward_form(env_id: str) -> str:
-    """The reward form ``reward_form="auto"`` picks on ``env_id``: the one whose sign is the
-    constant-reward control's there (``rewards.constant_reward_sign``), so it does not pay
-    for the wrong episode ending: "similarity" (>= 0) where ending early is failing (or
-    never happens), "neg_sq_distance" (<= 0) where it is arriving at a goal."""
+    """The reward form ``"auto"`` picks on ``env_id``: "similarity" (>= 0) where the
+    constant-reward control pays +1, "neg_sq_distance" (<= 0) where it pays -1."""
     from ifo_kit.rewards import constant_reward_sign
 
     return "similarity" if constant_reward_sign(env_id) > 0 else "neg_sq_distance"
 
 
 def reward_from_sq_distance(sq_distance: torch.Tensor, form: str = "similarity") -> torch.Tensor:
-    """Reward of squared distances between unit embeddings (d^2 in [0, 4]); see
-    ``REWARD_RANGES``. Either form is higher for a frame closer to the demo's."""
+    """Reward of squared distances d^2 in [0, 4] between unit embeddings (``REWARD_RANGES``)."""
     if form == "similarity":
         return 1.0 - sq_distance / 4.0
     if form == "neg_sq_distance":
@@ -99,22 +60,18 @@ def reward_from_sq_distance(sq_distance: torch.Tensor, form: str = "similarity")
 class TCNOptions(MethodOptions):
     """TCN's settings (``config.method_options``); unknown keys are refused."""
 
-    #: size of the unit-norm frame embedding f(o)
     embedding_dim: int = 32
-    #: gradient steps of the triplet loss (trained once, before the RL loop)
+    #: gradient steps of the triplet loss
     tcn_steps: int = 300
-    #: positives lie 1..positive_window frames from the anchor
+    #: positives lie 1..positive_window frames from the anchor, negatives at least
+    #: negative_gap frames (same episode)
     positive_window: int = 3
-    #: negatives lie at least negative_gap frames from the anchor (same episode)
     negative_gap: int = 15
-    #: triplet margin, in squared embedding distance (d^2 is in [0, 4])
+    #: triplet margin, in squared embedding distance
     margin: float = 0.2
-    #: triplets per gradient step
     batch_size: int = 64
-    #: Adam step size of the embedding
     learning_rate: float = 3e-4
-    #: "similarity" (r = 1 - d^2/4, in [0, 1]), "neg_sq_distance" (r = -d^2, in [-4, 0]),
-    #: or "auto": the one whose sign fits how the domain's episodes end (fair_reward_form)
+    #: "similarity", "neg_sq_distance" or "auto" (:func:`fair_reward_form`)
     reward_form: str = "auto"
 
     def __post_init__(self):
@@ -128,8 +85,7 @@ class TCNOptions(MethodOptions):
 
 
 class FrameEmbedding(nn.Module):
-    """CNN: (B, 64, 64) uint8 frames -> (B, embedding_dim) unit vectors (the Nature-DQN
-    encoder over one frame, ReLU, hidden width 128)."""
+    """CNN: (B, 64, 64) uint8 frames -> (B, embedding_dim) unit vectors."""
 
     def __init__(self, embedding_dim: int = 32):
         super().__init__()
@@ -141,16 +97,11 @@ class FrameEmbedding(nn.Module):
 
 def sample_triplets(lengths, n: int, positive_window: int, negative_gap: int,
                     rng: np.random.Generator):
-    """Triplets of frame indices within episodes.
-
-    Args:
-        lengths: frames per episode (T + 1 each); episodes shorter than
-            ``negative_gap + 1`` frames are skipped.
-        n: triplets to draw.
+    """Triplets of frame indices within episodes of ``lengths`` frames (episodes of at
+    most ``negative_gap`` frames are skipped).
 
     Returns:
-        (episode, anchor, positive, negative), each (n,) int: ``1 <= |positive - anchor|
-        <= positive_window`` and ``|negative - anchor| >= negative_gap``, all in range.
+        (episode, anchor, positive, negative), each (n,) int.
     """
     lengths = np.asarray(lengths)
     usable = np.flatnonzero(lengths > negative_gap)
@@ -163,7 +114,6 @@ def sample_triplets(lengths, n: int, positive_window: int, negative_gap: int,
     positive = anchor + offset
     positive = np.where((positive < 0) | (positive >= length), anchor - offset, positive)
     positive = np.clip(positive, 0, length - 1)
-    # negatives: uniform over the frames at least negative_gap away, on either side
     before = np.maximum(anchor - negative_gap + 1, 0)          # frames [0, before)
     after = np.maximum(length - (anchor + negative_gap), 0)   # frames [anchor+gap, length)
     pick = rng.random(n) * (before + after)
@@ -200,8 +150,8 @@ def train_embedding(videos, options: TCNOptions, seed: int) -> tuple[FrameEmbedd
 
 
 def embed_demos(model: FrameEmbedding, videos) -> torch.Tensor:
-    """(n_demos, horizon, dim) embeddings of every demo frame; a demo shorter than the
-    longest repeats its last frame, so any frame index up to the horizon is aligned."""
+    """(n_demos, horizon, dim) embeddings of every demo frame, a shorter demo repeating
+    its last frame."""
     horizon = max(len(v) for v in videos)
     return torch.stack([
         batched_inference(model, np.concatenate([v, np.repeat(v[-1:], horizon - len(v), 0)]))
@@ -210,18 +160,13 @@ def embed_demos(model: FrameEmbedding, videos) -> torch.Tensor:
 
 class TCNReward:
     """Reward model of the shared loop: trains f on ``reference`` video once, then rewards
-    each transition by its newest frame's similarity to the time-aligned demo frames.
+    each transition by its newest frame's similarity to the time-aligned demo frames."""
 
-    Args:
-        reference: VideoDemos of the expert (``.videos``: per episode (T + 1, 64, 64) uint8).
-        config: the run's ImitationConfig; ``config.method_options`` -> :class:`TCNOptions`.
-    """
-
-    info_keys = ("frame_stack", "frame_index")  # (N, 4, 64, 64) uint8, (N,) int
+    info_keys = ("frame_stack", "frame_index")
 
     def __init__(self, reference, config):
         self.options = TCNOptions.from_dict(config.method_options)
-        #: the form in use: the option, or for "auto" the domain's fair one
+        #: the option, or for "auto" the domain's fair form
         self.reward_form = (fair_reward_form(config.env_id) if self.options.reward_form == "auto"
                             else self.options.reward_form)
         self.reward_range = REWARD_RANGES[self.reward_form]
@@ -254,5 +199,5 @@ class TCNReward:
         self.demo_embeddings, self.losses = state["demo_embeddings"], state["losses"]
 
 
-#: CNN policy over the frame stack; reward from the time-contrastive embedding.
+#: CNN policy over the frame stack; reward from the time-contrastive embedding
 run = partial(run_adversarial, observation="pixels", reward_model=TCNReward)
