@@ -1,13 +1,10 @@
 """Evaluation episodes, standard errors and the normalised score.
 
 Normalised score (the paper's metric): ``(R - R_random) / (R_expert - R_random)``, so the
-shipped expert scores 1.0 and a uniformly random policy 0.0. The constants are measured
-by ``python -m ifo_kit references`` and stored in ``pretrained/reference_returns.json``.
-
-How an episode ended matters as much as its return where episodes end on a fall: a score
-near 1.0 on InvertedDoublePendulum is mostly staying up. :class:`EvalResult` keeps, per
-episode, whether it *terminated* (the env ended it: a fall, gymnasium's ``terminated``)
-or ran to the time limit (``truncated``); ``python -m ifo_kit evaluate RUN`` prints both.
+shipped expert scores 1.0 and a uniformly random policy 0.0; the constants are measured
+by ``python -m ifo_kit references`` (``pretrained/reference_returns.json``).
+:class:`EvalResult` also records whether each episode *terminated* (a fall, the goal) or
+ran to the time limit.
 """
 
 from __future__ import annotations
@@ -23,8 +20,8 @@ from ifo_kit.files import atomic_write_json
 
 REFERENCE_FILE = Path(__file__).parent / "pretrained" / "reference_returns.json"
 
-#: the reset seed of a run's final evaluation: episode i is reset with ``FINAL_EVAL_SEED + i``,
-#: far from the seeds training and the learning curve use, so the score is on unseen resets
+#: the reset seed of a run's final evaluation (episode i: ``FINAL_EVAL_SEED + i``), far
+#: from the seeds training and the learning curve use
 FINAL_EVAL_SEED = 900_000
 
 
@@ -35,8 +32,8 @@ class EvalResult:
     Attributes:
         returns: (n_episodes,) undiscounted true return of each episode.
         lengths: (n_episodes,) steps of each episode.
-        terminated: (n_episodes,) bool, True where the env ended the episode (a fall, the
-            goal reached) rather than the time limit; ``None`` when not recorded.
+        terminated: (n_episodes,) bool, True where the env ended the episode before the
+            time limit; ``None`` when not recorded.
     """
 
     returns: np.ndarray
@@ -57,7 +54,7 @@ class EvalResult:
 
     @property
     def stderr(self) -> float:
-        """Standard error of the mean: std / sqrt(n)."""
+        """std / sqrt(n)."""
         return self.std / math.sqrt(len(self.returns)) if len(self.returns) > 1 else 0.0
 
     @property
@@ -76,25 +73,24 @@ class RandomPolicy:
         self.action_space.seed(seed)
 
     def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
-        """SB3's ``predict`` contract: (a uniformly random action, None)."""
+        """(a uniformly random action, None)."""
         return self.action_space.sample(), None
 
 
 class ZeroActionPolicy:
-    """The all-zeros action at every step: "doing nothing", the level a clone of
-    uninformative labels sits at (BCO's floor), beside the random policy's 0.0."""
+    """The all-zeros action at every step ("doing nothing", BCO's floor)."""
 
     def __init__(self, action_space):
         self.action = np.zeros(action_space.shape, action_space.dtype)
 
     def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
-        """SB3's ``predict`` contract: (zeros of the action's shape, None)."""
+        """(zeros of the action's shape, None)."""
         return self.action.copy(), None
 
 
 def zero_action_level(env_id: str, n_episodes: int = 50, seed: int = 0) -> tuple[float, float]:
-    """(mean, standard error) of the normalised score of :class:`ZeroActionPolicy`
-    over ``n_episodes`` (deterministic: the spread comes from the reset states)."""
+    """(mean, standard error) of :class:`ZeroActionPolicy`'s normalised score over
+    ``n_episodes``."""
     from ifo_kit.envs import make_env
 
     env = make_env(env_id)
@@ -108,13 +104,9 @@ def zero_action_level(env_id: str, n_episodes: int = 50, seed: int = 0) -> tuple
 
 def evaluate(policy, env_id: str, n_episodes: int = 100, seed: int = 0,
              deterministic: bool = True, env_kwargs: dict | None = None) -> EvalResult:
-    """Run ``n_episodes`` full episodes of ``policy`` on the true reward.
-
-    Args:
-        policy: anything with ``predict(obs, deterministic) -> (action, _)`` over raw obs.
-        env_id: gymnasium id (the default time limit applies: truncation ends an episode).
-        seed: episode i is reset with seed ``seed + i``, so results repeat exactly.
-    """
+    """Run ``n_episodes`` full episodes of ``policy`` (``predict(obs, deterministic)``
+    over raw observations; its ``observation`` attribute picks the env's) on the true
+    reward; episode i is reset with ``seed + i``."""
     from ifo_kit.envs import make_env
 
     if n_episodes < 1:
@@ -132,36 +124,28 @@ def evaluate(policy, env_id: str, n_episodes: int = 100, seed: int = 0,
             steps += 1
         returns.append(total)
         lengths.append(steps)
-        # a step can be both (a fall on the last allowed step): the env's end wins, it is
-        # what the reward saw
+        # a fall on the last allowed step counts as terminated
         ended.append(bool(terminated))
     env.close()
     return EvalResult(np.array(returns), np.array(lengths), np.array(ended, dtype=bool))
 
 
 def episode_summary(result: EvalResult, env_id: str) -> dict:
-    """What ``python -m ifo_kit evaluate`` prints: score and return (± SE), episode lengths
-    and how episodes ended, as plain numbers.
-
-    Returns:
-        dict with ``n_episodes``, ``normalized_score`` and ``normalized_score_stderr``
-        (nan where the domain has no reference returns), ``return_mean``,
-        ``return_stderr``, ``length_min``, ``length_median``, ``length_max`` (steps),
-        ``time_limit`` (the env's ``max_episode_steps``, None if it has none),
-        ``terminated`` (episodes the env ended before the time limit) and
-        ``at_time_limit`` (episodes that ran all ``time_limit`` steps).
-    """
+    """What ``python -m ifo_kit evaluate`` prints, as plain numbers: ``n_episodes``,
+    ``normalized_score`` and its ``_stderr`` (nan without reference returns),
+    ``return_mean``, ``return_stderr``, ``length_min``/``_median``/``_max`` (steps),
+    ``time_limit`` (None if none), ``terminated`` and ``at_time_limit`` (episode counts)."""
     import gymnasium as gym
 
     if result.terminated is None:
         raise ValueError("this EvalResult does not record how its episodes ended; "
                          "make it with evaluate()")
-    try:   # the normalised scores' mean and SE, by the same rule as the returns'
+    try:
         scores = EvalResult(normalized_score(env_id, result.returns), result.lengths)
         score, score_se = scores.mean, scores.stderr
     except KeyError:
         score = score_se = float("nan")
-    time_limit = gym.spec(env_id).max_episode_steps   # evaluate() keeps the default limit
+    time_limit = gym.spec(env_id).max_episode_steps
     lengths = np.asarray(result.lengths)
     terminated = np.asarray(result.terminated, dtype=bool)
     return {"n_episodes": result.n_episodes, "normalized_score": score,
@@ -199,15 +183,8 @@ def save_reference(reference: Reference, path: Path = REFERENCE_FILE) -> None:
 
 def normalized_score(env_id: str, returns, expert_return: float | None = None,
                      random_return: float | None = None):
-    """``(R - R_random) / (R_expert - R_random)``: expert 1.0, random 0.0.
-
-    Args:
-        env_id: selects the stored constants unless both are given explicitly.
-        returns: a float or array of returns.
-
-    Returns:
-        float or np.ndarray, same shape as ``returns``.
-    """
+    """``(R - R_random) / (R_expert - R_random)`` of a float or array ``returns`` (same
+    shape back); the constants are ``env_id``'s stored ones unless both are given."""
     if expert_return is None or random_return is None:
         refs = load_references()
         if env_id not in refs:

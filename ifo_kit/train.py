@@ -1,38 +1,20 @@
 """``train_imitator``: one entry point for every imitation method, one result schema.
 
-A run folder holds::
+A run folder holds ``result.json`` (the record, written at the end), ``checkpoint.pt``
+(the latest iteration and what defines the run), ``logs/progress.csv`` (one row per
+iteration) and ``logs/events.*``, ``policy/`` (the final imitator; ``load_expert`` reads
+it), ``curve_policies/step_N/`` and ``curve_discriminators/step_N.pt`` (the policy and D
+at each learning-curve point, N its env steps; state policies only) and
+``reward_model.pt`` (the final reward model, without D's replay).
 
-    result.json        the record (schema below), written at the end
-    checkpoint.pt      the latest iteration: policy, optimiser, D, normalisation, RNGs,
-                       learning curve, log rows, and what defines the run
-                       (``runs.run_identity``); read with ``weights_only=True``
-    logs/progress.csv  SB3 + discriminator + learned/true reward, one row per iteration
-                       (``imitation/iteration``), rewritten from the checkpoint's rows
-    logs/events.*      the same for TensorBoard
-    policy/            the final imitator (``ifo_kit.load_expert`` reads it)
-    curve_policies/    step_N/: the policy at each learning-curve point, N its env steps
-                       (state policies only; ``ifo_kit.research.curve_policies``
-                       evaluates them again)
-    curve_discriminators/  step_N.pt: D's weights at the same points (with the kept
-                       policies; ``ifo_kit.research.reward_probe.probe_over_training``
-                       reads them)
-    reward_model.pt    the final reward model's state (e.g. D's weights; D's replay is
-                       left out, checkpoint.pt keeps it)
-
-A folder with a checkpoint is resumed, but only by the same run: the same config (only
-``steps`` may grow, and ``eval_episodes`` may differ), the same number of demos and the
-same demo video; anything else is refused with the differing keys. A resumed session
-seeds its envs with ``seed + 1000 * iteration`` so it does not replay the first
-session's episodes.
-
-``result.json`` keys: env_id, method, n_demos, seed, profile, control, fixed_horizon,
-normalized_score, normalized_score_stderr, return_mean, return_stderr, eval_episodes,
-eval_terminated_fraction (the share of the final evaluation's episodes the env ended
-before the time limit), env_steps, iterations, wall_seconds, learning_curve (list of
+A folder with a checkpoint is resumed, but only by the same run (the same config, only
+``steps`` may grow and ``eval_episodes`` differ, the same demos). ``result.json`` keys:
+env_id, method, n_demos, seed, profile, control, fixed_horizon, normalized_score,
+normalized_score_stderr, return_mean, return_stderr, eval_episodes,
+eval_terminated_fraction, env_steps, iterations, wall_seconds, learning_curve (list of
 {iteration, env_steps, true_return, normalized_return, learned_return, loop_seconds,
-disc_*}), config,
-timings (seconds: learn, curve_eval, disc_update, disc_reward), expert (the fingerprint
-of the expert that made the demos, ``Expert.fingerprint``).
+disc_*}), config, timings (seconds: learn, curve_eval, disc_update, disc_reward), expert
+(``Expert.fingerprint``).
 """
 
 from __future__ import annotations
@@ -42,16 +24,12 @@ from pathlib import Path
 
 from ifo_kit.domains import get_spec
 
-# Configs, records and RNG helpers live in ``ifo_kit.runs`` (which the methods import);
-# they are re-exported here so that ``from ifo_kit.train import ...`` keeps working.
-from ifo_kit.runs import (CONTROLS, CONTROLS_WITHOUT_D, STACK_STRIDE_METHODS,  # noqa: F401
-                          TASK_REWARD_METHODS, ImitationConfig, atomic_write_json,
-                          config_dict, hold_run_folder, result_record, rng_state, safe_score,
-                          set_rng_state, torch_threads)
+from ifo_kit.runs import (CONTROLS, CONTROLS_WITHOUT_D, STACK_STRIDE_METHODS,
+                          TASK_REWARD_METHODS, ImitationConfig, hold_run_folder, torch_threads)
 
 
 def _video_demos(demos, env_id: str):
-    """Whatever the caller passed -> the VideoDemos a video-only method may see."""
+    """``demos`` (DemoSet, VideoDemos or path) -> the VideoDemos a video-only method sees."""
     from ifo_kit.demos import DemoSet, VideoDemos, load_demos
 
     if isinstance(demos, (str, os.PathLike)):
@@ -67,7 +45,7 @@ def _video_demos(demos, env_id: str):
 
 
 def _privileged_demos(demos, env_id: str, method: str):
-    """Whatever the caller passed -> the DemoSet an oracle method reads (states, actions)."""
+    """``demos`` (DemoSet or path) -> the DemoSet an oracle method reads."""
     from ifo_kit.demos import DemoSet, load_demos
 
     if isinstance(demos, (str, os.PathLike)):
@@ -101,26 +79,18 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
     """Imitate ``demos`` on ``env_id`` with ``method``; returns the result record.
 
     Args:
-        env_id: the domain.
-        demos: a DemoSet (video-only methods use only its video), VideoDemos, or a demo
-            file path. The oracle methods need a DemoSet or a path.
-        method: "proprio": MLP policy over proprioception + CNN video discriminator (the
-            paper); "gaifo": the same discriminator, CNN policy over the frame stack;
-            "bco", "tcn": the paper's other baselines; "gail", "gaifo-state": oracle
-            references that read the expert's proprioceptive data (privileged);
-            "proprio-sac": the paper's policy and D trained with SAC, and
-            "gaifo-state-sac" its oracle (D over the expert's states).
+        demos: a DemoSet, VideoDemos, or a demo file path (the oracles need a DemoSet or
+            a path).
+        method: one of ``ifo_kit.methods.METHODS``: "proprio" (the paper: MLP policy over
+            proprioception, CNN video D), "gaifo", "bco", "tcn" (the paper's baselines),
+            "gail", "gaifo-state" (oracles over privileged states), "proprio-sac",
+            "gaifo-state-sac" (SAC routes).
         steps: env steps; ``None`` = the domain table's imitation budget for ``profile``.
         seed: one seed for everything.
-        out_dir: run folder; an existing checkpoint there is resumed. ``None`` = a
-            temporary folder.
-        profile: budgets for ``steps`` and the evaluation episode count.
+        out_dir: run folder (an existing checkpoint is resumed); ``None`` = a temporary one.
         config: a full :class:`ImitationConfig`; ``config_overrides`` replace its fields.
-        finish_early: evaluate the checkpoint in ``out_dir`` as the final policy instead of
-            training on (for a run that cannot get the rest of its budget).
-        threads: torch CPU threads for the run; the caller's count is restored after. A
-            seed repeats only at the same count, and 1 is the CLI's default, with which
-            the shipped results tables were made.
+        finish_early: evaluate the checkpoint in ``out_dir`` as the final policy.
+        threads: torch CPU threads for the run (a seed repeats only at the same count).
 
     Returns:
         the ``result.json`` record (also written to ``out_dir``).
@@ -180,7 +150,7 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
         raise ValueError("bco has no per-iteration checkpoint to finish from")
     module = importlib.import_module(module_name(config.method))
     extra = {"finish_early": True} if finish_early else {}
-    with hold_run_folder(out_dir), torch_threads(threads):   # one process a run folder
+    with hold_run_folder(out_dir), torch_threads(threads):
         return module.run(config, video, Path(out_dir), profile=profile,
                           progress_bar=progress_bar, random_video=_random_policy_video,
                           **extra)

@@ -16,17 +16,14 @@ class Aggregate:
 
     Attributes:
         methods: the compared methods, in order.
-        domains: the strata: the domains every method ran (same for every method).
+        domains: the strata: the domains every method ran.
         n_demos: the demonstration count every aggregated run used.
         steps: {domain: the env-step budget aggregated there}.
         runs_per_stratum: runs (seeds) per domain, the same for every method.
-        iqm: {method: interquartile mean over its ``runs_per_stratum * len(domains)`` runs}.
-        ci: {method: (low, high)}, the stratified-bootstrap ``CONFIDENCE`` interval.
+        iqm: {method: interquartile mean}; ci: {method: (low, high)} (stratified bootstrap).
         excluded: why each left-out domain or run was left out.
-        survival: (IQM, (low, high)) of the constant-reward control (:func:`survival_runs`)
-            over the same domains, budgets and runs per domain: the aggregate's survival
-            level, drawn beside the methods and never counted as one; ``None`` where a
-            domain lacks that many control runs (``excluded`` says which).
+        survival: (IQM, (low, high)) of the constant-reward control over the same domains,
+            budgets and runs per domain, or ``None`` where a domain lacks those runs.
     """
 
     methods: tuple[str, ...]
@@ -43,8 +40,8 @@ class Aggregate:
     SURVIVAL_LABEL: ClassVar[str] = "survival level (constant-reward control)"
 
     def to_frame(self):
-        """One row per method: method, IQM, CI low, CI high, domains, runs per domain;
-        then the survival level's row, when there is one."""
+        """One row per method (IQM, CI low, CI high, domains, runs per domain), then the
+        survival level's row, when there is one."""
         import pandas as pd
 
         entries = [(m, self.iqm[m], self.ci[m]) for m in self.methods]
@@ -66,23 +63,14 @@ def _largest_shared_demos(rows, methods) -> int:
 def aggregate(table, methods, n_demos: int | None = None, n_resamples: int = 2000,
               seed: int = 0, verbose: bool = True) -> Aggregate:
     """IQM with stratified bootstrap confidence intervals (Agarwal et al. 2021), computed
-    only where the comparison is fair.
-
-    1. Published runs of ``methods`` at one demonstration count (``n_demos``; default the
-       largest count every method ran).
-    2. Strata are domains. A domain enters only if every method ran it at the same budget
-       (the largest such budget when there are several). Methods are never aggregated
-       over different sets of domains.
-    3. A domain where some method has fewer than ``MIN_SEEDS`` runs is **excluded, with
-       the reason printed** (and kept in ``Aggregate.excluded``): such a stratum is never
-       bootstrapped. If no domain is left, ``ValueError`` says why each was excluded.
-    4. Every domain contributes the same number of runs for every method: the smallest
-       count over (method, domain), keeping the lowest seeds, so that no domain weighs
-       more than another in the IQM.
+    only where the comparison is fair: published runs of ``methods`` at one demo count
+    (default the largest every method ran); a domain enters only if every method ran it at
+    one budget (the largest shared) with at least ``MIN_SEEDS`` runs (else it is excluded
+    with the reason printed; ``ValueError`` if none is left); every domain contributes the
+    same number of runs (the lowest seeds).
 
     Args:
         table: a results table (``load_results``).
-        methods: the methods to compare, e.g. ``METHODS``.
         n_resamples, seed: bootstrap resamples and the generator's seed.
         verbose: print why domains or runs were left out.
     """

@@ -1,19 +1,12 @@
-"""The paper's three claims, each "held", "did not hold" or "undecidable" on a table.
+"""The paper's three claims, each "held", "did not hold" or "undecidable" on a table:
+(1) proprio beats the video-only baselines, (2) proprio learns faster than GAIfO on
+InvertedPendulum (Figure 4), (3) more demonstration videos help.
 
-1. proprio beats the video-only baselines (GAIfO, BCO, TCN);
-2. proprio learns faster than GAIfO on InvertedPendulum (the paper's Figure 4);
-3. more demonstration videos help.
-
-A claim rests on ``Effect``s (Welch-t intervals over seeds), one per compared pair: a
-strict win, a strict loss, a tie at the ceiling (both sides imitate the expert fully:
-the domain cannot tell them apart) or undecidable. The rule matches the paper's wording,
-"outperforms the baselines in almost all cases": a claim holds when it wins in at least
-``HOLD_SHARE`` of the pairs that are not ties at the ceiling and loses in none.
-
-A claim is read at one budget at a time (:func:`claims_by_budget`): the lesson budget,
-where the method has not learned yet on the locomotion domains, and the full budget can
-disagree, and that difference is itself a result. No comparison pools runs of different
-demo counts or budgets.
+A claim rests on ``Effect``s (Welch-t intervals over seeds), one per compared pair; it
+holds when it wins in at least ``HOLD_SHARE`` of the pairs that are not ties at the
+ceiling and loses in none (the paper's "outperforms the baselines in almost all
+cases"). Claims are read one budget at a time (:func:`claims_by_budget`); no comparison
+pools runs of different demo counts or budgets.
 """
 
 from __future__ import annotations
@@ -27,28 +20,17 @@ from ifo_kit.results.selection import published_runs
 from ifo_kit.results.uncertainty import LOSS, TIE, UNDECIDED, WIN, Effect, compare_means
 
 HELD, NOT_HELD = "held", "did not hold"
-#: the paper says "outperforms the baselines in almost all cases": the share of compared
-#: pairs (ties at the ceiling left out) that must be strict wins for a claim to hold
+#: the share of compared pairs (ties at the ceiling left out) that must be strict wins
 HOLD_SHARE = 0.8
-#: every outcome a compared pair can have
 OUTCOMES = (WIN, LOSS, TIE, UNDECIDED)
 
 
 @dataclass(frozen=True)
 class ClaimVerdict:
-    """A claim tested on a results table.
-
-    Attributes:
-        claim: the claim in words.
-        verdict: ``"held"``, ``"did not hold"`` or ``"undecidable"``.
-        evidence: the comparisons it rests on, one ``Effect`` each.
-        rule: how the evidence was turned into the verdict.
-        cells: one dict per ``evidence`` entry naming what was compared (``env_id``,
-            ``steps``, ``n_demos`` and ``baseline`` or ``fewer_demos``).
-
-    Unpacks as ``(verdict, summary)``, so
-    ``for claim, (verdict, summary) in paper_claims(table).items(): print(...)`` works.
-    """
+    """A claim tested on a results table: ``claim`` in words, its ``verdict``, the
+    ``evidence`` (one ``Effect`` per comparison), the ``rule`` and ``cells`` (per effect,
+    ``env_id``, ``steps``, ``n_demos`` and ``baseline`` or ``fewer_demos``). Unpacks as
+    ``(verdict, summary)``."""
 
     claim: str
     verdict: str
@@ -58,7 +40,7 @@ class ClaimVerdict:
 
     @property
     def counts(self) -> dict[str, int]:
-        """Number of compared pairs per outcome (keys: :data:`OUTCOMES`)."""
+        """Compared pairs per outcome (keys: :data:`OUTCOMES`)."""
         return {o: sum(e.outcome == o for e in self.evidence) for o in OUTCOMES}
 
     @property
@@ -73,13 +55,9 @@ class ClaimVerdict:
 
 
 def verdict_of(effects) -> str:
-    """Turn per-pair outcomes into a verdict on a claim.
-
-    Ties at the ceiling are left out; of the N pairs left, ``held`` when the wins reach
-    ``HOLD_SHARE * N`` and no pair is a loss; ``did not hold`` when a pair is a loss, or
-    when even counting every undecidable pair as a win could not reach the share;
-    ``undecidable`` otherwise, and when no pair is left.
-    """
+    """Per-pair outcomes -> a verdict: ties at the ceiling left out, ``held`` when the
+    wins reach ``HOLD_SHARE`` of the rest and none is a loss, ``did not hold`` on a loss
+    or when even every undecidable pair as a win falls short, else ``undecidable``."""
     outcomes = [e.outcome for e in effects if e.outcome != TIE]
     if not outcomes:
         return UNDECIDED
@@ -104,11 +82,8 @@ def _scores_by_cell(table, method: str) -> dict:
 
 
 def claim_beats_baselines(table) -> ClaimVerdict:
-    """Claim 1: proprio's final score is above each video-only baseline's (GAIfO, BCO, TCN),
-    compared in every (domain, budget, demos) cell where both ran. Oracles (GAIL,
-    GAIfO-state) are not the paper's baselines: they read privileged data. A win must be
-    strict beyond the uncertainty; cells where both imitate the expert fully (normalised
-    score 1.0) are ties at the ceiling."""
+    """Claim 1: proprio's final score beats each video-only baseline's (GAIfO, BCO, TCN)
+    in every (domain, budget, demos) cell where both ran; both at 1.0 is a tie."""
     from ifo_kit.methods import VIDEO_METHODS
 
     table = published_runs(table)
@@ -129,15 +104,10 @@ def claim_beats_baselines(table) -> ClaimVerdict:
 
 def claim_learns_faster(table, env_id: str = "InvertedPendulum-v5",
                         threshold: float = 0.95) -> ClaimVerdict:
-    """Claim 2: proprio reaches ``threshold`` (normalised return of the evaluation during
-    training) in fewer iterations than GAIfO on ``env_id`` (the paper's Figure 4 domain),
-    compared in each (budget, demos) cell where both methods ran, never pooled over cells.
-
-    effect = mean(GAIfO's iterations) - mean(proprio's): positive means proprio is faster.
-    A run that never reaches the threshold counts its last iteration (a lower bound), and
-    a verdict never rests on such a bound in its own favour: a censored proprio run rules
-    out a win, a censored GAIfO run rules out a loss.
-    """
+    """Claim 2: proprio reaches ``threshold`` (curve normalised return) in fewer
+    iterations than GAIfO on ``env_id``, per (budget, demos) cell; effect = GAIfO's mean
+    iterations - proprio's. A run that never reaches it counts its last iteration, and a
+    verdict never rests on such a bound in its own favour."""
     table = published_runs(table)
     rows = table[table["env_id"] == env_id]
     claim = f"proprio learns faster than GAIfO on {env_id}"
@@ -151,7 +121,7 @@ def claim_learns_faster(table, env_id: str = "InvertedPendulum-v5",
                           for _, row in cell[cell["method"] == method].iterrows()]
                  for method in ("proprio", "gaifo")}
         iterations = {m: [math.nan if i is None else float(i) for i, _ in reach[m]]
-                      for m in reach}   # a run without a curve: NaN
+                      for m in reach}
         effect = compare_means(iterations["gaifo"], iterations["proprio"],
                                f"{env_id}, {steps} steps, {n_demos} demos: iterations to "
                                f"{threshold:g}, GAIfO - proprio")
@@ -167,10 +137,8 @@ def claim_learns_faster(table, env_id: str = "InvertedPendulum-v5",
 
 
 def claim_more_demos_help(table) -> ClaimVerdict:
-    """Claim 3: proprio's final score rises from its fewest to its most demonstration
-    videos, per (domain, budget). A rise must be strict beyond the uncertainty; a domain
-    where both ends imitate the expert fully (normalised score 1.0) is a tie at the
-    ceiling."""
+    """Claim 3: proprio's final score rises from its fewest to its most demos, per
+    (domain, budget); both at 1.0 is a tie."""
     table = published_runs(table)
     effects, cells = [], []
     rows = table[table["method"] == "proprio"]
@@ -191,15 +159,8 @@ def claim_more_demos_help(table) -> ClaimVerdict:
 
 
 def paper_claims(table, threshold: float = 0.95) -> dict[str, ClaimVerdict]:
-    """Test the paper's three claims on a results table (published runs only: no controls,
-    no variants).
-
-    Returns:
-        {claim: ClaimVerdict} for "proprio beats the baselines", "proprio learns faster
-        than GAIfO on InvertedPendulum" and "more demos help". Each verdict is "held",
-        "did not hold" or "undecidable", with the effects, intervals and seed counts
-        behind it (``verdict.evidence``; ``verdict.summary`` prints them).
-    """
+    """The paper's three claims on the published runs of ``table``: {claim: ClaimVerdict}
+    (``verdict.summary`` prints the evidence)."""
     learns_faster = claim_learns_faster(table, "InvertedPendulum-v5", threshold)
     return {"proprio beats the baselines": claim_beats_baselines(table),
             "proprio learns faster than GAIfO on InvertedPendulum": learns_faster,
@@ -207,8 +168,7 @@ def paper_claims(table, threshold: float = 0.95) -> dict[str, ClaimVerdict]:
 
 
 def budget_of(env_id: str, steps: int) -> str | None:
-    """"lesson" or "full" when ``steps`` is the domain's lesson or full imitation budget,
-    else ``None`` (a run at another budget belongs to neither reading)."""
+    """"lesson" or "full" when ``steps`` is that imitation budget of the domain, else None."""
     from ifo_kit.domains import get_spec
 
     spec = get_spec(env_id)
@@ -220,8 +180,7 @@ def budget_of(env_id: str, steps: int) -> str | None:
 
 
 def claims_by_budget(table, threshold: float = 0.95) -> dict[str, dict[str, ClaimVerdict]]:
-    """:func:`paper_claims` read at each budget apart: {"lesson": ..., "full": ...}, from
-    the rows whose ``steps`` is that budget of their domain (:func:`budget_of`)."""
+    """:func:`paper_claims` at each budget apart: {"lesson": ..., "full": ...}."""
     budgets = [budget_of(env_id, steps) for env_id, steps in zip(table["env_id"],
                                                                   table["steps"])]
     return {budget: paper_claims(table[[b == budget for b in budgets]], threshold)
@@ -229,8 +188,7 @@ def claims_by_budget(table, threshold: float = 0.95) -> dict[str, dict[str, Clai
 
 
 def claims_table(verdicts: dict[str, ClaimVerdict]):
-    """One row per compared pair of every claim: claim, env_id, steps, n_demos, the
-    other side (a baseline, or the fewest demos), effect, CI, seeds and outcome."""
+    """One row per compared pair of every claim (effect, CI, seeds, outcome)."""
     import pandas as pd
 
     rows = []

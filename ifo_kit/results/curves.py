@@ -1,15 +1,9 @@
-"""What a run did on its way to its final score: the peak of its learning curve beside the
-score of its last policy.
-
-A row's learning curve holds the short evaluations made during training (3 episodes each
-at the full profile); its ``normalized_score`` is the last policy over many episodes (100
-at the full budget). Where the peak is far above the final score the run gave back what
-it had learned, and its last policy is a poor summary of it. The peak is the largest of
-many noisy short evaluations, so it is biased upward: read it as "reached at least once",
-never as a score. :func:`first_reached` asks the other question of a curve: how many env
-steps (or iterations) until it first got somewhere. :func:`peak_against_final` reads a
-curve whose kept policies were evaluated again on new episodes: the peak chosen on the
-short evaluations, scored on the new ones, against the last kept policy.
+"""What a run did on its way to its final score: the peak of its learning curve (short
+evaluations during training) beside the score of its last policy (many episodes). The
+peak is the largest of many noisy evaluations, biased upward: read it as "reached at
+least once", never as a score. :func:`first_reached` counts steps until a curve first
+got somewhere; :func:`peak_against_final` reads a curve whose kept policies were
+evaluated again on new episodes.
 """
 
 from __future__ import annotations
@@ -32,20 +26,14 @@ def curve_peaks(rows, until: int | None = None) -> pd.DataFrame:
 
     Args:
         rows: results-table rows (``load_results``), each with a ``learning_curve``.
-        until: env steps; if given, only the curve's points at or before it count (the
-            peak and the last point), e.g. to compare runs of different budgets or
-            learners at the same number of env steps. ``final`` is still the row's score.
+        until: env steps; if given, only the curve's points at or before it count
+            (``final`` is still the row's score).
 
     Returns:
-        A DataFrame with ``PEAK_COLUMNS``: the run (``control`` "" for the method itself,
-        ``variant`` "" for its domain's defaults), ``peak`` (the largest normalised return of the
-        curve) and ``peak_at`` (its env steps), ``last_point`` (the curve's last
-        evaluation), ``final`` ± ``final_stderr`` (the row's normalised score and its
-        standard error over episodes) and ``given_back`` = peak - final. A run without a
-        curve (with ``until``: without a point by then) gets NaN in the curve's columns.
-        ``given_back`` reads a biased maximum against a score; where the run's kept
-        policies were evaluated again, ``ifo_kit.research.curve_policies.rescore_peaks``
-        adds the same gap measured on new episodes.
+        A DataFrame with ``PEAK_COLUMNS``: ``peak`` (the largest normalised return of the
+        curve) at ``peak_at`` env steps, ``last_point``, ``final`` ± ``final_stderr`` (the
+        row's score) and ``given_back`` = peak - final; NaN in the curve's columns for a
+        run without a curve (or a point by ``until``).
     """
     lines = []
     for _, row in rows.iterrows():
@@ -68,28 +56,22 @@ def curve_peaks(rows, until: int | None = None) -> pd.DataFrame:
     return pd.DataFrame(lines, columns=list(PEAK_COLUMNS))
 
 
-#: the columns of a curve's points (``curve_of``) that :func:`first_reached` counts in
+#: the columns of a curve's points that :func:`first_reached` counts in
 UNITS = {"iteration": 0, "env_steps": 1}
 
 
 def first_reached(curve, level: float, unit: str = "env_steps") -> tuple[int | None, bool]:
-    """When a learning curve first reaches ``level``, in env steps or in iterations.
+    """When a learning curve first reaches ``level`` (a normalised return; a point at it
+    counts), in env steps or iterations.
 
     Args:
-        curve: a results-table row (its ``learning_curve``); the points
-            ``[(iteration, env_steps, normalized_return), ...]`` of ``curve_of``, or that
-            array (``curve_array``); or a Series of normalised returns indexed by env
-            steps, ascending (e.g. ``ifo_kit.research.curve_policies.median_curve``).
-        level: a normalised return, e.g. 0.5 for "first walked halfway to the expert"; a
-            point at ``level`` counts.
-        unit: ``"env_steps"`` or ``"iteration"`` (a Series holds no iterations).
+        curve: a results-table row, its ``curve_of`` points or ``curve_array``, or a
+            Series of normalised returns indexed by ascending env steps.
+        unit: ``"env_steps"`` or ``"iteration"`` (not of a Series).
 
     Returns:
-        (value, reached): the ``unit`` of the first point at or above ``level`` and
-        ``True``; for a curve that never gets there, the ``unit`` of its last point and
-        ``False``, a lower bound on the true count (censored); ``(None, False)`` for a
-        curve without points. One point reaching ``level`` says "got there once", not
-        "stayed there".
+        (value, reached): the first point at or above ``level`` and ``True``; else the
+        last point and ``False`` (a lower bound); ``(None, False)`` without points.
 
     Raises:
         ValueError: ``unit`` is neither, or ``"iteration"`` of a Series.
@@ -115,18 +97,15 @@ def peak_against_final(table: pd.DataFrame) -> dict:
     episodes, against the last kept policy.
 
     Args:
-        table: one row per kept policy of a run, with ``env_steps``, ``point`` (its
-            training-time evaluation, NaN where none was recorded), ``score`` and
-            ``score_stderr`` (its normalised score over the new episodes), as
-            ``ifo_kit.research.curve_policies.reevaluate_curve`` returns.
+        table: one row per kept policy, with ``env_steps``, ``point`` (its training-time
+            evaluation, NaN if none), ``score`` and ``score_stderr`` (over the new
+            episodes), as ``ifo_kit.research.curve_policies.reevaluate_curve`` returns.
 
     Returns:
-        dict: ``peak_at`` (env steps of the highest recorded point), ``peak_point`` (that
-        point), ``peak_score`` ± ``peak_stderr`` (its policy over the new episodes),
-        ``final_at``, ``final_score`` ± ``final_stderr`` (the last kept policy),
-        ``given_back`` = peak_score - final_score with ``given_back_stderr`` (the two SEs
-        in quadrature; the shared reset seeds make it conservative) and ``decided``:
-        whether ``given_back`` is more than 1.96 of its SE from zero.
+        dict: ``peak_at``, ``peak_point``, ``peak_score`` ± ``peak_stderr``,
+        ``final_at``, ``final_score`` ± ``final_stderr``, ``given_back`` = peak_score -
+        final_score ± ``given_back_stderr`` (SEs in quadrature) and ``decided`` (more
+        than 1.96 SE from zero).
 
     Raises:
         ValueError: no kept policy has a recorded point.

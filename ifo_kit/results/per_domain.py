@@ -20,19 +20,13 @@ def domain_rank(env_id: str) -> int:
 
 
 def comparison_table(table):
-    """Per (domain, budget, method, demos): the normalised score over seeds beside the
-    domain's survival level.
+    """Per (domain, budget, method, demos) of the published runs: the normalised score
+    over seeds beside the domain's survival level, in the paper's domain order.
 
-    Columns (``COMPARISON_COLUMNS``):
-        env_id, steps (the run's env-step budget), method, n_demos;
-        mean, stderr, n_seeds: mean normalised score, its standard error over seeds
-            (NaN for one seed) and the number of seeds;
-        survival, survival_stderr, survival_n: the same for the constant-reward control
-            on the same domain and budget (NaN where it was not run);
-        margin, margin_stderr: mean - survival and ``sqrt(stderr^2 + survival_stderr^2)``.
-
-    Rows are the published runs (no controls, no variants), ordered by the paper's domain
-    order, budget, the kit's method order, demos.
+    Columns (``COMPARISON_COLUMNS``): env_id, steps, method, n_demos; mean, stderr
+    (over seeds, NaN for one), n_seeds; survival, survival_stderr, survival_n (the
+    constant-reward control at the same domain and budget, NaN where not run); margin =
+    mean - survival and margin_stderr (SEs in quadrature).
     """
     import numpy as np
     import pandas as pd
@@ -68,13 +62,8 @@ def _pm(mean: float, stderr: float) -> str:
 
 def comparison_markdown(table) -> str:
     """The comparison table as Markdown, one section per (domain, budget): each method's
-    score (mean ± standard error over seeds), seeds, and margin over the survival level.
-
-    A results table's survival levels measured where no method has run yet (same domain
-    and budget) are listed after the methods' sections, so a control is never hidden.
-    Where the task-reward control ran on a section's domain and budget (a results table,
-    not a ``comparison_table`` frame), its score follows the survival level: what the
-    same PPO earns from the env's own reward on that budget.
+    score (mean ± SE over seeds), seeds and margin over the survival level, the
+    task-reward ceiling where it ran, then survival levels measured where no method ran.
 
     Args:
         table: a results table (``load_results``) or a ``comparison_table`` frame.
@@ -121,8 +110,7 @@ def comparison_markdown(table) -> str:
 
 
 def _survival_without_methods(table, frame) -> list:
-    """[(env_id, steps, control rows)] of the survival levels at a (domain, budget) that
-    ``frame`` (the methods' comparison) has no row for, in the paper's domain order."""
+    """[(env_id, steps, control rows)] of survival levels where ``frame`` has no row."""
     measured = {(e, int(s)) for e, s in zip(frame["env_id"], frame["steps"])}
     found = [(env_id, int(steps), rows)
              for (env_id, steps), rows in survival_runs(table).groupby(["env_id", "steps"])

@@ -1,12 +1,9 @@
 """The results table's rows: one tidy CSV of run records, appended atomically.
 
 A row is one run: (env_id, method, n_demos, seed, steps budget) plus its outcome
-(``COLUMNS``). The table is CSV so runs made anywhere can be concatenated;
-``learning_curve`` is a JSON list of ``[iteration, env_steps, normalized_return]``;
-``eval_terminated_fraction`` is empty on rows recorded before the kit kept it.
-Appends take an exclusive ``fcntl`` lock on a side file and rewrite the table through a
-temporary file and a rename, so concurrent writers (two sweep workers) never interleave
-or truncate rows.
+(``COLUMNS``); ``learning_curve`` is a JSON list of ``[iteration, env_steps,
+normalized_return]``. Appends hold an exclusive ``fcntl`` lock on a side file and
+rewrite the table through a rename, so concurrent writers never interleave rows.
 """
 
 from __future__ import annotations
@@ -25,7 +22,7 @@ from ifo_kit.runs import atomic_write_text
 
 #: the kit's own measured comparison grid
 SHIPPED_TABLE = Path(__file__).parent / "comparison.csv"
-#: the discriminator study's runs (Hopper, 200k env steps): D options and camera changes
+#: the discriminator study's runs (Hopper, 200k env steps)
 STUDY_TABLE = Path(__file__).parent / "discriminator_study.csv"
 #: the off-policy route's runs (``--method proprio-sac``) and their controls
 PROPRIO_SAC_TABLE = Path(__file__).parent / "proprio_sac.csv"
@@ -39,19 +36,10 @@ COLUMNS = ("env_id", "method", "n_demos", "seed", "steps", "profile", "control",
 
 def variant_of(record: dict) -> str:
     """The run's departures from the method's defaults that change what it learns, e.g.
-    ``"reward_form=logit"`` (D's options), ``"alpha=0.5"`` (the method's own options,
-    ``method_options``) or ``"ppo.n_steps=512"`` (PPO settings over the domain table's);
-    ``""`` for the method with the kit's defaults. Part of a run's key, so a variant never
-    replaces the default run's row.
-
-    D's options are read against ``discriminator.default_disc_config`` of the run's domain
-    and method: on HalfCheetah-v5 the method's default D is random shift with ``-logit
-    D``, so a run of the method with the paper's D there is the variant
-    ``"reward_form=neg_log_d;random_shift=0"``; on Walker2d-v5 (gradient penalty 10 and a
-    replay of 10,240 stacks) it is ``"gradient_penalty=0.0;replay_size=0"``. A record must
-    carry every field of D (``dataclasses.asdict``): a field it lacks is read as the
-    default's. The constant-reward and task-reward controls have no D, so D's settings in
-    their records are not part of their variant."""
+    ``"reward_form=logit"`` (D's options, against ``default_disc_config`` of the run's
+    domain and method; none for the controls without D), ``"alpha=0.5"``
+    (``method_options``) or ``"ppo.n_steps=512"``; ``""`` for the kit's defaults. Part of
+    a run's key, so a variant never replaces the default run's row."""
     config = record.get("config") or {}
     parts = []
     from ifo_kit.discriminator import DiscriminatorConfig, default_disc_config
@@ -60,7 +48,7 @@ def variant_of(record: dict) -> str:
 
     disc = config.get("disc") or {}
     if record.get("control") in CONTROLS_WITHOUT_D:
-        disc = {}  # no D was trained: nothing of D's can make it another run
+        disc = {}
     env_id = record.get("env_id") or config.get("env_id")
     method = record.get("method") or config.get("method") or "proprio"
     # a record without a domain is read against the paper's D
@@ -93,8 +81,8 @@ def variant_of(record: dict) -> str:
 
 
 def camera_change(env_id: str, camera: dict) -> str:
-    """The fields of ``camera`` (a ``CameraSpec`` as a dict) that differ from the domain's
-    camera, e.g. ``"azimuth:60,distance:3.2,robot_rgb:1/1/1"``."""
+    """The fields of ``camera`` that differ from the domain's camera, e.g.
+    ``"azimuth:60,distance:3.2,robot_rgb:1/1/1"`` (``"domain"`` if none)."""
     import dataclasses
 
     from ifo_kit.domains import get_spec
@@ -115,7 +103,7 @@ def _plain(value):
 
 def record_to_row(record: dict, steps_budget: int | None = None, status: str = "ok",
                   error: str = "") -> dict:
-    """A ``result.json`` record -> one table row (curve compressed to 3 numbers a point)."""
+    """A ``result.json`` record -> one table row (3 numbers per curve point)."""
     curve = [[p["iteration"], p["env_steps"], p["normalized_return"]]
              for p in record.get("learning_curve", [])]
     row = {key: record.get(key, "") for key in COLUMNS}
@@ -143,12 +131,11 @@ def append_rows(rows: list[dict], path: str | os.PathLike) -> None:
     with _locked(path):
         existing = path.read_text() if path.exists() else ""
         buffer = io.StringIO()
-        # "\n" as the rows already there (read_text translates line ends): one style of
-        # line end in the file, so a diff shows only the rows that changed
+        # "\n" as the rows already there: one style of line end in the file
         writer = csv.DictWriter(buffer, fieldnames=COLUMNS, extrasaction="ignore",
                                 lineterminator="\n")
         if existing and existing.split("\n", 1)[0] != ",".join(COLUMNS):
-            # a table written by an older kit: rewrite it with today's columns
+            # a table with other columns: rewrite it with today's
             old_rows = list(csv.DictReader(io.StringIO(existing)))
             existing = ""
             rows = old_rows + list(rows)
@@ -168,11 +155,8 @@ RUN_KEY = ("env_id", "method", "n_demos", "seed", "steps", "control", "fixed_hor
 
 
 def load_results(*paths, deduplicate: bool = True):
-    """One DataFrame from one or more tables (``SHIPPED_TABLE`` if none given).
-
-    With ``deduplicate``, a run recorded more than once (same ``RUN_KEY``, e.g. a rerun
-    of a grid cell, or tables merged from two machines) keeps its latest row.
-    """
+    """One DataFrame from one or more tables (``SHIPPED_TABLE`` if none given); with
+    ``deduplicate`` a run recorded more than once (same ``RUN_KEY``) keeps its latest row."""
     import pandas as pd
 
     paths = paths or (SHIPPED_TABLE,)
@@ -188,7 +172,7 @@ def load_results(*paths, deduplicate: bool = True):
     if "expert" not in table:
         table["expert"] = ""
     table["expert"] = table["expert"].fillna("").astype(str)
-    if "eval_terminated_fraction" not in table:   # rows from before it was recorded
+    if "eval_terminated_fraction" not in table:
         table["eval_terminated_fraction"] = float("nan")
     table["stale"] = stale_rows(table)
     if deduplicate:

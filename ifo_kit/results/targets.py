@@ -1,14 +1,10 @@
 """The kit's targets for the paper's method at the full budget, and where its runs stand.
 
-A target is a normalised score (expert 1.0, random 0.0) that the **median over three
-seeds** of the method must reach within a number of env steps, each seed's score taken over
-100 evaluation episodes of the deterministic policy. Where episodes end on failure
-(Hopper, Walker2d) a score can be earned by standing still, so the target also asks for a
-margin over the constant-reward control run on the same budget.
-
-``full_budget_markdown`` prints the README's table of the full-budget runs
-(``results/full_budget.csv``) with each target's verdict, so the verdicts cannot drift
-from the rows.
+A target is a normalised score that the **median over three seeds** must reach within a
+number of env steps (each seed's score over 100 deterministic evaluation episodes); where
+episodes end on failure it also asks for a margin over the constant-reward control on the
+same budget. ``full_budget_markdown`` prints the README's table of the full-budget runs
+with each target's verdict.
 """
 
 from __future__ import annotations
@@ -20,7 +16,7 @@ import numpy as np
 
 from ifo_kit.results.selection import SURVIVAL_CONTROL
 
-#: the table of the method's runs at the full budget (and a few lever studies beside them)
+#: the table of the method's runs at the full budget
 FULL_BUDGET_TABLE = Path(__file__).parent / "full_budget.csv"
 
 #: seeds whose median is compared with a target
@@ -29,14 +25,9 @@ TARGET_SEEDS = 3
 
 @dataclasses.dataclass(frozen=True)
 class Target:
-    """What the method must reach on one domain.
-
-    Attributes:
-        score: the normalised score the median over seeds must reach.
-        steps: within this many env steps (the domain's full budget).
-        margin: the median must also exceed the constant-reward control's median on the
-            same budget by this much (None where no survival level can be earned).
-    """
+    """What the method must reach on one domain: ``score`` (the median over seeds) within
+    ``steps`` env steps, and ``margin`` over the constant-reward control's median (None
+    where no survival level can be earned)."""
 
     score: float
     steps: int
@@ -59,22 +50,18 @@ TARGETS = {
 
 
 def median_verdict(scores, threshold: float, seeds: int = TARGET_SEEDS) -> str:
-    """Whether the median over ``seeds`` seeds reaches ``threshold``, from the seeds run.
-
-    With fewer seeds than ``seeds`` the verdict is decided only when the missing seeds
-    cannot change it: with two of three seeds below the threshold, no third seed lifts the
-    median to it (and the median can be no higher than the larger of the two).
+    """Whether the median over ``seeds`` seeds reaches ``threshold``, decided early only
+    when the missing seeds cannot change it.
 
     Returns:
         "yes", "no, by X" (X = threshold - median), "no, by ≥ X" (decided before all
-        seeds ran; X = threshold - the highest the median can still be), or "open: n of
-        3 seeds".
+        seeds ran) or "open: n of 3 seeds".
     """
     scores = sorted(float(s) for s in scores)
     if len(scores) >= seeds:
         median = float(np.median(scores))
         return "yes" if median >= threshold else f"no, by {threshold - median:.3f}"
-    needed = seeds // 2 + 1                       # seeds on one side that decide a median
+    needed = seeds // 2 + 1
     below = [s for s in scores if s < threshold]
     if len(below) >= needed:
         return f"no, by ≥ {threshold - below[needed - 1]:.3f}"
@@ -84,8 +71,8 @@ def median_verdict(scores, threshold: float, seeds: int = TARGET_SEEDS) -> str:
 
 
 def target_verdict(env_id: str, method_scores, control_scores=()) -> str:
-    """The verdict of ``env_id``'s target on the method's seeds (and the control's on the
-    same budget where the target asks for a margin); "–" where the domain has no target."""
+    """The verdict of ``env_id``'s target on the method's (and the control's) seeds; "–"
+    where the domain has no target."""
     target = TARGETS.get(env_id)
     if target is None:
         return "–"
@@ -121,14 +108,10 @@ def _run_label(env_id: str, method: str, control: str, variant: str, stale: bool
 
 
 def full_budget_markdown(table) -> str:
-    """One line per (domain, run, env steps) of ``table`` (``load_results`` of
-    ``FULL_BUDGET_TABLE``): each seed's score ± its standard error over evaluation
-    episodes, their median, the true return averaged over seeds, each seed's share of
-    evaluation episodes the env ended before the time limit (a fall; "–" for rows made
-    before the kit recorded it) and, on the method's own current rows within its target's
-    budget, the target's verdict (:func:`target_verdict`). An oracle's rows (it reads the
-    expert's states, which the targets' "from video alone" rules out) are labelled so and
-    never judged."""
+    """One markdown line per (domain, run, env steps) of ``table`` (``load_results`` of
+    ``FULL_BUDGET_TABLE``): each seed's score ± SE, their median, the mean true return,
+    the share of episodes ended before the time limit and, on the method's own current
+    rows within its target's budget, the target's verdict (oracles are never judged)."""
     from ifo_kit.domains import PAPER_DOMAINS
     from ifo_kit.methods import ORACLE_METHODS
 

@@ -1,13 +1,6 @@
-"""Uncertainty over seeds: means with standard errors, Welch-t effects, IQM and bootstrap,
-and a rank correlation across runs with its permutation test.
-
-Every statistic here is over runs (seeds), never over evaluation episodes.
-
-Why the bootstrap is written here rather than taken from ``rliable`` (the field's library
-for these statistics): rliable 1.2.0, its latest release, requires ``arch<8``, and arch
-7.x fails at import under the pinned pandas 3 (``deprecate_kwarg`` changed signature), so
-it does not install beside the pinned stack. ``rliable.library.StratifiedBootstrap``
-resamples runs within each task, which is what ``bootstrap_ci(..., strata=...)`` does.
+"""Uncertainty over seeds (runs, never evaluation episodes): means with standard errors,
+Welch-t effects, IQM and bootstrap, and a rank correlation with its permutation test.
+(Why not ``rliable``: ``docs/implementation_notes.md``, results/uncertainty.py.)
 """
 
 from __future__ import annotations
@@ -15,19 +8,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-#: fewest seeds (runs) a cell needs before the kit states an uncertainty for it: below
-#: this, a standard error over seeds is too unreliable to decide anything.
+#: fewest seeds a cell needs before the kit states an uncertainty for it
 MIN_SEEDS = 3
 #: confidence level of every interval the kit reports
 CONFIDENCE = 0.95
-#: a mean normalised score at or above ``1 - CEILING_TOLERANCE`` imitates the expert fully;
-#: when both sides of a comparison are there, the domain cannot tell them apart.
+#: a mean normalised score at or above ``1 - CEILING_TOLERANCE`` imitates the expert fully
 CEILING_TOLERANCE = 0.02
 
 
 def mean_and_stderr(values) -> tuple[float, float, int]:
-    """Mean, standard error of the mean (``std(ddof=1) / sqrt(n)``) and ``n`` of ``values``
-    (NaNs dropped). The standard error is NaN for fewer than 2 values."""
+    """Mean, standard error (``std(ddof=1) / sqrt(n)``, NaN below 2) and ``n`` of
+    ``values``, NaNs dropped."""
     import numpy as np
 
     values = np.asarray(values, dtype=float)
@@ -56,10 +47,8 @@ def _t_two_sided_coverage(t: float, df: int) -> float:
 
 
 def t_quantile(confidence: float, df: float) -> float:
-    """Half-width multiplier of a two-sided Student-t interval: ``t`` with
-    ``P(|T_df| <= t) = confidence``. A fractional ``df`` (Welch) is rounded down, which
-    widens the interval a little (the conservative side). E.g. ``t_quantile(0.95, 2)``
-    is 4.303, ``t_quantile(0.95, 10)`` is 2.228."""
+    """``t`` with ``P(|T_df| <= t) = confidence`` (a fractional Welch ``df`` is rounded
+    down, the conservative side)."""
     df = max(int(df + 1e-9), 1)  # the tolerance keeps a float 3.9999999 at 4
     lo, hi = 0.0, 1e7
     for _ in range(200):  # bisection: the coverage grows monotonically with t
@@ -105,19 +94,16 @@ TIE = "tie at the ceiling"
 
 @dataclass(frozen=True)
 class Effect:
-    """One comparison behind a claim: ``effect = mean(a) - mean(b)`` over seeds, with a
-    Welch-t confidence interval.
+    """One comparison: ``effect = mean(a) - mean(b)`` over seeds with a Welch-t interval.
 
     Attributes:
-        label: what is compared, e.g. ``"Hopper-v5, 300000 steps, 10 demos: proprio - gaifo"``.
-        effect: mean(a) - mean(b), in the unit of the samples (normalised score, iterations).
-        ci_low, ci_high: the ``CONFIDENCE`` interval of the effect (NaN when none is stated).
+        label: what is compared.
+        effect: mean(a) - mean(b), in the unit of the samples.
+        ci_low, ci_high: the ``CONFIDENCE`` interval (NaN when none is stated).
         n_a, n_b: seeds on each side.
-        outcome: ``"win"`` (the whole interval is above 0), ``"loss"`` (the whole interval is
-            below 0), ``"tie at the ceiling"`` (both sides at the ceiling) or
-            ``"undecidable"``.
-        reason: why an outcome is a tie or undecidable (at the ceiling, too few seeds,
-            the interval contains 0), "" otherwise.
+        outcome: ``"win"`` / ``"loss"`` (the interval above / below 0), ``"tie at the
+            ceiling"`` or ``"undecidable"``.
+        reason: why a tie or undecidable, "" otherwise.
     """
 
     label: str
@@ -142,15 +128,12 @@ def compare_means(a, b, label: str, ceiling: float | None = None) -> Effect:
     """Is ``mean(a)`` above ``mean(b)`` beyond the uncertainty over seeds?
 
     Args:
-        a, b: per-seed values of the two sides (e.g. normalised scores).
-        label: names the comparison in reports.
-        ceiling: when given and both means are at or above ``ceiling - CEILING_TOLERANCE``,
-            the comparison is a tie at the ceiling: both sides reached what the domain
-            can show.
+        a, b: per-seed values of the two sides.
+        ceiling: both means at or above ``ceiling - CEILING_TOLERANCE`` is a tie.
 
     Returns:
-        An ``Effect``. ``"win"``/``"loss"`` only when each side has at least ``MIN_SEEDS``
-        seeds and the Welch-t interval of the difference excludes 0; a tie is never a win.
+        An ``Effect``: a win or loss only with ``MIN_SEEDS`` seeds a side and a Welch-t
+        interval that excludes 0.
     """
     import numpy as np
 
@@ -183,15 +166,8 @@ def compare_means(a, b, label: str, ceiling: float | None = None) -> Effect:
 
 
 def rank_correlation(x, y, n_permutations: int = 10_000, seed: int = 0) -> tuple[float, float]:
-    """Spearman's rank correlation of ``x`` and ``y`` and its two-sided permutation p-value
-    (the share of random pairings of the ranks with |rho| at least as large).
-
-    Args:
-        x, y: (n,) paired values, n >= 3, without NaN (ties get average ranks).
-
-    Returns:
-        (rho in [-1, 1], p in (0, 1]).
-    """
+    """Spearman's rho of paired (n,) ``x`` and ``y`` (n >= 3, no NaN; ties get average
+    ranks) and its two-sided permutation p-value: (rho in [-1, 1], p in (0, 1])."""
     import numpy as np
     import pandas as pd
 
