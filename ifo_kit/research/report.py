@@ -119,6 +119,78 @@ def claims_block() -> str:
     return "\n".join(lines)
 
 
+def full_grid_status_block() -> str:
+    """Per domain of the paper: its full budget and Figure 3's cells done / of the
+    full-budget grid (every comparison method with 1 and 10 demos, the constant-reward
+    control; seeds 0-2), counted in ``results.full_grid.full_budget_runs``."""
+    from ifo_kit.compare import grid_cells
+    from ifo_kit.domains import PAPER_DOMAINS, get_spec
+    from ifo_kit.methods import COMPARISON_METHODS
+    from ifo_kit.results import published_runs, survival_runs
+    from ifo_kit.results.full_grid import full_budget_runs
+
+    runs = full_budget_runs()
+    done = {(r.env_id, r.method, int(r.n_demos), int(r.seed), "")
+            for r in published_runs(runs).itertuples()}
+    done |= {(r.env_id, "proprio", int(r.n_demos), int(r.seed), r.control)
+             for r in survival_runs(runs).itertuples()}
+    cells = grid_cells(PAPER_DOMAINS, COMPARISON_METHODS, [1, 10], [0, 1, 2], None, "full",
+                       controls=["constant-reward"])
+    lines = ["| domain | full budget | cells done / of the grid | done |",
+             "|---|---:|---:|---|"]
+    for env_id in PAPER_DOMAINS:
+        mine = [c for c in cells if c.env_id == env_id]
+        finished = [c for c in mine
+                    if (c.env_id, c.method, c.n_demos, c.seed, c.control) in done]
+        named: dict[str, int] = {}
+        for c in finished:
+            name = c.control or f"{c.method} ({c.n_demos} demos)"
+            named[name] = named.get(name, 0) + 1
+        steps = get_spec(env_id).steps("imitation", "full")
+        lines.append(f"| {env_id} | {steps // 1000}k | {len(finished)} / {len(mine)} | "
+                     + (", ".join(f"{k}: {v} seeds" for k, v in named.items()) or "-") + " |")
+    return "\n".join(lines)
+
+
+def learning_speed_block() -> str:
+    """Figure 4's runs: per method and seed, the first iteration at or above 0.95 and the
+    final score; then the learning-speed claim's effect."""
+    from ifo_kit.results import curve_of, first_reached, published_runs
+    from ifo_kit.results.full_grid import full_budget_claims, learning_speed_runs
+
+    runs = published_runs(learning_speed_runs())
+    lines = ["| method | seeds | iterations to 0.95, per seed | mean | final score, mean |",
+             "|---|---:|---|---:|---:|"]
+    for method in ("proprio", "gaifo"):
+        rows = runs[runs["method"] == method].sort_values("seed")
+        if not len(rows):
+            continue
+        reached = [first_reached(curve_of(row), 0.95, unit="iteration")
+                   for _, row in rows.iterrows()]
+        shown = ", ".join(f"{i}" if ok else f">{i}" for i, ok in reached)
+        mean = sum(i for i, _ in reached) / len(reached)
+        lines.append(f"| {method} | {len(rows)} | {shown} | {mean:.1f} | "
+                     f"{rows['normalized_score'].astype(float).mean():.3f} |")
+    claim = full_budget_claims()["proprio learns faster than GAIfO on InvertedPendulum"]
+    lines += [""] + [f"- {effect.describe()}" for effect in claim.evidence]
+    return "\n".join(lines)
+
+
+def claims_full_block() -> str:
+    """The paper's three claims at the full budget (``results.full_grid``), each with
+    the lesson budget's verdict beside it, then the evidence."""
+    from ifo_kit.results import SHIPPED_TABLE, claims_by_budget, load_results
+    from ifo_kit.results.full_grid import full_budget_claims
+
+    lesson = claims_by_budget(load_results(SHIPPED_TABLE))["lesson"]
+    lines = []
+    for number, (claim, verdict) in enumerate(full_budget_claims().items(), 1):
+        lines.append(claim_line(number, claim, verdict)
+                     + f" At the lesson budget: **{lesson[claim].verdict}**.")
+        lines += [f"   - {evidence.describe()}" for evidence in verdict.evidence]
+    return "\n".join(lines)
+
+
 def aggregate_row(method: str, iqm: float, low: float, high: float) -> str:
     """One row of the aggregate's Markdown table."""
     return f"| {method} | {iqm:.3f} | [{low:.3f}, {high:.3f}] |"
@@ -241,6 +313,9 @@ BLOCKS = {
     "grid-status": grid_status_markdown,
     "comparison": comparison_block,
     "claims": claims_block,
+    "full-grid-status": full_grid_status_block,
+    "learning-speed": learning_speed_block,
+    "claims-full": claims_full_block,
     "aggregate": aggregate_block,
     "study-Hopper-v5": lambda: study_block("Hopper-v5"),
     "study-HalfCheetah-v5": lambda: study_block("HalfCheetah-v5"),
@@ -264,6 +339,9 @@ PAGES = {
     "comparison": "comparison_grid.md",
     "aggregate": "comparison_grid.md",
     "claims": "comparison_grid.md",
+    "full-grid-status": "comparison_grid.md",
+    "learning-speed": "comparison_grid.md",
+    "claims-full": "comparison_grid.md",
     "study-Hopper-v5": "discriminator_study.md",
     "study-HalfCheetah-v5": "discriminator_study.md",
     "substeps-HalfCheetah-v5": "discriminator_study.md",

@@ -1,0 +1,104 @@
+"""The full-budget comparison: its tables, the claims read from them, and the words of the
+README and notebook 05 that state those claims."""
+
+import json
+import re
+from pathlib import Path
+
+import pandas as pd
+
+from ifo_kit.domains import get_spec
+from ifo_kit.results import (SHIPPED_TABLE, claim_beats_baselines, claims_by_budget, curve_of,
+                             load_results)
+from ifo_kit.results.full_grid import (FULL_GRID_TABLE, LEARNING_SPEED_DEMOS,
+                                       LEARNING_SPEED_ENV, LEARNING_SPEED_TABLE,
+                                       full_budget_claims, full_budget_runs,
+                                       learning_speed_runs)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _notebook_markdown(name: str) -> str:
+    cells = json.loads((ROOT / "notebooks" / name).read_text())["cells"]
+    return "\n".join("".join(c["source"]) for c in cells if c["cell_type"] == "markdown")
+
+
+def test_the_readme_and_notebook_05_state_the_verdicts_the_tables_give():
+    full = full_budget_claims()
+    lesson = claims_by_budget(load_results(SHIPPED_TABLE))["lesson"]
+    readme = (ROOT / "README.md").read_text()
+    notebook = " ".join(_notebook_markdown("05_baseline_comparison.ipynb").split())
+    for claim, verdict in full.items():
+        row = f"| {claim} | **{lesson[claim].verdict}** | **{verdict.verdict}** |"
+        assert row in readme, f"README's claims table should have the row {row!r}"
+        assert f"{claim}: **{verdict.verdict}**" in notebook, (
+            f"notebook 05 should state the full-budget verdict of {claim!r}: "
+            f"{verdict.verdict}")
+
+
+def test_full_budget_runs_are_at_each_domains_full_budget():
+    runs = full_budget_runs()
+    assert len(runs)
+    budgets = {env: get_spec(env).steps("imitation", "full") for env in runs["env_id"]}
+    assert (runs["steps"] == runs["env_id"].map(budgets)).all()
+    # the grid's own rows all enter
+    grid = load_results(FULL_GRID_TABLE)
+    assert len(grid) and set(grid["finished_at"]) <= set(runs["finished_at"])
+
+
+def test_a_stale_or_variant_row_never_enters_a_claim(tmp_path):
+    from ifo_kit.results import COLUMNS
+    from ifo_kit.results.targets import FULL_BUDGET_TABLE
+
+    runs = full_budget_runs()
+    clean = claim_beats_baselines(runs)
+    ok = load_results(FULL_GRID_TABLE)
+    ok = ok[(ok["method"] == "gaifo") & (ok["control"].fillna("") == "")]
+    assert len(ok), "the full-budget grid should hold GAIfO rows"
+    intruders = pd.concat([ok.assign(expert="0" * 12, seed=ok["seed"] + 100,
+                                     normalized_score=0.0),
+                           ok.assign(variant="disc_lr=0.001", seed=ok["seed"] + 200,
+                                     normalized_score=0.0)])
+    extra = tmp_path / "extra.csv"
+    intruders[list(COLUMNS)].to_csv(extra, index=False)
+    polluted = claim_beats_baselines(full_budget_runs(FULL_BUDGET_TABLE, FULL_GRID_TABLE, extra))
+    assert [e.describe() for e in polluted.evidence] == [e.describe() for e in clean.evidence]
+    # and the same rows, current and published, do enter: the check above can fail
+    admitted = intruders.assign(expert=ok["expert"].iloc[0], variant="")
+    admitted[list(COLUMNS)].to_csv(extra, index=False)
+    moved = claim_beats_baselines(full_budget_runs(FULL_BUDGET_TABLE, FULL_GRID_TABLE, extra))
+    assert [e.describe() for e in moved.evidence] != [e.describe() for e in clean.evidence]
+
+
+def test_figure_4_runs_have_a_point_every_iteration_at_one_demo_count():
+    runs = learning_speed_runs()
+    assert len(runs) and set(runs["n_demos"]) == {LEARNING_SPEED_DEMOS}
+    assert set(runs["env_id"]) == {LEARNING_SPEED_ENV} and runs["steps"].nunique() == 1
+    for _, row in runs.iterrows():
+        iterations = [point[0] for point in curve_of(row)]
+        assert iterations == list(range(1, len(iterations) + 1)), row["seed"]
+
+
+def test_figure_4_runs_are_the_first_iterations_of_the_full_budget_runs():
+    """A run's first iterations do not depend on its budget: where a seed ran at 30k (a
+    point every iteration) and at the full budget (every ninth), the shared points agree
+    to every digit."""
+    fine = load_results(LEARNING_SPEED_TABLE)
+    full = full_budget_runs(FULL_GRID_TABLE)
+    shared = 0
+    for _, row in fine.iterrows():
+        same = full[(full["env_id"] == row["env_id"]) & (full["method"] == row["method"])
+                    & (full["n_demos"] == row["n_demos"]) & (full["seed"] == row["seed"])]
+        points = {it: score for it, _, score in curve_of(row)}
+        for _, other in same.iterrows():
+            for it, _, score in curve_of(other):
+                if it in points:
+                    assert score == points[it], (row["method"], row["seed"], it)
+                    shared += 1
+    assert shared, "some seed should have run at both budgets"
+
+
+def test_the_readme_claims_table_names_each_claim_once():
+    readme = (ROOT / "README.md").read_text()
+    for claim in full_budget_claims():
+        assert len(re.findall(rf"^\| {re.escape(claim)} \|", readme, re.M)) == 1
