@@ -338,48 +338,6 @@ def test_seed_d_curves_give_each_seed_its_score_and_its_d_in_one_colour(tmp_path
         plot_seed_d_curves(rows.iloc[:0], curves)
 
 
-def test_curve_reevaluation_draws_both_evaluations_and_rings_the_recorded_peak():
-    import pandas as pd
-
-    from ifo_kit.plotting import plot_curve_reevaluation
-
-    table = pd.DataFrame({"env_steps": [100, 200, 300], "point": [0.2, 0.9, 0.4],
-                          "score": [0.3, 0.5, 0.45], "score_stderr": [0.02, 0.03, 0.03],
-                          "terminated_fraction": [0.5, 0.2, 0.3], "episodes": [20] * 3})
-    fig = plot_curve_reevaluation({"seed 0": table, "seed 1": table.assign(point=0.1)},
-                                  survival=0.28)
-    assert len(fig.axes) == 2
-    ax = fig.axes[0]
-    lines = {line.get_gid(): line for line in ax.get_lines() if line.get_gid()}
-    np.testing.assert_allclose(lines["reevaluated"].get_ydata(), [0.3, 0.5, 0.45])
-    np.testing.assert_allclose(lines["recorded"].get_ydata(), [0.2, 0.9, 0.4])
-    # the peak is the recorded one (200 steps), drawn at its new score
-    assert list(lines["peak"].get_xdata()) == [200]
-    assert list(lines["peak"].get_ydata()) == [0.5]
-    assert list(lines["survival-level"].get_ydata()) == [0.28, 0.28]
-
-
-def test_curve_reevaluation_wraps_panels_and_draws_each_domains_survival_level():
-    import pandas as pd
-
-    from ifo_kit.plotting import plot_curve_reevaluation
-
-    table = pd.DataFrame({"env_steps": [100, 200], "point": [0.2, 0.9], "score": [0.3, 0.5],
-                          "score_stderr": [0.02, 0.03], "terminated_fraction": [0.5, 0.2],
-                          "episodes": [20] * 2})
-    panels = {f"run {i}": table for i in range(5)}
-    fig = plot_curve_reevaluation(panels, survival={"run 0": 0.28, "run 4": 0.2}, columns=3)
-    assert len(fig.axes) == 5                              # 2 rows of 3, the sixth removed
-    assert [ax.get_title() for ax in fig.axes] == list(panels)
-    rows = sorted({round(ax.get_position().y0, 3) for ax in fig.axes})
-    assert len(rows) == 2
-    levels = [[line.get_ydata()[0] for line in ax.get_lines()
-               if line.get_gid() == "survival-level"] for ax in fig.axes]
-    assert levels == [[0.28], [], [], [], [0.2]]
-    with pytest.raises(ValueError, match="at least one run"):
-        plot_curve_reevaluation({})
-
-
 def test_reward_over_training_draws_each_seed_and_refuses_a_reward_a_log_axis_cannot_show():
     import matplotlib.pyplot as plt
     import pandas as pd

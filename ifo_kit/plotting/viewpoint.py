@@ -7,68 +7,60 @@ import numpy as np
 
 from ifo_kit.plotting.style import SURVIVAL_LABEL, SURVIVAL_STYLE
 
-
 #: the bars of each remedy in the viewpoint figures (``ifo_kit.research.viewpoint.REMEDIES``)
 REMEDY_COLORS = {"none": "tab:gray", "view_augment": "tab:cyan",
                  "random_imitator_camera": "tab:olive"}
 
 
-def plot_viewpoint_study(study):
-    """The viewpoint study (``ifo_kit.research.viewpoint.run_study``) as two bar panels per camera
-    change: D's reward margin (nats per step) and the fraction of the perfect imitator's
-    stacks D calls expert, one bar per remedy; bars are means over seeds with
-    standard-error whiskers, dots the seeds.
+def _seed_bars(ax, x, groups, width, **style) -> None:
+    """Bars of the means of ``groups`` (Series of seeds) at ``x``, standard-error whiskers,
+    and a dot per seed."""
+    ax.bar(x, [g.mean() if len(g) else np.nan for g in groups], width, capsize=3,
+           yerr=[g.sem() if len(g) > 1 else 0.0 for g in groups], **style)
+    for xi, g in zip(x, groups):
+        ax.plot(np.full(len(g), xi), g, "k.", ms=4)
 
-    Returns:
-        the matplotlib Figure.
-    """
+
+def plot_viewpoint_study(study):
+    """The viewpoint study (``research.viewpoint.run_study``): per camera change, D's
+    reward margin (nats per step) and the fraction of the perfect imitator's stacks D
+    calls expert, one bar per remedy (mean over seeds, SE whiskers, seeds as dots)."""
     import matplotlib.pyplot as plt
 
     views = list(dict.fromkeys(study["view"]))
     remedies = [r for r in REMEDY_COLORS if r in set(study["remedy"])]
     fig, axes = plt.subplots(1, 2, figsize=(12, 3.6))
-    panels = [("reward_margin", "reward margin: perfect imitator - random\n(nats per step)"),
-              ("called_expert", "perfect imitator's stacks\nD calls expert (fraction)")]
     width = 0.8 / max(len(remedies), 1)
-    for ax, (column, label) in zip(axes, panels):
+    for ax, (column, label) in zip(axes, [
+            ("reward_margin", "reward margin: perfect imitator - random\n(nats per step)"),
+            ("called_expert", "perfect imitator's stacks\nD calls expert (fraction)")]):
         for j, remedy in enumerate(remedies):
             rows = study[study["remedy"] == remedy]
-            x = np.arange(len(views)) + (j - (len(remedies) - 1) / 2) * width
-            groups = [rows.loc[rows["view"] == v, column].astype(float) for v in views]
-            means = [g.mean() if len(g) else np.nan for g in groups]
-            errors = [g.sem() if len(g) > 1 else 0.0 for g in groups]
-            ax.bar(x, means, width, yerr=errors, capsize=3, color=REMEDY_COLORS[remedy],
-                   label=remedy, gid=f"{column}-{remedy}")
-            for xi, g in zip(x, groups):
-                ax.plot(np.full(len(g), xi), g, "k.", ms=3)
+            _seed_bars(ax, np.arange(len(views)) + (j - (len(remedies) - 1) / 2) * width,
+                       [rows.loc[rows["view"] == v, column].astype(float) for v in views],
+                       width, color=REMEDY_COLORS[remedy], label=remedy,
+                       gid=f"{column}-{remedy}")
         ax.axhline(0.0, color="black", lw=0.6)
         ax.set_xticks(range(len(views)), views)
         ax.set(ylabel=label, xlabel="how the expert was filmed")
     axes[1].set_ylim(0, 1.05)
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=len(remedies), fontsize=8,
-               frameon=False, title="remedy", title_fontsize=8)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="upper center", ncol=len(remedies),
+               fontsize=8, frameon=False, title="remedy", title_fontsize=8)
     fig.tight_layout(rect=(0, 0, 1, 0.88))
     return fig
 
 
 def plot_viewpoint_scores(rows, survival: float | None = None):
-    """Normalised scores of imitation runs on the same domain and budget, one bar per arm
-    (``rows``: columns ``arm`` and ``normalized_score``, one row per seed), seeds as dots,
-    the survival level as a line.
-
-    Returns:
-        the matplotlib Figure.
-    """
+    """Normalised scores of runs on one domain and budget, one bar per ``arm`` (mean of
+    its rows' ``normalized_score``, one per seed; seeds as dots), beside the survival
+    level."""
     import matplotlib.pyplot as plt
 
     arms = list(dict.fromkeys(rows["arm"]))
     fig, ax = plt.subplots(figsize=(6.5, 3.2))
     for k, arm in enumerate(arms):
-        scores = rows.loc[rows["arm"] == arm, "normalized_score"].astype(float)
-        ax.bar(k, scores.mean(), 0.6, yerr=scores.sem() if len(scores) > 1 else 0.0,
-               capsize=4, color="tab:blue" if "augment" not in arm else "tab:cyan", gid=arm)
-        ax.plot(np.full(len(scores), k), scores, "k.", ms=5)
+        _seed_bars(ax, [k], [rows.loc[rows["arm"] == arm, "normalized_score"].astype(float)],
+                   0.6, color="tab:cyan" if "augment" in arm else "tab:blue", gid=arm)
     if survival is not None:
         ax.axhline(survival, label=SURVIVAL_LABEL, **SURVIVAL_STYLE)
         ax.legend(fontsize=8)
