@@ -31,12 +31,12 @@ SUBCOMMANDS = (add_expert, add_bench, add_references, add_train, add_evaluate,
 def build_parser() -> argparse.ArgumentParser:
     parser = common.Parser(prog="python -m ifo_kit", description=__doc__.replace("``", ""),
                            formatter_class=argparse.RawDescriptionHelpFormatter)
-    common.add_debug_option(parser)
+    common.shared(parser, "--debug")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in SUBCOMMANDS:
         add(sub)
     for command in sub.choices.values():  # --debug after the command too
-        common.add_debug_option(command, default=argparse.SUPPRESS)
+        common.shared(command, "--debug", default=argparse.SUPPRESS)
     return parser
 
 

@@ -1,6 +1,5 @@
-"""What every command shares: the argument types, bad input as one line and exit
-code 2 (:class:`UsageError`), ``--debug``, and running a parsed command.
-"""
+"""What every command shares: the argument types, bad input as one line and exit code 2
+(:class:`UsageError`), ``--debug``, and running a parsed command."""
 
 from __future__ import annotations
 
@@ -8,7 +7,6 @@ import argparse
 import os
 import sys
 from pathlib import Path
-
 
 #: exit code of bad input (as argparse's own)
 EXIT_USAGE = 2
@@ -19,50 +17,41 @@ class UsageError(ValueError):
 
 
 class Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line (raised as :class:`UsageError`)
-    instead of a usage block and ``SystemExit``."""
+    """An ArgumentParser whose errors are one line (a :class:`UsageError`)."""
 
     def error(self, message):
         raise UsageError(f"{message} (see {self.prog} --help)")
 
 
+def _number(kind, text: str, ok, need: str):
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be {'an integer' if kind is int else 'a number'}"
+                                         f", got {text!r}") from None
+    if not ok(value):
+        raise argparse.ArgumentTypeError(f"must be {need}, got {text!r}")
+    return value
+
+
 def positive_int(text: str) -> int:
     """An argparse type: an integer >= 1."""
-    value = _integer(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
-    return value
+    return _number(int, text, lambda v: v >= 1, "a positive integer")
 
 
 def non_negative_int(text: str) -> int:
     """An argparse type: an integer >= 0 (seeds)."""
-    value = _integer(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
-    return value
-
-
-def _integer(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+    return _number(int, text, lambda v: v >= 0, "an integer >= 0")
 
 
 def positive_float(text: str) -> float:
     """An argparse type: a number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
-    return value
+    return _number(float, text, lambda v: v > 0, "> 0")
 
 
 def env_id(text: str) -> str:
-    """An argparse type: a gymnasium id the kit can render and imitate on (the closest
-    registered id is suggested for a typo)."""
+    """An argparse type: a gymnasium id the kit can render and imitate on (a typo gets the
+    closest registered id suggested)."""
     from ifo_kit.envs import check_supported_env
 
     try:
@@ -72,12 +61,11 @@ def env_id(text: str) -> str:
 
 
 def folder(text: str) -> str:
-    """An argparse type: a folder the kit may write into: an existing writable folder,
-    or a path whose nearest existing parent is one. Creates nothing."""
-    path = Path(text)
+    """An argparse type: a folder the kit may write into (an existing writable folder, or
+    a path whose nearest existing parent is one). Creates nothing."""
+    path = existing = Path(text)
     if path.exists() and not path.is_dir():
         raise argparse.ArgumentTypeError(f"{text!r} is a file, not a folder")
-    existing = path
     while not existing.exists() and existing != existing.parent:
         existing = existing.parent
     if not existing.is_dir():
@@ -100,8 +88,7 @@ def table(text: str) -> str:
 
 
 def seeds(specs: list[str]) -> list[int]:
-    """``--seeds`` of ``compare``, ``sweep`` and ``bench learning``: ranges and lists,
-    parsed by one function (``compare.parse_seeds``)."""
+    """``--seeds`` (ranges and lists) parsed by ``compare.parse_seeds``."""
     from ifo_kit.compare import parse_seeds
 
     try:
@@ -124,10 +111,22 @@ def profiles() -> tuple[str, ...]:
     return PROFILES
 
 
-def add_debug_option(parser: argparse.ArgumentParser, default=False) -> None:
-    """``--debug``, accepted before and after the command."""
-    parser.add_argument("--debug", action="store_true", default=default,
-                        help="show the full traceback of an error instead of one line")
+#: options several commands share: name -> add_argument keywords
+SHARED = {
+    "--no-progress": {"action": "store_true", "help": "hide the progress bar"},
+    "--json": {"action": "store_true", "help": "print one JSON object"},
+    "--csv": {"default": None, "help": "also write the table to this CSV file"},
+    "--threads": {"type": positive_int, "default": 1, "help": "torch CPU threads (default 1)"},
+    "--debug": {"action": "store_true", "default": False,
+                "help": "show the full traceback of an error instead of one line"},
+}
+
+
+def shared(p, *names: str, **changes) -> None:
+    """Add the :data:`SHARED` options ``names`` to parser ``p`` (``changes`` override
+    their keywords, e.g. ``help=``)."""
+    for name in names:
+        p.add_argument(name, **{**SHARED[name], **changes})
 
 
 def user_errors() -> tuple[type[BaseException], ...]:
@@ -140,8 +139,8 @@ def user_errors() -> tuple[type[BaseException], ...]:
 
 
 def run(build_parser, argv: list[str] | None = None) -> int:
-    """Parse ``argv`` with the parser ``build_parser()`` makes and run its command; returns
-    the exit code (0 ok, 1 a sweep with failed runs, 2 bad input, 130 interrupted)."""
+    """Parse ``argv`` with ``build_parser()`` and run its command; returns the exit code
+    (0 ok, 1 a sweep with failed runs, 2 bad input, 130 interrupted)."""
     try:
         args = build_parser().parse_args(argv)
     except UsageError as exc:

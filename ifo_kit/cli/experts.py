@@ -25,11 +25,9 @@ def add_expert(sub) -> None:
                    help="run folder: checkpoints, logs and the expert (rerun to resume)")
     p.add_argument("--eval-episodes", type=common.positive_int, default=50,
                    help="deterministic episodes for the return stored in meta.json (default 50)")
-    p.add_argument("--threads", type=common.positive_int, default=1,
-                   help="torch CPU threads (default 1)")
     p.add_argument("--install", action="store_true",
                    help="also copy the expert into ifo_kit/pretrained/ENV")
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    common.shared(p, "--threads", "--no-progress")
     p.set_defaults(func=_cmd_expert)
 
 
@@ -81,9 +79,9 @@ def _cmd_references(args) -> int:
 
 
 def _check_references(args) -> int:
-    """Measure the stored constants again on their episodes and resets, write nothing;
-    1 if any differs. Deterministic policies on the same resets repeat to the last digit
-    on one software stack, so any difference means the stack (or the policy) changed."""
+    """Measure the stored constants again on their episodes and resets; 1 if any differs
+    (deterministic policies on the same resets repeat to the last digit on one software
+    stack, so a difference means the stack or the policy changed)."""
     import math
 
     from ifo_kit import evaluation

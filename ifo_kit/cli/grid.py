@@ -10,7 +10,7 @@ from ifo_kit.cli import common
 
 
 def add_grid_options(p, default_env: list[str], default_demos: list[int],
-                      default_seeds: list[str], default_profile: str, default_out: str) -> None:
+                     default_seeds: list[str], default_profile: str, default_out: str) -> None:
     """The options ``compare`` and ``sweep`` share: the grid, the budget, the folders."""
     from ifo_kit.compare import BUDGETS
     from ifo_kit.domains import DOMAINS
@@ -52,7 +52,7 @@ def add_grid_options(p, default_env: list[str], default_demos: list[int],
                    f"(default {default_out}); --runs is the old spelling")
     p.add_argument("--results", default=None, type=common.table,
                    help="the results table (CSV) to append to (default: OUT/results.csv)")
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+    common.shared(p, "--no-progress", help="hide the progress bars")
     p.add_argument("--dry-run", action="store_true",
                    help="print the cells per domain and method, done and to run; run nothing")
 
@@ -66,16 +66,22 @@ def add_compare(sub) -> None:
     p.set_defaults(func=_cmd_compare)
 
 
+def _grid(args) -> dict:
+    """The keywords of ``run_grid`` and ``sweep`` that the shared options set."""
+    return {"domains": args.env, "methods": args.methods, "demo_counts": args.demos,
+            "seeds": common.seeds(args.seeds), "steps": args.steps,
+            "table": _results_table(args), "runs_dir": args.out, "profile": args.profile,
+            "progress": not args.no_progress, "controls": args.controls,
+            "budget": args.budget, "eval_episodes": args.eval_episodes}
+
+
 def _cmd_compare(args) -> int:
     from ifo_kit.compare import run_grid
 
     if args.dry_run:
         return _print_plan(args)
     table = _results_table(args)
-    rows = run_grid(args.env, args.methods, args.demos, common.seeds(args.seeds), args.steps,
-                    table, args.out, args.profile, progress=not args.no_progress,
-                    controls=args.controls, budget=args.budget,
-                    eval_episodes=args.eval_episodes, curve_points=args.curve_points)
+    rows = run_grid(**_grid(args), curve_points=args.curve_points)
     failed = [r for r in rows if r["status"] == "failed"]
     print(f"{len(rows)} rows appended to {table}; {len(failed)} failed")
     for r in failed:
@@ -103,15 +109,11 @@ def _cmd_sweep(args) -> int:
 
     if args.dry_run:
         return _print_plan(args)
-    table = _results_table(args)
-    summary = sweep(args.env, args.methods, args.demos, common.seeds(args.seeds), args.steps,
-                    table, args.out, args.profile, args.address, args.cpus_per_run,
-                    args.max_retries, progress=not args.no_progress,
-                    controls=args.controls, budget=args.budget,
-                    eval_episodes=args.eval_episodes)
+    summary = sweep(**_grid(args), address=args.address, cpus_per_run=args.cpus_per_run,
+                    max_retries=args.max_retries)
     print(f"sweep: {summary['total']} cells, {summary['skipped']} already done, "
           f"{summary['ok']} ok, {summary['failed']} failed, {summary['seconds']} s; "
-          f"table: {table}")
+          f"table: {_results_table(args)}")
     return 0 if summary["failed"] == 0 else 1
 
 

@@ -22,13 +22,12 @@ def add_curve(sub) -> None:
     p.add_argument("--seed", type=common.non_negative_int, default=REEVALUATION_SEED,
                    help="episode i is reset with seed + i, the same for every policy "
                    f"(default {REEVALUATION_SEED})")
-    p.add_argument("--csv", default=None, help="also write the table to this CSV file")
+    common.shared(p, "--csv")
     p.add_argument("--add-to", default=None, metavar="TABLE",
                    help="also add it, under the run's name, to a table of several runs' "
                    "re-evaluations (e.g. ifo_kit/results/curve_reevaluation.csv), "
                    "replacing the run's earlier rows")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    common.shared(p, "--json", "--no-progress")
     p.set_defaults(func=_cmd_curve)
 
 
@@ -92,11 +91,10 @@ def add_probe(sub) -> None:
     p.add_argument("--final-d", action="store_true",
                    help="with --over-training: show only the final D every kept policy "
                    "(for a run that kept no D's)")
-    p.add_argument("--csv", default=None, help="also write the table to this CSV file")
-    p.add_argument("--json", action="store_true",
-                   help="print the table as a JSON list, one object per run (or point) "
-                   "and film")
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    common.shared(p, "--csv")
+    common.shared(p, "--json", help="print the table as a JSON list, one object per run (or "
+                  "point) and film")
+    common.shared(p, "--no-progress")
     p.set_defaults(func=_cmd_probe)
 
 
@@ -115,10 +113,7 @@ def _cmd_probe(args) -> int:
         return _probe_over_training(args, films)
     table = probe_runs(args.runs, films, episodes=args.episodes, seed=args.seed,
                        demo_seed=args.demo_seed, progress=not args.no_progress)
-    if args.csv:
-        table.to_csv(args.csv, index=False)
-    if args.json:
-        print(json.dumps(table.to_dict(orient="records")))
+    if _written(args, table):
         return 0
     import pandas as pd
 
@@ -131,6 +126,15 @@ def _cmd_probe(args) -> int:
     return 0
 
 
+def _written(args, table) -> bool:
+    """``--csv`` and ``--json`` of ``probe``; True when the JSON is all that is printed."""
+    if args.csv:
+        table.to_csv(args.csv, index=False)
+    if args.json:
+        print(json.dumps(table.to_dict(orient="records")))
+    return args.json
+
+
 def _probe_over_training(args, films: dict) -> int:
     from ifo_kit.research.reward_probe import (over_training_summary, probe_over_training,
                                                ranking_over_training)
@@ -140,10 +144,7 @@ def _probe_over_training(args, films: dict) -> int:
     table = probe_over_training(args.runs[0], films, episodes=args.episodes, seed=args.seed,
                                 progress=not args.no_progress,
                                 every_policy=args.every_policy, final_d=args.final_d)
-    if args.csv:
-        table.to_csv(args.csv, index=False)
-    if args.json:
-        print(json.dumps(table.to_dict(orient="records")))
+    if _written(args, table):
         return 0
     print(f"{Path(args.runs[0]).name}: what the D kept at each curve point pays the expert "
           f"and the learner of that point, {args.episodes} episodes per film (reward per "
