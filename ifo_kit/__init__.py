@@ -1,11 +1,5 @@
-"""ifo-kit: imitation learning from video, leveraging proprioception.
-
-Torabi, Warnell, Stone, "Imitation Learning from Video by Leveraging Proprioception",
-IJCAI 2019. An imitator watches 64x64 grayscale *videos* of an expert and learns a policy
-over its own proprioceptive state, rewarded by a CNN discriminator over 4-frame stacks.
-
-The public API, importable from here (each name is loaded on first use, so
-``import ifo_kit`` stays cheap)::
+"""ifo-kit: imitation learning from video, leveraging proprioception (Torabi, Warnell,
+Stone, IJCAI 2019). The public API, each name loaded on first use::
 
     from ifo_kit import (make_env, load_expert, load_imitator, record_demos, load_demos,
                          train_imitator, ImitationConfig, DiscriminatorConfig, METHODS)

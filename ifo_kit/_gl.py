@@ -1,12 +1,7 @@
-"""Choose a headless OpenGL backend for MuJoCo *before* ``mujoco`` is imported.
-
-MuJoCo reads ``MUJOCO_GL`` once, when its rendering module first loads, so this module
-must run before anything imports ``mujoco`` (``ifo_kit/__init__.py`` imports it first).
-
-Order of preference: the user's own ``MUJOCO_GL``; else EGL (GPU or Mesa's llvmpipe);
-else OSMesa. ``LP_NUM_THREADS=0`` keeps llvmpipe from spawning render worker threads,
-which at 64x64 cost more in synchronisation than they save
-(``docs/implementation_notes.md``).
+"""Choose a headless OpenGL backend for MuJoCo *before* ``mujoco`` is imported (MuJoCo
+reads ``MUJOCO_GL`` once; ``ifo_kit/__init__.py`` imports this first): the user's own
+``MUJOCO_GL``, else EGL, else OSMesa. ``LP_NUM_THREADS=0`` keeps llvmpipe from spawning
+render threads (``docs/implementation_notes.md``).
 """
 
 from __future__ import annotations
@@ -14,7 +9,7 @@ from __future__ import annotations
 import ctypes.util
 import os
 
-#: What to install, per backend, on Debian/Ubuntu.
+#: what to install, per backend, on Debian/Ubuntu
 INSTALL_HINT = (
     "No headless OpenGL backend for MuJoCo was found. On Debian/Ubuntu install one of:\n"
     "  apt-get install libegl1 libgl1 libgles2 libegl-mesa0   # EGL (MUJOCO_GL=egl, preferred)\n"
@@ -29,11 +24,7 @@ def _has_library(name: str) -> bool:
 
 def choose_backend() -> str:
     """Set ``MUJOCO_GL`` (and ``PYOPENGL_PLATFORM``) if unset; return the backend chosen.
-
-    Does not raise: a missing backend is reported by :func:`ensure_backend_works`,
-    the first time a frame is actually rendered, so that importing the kit for
-    non-rendering work (loading results, plotting) never fails.
-    """
+    Never raises: a missing backend is reported at the first render."""
     os.environ.setdefault("LP_NUM_THREADS", "0")
     backend = os.environ.get("MUJOCO_GL")
     if not backend:

@@ -1,10 +1,6 @@
-"""Atomic file writes.
-
-A file the kit writes (checkpoint, result record, demo file, results table, expert) is
-written to a hidden temporary file beside it, then moved over the target with
-``os.replace``, which is atomic on POSIX: a reader, or a run killed mid-save, sees the old
-file or the new one, never half of one. A save killed with ``kill -9`` can leave its
-temporary file behind; the next save of the same target removes it.
+"""Atomic file writes: a hidden temporary file beside the target, then ``os.replace``
+(atomic on POSIX), so a reader or a killed run sees the old file or the new one; the
+next save removes a killed save's temporary file.
 """
 
 from __future__ import annotations
@@ -33,11 +29,7 @@ def _pid_alive(pid: int) -> bool:
 
 
 def remove_stale_temp_files(path: str | os.PathLike) -> list[Path]:
-    """Delete temporary files of ``path`` left by writers that no longer run.
-
-    Returns:
-        the paths removed.
-    """
+    """Delete temporary files of ``path`` left by writers that no longer run; returns them."""
     path = Path(path)
     removed = []
     for tmp in path.parent.glob(f".{path.name}.*{_TMP_SUFFIX}"):
@@ -52,18 +44,9 @@ def remove_stale_temp_files(path: str | os.PathLike) -> list[Path]:
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[Path], None]) -> Path:
-    """Write ``path`` all at once: ``write(tmp)`` fills a temporary file, which then
-    replaces ``path``.
-
-    Args:
-        path: the target file.
-        write: called with the temporary file's path; must create that exact file (pass
-            an open file object to writers that add suffixes, such as ``np.savez``).
-
-    Returns:
-        ``path`` as a Path. On an exception the temporary file is removed and the target
-        is left as it was.
-    """
+    """Write ``path`` all at once: ``write(tmp)`` must create the temporary file (pass an
+    open file object to writers that add suffixes, such as ``np.savez``), which then
+    replaces ``path``; on an exception the target is left as it was. Returns ``path``."""
     path = Path(path)
     remove_stale_temp_files(path)
     tmp = _temp_name(path)

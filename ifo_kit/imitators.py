@@ -1,14 +1,8 @@
 """Shipped imitators: policies the kit's method learned from video, to watch and evaluate.
 
-An imitator is stored like an expert (``policy.zip``, ``obs_norm.npz``, ``meta.json``, see
-:mod:`ifo_kit.experts`) under ``ifo_kit/imitators/<env id>/``, and its ``meta.json`` says how
-it was made: the method, the variant of D, the demos, the seed, the env steps, its score
-and the command that reproduces it. Imitators are *not* experts: nothing records demos from
-them, and they never enter the reference returns.
-
-    imitator = load_imitator("Hopper-v5")     # .predict(raw_obs) like an expert
-    imitator.meta["normalized_score"]
-    clip = side_by_side("Hopper-v5", [load_expert("Hopper-v5"), imitator])   # to watch
+An imitator is stored like an expert under ``ifo_kit/imitators/<env id>/``, its
+``meta.json`` saying how it was made (method, variant, demos, seed, env steps, score,
+command). Imitators are *not* experts: nothing records demos from them.
 """
 
 from __future__ import annotations
@@ -24,7 +18,7 @@ import numpy as np
 
 IMITATOR_DIR = Path(__file__).parent / "imitators"
 
-#: what an imitator's meta.json must say (besides what the run's own meta holds)
+#: what an imitator's meta.json must say
 META_KEYS = ("env_id", "method", "variant", "n_demos", "seed", "env_steps",
              "normalized_score", "normalized_score_stderr", "return_mean", "eval_episodes",
              "eval_terminated_fraction", "command")
@@ -39,8 +33,7 @@ def load_imitator(env_id: str):
     """The shipped imitator of ``env_id`` (an :class:`ifo_kit.experts.Expert`).
 
     Raises:
-        FileNotFoundError: no imitator is shipped for ``env_id``; the message lists those
-            that are.
+        FileNotFoundError: none is shipped for ``env_id`` (the message lists those that are).
     """
     from ifo_kit.experts import load_expert
 
@@ -60,12 +53,11 @@ def install_imitator(run_dir: str | os.PathLike, command: str,
     Args:
         run_dir: a ``python -m ifo_kit train`` folder with ``result.json`` and ``policy/``.
         command: the command line that made the run (written into meta.json).
-        note: how the run was chosen, e.g. "the best seed of its arm" (selection matters:
-            a best-of-n run overstates what one run of the method scores).
+        note: how the run was chosen, e.g. "the best seed of its arm".
     Returns:
         the imitator's folder.
     Raises:
-        ValueError: the run is not finished (no result.json or no policy).
+        ValueError: the run is not finished.
     """
     from ifo_kit.results import variant_of
     from ifo_kit.runs import atomic_write, atomic_write_json
@@ -89,15 +81,10 @@ def install_imitator(run_dir: str | os.PathLike, command: str,
 
 @dataclasses.dataclass
 class SideBySide:
-    """The first seconds of one episode per policy, from the same start state, in the
-    kit's view (what D sees), placed left to right.
-
-    Attributes:
-        frames: uint8 array (T, 64, 64 * n_policies): every ``step``-th rendered frame,
-            cut to the shortest episode (an imitator may fall first).
-        fps: playback rate (frames per second) at which the clip runs in real time.
-        returns: each policy's true return over its whole episode, in the given order.
-    """
+    """The first seconds of one episode per policy, from the same start state, placed
+    left to right: ``frames`` uint8 (T, 64, 64 * n_policies) (every ``step``-th frame, cut
+    to the shortest episode), ``fps`` (real-time playback rate) and each policy's true
+    ``returns``."""
 
     frames: np.ndarray
     fps: int
@@ -107,14 +94,11 @@ class SideBySide:
 def side_by_side(env_id: str, policies, seconds: float = 3.0, seed: int = 7,
                  max_fps: int = 25) -> SideBySide:
     """Run each policy (deterministic) for one episode reset with ``seed`` and put their
-    videos side by side, e.g. ``side_by_side("Hopper-v5", [load_expert("Hopper-v5"),
-    load_imitator("Hopper-v5")])`` and then ``show_video(clip.frames, fps=clip.fps)``.
+    videos side by side (show with ``show_video(clip.frames, fps=clip.fps)``).
 
     Args:
-        policies: anything with ``predict(obs, deterministic)`` over raw observations.
-        seconds: simulated time to keep, in seconds (a frame per control step of ``dt`` s).
-        max_fps: keep every ``step``-th frame, ``step = ceil(1 / (dt * max_fps))``, so a
-            fast-stepping env (Hopper, dt = 8 ms) still plays in real time in a small GIF.
+        seconds: simulated time to keep.
+        max_fps: keep every ``ceil(1 / (dt * max_fps))``-th frame (real time in a small GIF).
     Raises:
         ValueError: no policy, or ``seconds`` or ``max_fps`` not positive.
     """

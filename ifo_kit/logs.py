@@ -1,21 +1,11 @@
 """Run logs that survive a resume and a ``kill -9``.
 
-Imitation runs: :class:`IterationLog`
--------------------------------------
-SB3's CSV logger truncates ``progress.csv`` when it opens it and writes a row *before* the
-iteration's PPO update and checkpoint, so a killed and resumed run would lose earlier rows
-or repeat one. :class:`IterationLog` is an SB3 output format that keeps the rows in
-memory; the checkpoint stores them, and ``progress.csv`` is rewritten atomically from the
-checkpointed rows after every checkpoint. The file therefore always holds exactly one row
-per checkpointed iteration: a run killed at any moment and resumed neither loses nor
-repeats a row (the row of an iteration the kill interrupted is written again, once, when
-that iteration is rerun).
-
-Expert training: :func:`resumable_csv_logger`
---------------------------------------------
-Keeps the rows of an earlier session of an expert's training by putting them back in
-front of the new ones when the session ends (not kill-safe; expert training is not
-resumed from a checkpoint).
+SB3's CSV logger truncates ``progress.csv`` on open and writes a row before the
+iteration's update and checkpoint. :class:`IterationLog` keeps the rows in memory, the
+checkpoint stores them, and ``progress.csv`` is rewritten atomically from them after
+every checkpoint: one row per checkpointed iteration, never lost or repeated.
+:func:`resumable_csv_logger` (expert training) puts an earlier session's rows back in
+front of the new ones when a session ends.
 """
 
 from __future__ import annotations
@@ -34,16 +24,12 @@ PROGRESS_CSV = "progress.csv"
 
 
 class IterationLog(KVWriter):
-    """SB3 output format: one row (``{key: value}``) per logger dump, kept in memory.
-
-    Args:
-        rows: rows of earlier sessions (from a checkpoint), kept in front of the new ones.
-    """
+    """SB3 output format: one row (``{key: value}``) per logger dump, kept in memory;
+    ``rows`` of earlier sessions come first."""
 
     def __init__(self, rows: list[dict[str, Any]] | None = None):
         self.rows: list[dict[str, Any]] = [dict(row) for row in rows or []]
-        #: iterations of earlier sessions: SB3 counts ``time/iterations`` from 1 in each
-        #: ``learn`` call, the row counts them over the whole run
+        #: iterations of earlier sessions (SB3 counts ``time/iterations`` per ``learn``)
         self.iterations_before = 0
 
     def write(self, key_values: dict[str, Any], key_excluded: dict, step: int = 0) -> None:
@@ -57,8 +43,7 @@ class IterationLog(KVWriter):
         pass
 
     def save_csv(self, path: str | Path) -> Path:
-        """Write all rows to ``path`` atomically; columns in order of first appearance,
-        an empty cell where a row lacks a column."""
+        """Write all rows to ``path`` atomically (columns in order of first appearance)."""
         columns = list(dict.fromkeys(key for row in self.rows for key in row))
         text = io.StringIO()
         if columns:  # no rows yet: an empty file

@@ -1,16 +1,7 @@
-"""Fast 64x64 grayscale frames.
-
-Two renderers share one interface, ``render(env) -> (64, 64) uint8``:
-
-* :class:`MujocoFrameRenderer` draws a MuJoCo env with ``mujoco.Renderer`` tuned for
-  tiny frames: no shadows, reflections, skybox or multisampling; an offscreen buffer the
-  size of the frame; coarse sphere/capsule tessellation; and the floor plane drawn as
-  one textured quad instead of a fine lighting grid (the checker texture, the only cue
-  of forward speed under a tracking camera, is kept). At 64x64 none of this is visible.
-* :class:`MountainCarFrameRenderer` draws MountainCar with NumPy directly at 64x64
-  instead of pygame at 600x400.
-
-Grayscale is ITU-R 601 luma: Y = 0.299 R + 0.587 G + 0.114 B.
+"""Fast 64x64 grayscale frames (ITU-R 601 luma), ``render() -> (64, 64) uint8``:
+:class:`MujocoFrameRenderer` (``mujoco.Renderer`` tuned for tiny frames: no shadows,
+reflections, skybox or multisampling, coarse tessellation, the floor as one textured
+quad) and :class:`MountainCarFrameRenderer` (NumPy, directly at 64x64).
 """
 
 from __future__ import annotations
@@ -32,11 +23,8 @@ def rgb_to_gray(rgb: np.ndarray) -> np.ndarray:
 
 
 class MujocoFrameRenderer:
-    """Renders ``env.unwrapped`` (a gymnasium MujocoEnv) to a (64, 64) uint8 frame.
-
-    The model's *visual* settings are changed in place (offscreen size, tessellation,
-    the floor's render grid); physics is untouched.
-    """
+    """Renders ``env.unwrapped`` (a gymnasium MujocoEnv) to a (64, 64) uint8 frame,
+    changing the model's visual settings in place (physics is untouched)."""
 
     def __init__(self, mujoco_env, camera: CameraSpec, size: int = FRAME_SIZE):
         import mujoco
@@ -53,8 +41,7 @@ class MujocoFrameRenderer:
         model.vis.quality.numstacks = 4
         for geom in range(model.ngeom):
             if model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_PLANE:
-                # size[2] is the spacing of the plane's render grid (visual only):
-                # one cell per plane instead of ~100k small quads on Hopper.
+                # the plane's render grid spacing (visual only): one cell per plane
                 model.geom_size[geom][2] = max(model.geom_size[geom][:2].max(), 1.0)
         if camera.robot_rgb is not None:
             recolor_robot(model, camera.robot_rgb)
@@ -89,11 +76,8 @@ class MujocoFrameRenderer:
 
 
 def recolor_robot(model, rgb) -> None:
-    """Give every geom but the floor plane(s) colour ``rgb`` (in place, visual only).
-
-    A geom with a material is drawn in its material's colour, so those materials are
-    recoloured too (on the gymnasium MuJoCo models the floor has a material of its own).
-    """
+    """Give every geom but the floor plane(s) colour ``rgb`` (in place, visual only),
+    their materials too (the floor's material is left alone)."""
     import mujoco
 
     rgb = np.asarray(rgb, dtype=np.float32)
@@ -162,8 +146,7 @@ def make_frame_renderer(env, camera: CameraSpec, size: int = FRAME_SIZE):
     base = env.unwrapped
     if hasattr(base, "model") and hasattr(base, "data"):
         return MujocoFrameRenderer(base, camera, size)
-    if base.__class__.__name__.startswith("Continuous_MountainCar") or \
-            base.__class__.__name__.startswith("MountainCar"):
+    if base.__class__.__name__.startswith(("Continuous_MountainCar", "MountainCar")):
         return MountainCarFrameRenderer(env, size)
     raise ValueError(
         f"no 64x64 renderer for {base.__class__.__name__}: the kit renders MuJoCo envs "

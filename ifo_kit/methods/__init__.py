@@ -1,27 +1,10 @@
 """Imitation methods. Each method is one module, named after it (``gaifo_state`` for
-``"gaifo-state"``), and ``ifo_kit.train.train_imitator`` dispatches on that name. The
-other modules are parts the methods share: ``runner`` and ``callback`` (the adversarial
-loop's steps and SB3 callbacks), ``options`` (typed method options), ``frame_replay``
-and ``absorbing`` (the off-policy methods' replay and absorbing state).
-
-The oracle references (``PRIVILEGED_METHODS``) are adversarial imitation from
-*privileged* expert data, which the paper lacks. The paper's learners see only the
-expert's video; these two read what a video never gives, so they bound from above what
-the video-only methods can hope for, and the gap between them and ``proprio`` is what
-learning from video costs:
-
-* ``gail`` (Ho & Ermon 2016): D over the proprioceptive pair (s_t, a_t), i.e. it uses
-  the expert's **states and actions**.
-* ``gaifo_state`` (Torabi, Warnell, Stone 2018, state-only GAIfO): D over (s_t, s_{t+1}),
-  the expert's **states** but no actions.
-
-Everything else is the paper's loop: the same PPO and MLP policy over proprioception,
-the same label convention (expert -> 0, imitator -> 1, ``ifo_kit.discriminator``), the
-same loss on logits and the same reward ``r_t = -log D(x_t) = softplus(-logit)``, and the
-same schedule (``DiscriminatorConfig``'s learning rate, batch size, epochs per
-iteration). Only D's input and network change: an MLP over normalised features
-(``ifo_kit.rewards.TransitionReward``, ``FeatureDiscriminator``) instead of a CNN over
-frames. The env renders nothing, so these runs are also much cheaper."""
+``"gaifo-state"``), and ``ifo_kit.train.train_imitator`` dispatches on that name; the
+other modules are shared parts (``runner``, ``callback``, ``options``, ``frame_replay``,
+``absorbing``). The oracle references (``PRIVILEGED_METHODS``: ``gail``, D over (s_t,
+a_t), and ``gaifo_state``, D over (s_t, s_{t+1})) read privileged expert data the paper
+lacks; everything else is the paper's loop, with an MLP D over normalised features
+(``ifo_kit.rewards.TransitionReward``)."""
 
 #: the paper's method and its baselines: they see the expert's video only
 VIDEO_METHODS = ("proprio", "gaifo", "bco", "tcn")

@@ -1,64 +1,23 @@
 """Absorbing states for ``proprio-sac``'s terminal transitions (DAC, Kostrikov et al. 2019).
 
-Where an episode ends because the agent failed (a fall, not the time limit), SAC's
-target ``y = r_t`` says that ending is worth exactly nothing more, which a reward of
-fixed sign turns into a bias (a positive reward pays surviving, a negative one pays
-falling). DAC instead sends the episode into an absorbing state x_abs that loops on
-itself, with its own reward r_abs, the discriminator's pay for "the episode is over".
-Its value is r_abs / (1 - gamma), so a terminal transition's target becomes::
+Where an episode ends on failure (not the time limit), SAC's target ``y = r_t`` turns a
+reward of fixed sign into a bias; DAC sends the episode into an absorbing state x_abs
+that loops on itself with its own reward r_abs. x_abs is one point, so D's optimum there
+is known in closed form (for the balanced loss of ``discriminator_loss``)::
 
-    y_t = r_t + gamma * r_abs / (1 - gamma)          (terminal; not a time limit;
-                                                      the converged value, see below)
-    y_t = r_t + gamma * (min_i Q'_i(s', a') - alpha log pi(a'|s'))   (otherwise)
+    D*(x_abs) = p_i / (p_i + p_e)     p_i = imitator terminations / transitions (replay)
+                                      p_e = demos ended before their limit / expert stacks
+    r_abs = reward at logit log(p_i / p_e), clipped to D's pay of real stacks
 
-**What D pays x_abs.** x_abs is one point, so the D that minimises D's loss there is
-known in closed form (for the balanced loss of
-:func:`ifo_kit.discriminator.discriminator_loss`)::
-
-    D*(x_abs) = P(imitator | x_abs) = p_i / (p_i + p_e)
-    p_i = terminations / transitions of the imitator (the whole replay buffer)
-    p_e = demos that ended before their time limit / expert stacks
-
-and r_abs is D's reward at that logit, log(p_i / p_e), held inside the range D pays
-the real stacks of its latest window and of the expert: ending an episode is never
-worth more than D's best real stack, nor less than its worst
-(:func:`absorbing_reward_at_optimum`). With an expert that never fails (p_e = 0) and an
-imitator that does, r_abs is D's smallest pay of a real stack: falling is never paid
-more than the worst state, whatever the reward's sign. Under the paper's
-``-log D >= 0`` that removes no survival bonus (ending still stops a positive pay, as
-under PPO); under the sign-neutral ``-logit`` it makes ending the worst outcome.
-
-Why the closed form: DAC *learns* D's output on x_abs, and a CNN given x_abs as four
-black frames barely can. Its output on an all-zero input moves only through the
-network's biases, by at most about the learning rate per Adam step, while x_abs is a
-small share of each batch; a lagging r_abs can pay falling more than living. The closed
-form has no such lag.
-
-DAC learns Q(x_abs, .) with the critic, from zero like every other value. Using the
-converged r_abs / (1 - gamma) from the first update instead would make ending look
-far better than living while the critics' values are still near zero. The kit keeps the
-absorbing value V_abs as one number, learned by the same fixed-point iteration as the
-target critics, one step per SAC gradient step, starting at 0::
+(:func:`absorbing_reward_at_optimum`; an expert that never fails makes r_abs D's smallest
+real pay). The absorbing value is one number learned like the target critics, one step
+per SAC gradient step, from 0, with the entropy cost under ``absorbing_entropy``::
 
     V_abs <- (1 - tau) V_abs + tau (r_abs - alpha E[log pi] + gamma V_abs)
-    y_t = r_t + gamma V_abs
+    y_t   =  r_t + gamma V_abs                                       (terminal)
 
-**The entropy term has a sign too.** SAC's soft value charges every step lived
-alpha log pi(a|s) (a cost, since the temperature is tuned until E[-log pi] = -dim(A),
-i.e. E[log pi] = +3 on Hopper). DAC's absorbing state has a policy like any state, so
-its soft value pays that cost too; leaving it out (V_abs = r_abs / (1 - gamma)) makes
-ending an episode the way to stop paying it whenever that cost exceeds what D pays a
-step. The kit estimates alpha E[log pi] at every D update from the current actor on the
-latest window's states (:func:`entropy_cost`, ``RelabelledReplayBuffer.entropy_cost``)
-under the option ``absorbing_entropy`` (off by default), so that ending compares r_abs
-with r.
-
-What was measured on the way (Hopper and InvertedPendulum runs of ``proprio-sac``, with
-and without each of these choices) is in the report's implementation notes
-(``docs/implementation_notes.md``, absorbing), with the commands.
-
-The constant-reward control pays nothing after the episode ends (r_abs = 0): its
-survival level is the constant paid while alive.
+The constant-reward control pays nothing after the end (r_abs = 0). Why the closed form,
+the learned V_abs and the entropy term: ``docs/implementation_notes.md`` (absorbing).
 """
 
 from __future__ import annotations
@@ -72,26 +31,24 @@ ABSORBING_EXPERT_SAMPLE = 1024
 
 def absorbing_reward_at_optimum(p_imitator: float, p_expert: float, real_rewards,
                                 reward_form: str) -> float:
-    """r_abs: D's reward for the absorbing state at D's optimum there, bounded by its pay
-    of real stacks.
+    """r_abs: D's reward for the absorbing state at D's optimum there.
 
     Args:
-        p_imitator: the fraction of the imitator's transitions that end in termination
-            (each is followed by x_abs).
-        p_expert: the same for the expert's stacks (demos that ended before the limit).
+        p_imitator: the fraction of the imitator's transitions that end in termination.
+        p_expert: the same for the expert's stacks.
         real_rewards: D's rewards of real stacks (imitator's and expert's), any shape.
         reward_form: ``DiscriminatorConfig.reward_form`` of D.
     Returns:
-        the reward at logit log(p_imitator / p_expert) (D = P(imitator)), clipped to
-        [min, max] of ``real_rewards``: the minimum when only the imitator's episodes
-        end, the maximum when only the expert's do.
+        the reward at logit log(p_imitator / p_expert), clipped to [min, max] of
+        ``real_rewards`` (the minimum when only the imitator's episodes end, the maximum
+        when only the expert's do).
     """
     from ifo_kit.discriminator import reward_from_logits
 
     real = np.asarray(real_rewards, dtype=np.float64)
     low, high = float(real.min()), float(real.max())
     if p_imitator > 0 and p_expert == 0:
-        return low    # logit +inf: "certainly the imitator" pays least (both forms)
+        return low    # logit +inf pays least (both forms)
     if p_expert > 0 and p_imitator == 0:
         return high
     logit = np.log(p_imitator / p_expert) if p_imitator > 0 else 0.0  # neither: D can't tell
@@ -104,16 +61,10 @@ class AbsorbingReward:
     buffer's ``absorbing_reward_fn``.
 
     Args:
-        buffer: the run's replay buffer (a
-            :class:`~ifo_kit.methods.frame_replay.RelabelledReplayBuffer`: its
-            terminations give p_i; its latest ``window`` transitions and ``expert_batch``
-            give D's range of pay).
-        expert_batch: a sample of the expert's inputs of D, keyed as the buffer's
-            ``batch`` (e.g. ``{"frame_stack": (N, 4, H, W) uint8}``).
-        expert_terminated: the fraction p_e of the expert's transitions that end a demo
-            before its time limit.
-        reward_form: D's reward form.
-        window: transitions of the latest D window whose pay bounds r_abs.
+        buffer: the run's ``frame_replay.RelabelledReplayBuffer`` (terminations give p_i;
+            its latest ``window`` transitions and ``expert_batch`` D's range of pay).
+        expert_batch: a sample of the expert's inputs of D, keyed as the buffer's batch.
+        expert_terminated: p_e.
     """
 
     def __init__(self, buffer, expert_batch: dict, expert_terminated: float,
@@ -134,8 +85,7 @@ class AbsorbingReward:
 
 
 def expert_termination_rate(video) -> float:
-    """p_e: demos that ended before their time limit (terminated: e.g. the car reached the
-    flag) per expert stack (one stack per transition)."""
+    """p_e: demos that ended before their time limit per expert stack."""
     import gymnasium as gym
 
     limit = gym.spec(video.env_id).max_episode_steps
@@ -146,9 +96,8 @@ def expert_termination_rate(video) -> float:
 
 
 def entropy_cost(model, observations: np.ndarray) -> float:
-    """alpha E[log pi(a|s)] of SAC ``model``'s current actor and temperature, actions drawn
-    from the policy at ``observations`` (N, obs_dim): what one step lived costs the soft
-    value (> 0 once the policy is narrower than a unit-entropy one)."""
+    """alpha E[log pi(a|s)] of SAC ``model``'s current actor at ``observations`` (N,
+    obs_dim): what one step lived costs the soft value."""
     with torch.no_grad():
         _, log_prob = model.actor.action_log_prob(
             torch.as_tensor(observations, dtype=torch.float32))

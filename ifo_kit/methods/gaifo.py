@@ -1,9 +1,5 @@
-"""GAIfO, the visual baseline (Torabi, Warnell, Stone 2018/2019).
-
-The same discriminator, loss and reward as the paper's method (``proprio``), but the
-policy is a CNN over the imitator's own frame stack (o_{t-2}, o_{t-1}, o_t, o_{t+1}):
-no proprioception anywhere. Comparing it with ``proprio`` isolates what the state buys.
-"""
+"""GAIfO, the visual baseline (Torabi, Warnell, Stone 2018): the paper's D, loss and
+reward, but a CNN policy over the frame stack (no proprioception anywhere)."""
 
 from __future__ import annotations
 

@@ -1,9 +1,5 @@
-"""Typed per-method options: ``ImitationConfig.method_options`` (a dict) -> a dataclass.
-
-A method's options class lists every key it understands, with a docstring line (and
-unit) per field. :meth:`MethodOptions.from_dict` refuses a key it does not know, so a
-typo such as ``{"tcn_step": 50}`` is an error instead of a silently ignored setting.
-"""
+"""Typed per-method options: ``ImitationConfig.method_options`` (a dict) -> a dataclass
+whose :meth:`~MethodOptions.from_dict` refuses unknown keys (a typo is an error)."""
 
 from __future__ import annotations
 
@@ -13,11 +9,9 @@ from typing import ClassVar
 
 @dataclass
 class MethodOptions:
-    """Base of the options dataclasses of the methods (see ``tcn.TCNOptions``,
-    ``bco.BCOOptions``)."""
+    """Base of the methods' options dataclasses (``tcn.TCNOptions``, ``bco.BCOOptions``)."""
 
-    #: keys that change how a run is kept, not what it learns (e.g. checkpoint spacing);
-    #: left out of :meth:`departures`
+    #: keys that change how a run is kept, not what it learns (not in :meth:`departures`)
     BOOKKEEPING: ClassVar[tuple[str, ...]] = ()
 
     @classmethod
@@ -26,11 +20,8 @@ class MethodOptions:
 
     @classmethod
     def from_dict(cls, options: dict | None = None):
-        """The options of ``options`` (missing keys keep their defaults).
-
-        Raises:
-            ValueError: naming the unknown keys and the valid ones.
-        """
+        """The options of ``options`` (missing keys keep their defaults); ValueError
+        naming unknown keys."""
         options = dict(options or {})
         unknown = sorted(set(options) - set(cls.valid_keys()))
         if unknown:
@@ -43,9 +34,8 @@ class MethodOptions:
 
     @classmethod
     def departures(cls, options: dict | None = None) -> list[str]:
-        """The keys of ``options`` whose values differ from the defaults and change what
-        the method learns, as ``"key=value"`` in field order, e.g. ``["alpha=0.5"]``.
-        Results tables name a run by them (``results.variant_of``)."""
+        """``"key=value"`` for the keys of ``options`` that differ from the defaults and
+        change what the method learns, in field order (a run's variant)."""
         given, defaults = cls.from_dict(options).to_dict(), cls().to_dict()
         return [f"{key}={_shown(given[key])}" for key in cls.valid_keys()
                 if key not in cls.BOOKKEEPING and _plain(given[key]) != _plain(defaults[key])]

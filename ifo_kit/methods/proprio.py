@@ -13,14 +13,10 @@ Torabi, Warnell, Stone (IJCAI 2019), Algorithm 1, and where each line happens::
            r_t = -log D(x_t), entropy bonus               then SB3's PPO.train
 
 where x_t = (o_{t-2}, o_{t-1}, o_t, o_{t+1}) is transition t's stack of 64x64 frames.
-The policy never sees a pixel; D never sees a state. The same loop runs GAIfO (a CNN
-policy over the frame stack), TCN (another reward model) and the oracles (a D over
-proprioceptive transitions): they call :func:`run_adversarial` with other arguments.
-
-Pitfall, survival bias: r_t = -log D > 0 for every transition, so in an env that ends
-early (InvertedPendulum, Hopper, Walker2d) a longer episode earns more reward whatever
-the behaviour. ``control="random-video"`` / ``"constant-reward"`` measure how much of a
-result that explains; ``fixed_horizon=True`` removes early termination where possible.
+The policy never sees a pixel; D never sees a state. GAIfO (a CNN policy), TCN (another
+reward model) and the oracles (D over proprioceptive transitions) run the same loop with
+other arguments. Survival bias: r_t = -log D > 0, so where episodes end early a longer
+episode earns more whatever the behaviour; the controls measure how much that explains.
 """
 
 from __future__ import annotations
@@ -43,7 +39,6 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
     """Algorithm 1; checkpoints every iteration and resumes from ``out_dir``'s checkpoint.
 
     Args:
-        config: the run's settings.
         video: VideoDemos of the expert (the only expert data used), or for the oracle
             baselines a DemoSet whose privileged states and actions their reward reads.
         out_dir: run folder (``ifo_kit.train`` lists what it holds).
@@ -52,18 +47,15 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
         observation: what the policy reads: "state" (MLP) or "pixels" (CNN).
         reward_model: ``None`` = the video discriminator; else a factory
             ``(reference demos, config) -> rewards.RewardModel``.
-        finish_early: do not train on: evaluate the checkpoint's policy as the final one
-            and write ``result.json`` (``env_steps`` then says how far the run got, and the
-            record has ``finished_early: true``).
+        finish_early: evaluate the checkpoint's policy as the final one, no training.
 
     Returns:
         the ``result.json`` record.
     """
     clock, out_dir = WallClock(), Path(out_dir)
-    checkpoint = open_run(config, video, out_dir, finish_early)          # None for a new run
+    checkpoint = open_run(config, video, out_dir, finish_early)
     seed_globals(config.seed)
-    # Lines 3, 2, 1 run in this order so that D's initial weights are drawn before PPO
-    # reseeds torch (seeded runs repeat exactly).
+    # lines 3, 2, 1 in this order: D's initial weights are drawn before PPO reseeds torch
     tau_e = reference_video(config, video, random_video)                        # line 3
     reward = make_reward_model(config, tau_e, reward_model)                     # line 2
     learner = make_learner(config, observation, info_keys_of(reward),           # line 1
@@ -81,13 +73,9 @@ def run_adversarial(config: ImitationConfig, video, out_dir: Path, profile: str 
         keep_policy=curve_policy_saver(config, learner, out_dir, reward))
     checkpoints = CheckpointCallback(relabel, out_dir / CHECKPOINT, run.checkpoint, run.log,
                                      out_dir / "logs" / PROGRESS_CSV)
-    # line 4, the loop: SB3's PPO.learn. Each iteration collects a rollout (line 5), the
-    # relabelling callback updates D and rewards the rollout (lines 6, 7), PPO.train
-    # updates the policy (line 7), then the curve and checkpoint callbacks run. Their
-    # order matters: they read an iteration's returns before ``relabel`` resets them, and
-    # a resumed session's first rollout sets the RNGs before anything draws from them.
-    # A resumed run continues the uninterrupted one exactly: the checkpoint holds the
-    # envs mid-episode, PPO's last observation and every RNG (``RunState.checkpoint``).
+    # line 4: SB3's PPO.learn; the callbacks' order matters (the curve reads an
+    # iteration's returns before ``relabel`` resets them; a resumed session's first
+    # rollout sets the RNGs before anything draws from them)
     timings = {"curve_eval": 0.0, "learn": 0.0} if finish_early else train(
         run, [ResumeCallback(run.pending_resume), curve_points, checkpoints, relabel],
         out_dir, progress_bar, resumed=checkpoint is not None)
@@ -101,6 +89,5 @@ def curve_every(config: ImitationConfig, learner) -> int:
 
 
 def run(config: ImitationConfig, video, out_dir: Path, **kwargs) -> dict:
-    """The paper's method: :func:`run_adversarial` with an MLP policy over the
-    proprioceptive state; the discriminator alone sees video."""
+    """The paper's method: :func:`run_adversarial` with an MLP policy over the state."""
     return run_adversarial(config, video, out_dir, observation="state", **kwargs)
