@@ -102,3 +102,18 @@ def test_the_readme_claims_table_names_each_claim_once():
     readme = (ROOT / "README.md").read_text()
     for claim in full_budget_claims():
         assert len(re.findall(rf"^\| {re.escape(claim)} \|", readme, re.M)) == 1
+
+
+def test_the_report_figures_are_drawn_from_the_committed_tables():
+    from PIL import Image
+
+    from ifo_kit.research import report
+
+    assert report.stale_figures() == [], "run python -m ifo_kit report"
+    readme = (ROOT / "README.md").read_text()
+    for name in ("figure3_full_budget.png", "figure4_learning_speed.png"):
+        path = report.FIGURES / name
+        assert f"docs/figures/{name}" in readme
+        with Image.open(path) as image:
+            image.load()
+            assert min(image.size) > 200

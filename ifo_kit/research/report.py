@@ -478,6 +478,70 @@ def _shown(page: Path) -> str:
         return str(page)
 
 
+#: the report's figures drawn from the committed tables (README and comparison page)
+FIGURES = DOCS / "figures"
+
+
+def _figure_sources() -> list[Path]:
+    from ifo_kit.results.full_grid import FULL_GRID_TABLE, LEARNING_SPEED_TABLE
+    from ifo_kit.results.targets import FULL_BUDGET_TABLE
+
+    return [FULL_BUDGET_TABLE, FULL_GRID_TABLE, LEARNING_SPEED_TABLE]
+
+
+def tables_fingerprint(paths: list[Path] | None = None) -> str:
+    """16 hex digits of SHA-256 over the tables a figure is drawn from; each PNG keeps
+    it (its ``Source`` text chunk), so a figure older than its tables is caught."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for path in paths or _figure_sources():
+        digest.update(Path(path).read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def draw_full_budget_figures() -> dict:
+    """{file name: Figure}: the paper's Figure 3 at the full budget (one panel per domain,
+    the survival level drawn, oracles hatched) and Figure 4 (a point every iteration)."""
+    from ifo_kit.domains import PAPER_DOMAINS, get_spec
+    from ifo_kit.plotting import plot_learning_speed, plot_score_by_demos
+    from ifo_kit.results.full_grid import (LEARNING_SPEED_ENV, full_budget_runs,
+                                           learning_speed_runs)
+
+    budgets = {env_id: get_spec(env_id).steps("imitation", "full") for env_id in PAPER_DOMAINS}
+    fig3 = plot_score_by_demos(full_budget_runs(), domains=PAPER_DOMAINS, budgets=budgets)
+    fig4 = plot_learning_speed(learning_speed_runs(), LEARNING_SPEED_ENV, ("proprio", "gaifo"))
+    fig4.axes[0].set_title(f"{LEARNING_SPEED_ENV}, 10 demos: a point every iteration")
+    return {"figure3_full_budget.png": fig3, "figure4_learning_speed.png": fig4}
+
+
+def stale_figures() -> list[str]:
+    """The report's figures that are missing or older than their tables."""
+    from PIL import Image
+
+    names = ["figure3_full_budget.png", "figure4_learning_speed.png"]
+    fingerprint, stale = tables_fingerprint(), []
+    for name in names:
+        path = FIGURES / name
+        if not path.is_file() or Image.open(path).info.get("Source") != fingerprint:
+            stale.append(name)
+    return stale
+
+
+def write_figures() -> list[str]:
+    """Draw the report's figures into ``docs/figures``; returns their names."""
+    import matplotlib.pyplot as plt
+
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    fingerprint = tables_fingerprint()
+    figures = draw_full_budget_figures()
+    for name, fig in figures.items():
+        fig.savefig(FIGURES / name, dpi=90, bbox_inches="tight",
+                    metadata={"Source": fingerprint, "Software": None})
+        plt.close(fig)
+    return list(figures)
+
+
 def run_report(pages: list[Path] | None = None, check: bool = False) -> int:
     """``python -m ifo_kit report``: rewrite (or, with ``check``, only check) the generated
     blocks of ``pages`` (default: every page of the report, which are then also checked to
@@ -497,4 +561,11 @@ def run_report(pages: list[Path] | None = None, check: bool = False) -> int:
             continue
         print(f"{_shown(page)}: {'stale' if check else 'rewrote'} {', '.join(stale)}")
         code = 1 if check else code
+    if pages is None:
+        stale = stale_figures()
+        if stale and check:
+            print(f"docs/figures: stale {', '.join(stale)} (run python -m ifo_kit report)")
+            code = 1
+        elif stale:
+            print(f"docs/figures: drew {', '.join(write_figures())}")
     return code
