@@ -149,6 +149,35 @@ def discriminator_loss(logits_expert: torch.Tensor, logits_imitator: torch.Tenso
                 logits_expert, EXPERT_LABEL)))
 
 
+def discriminator_step(net, optimizer, expert: torch.Tensor, imitator: torch.Tensor,
+                       gradient_penalty: float, generator: torch.Generator,
+                       name: str = "discriminator") -> tuple[float, float, float, float]:
+    """One gradient step of ``net`` (batch -> logits) on a batch of each class, plus
+    ``gradient_penalty`` x (||grad logit(x_hat)|| - 1)^2 on random interpolates x_hat.
+
+    Returns:
+        (loss, acc_expert, acc_imitator, penalty before its weight) of the step.
+    Raises:
+        FloatingPointError: the loss is NaN or infinite.
+    """
+    logits_e, logits_i = net(expert), net(imitator)
+    loss = discriminator_loss(logits_e, logits_i)
+    penalty = torch.zeros(())
+    if gradient_penalty:
+        alpha = torch.rand(len(expert), *[1] * (expert.dim() - 1), generator=generator)
+        mix = (alpha * expert + (1 - alpha) * imitator).requires_grad_(True)
+        grad, = torch.autograd.grad(net(mix).sum(), mix, create_graph=True)
+        penalty = ((grad.flatten(1).norm(dim=1) - 1) ** 2).mean()
+        loss = loss + gradient_penalty * penalty
+    if not torch.isfinite(loss):
+        raise FloatingPointError(f"{name} loss became {loss.item()}")
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    optimizer.step()
+    return (loss.item(), (logits_e < 0).float().mean().item(),
+            (logits_i > 0).float().mean().item(), penalty.item())
+
+
 def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator) -> torch.Tensor:
     """Pad by ``pad`` (edge replicate) and crop back at a random offset, per sample."""
     n, _, h, w = images.shape
@@ -260,24 +289,10 @@ class DiscriminatorTrainer:
             expert = self._augment(self.expert_stacks[
                 torch.from_numpy(self.rng.integers(len(self.expert_stacks), size=b))])
             imitator = self._augment(torch.from_numpy(self._imitator_batch(imitator_stacks, b)))
-            logits_e, logits_i = self.model(expert), self.model(imitator)
-            loss = discriminator_loss(logits_e, logits_i)
-            penalty = torch.zeros(())
-            if self.config.gradient_penalty:
-                alpha = torch.rand(b, 1, 1, 1, generator=self.generator)
-                mix = (alpha * expert + (1 - alpha) * imitator).requires_grad_(True)
-                grad, = torch.autograd.grad(self.model(mix).sum(), mix, create_graph=True)
-                penalty = ((grad.flatten(1).norm(dim=1) - 1) ** 2).mean()
-                loss = loss + self.config.gradient_penalty * penalty
-            if not torch.isfinite(loss):
-                raise FloatingPointError(f"discriminator loss became {loss.item()}")
-            self.optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            self.optimizer.step()
-            stats["loss"] += loss.item() / steps
-            stats["acc_expert"] += (logits_e < 0).float().mean().item() / steps
-            stats["acc_imitator"] += (logits_i > 0).float().mean().item() / steps
-            stats["grad_penalty"] += penalty.item() / steps
+            step = discriminator_step(self.model, self.optimizer, expert, imitator,
+                                      self.config.gradient_penalty, self.generator)
+            for key, value in zip(stats, step):
+                stats[key] += value / steps
         self._remember(imitator_stacks)
         self.model.eval()
         return stats

@@ -21,7 +21,7 @@ import torch
 import torch.nn as nn
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-from ifo_kit.discriminator import DiscriminatorTrainer, discriminator_loss, reward_from_logits
+from ifo_kit.discriminator import DiscriminatorTrainer, discriminator_step, reward_from_logits
 from ifo_kit.domains import get_spec
 
 #: what the video reward models read: the (4, 64, 64) uint8 stack and its frame index
@@ -229,26 +229,14 @@ class TransitionReward:
         b = self.disc.batch_size
         steps = self.disc.gradient_steps(len(imitator))
         totals = np.zeros(4)
+        net = lambda z: self.model.net(z).squeeze(-1)  # noqa: E731
         self.model.train()
         for _ in range(steps):
             z_e = self.model.standardise(self.expert[self.rng.integers(len(self.expert), size=b)])
             z_i = self.model.standardise(imitator[self.rng.integers(len(imitator), size=b)])
-            logits_e, logits_i = self.model.net(z_e).squeeze(-1), self.model.net(z_i).squeeze(-1)
-            loss = discriminator_loss(logits_e, logits_i)
-            penalty = torch.zeros(())
-            if self.disc.gradient_penalty:
-                alpha = torch.rand(b, 1, generator=self.generator)
-                mix = (alpha * z_e + (1 - alpha) * z_i).requires_grad_(True)
-                grad, = torch.autograd.grad(self.model.net(mix).sum(), mix, create_graph=True)
-                penalty = ((grad.norm(dim=1) - 1) ** 2).mean()
-                loss = loss + self.disc.gradient_penalty * penalty
-            if not torch.isfinite(loss):
-                raise FloatingPointError(f"{self.kind} discriminator loss became {loss.item()}")
-            self.optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            self.optimizer.step()
-            totals += [loss.item(), (logits_e < 0).float().mean().item(),
-                       (logits_i > 0).float().mean().item(), penalty.item()]
+            totals += discriminator_step(net, self.optimizer, z_e, z_i,
+                                         self.disc.gradient_penalty, self.generator,
+                                         f"{self.kind} discriminator")
         self.model.eval()
         loss, acc_expert, acc_imitator, penalty = totals / steps
         return {"loss": loss, "acc_expert": acc_expert, "acc_imitator": acc_imitator,
