@@ -28,32 +28,22 @@ from ifo_kit.runs import (CONTROLS, CONTROLS_WITHOUT_D, STACK_STRIDE_METHODS,
                           TASK_REWARD_METHODS, ImitationConfig, hold_run_folder, torch_threads)
 
 
-def _video_demos(demos, env_id: str):
-    """``demos`` (DemoSet, VideoDemos or path) -> the VideoDemos a video-only method sees."""
+def _run_demos(demos, env_id: str, method: str, oracle: bool):
+    """``demos`` (DemoSet, VideoDemos or path) -> the DemoSet an oracle reads, or the
+    VideoDemos a video-only method sees."""
     from ifo_kit.demos import DemoSet, VideoDemos, load_demos
 
     if isinstance(demos, (str, os.PathLike)):
         demos = load_demos(demos, env_id=env_id)
-    if isinstance(demos, DemoSet):
-        demos = demos.video_only()
-    if not isinstance(demos, VideoDemos):
-        raise TypeError(f"demos must be a DemoSet, VideoDemos or a demo file path, "
-                        f"got {type(demos).__name__}")
-    if demos.env_id != env_id:
-        raise ValueError(f"demos are of {demos.env_id!r}, the run is on {env_id!r}")
-    return demos
-
-
-def _privileged_demos(demos, env_id: str, method: str):
-    """``demos`` (DemoSet or path) -> the DemoSet an oracle method reads."""
-    from ifo_kit.demos import DemoSet, load_demos
-
-    if isinstance(demos, (str, os.PathLike)):
-        demos = load_demos(demos, env_id=env_id)
-    if not isinstance(demos, DemoSet):
+    if oracle and not isinstance(demos, DemoSet):
         raise TypeError(f"method {method!r} is an oracle that reads the expert's states"
                         f"{' and actions' if method == 'gail' else ''}: pass a DemoSet or a "
                         f"demo file path, not {type(demos).__name__}")
+    if not oracle and isinstance(demos, DemoSet):
+        demos = demos.video_only()
+    if not isinstance(demos, DemoSet if oracle else VideoDemos):
+        raise TypeError(f"demos must be a DemoSet, VideoDemos or a demo file path, "
+                        f"got {type(demos).__name__}")
     if demos.env_id != env_id:
         raise ValueError(f"demos are of {demos.env_id!r}, the run is on {env_id!r}")
     return demos
@@ -121,13 +111,10 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
     if config.control == "task-reward" and config.method not in TASK_REWARD_METHODS:
         raise ValueError(f"the task-reward control (the learner's ceiling) runs the policy "
                          f"and learner of {TASK_REWARD_METHODS}, not of {config.method!r}")
-    if config.method in ORACLE_METHODS:
-        if config.control == "random-video":
-            raise ValueError(f"the random-video control compares video; {config.method!r} "
-                             "reads states: use control='constant-reward' or None")
-        video = _privileged_demos(demos, env_id, config.method)
-    else:
-        video = _video_demos(demos, env_id)
+    if config.method in ORACLE_METHODS and config.control == "random-video":
+        raise ValueError(f"the random-video control compares video; {config.method!r} "
+                         "reads states: use control='constant-reward' or None")
+    video = _run_demos(demos, env_id, config.method, config.method in ORACLE_METHODS)
     if video.frames_per_step != config.render_substeps:
         raise ValueError(f"the demos have {video.frames_per_step} frame(s) per control step, "
                          f"the run renders {config.render_substeps}: record the demos with "
