@@ -4,8 +4,6 @@ notebooks and the report as HTML pages).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from ifo_kit.cli import common
 
 
@@ -37,10 +35,7 @@ def add_site(sub) -> None:
 
 
 def _cmd_site(args) -> int:
-    from ifo_kit.pipeline import APPENDICES, LESSONS, NOTEBOOK_DIR
-    from ifo_kit.site import build_site
+    from ifo_kit.pipeline import write_site
 
-    out = Path(args.out)
-    print("site written to", build_site(out / "notebooks", NOTEBOOK_DIR.parent / "docs",
-                                        out / "site", LESSONS, APPENDICES))
+    print("site written to", write_site(args.out))
     return 0
