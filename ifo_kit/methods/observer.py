@@ -1,36 +1,32 @@
 """``proprio-observer``: the paper's loop with D over *estimated* state transitions.
 
-The imitator knows its own state whenever it renders a frame, so it can label its own
-video for free and learn an observer O: frame stack -> proprioceptive state. D then
-compares state transitions read off the expert's video with those read off the
-imitator's, by the same O on both sides (the state-only GAIfO oracle's D, fed estimates
-instead of the expert's privileged states)::
+The imitator knows its own state whenever it renders a frame, so it labels its own video
+for free and learns an observer O: frame stack -> proprioceptive state. D compares the
+state transitions O reads off the expert's video with those it reads off the imitator's
+(the same O on both sides; gaifo-state's D, fed estimates instead of true states)::
 
     1  initialise pi_theta                             runner.make_learner
-    2  initialise O_psi: regress s_k on S_k over a      ObserverReward.__init__:
+    2  initialise O: regress s_k on S_k over a          ObserverReward.__init__:
        random policy's own (stack, state) pairs           rollout_pairs, fit
-    3  initialise D_phi over (O(S_t), O(S_{t+1}))       EstimatedStateD (rewards.TransitionReward)
-    4  the expert's video tau_e = {o}, nothing else      runner.reference_video (VideoDemos)
+    3  initialise D over (O(S_t), O(S_{t+1}))           EstimatedStateD (TransitionReward's)
+    4  the expert's video tau_e = {o}, nothing else     runner.reference_video (VideoDemos)
     5  for i = 0 .. N:
-    6      execute pi_theta, record video AND own s      RewardRelabelCallback._on_step
-    7      read both videos with O:                      ObserverReward.update
-             imitator (O(S_t), O(S_{t+1})), expert the same
-    8      update D_phi on those estimated transitions   EstimatedStateD.update
-    9      PPO update with r_t = -log D(O(S_t), O(S_{t+1}))   ObserverReward.reward
-   10      add the rollout's (S_k, s_k) pairs to a bounded buffer; regress O on it
+    6      execute pi_theta, record video and own s     RewardRelabelCallback._on_step
+    7      read both videos with O: (O(S_t), O(S_{t+1}))  ObserverReward.update
+    8      update D on those estimated transitions      EstimatedStateD.update
+    9      add the rollout's (S_k, s_k) to a bounded buffer; regress O on it
+   10      PPO with r_t = -log D(O(S_t), O(S_{t+1})), step 7's estimates   .reward
 
-S_k is the 4-frame stack whose newest frame is o_k (clamped at o_0, as every stack of
-the kit), so the env's ``frame_stack`` of transition t is S_{t+1} and S_0 = (o_0,) * 4.
-O reads a stack and outputs the state its newest frame shows, in units of the first
-training labels' per-dimension std (:class:`Observer`). D never reads a true state: the
-imitator's states are O's labels only, the expert's are never read (a video-only method
-receives ``VideoDemos``). O reads rollout i with the O trained on rollouts before i, so
-the imitator's frames are as new to it as the expert's (step 10 after step 9).
+S_k is the 4-frame stack whose newest frame is o_k (clamped at o_0, as every stack of the
+kit): the env's ``frame_stack`` of transition t is S_{t+1}, and S_0 = (o_0,) * 4. O
+outputs the state in units of its first labels' per-dimension std (:class:`Observer`).
+D never reads a true state: the imitator's states are O's labels only, and the expert's
+are never read (a video-only method receives ``VideoDemos``). Rollout i is read by the O
+trained on the rollouts before it, so its frames are as new to O as the expert's.
 
 Batches hold one env's transitions in time order (``runner.build_venv`` makes one env);
-S_t of a batch's first row comes from the previous batch (kept in the checkpoint).
-Options: :class:`ObserverOptions` (``config.method_options``); D: ``config.disc`` as for
-gaifo-state (learning rate, batch, epochs, gradient penalty, reward form).
+S_t of a batch's first row is the previous batch's last stack (kept in the checkpoint).
+Options: :class:`ObserverOptions`; D: ``config.disc`` as for gaifo-state.
 """
 
 from __future__ import annotations
@@ -240,7 +236,7 @@ class ObserverReward:
                           self.observer.estimate(batch["frame_stack"])], dim=1)
 
     def update(self, batch) -> dict:
-        """Steps 7-10 on the latest rollout; returns D's statistics plus O's: ``obs_rmse``
+        """Steps 7-9 on the latest rollout; returns D's statistics plus O's: ``obs_rmse``
         (on this rollout's S_{t+1}, before O trains on it; standardised units) and
         ``obs_loss`` (O's mean training loss this iteration)."""
         previous, starts = self._previous_stacks(batch, self.carry)
@@ -252,9 +248,10 @@ class ObserverReward:
         pairs = self.expert_pairs[self.rng.integers(len(self.expert_pairs), size=b * steps)]
         expert = self.observer.estimate(self.expert_stacks[pairs.ravel()])
         self.d.expert = expert.reshape(len(pairs), 2 * dim)
-        stats = self.d.update({"state": imitator[:, :dim], "next_state": imitator[:, dim:]})
-        self._cache = (batch["frame_stack"], imitator)                           # for step 9
-        self._remember(                                                           # step 10
+        stats = self.d.update({"state": imitator[:, :dim],                         # step 8
+                               "next_state": imitator[:, dim:]})
+        self._cache = (batch["frame_stack"], imitator)                          # for step 10
+        self._remember(                                                            # step 9
             np.concatenate([batch["frame_stack"], previous[starts]]),
             np.concatenate([batch["next_state"], batch["state"][starts]]))
         self.carry = batch["frame_stack"][-1].copy()

@@ -1,0 +1,163 @@
+"""How well does ``proprio-observer``'s observer O read the state off 64x64 video?
+
+O (``ifo_kit.methods.observer.Observer``) maps a 4-frame stack S_k to the proprioceptive
+state s_k its newest frame shows. This measures it apart from imitation: O is trained by
+regression on a policy's own (stack, state) pairs for a fixed number of updates, and at
+a few checkpoints its error is read per state dimension on frames it never trained on:
+
+* ``random``: held-out frames of a uniformly random policy (other reset seeds);
+* ``imitator``: held-out frames of the kit's shipped imitator (``load_imitator``);
+* ``expert``: the expert's demo frames (``record_demos(load_expert(env), ...)``); their
+  states are read here for the measurement only, as the method never reads them.
+
+Two training sets: ``random`` (a random policy's pairs, what the method starts from) and
+``random+imitator`` (the same plus as many of the shipped imitator's pairs, as when the
+imitator's rollouts have filled the method's buffer). Per dimension: RMSE in O's units
+(the training labels' per-dimension std) and R^2 = 1 - MSE / Var(s) over that set (the
+fraction of the set's variance O explains; 0 = no better than the set's mean, < 0 worse).
+
+``python -m ifo_kit.research.observer_error --csv ifo_kit/results/observer_error.csv``
+writes the table (columns :data:`COLUMNS`); :func:`plot_observer_error` draws it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+
+#: Walker2d-v5's 17 observation dimensions (gymnasium's order: qpos[1:], then qvel)
+WALKER2D_DIMS = ("z", "angle", "thigh", "leg", "foot", "thigh_left", "leg_left",
+                 "foot_left", "vel_x", "vel_z", "vel_angle", "vel_thigh", "vel_leg",
+                 "vel_foot", "vel_thigh_left", "vel_leg_left", "vel_foot_left")
+COLUMNS = ("env_id", "train_set", "updates", "eval_set", "dim", "dim_name", "rmse_std", "r2",
+           "n_eval")
+
+
+def dimension_names(env_id: str, obs_dim: int) -> list[str]:
+    return list(WALKER2D_DIMS) if env_id == "Walker2d-v5" else [f"s{i}" for i in range(obs_dim)]
+
+
+def per_dimension_error(observer, stacks, states) -> tuple[np.ndarray, np.ndarray]:
+    """O's per-dimension (RMSE in its standardised units, R^2) on (stacks, states):
+    (obs_dim,) each."""
+    estimate = observer.estimate(stacks).numpy()
+    truth = observer.standardise(states).numpy()
+    mse = ((estimate - truth) ** 2).mean(0)
+    return np.sqrt(mse), 1.0 - mse / np.maximum(truth.var(0), 1e-12)
+
+
+def collect(env_id: str, train_steps: int, test_steps: int, expert_episodes: int) -> dict:
+    """(stacks, states) of each training and evaluation set (the module docstring)."""
+    from ifo_kit.demos import record_demos
+    from ifo_kit.experts import load_expert
+    from ifo_kit.imitators import load_imitator
+    from ifo_kit.methods.observer import rollout_pairs, video_pairs
+
+    imitator = load_imitator(env_id)
+    demos = record_demos(load_expert(env_id), env_id, expert_episodes, seed=100_000,
+                         progress=False)
+    expert_stacks, _ = video_pairs(demos.videos)
+    return {"train_random": rollout_pairs(env_id, None, train_steps, seed=0),
+            "train_imitator": rollout_pairs(env_id, imitator, train_steps, seed=20_000),
+            "random": rollout_pairs(env_id, None, test_steps, seed=10_000),
+            "imitator": rollout_pairs(env_id, imitator, test_steps, seed=30_000),
+            "expert": (expert_stacks, np.concatenate(demos.privileged.states).astype(np.float32))}
+
+
+def measure(env_id: str = "Walker2d-v5", train_steps: int = 8192, test_steps: int = 2048,
+            expert_episodes: int = 3, checkpoints=(0, 500, 1000, 2000, 3000, 5000),
+            batch_size: int = 64, learning_rate: float = 3e-4, seed: int = 0) -> list[dict]:
+    """Train O on each training set and read its error at each checkpoint (updates);
+    returns the rows of the table (:data:`COLUMNS`)."""
+    import torch
+
+    from ifo_kit.methods.observer import Observer, fit
+
+    data = collect(env_id, train_steps, test_steps, expert_episodes)
+    train_sets = {"random": [data["train_random"]],
+                  "random+imitator": [data["train_random"], data["train_imitator"]]}
+    rows = []
+    for name, parts in train_sets.items():
+        stacks = np.concatenate([p[0] for p in parts])
+        states = np.concatenate([p[1] for p in parts])
+        torch.manual_seed(seed)
+        rng = np.random.default_rng(seed)
+        observer = Observer(states.mean(0), states.std(0))
+        optimizer = torch.optim.Adam(observer.parameters(), lr=learning_rate)
+        names, done, start = dimension_names(env_id, states.shape[1]), 0, time.time()
+        for checkpoint in checkpoints:
+            fit(observer, optimizer, stacks, states, checkpoint - done, batch_size, rng)
+            done = checkpoint
+            for eval_set in ("random", "imitator", "expert"):
+                rmse, r2 = per_dimension_error(observer, *data[eval_set])
+                rows += [{"env_id": env_id, "train_set": name, "updates": checkpoint,
+                          "eval_set": eval_set, "dim": d, "dim_name": names[d],
+                          "rmse_std": round(float(rmse[d]), 4), "r2": round(float(r2[d]), 4),
+                          "n_eval": len(data[eval_set][0])} for d in range(len(names))]
+            print(f"{name}: {checkpoint} updates ({time.time() - start:.0f} s)", flush=True)
+    return rows
+
+
+def write_csv(rows: list[dict], path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def load_table(path=None):
+    """The table as a pandas DataFrame (default: the shipped ``results/observer_error.csv``)."""
+    import pandas as pd
+
+    return pd.read_csv(path or Path(__file__).resolve().parent.parent / "results"
+                       / "observer_error.csv")
+
+
+def plot_observer_error(table=None, train_set: str = "random+imitator", ax=None):
+    """R^2 per state dimension at the last checkpoint, one bar group per evaluation set;
+    returns the axes."""
+    import matplotlib.pyplot as plt
+
+    table = load_table() if table is None else table
+    rows = table[(table.train_set == train_set) & (table.updates == table.updates.max())]
+    sets = list(dict.fromkeys(rows.eval_set))
+    names = list(dict.fromkeys(rows.dim_name))
+    ax = ax or plt.subplots(figsize=(10, 3.5))[1]
+    width = 0.8 / len(sets)
+    for k, eval_set in enumerate(sets):
+        r2 = rows[rows.eval_set == eval_set].set_index("dim_name").loc[names, "r2"]
+        ax.bar(np.arange(len(names)) + (k - (len(sets) - 1) / 2) * width,
+               np.clip(r2.to_numpy(), -1, 1), width, label=eval_set)
+    ax.axhline(0, color="black", linewidth=0.8)
+    ax.set_xticks(np.arange(len(names)), names, rotation=60, ha="right")
+    ax.set_ylim(-1, 1)
+    ax.set_ylabel("R$^2$ (clipped at -1)")
+    ax.set_title(f"observer O trained on {train_set} frames, "
+                 f"{int(rows.updates.max())} updates: R$^2$ per dimension")
+    ax.legend(title="frames", fontsize=8)
+    return ax
+
+
+def main(argv=None) -> int:
+    import torch
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="Walker2d-v5")
+    parser.add_argument("--csv", required=True)
+    parser.add_argument("--updates", type=int, nargs="+", default=[0, 500, 1000, 2000, 3000, 5000])
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    path = write_csv(measure(args.env, checkpoints=tuple(args.updates)), args.csv)
+    print(f"written to {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
