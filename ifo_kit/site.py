@@ -27,7 +27,8 @@ th, td { border: 1px solid #d0d7de; padding: 0.3em 0.6em; vertical-align: top; }
 th, code, pre { background: #f6f8fa; }
 code { padding: 0.1em 0.3em; border-radius: 4px; font-size: 90%; }
 pre { padding: 0.8em; overflow-x: auto; border-radius: 6px; } pre code { padding: 0; }
-img { max-width: 100%; } .failed { color: #b42318; font-weight: 600; } .missing { color: #6e7781; }"""
+img { max-width: 100%; }
+.failed { color: #b42318; font-weight: 600; } .missing { color: #6e7781; }"""
 
 _PAGE = """<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">

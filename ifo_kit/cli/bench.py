@@ -7,34 +7,32 @@ from ifo_kit.cli import common
 
 def add_bench(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks: the kit beside its baseline")
-    p.add_argument("what", choices=["capture", "throughput", "learning", "methods"],
-                   help="capture: frames/s beside gymnasium's render(); throughput: the "
-                   "imitation loop beside plain PPO; learning: steps to an expert's score; "
-                   "methods: each method's env steps/s beside the paper's method, and the "
-                   "hours of one 1M-step run (the grid's cost plan)")
-    p.add_argument("--methods", nargs="+", default=["proprio", "gaifo", "tcn", "bco"],
-                   help="methods: the methods to time (default proprio gaifo tcn bco)")
-    p.add_argument("--env", "--domains", nargs="+", type=common.env_id, default=None,
-                   help="capture: the domains (default: the paper's six); throughput and "
-                   "learning: one domain (default Hopper-v5 / InvertedPendulum-v5). "
-                   "--domains is the old spelling")
-    p.add_argument("--steps", type=common.positive_int, default=None,
-                   help="env steps per run (default 8192 / 100000)")
-    p.add_argument("--seeds", nargs="+", default=["0-4"],
-                   help="learning: seeds, as ranges or lists, e.g. 0-4 or 0 3 7 (default 0-4)")
-    p.add_argument("--variants", nargs="+", default=["proprio", "random-video",
-                                                      "constant-reward"],
-                   help="learning: the method and the controls to run")
-    p.add_argument("--out", default="runs/bench_learning",
-                   help="learning: folder of the run folders (default runs/bench_learning)")
-    p.add_argument("--disc-epochs", type=common.positive_float, nargs="+", default=[0.25],
-                   help="throughput: discriminator epochs per iteration to compare")
-    p.add_argument("--gym-frames", type=common.positive_int, default=60,
-                   help="capture: frames rendered with gymnasium's render() (default 60)")
-    p.add_argument("--kit-frames", type=common.positive_int, default=3000,
-                   help="capture: frames rendered with the kit's renderer (default 3000)")
-    p.add_argument("--figure", default=None, help="capture: write a PNG of gymnasium's "
-                   "frames beside the kit's to this path")
+    arg = p.add_argument
+    arg("what", choices=["capture", "throughput", "learning", "methods"], help="capture: "
+        "frames/s beside gymnasium's render(); throughput: the imitation loop beside plain "
+        "PPO; learning: steps to an expert's score; methods: each method's env steps/s "
+        "beside the paper's method, and the hours of one 1M-step run (the grid's cost plan)")
+    arg("--methods", nargs="+", default=["proprio", "gaifo", "tcn", "bco"],
+        help="methods: the methods to time (default proprio gaifo tcn bco)")
+    arg("--env", "--domains", nargs="+", type=common.env_id, default=None, help="capture: the "
+        "domains (default: the paper's six); throughput and learning: one domain (default "
+        "Hopper-v5 / InvertedPendulum-v5). --domains is the old spelling")
+    arg("--steps", type=common.positive_int, default=None,
+        help="env steps per run (default 8192 / 100000)")
+    arg("--seeds", nargs="+", default=["0-4"],
+        help="learning: seeds, as ranges or lists, e.g. 0-4 or 0 3 7 (default 0-4)")
+    arg("--variants", nargs="+", default=["proprio", "random-video", "constant-reward"],
+        help="learning: the method and the controls to run")
+    arg("--out", default="runs/bench_learning",
+        help="learning: folder of the run folders (default runs/bench_learning)")
+    arg("--disc-epochs", type=common.positive_float, nargs="+", default=[0.25],
+        help="throughput: discriminator epochs per iteration to compare")
+    arg("--gym-frames", type=common.positive_int, default=60,
+        help="capture: frames rendered with gymnasium's render() (default 60)")
+    arg("--kit-frames", type=common.positive_int, default=3000,
+        help="capture: frames rendered with the kit's renderer (default 3000)")
+    arg("--figure", default=None,
+        help="capture: write a PNG of gymnasium's frames beside the kit's to this path")
     p.set_defaults(func=_cmd_bench)
 
 

@@ -13,20 +13,20 @@ from ifo_kit.cli import common
 
 def add_expert(sub) -> None:
     p = sub.add_parser("expert", help="train a PPO expert on the true reward")
-    p.add_argument("--env", required=True, type=common.env_id,
-                   help="gymnasium id (MuJoCo, continuous actions; or MountainCarContinuous-v0)")
-    p.add_argument("--steps", type=common.positive_int, default=None,
-                   help="env steps of PPO (default: the profile's budget)")
-    p.add_argument("--seed", type=common.non_negative_int, default=None,
-                   help="seed of PPO, env and torch (default: the shipped expert's)")
-    p.add_argument("--profile", default="full", choices=common.profiles(),
-                   help="budget table: quick, full (default; the shipped experts) or paper")
-    p.add_argument("--out", required=True, type=common.folder,
-                   help="run folder: checkpoints, logs and the expert (rerun to resume)")
-    p.add_argument("--eval-episodes", type=common.positive_int, default=50,
-                   help="deterministic episodes for the return stored in meta.json (default 50)")
-    p.add_argument("--install", action="store_true",
-                   help="also copy the expert into ifo_kit/pretrained/ENV")
+    arg = p.add_argument
+    arg("--env", required=True, type=common.env_id,
+        help="gymnasium id (MuJoCo, continuous actions; or MountainCarContinuous-v0)")
+    arg("--steps", type=common.positive_int, default=None,
+        help="env steps of PPO (default: the profile's budget)")
+    arg("--seed", type=common.non_negative_int, default=None,
+        help="seed of PPO, env and torch (default: the shipped expert's)")
+    arg("--profile", default="full", choices=common.profiles(),
+        help="budget table: quick, full (default; the shipped experts) or paper")
+    arg("--out", required=True, type=common.folder,
+        help="run folder: checkpoints, logs and the expert (rerun to resume)")
+    arg("--eval-episodes", type=common.positive_int, default=50,
+        help="deterministic episodes for the return stored in meta.json (default 50)")
+    arg("--install", action="store_true", help="also copy the expert into ifo_kit/pretrained/ENV")
     common.shared(p, "--threads", "--no-progress")
     p.set_defaults(func=_cmd_expert)
 
@@ -50,15 +50,15 @@ def add_references(sub) -> None:
     from ifo_kit.domains import PAPER_DOMAINS
 
     p = sub.add_parser("references", help="measure expert and random returns (100 episodes)")
-    p.add_argument("--env", "--envs", nargs="+", type=common.env_id, default=list(PAPER_DOMAINS),
-                   help="domains (default: the paper's six); --envs is the old spelling")
-    p.add_argument("--episodes", type=common.positive_int, default=100,
-                   help="episodes per policy (default 100)")
-    p.add_argument("--seed", type=common.non_negative_int, default=0,
-                   help="episode i is reset with seed + i (default 0, as the stored ones)")
-    p.add_argument("--check", action="store_true",
-                   help="measure the stored constants again (their episodes, --seed) and "
-                        "print both; write nothing; exit 1 if any differs")
+    arg = p.add_argument
+    arg("--env", "--envs", nargs="+", type=common.env_id, default=list(PAPER_DOMAINS),
+        help="domains (default: the paper's six); --envs is the old spelling")
+    arg("--episodes", type=common.positive_int, default=100,
+        help="episodes per policy (default 100)")
+    arg("--seed", type=common.non_negative_int, default=0,
+        help="episode i is reset with seed + i (default 0, as the stored ones)")
+    arg("--check", action="store_true", help="measure the stored constants again (their "
+        "episodes, --seed) and print both; write nothing; exit 1 if any differs")
     p.set_defaults(func=_cmd_references)
 
 

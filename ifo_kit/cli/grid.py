@@ -17,44 +17,40 @@ def add_grid_options(p, default_env: list[str], default_demos: list[int],
     from ifo_kit.methods import COMPARISON_METHODS, METHODS
     from ifo_kit.runs import CONTROLS
 
-    CONTROL_NAMES = [c for c in CONTROLS if c]
-    lessons = ", ".join(f"{spec.lesson_steps // 1000}k {env_id}"
-                        for env_id, spec in DOMAINS.items())
-
-    p.add_argument("--env", "--envs", "--domains", nargs="+", type=common.env_id,
-                   default=default_env, help=f"domains (default: {' '.join(default_env)}); "
-                   "--envs and --domains are old spellings")
-    p.add_argument("--methods", nargs="*", default=list(COMPARISON_METHODS), choices=METHODS,
-                   metavar="METHOD", help="methods (default: the paper's comparison: "
-                   f"{' '.join(COMPARISON_METHODS)}; also: "
-                   f"{' '.join(m for m in METHODS if m not in COMPARISON_METHODS)}); "
-                   "none at all (a bare --methods) runs only the --controls")
-    p.add_argument("--demos", type=common.positive_int, nargs="+", default=default_demos,
-                   help=f"numbers of demo videos (default: {' '.join(map(str, default_demos))})")
-    p.add_argument("--seeds", nargs="+", default=default_seeds,
-                   help=f"seeds, as ranges or lists, e.g. 0-9 or 0 3 7 or 0,3,7 "
-                   f"(default: {' '.join(default_seeds)})")
-    p.add_argument("--steps", type=common.positive_int, default=None,
-                   help="env steps per run (default: the domain's --budget)")
-    p.add_argument("--budget", default="profile", choices=BUDGETS,
-                   help="the budget per domain when --steps is not given: 'profile' (the "
-                   "profile's imitation budget, default) or 'lesson' (the comparison's "
-                   f"lesson budget: {lessons})")
-    p.add_argument("--controls", nargs="+", default=[], choices=CONTROL_NAMES,
-                   metavar="CONTROL", help="controls to run beside the methods, one run per "
-                   f"domain and seed ({' '.join(CONTROL_NAMES)}; default: none)")
-    p.add_argument("--profile", default=default_profile, choices=common.profiles(),
-                   help=f"budget table and evaluation episodes (default {default_profile})")
-    p.add_argument("--eval-episodes", type=common.positive_int, default=None,
-                   help="evaluation episodes per run (default: the profile's)")
-    p.add_argument("--out", "--runs", default=default_out, type=common.folder,
-                   help=f"the grid's folder: one run folder per cell, and results.csv "
-                   f"(default {default_out}); --runs is the old spelling")
-    p.add_argument("--results", default=None, type=common.table,
-                   help="the results table (CSV) to append to (default: OUT/results.csv)")
+    controls = [c for c in CONTROLS if c]
+    lessons = ", ".join(f"{spec.lesson_steps // 1000}k {env}" for env, spec in DOMAINS.items())
+    others = " ".join(m for m in METHODS if m not in COMPARISON_METHODS)
+    arg = p.add_argument
+    arg("--env", "--envs", "--domains", nargs="+", type=common.env_id, default=default_env,
+        help=f"domains (default: {' '.join(default_env)}); --envs and --domains are old spellings")
+    arg("--methods", nargs="*", default=list(COMPARISON_METHODS), choices=METHODS,
+        metavar="METHOD", help=f"methods (default: the paper's comparison: "
+        f"{' '.join(COMPARISON_METHODS)}; also: {others}); none at all (a bare --methods) "
+        "runs only the --controls")
+    arg("--demos", type=common.positive_int, nargs="+", default=default_demos,
+        help=f"numbers of demo videos (default: {' '.join(map(str, default_demos))})")
+    arg("--seeds", nargs="+", default=default_seeds, help="seeds, as ranges or lists, e.g. "
+        f"0-9 or 0 3 7 or 0,3,7 (default: {' '.join(default_seeds)})")
+    arg("--steps", type=common.positive_int, default=None,
+        help="env steps per run (default: the domain's --budget)")
+    arg("--budget", default="profile", choices=BUDGETS, help="the budget per domain when "
+        "--steps is not given: 'profile' (the profile's imitation budget, default) or "
+        f"'lesson' (the comparison's lesson budget: {lessons})")
+    arg("--controls", nargs="+", default=[], choices=controls, metavar="CONTROL",
+        help="controls to run beside the methods, one run per domain and seed "
+        f"({' '.join(controls)}; default: none)")
+    arg("--profile", default=default_profile, choices=common.profiles(),
+        help=f"budget table and evaluation episodes (default {default_profile})")
+    arg("--eval-episodes", type=common.positive_int, default=None,
+        help="evaluation episodes per run (default: the profile's)")
+    arg("--out", "--runs", default=default_out, type=common.folder, help="the grid's folder: "
+        f"one run folder per cell, and results.csv (default {default_out}); --runs is the "
+        "old spelling")
+    arg("--results", default=None, type=common.table,
+        help="the results table (CSV) to append to (default: OUT/results.csv)")
     common.shared(p, "--no-progress", help="hide the progress bars")
-    p.add_argument("--dry-run", action="store_true",
-                   help="print the cells per domain and method, done and to run; run nothing")
+    arg("--dry-run", action="store_true",
+        help="print the cells per domain and method, done and to run; run nothing")
 
 
 def add_compare(sub) -> None:
@@ -95,12 +91,13 @@ def add_sweep(sub) -> None:
 
     p = sub.add_parser("sweep", help="the grid as Ray tasks, locally or on a cluster")
     add_grid_options(p, list(PAPER_DOMAINS), [1, 5, 10], ["0-9"], "full", "runs/sweep")
-    p.add_argument("--address", default=None, help="Ray cluster (default: $RAY_ADDRESS, "
-                   "else an embedded local Ray)")
-    p.add_argument("--cpus-per-run", type=common.positive_float, default=1,
-                   help="CPUs each run declares to Ray (default 1)")
-    p.add_argument("--max-retries", type=common.non_negative_int, default=2,
-                   help="Ray retries of a failing run before it is recorded as failed (default 2)")
+    arg = p.add_argument
+    arg("--address", default=None,
+        help="Ray cluster (default: $RAY_ADDRESS, else an embedded local Ray)")
+    arg("--cpus-per-run", type=common.positive_float, default=1,
+        help="CPUs each run declares to Ray (default 1)")
+    arg("--max-retries", type=common.non_negative_int, default=2,
+        help="Ray retries of a failing run before it is recorded as failed (default 2)")
     p.set_defaults(func=_cmd_sweep)
 
 

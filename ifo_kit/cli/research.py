@@ -16,17 +16,16 @@ def add_curve(sub) -> None:
 
     p = sub.add_parser("curve", help="evaluate a run's kept learning-curve policies again, "
                        "over many episodes: did it give back what it reached?")
-    p.add_argument("run", help="a run folder (train --out) of a state policy")
-    p.add_argument("--episodes", type=common.positive_int, default=20,
-                   help="deterministic episodes per kept policy (default 20)")
-    p.add_argument("--seed", type=common.non_negative_int, default=REEVALUATION_SEED,
-                   help="episode i is reset with seed + i, the same for every policy "
-                   f"(default {REEVALUATION_SEED})")
+    arg = p.add_argument
+    arg("run", help="a run folder (train --out) of a state policy")
+    arg("--episodes", type=common.positive_int, default=20,
+        help="deterministic episodes per kept policy (default 20)")
+    arg("--seed", type=common.non_negative_int, default=REEVALUATION_SEED, help="episode i is "
+        f"reset with seed + i, the same for every policy (default {REEVALUATION_SEED})")
     common.shared(p, "--csv")
-    p.add_argument("--add-to", default=None, metavar="TABLE",
-                   help="also add it, under the run's name, to a table of several runs' "
-                   "re-evaluations (e.g. ifo_kit/results/curve_reevaluation.csv), "
-                   "replacing the run's earlier rows")
+    arg("--add-to", default=None, metavar="TABLE", help="also add it, under the run's name, "
+        "to a table of several runs' re-evaluations (e.g. "
+        "ifo_kit/results/curve_reevaluation.csv), replacing the run's earlier rows")
     common.shared(p, "--json", "--no-progress")
     p.set_defaults(func=_cmd_curve)
 
@@ -69,32 +68,29 @@ def add_probe(sub) -> None:
 
     p = sub.add_parser("probe", help="what a run's final video D pays for films of other "
                        "policies: does the learned reward rank them above the learner?")
-    p.add_argument("runs", nargs="+", help="finished run folders (train --out) of one "
-                   "domain, of proprio or proprio-sac (a video D and a state policy)")
-    p.add_argument("--film", action="append", default=[], metavar="NAME=POLICY",
-                   help="also film POLICY (a policy folder, a run folder or an env id: its "
-                   "shipped expert) under NAME; repeatable. The expert (new episodes and "
-                   "its demos' resets) and each run's own policy are always filmed")
-    p.add_argument("--episodes", type=common.positive_int, default=3,
-                   help="episodes filmed per policy (default 3)")
-    p.add_argument("--seed", type=common.non_negative_int, default=FILM_SEED,
-                   help=f"film episode i is reset with seed + i (default {FILM_SEED})")
-    p.add_argument("--demo-seed", type=common.non_negative_int, default=100_000,
-                   help="the demos' reset seed (train's --demo-seed, default 100000)")
-    p.add_argument("--over-training", action="store_true",
-                   help="probe the D kept at each curve point of one run (its "
-                   "curve_discriminators/, a run in progress too) on the expert and on "
-                   "the learner of that point, instead of the final D")
-    p.add_argument("--every-policy", action="store_true",
-                   help="with --over-training: show each kept D every kept policy of the "
-                   "run too, and print how well it ranks them by their score")
-    p.add_argument("--final-d", action="store_true",
-                   help="with --over-training: show only the final D every kept policy "
-                   "(for a run that kept no D's)")
-    common.shared(p, "--csv")
+    arg = p.add_argument
+    arg("runs", nargs="+", help="finished run folders (train --out) of one domain, of "
+        "proprio or proprio-sac (a video D and a state policy)")
+    arg("--film", action="append", default=[], metavar="NAME=POLICY", help="also film POLICY "
+        "(a policy folder, a run folder or an env id: its shipped expert) under NAME; "
+        "repeatable. The expert (new episodes and its demos' resets) and each run's own "
+        "policy are always filmed")
+    arg("--episodes", type=common.positive_int, default=3,
+        help="episodes filmed per policy (default 3)")
+    arg("--seed", type=common.non_negative_int, default=FILM_SEED,
+        help=f"film episode i is reset with seed + i (default {FILM_SEED})")
+    arg("--demo-seed", type=common.non_negative_int, default=100_000,
+        help="the demos' reset seed (train's --demo-seed, default 100000)")
+    arg("--over-training", action="store_true", help="probe the D kept at each curve point "
+        "of one run (its curve_discriminators/, a run in progress too) on the expert and on "
+        "the learner of that point, instead of the final D")
+    arg("--every-policy", action="store_true", help="with --over-training: show each kept D "
+        "every kept policy of the run too, and print how well it ranks them by their score")
+    arg("--final-d", action="store_true", help="with --over-training: show only the final D "
+        "every kept policy (for a run that kept no D's)")
+    common.shared(p, "--csv", "--no-progress")
     common.shared(p, "--json", help="print the table as a JSON list, one object per run (or "
                   "point) and film")
-    common.shared(p, "--no-progress")
     p.set_defaults(func=_cmd_probe)
 
 
@@ -165,9 +161,8 @@ def add_report(sub) -> None:
     p.add_argument("--page", "--readme", dest="page", action="append", default=None, type=Path,
                    help="a Markdown file to update, repeatable (default: every page of docs/ "
                    "that holds a generated table, each checked to hold its tables)")
-    p.add_argument("--check", action="store_true",
-                   help="change nothing; exit 1 if a block differs from the committed tables "
-                   "or is not on its page")
+    p.add_argument("--check", action="store_true", help="change nothing; exit 1 if a block "
+                   "differs from the committed tables or is not on its page")
     p.set_defaults(func=_cmd_report)
 
 

@@ -534,7 +534,8 @@ def _width_hint(half, method, control, level, se, widest) -> str:
         return ("it pools the two sides' variances (Student's t); Welch's interval keeps each "
                 "side's own variance and its own count")
     if _close(half / se, _normal_quantile(level), 1e-4):
-        return "it uses a normal quantile; with three seeds a side the t distribution's tails matter"
+        return ("it uses a normal quantile; with three seeds a side the t distribution's "
+                "tails matter")
     if half > widest * 2:
         return "it is far too wide: standard deviations instead of standard errors?"
     return "check the standard error of each mean and the degrees of freedom"

@@ -11,7 +11,6 @@ import math
 import numpy as np
 
 
-# ----------------------------------------------------------------------------- lesson 01
 
 def clipped_surrogate(ratio, advantage, clip_eps):
     """PPO's policy loss (minimised): -mean(min(rho A, clip(rho, 1-eps, 1+eps) A))."""
@@ -35,7 +34,6 @@ def episodes_needed(sigma, target):
     return max(n, 1)
 
 
-# ----------------------------------------------------------------------------- lesson 02
 
 def frame_stacks(frames, episode_starts, k=4):
     """(N, k, H, W): row i = frames i-k+1 .. i, clamped at the first frame of i's episode."""
@@ -48,7 +46,6 @@ def frame_stacks(frames, episode_starts, k=4):
     return frames[np.maximum(index, first[:, None])]
 
 
-# ----------------------------------------------------------------------------- lesson 03
 
 def disc_loss(logits_imitator, logits_expert):
     """-(E_imitator[log D] + E_expert[log(1 - D)]) with log D = -softplus(-l) and
@@ -72,7 +69,6 @@ def reward_if_expert_is_one(flipped_logits):
     return torch.nn.functional.softplus(torch.as_tensor(flipped_logits))
 
 
-# ----------------------------------------------------------------------------- lesson 04
 
 def relabel(frame_stacks, discriminator_logits_fn, buffer_rewards):
     """The rollout's rewards after the relabel step: buffer (bootstrap) + (-log D)."""
@@ -85,7 +81,6 @@ def relabel(frame_stacks, discriminator_logits_fn, buffer_rewards):
     return np.asarray(buffer_rewards) + learned
 
 
-# ----------------------------------------------------------------------------- lesson 05
 
 def survival_margin(method_scores, control_scores, level=0.95):
     """Welch interval of mean(method) - mean(control); verdict from whether it holds 0."""
@@ -101,7 +96,6 @@ def survival_margin(method_scores, control_scores, level=0.95):
     return low, high, verdict
 
 
-# ----------------------------------------------------------------------------- lesson 06
 
 def reward_margin(reward_expert, reward_imitator):
     """Mean reward per stack of the perfect imitator minus that of the random policy."""
