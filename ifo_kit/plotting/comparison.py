@@ -26,26 +26,15 @@ def _bar_style(method: str) -> dict:
 
 def plot_score_by_demos(table, methods=COMPARISON_METHODS, domains=None,
                         budgets: dict | None = None, ncols: int = 3):
-    """The paper's Figure 3: normalised score by number of demonstration videos, one panel
-    per domain.
+    """The paper's Figure 3: normalised score by number of demonstration videos, a panel
+    per domain (``domains``, default the table's; one without runs says so) at one budget
+    (``budgets[env_id]``, default the one with the most seeds), ``ncols`` to a row.
 
-    Bars are means over seeds with standard errors over seeds (none for one seed), the
-    seed count above each; each method keeps its colour (``METHOD_COLORS``), oracles are
-    hatched; dotted: the survival level (constant-reward control), dash-dotted: the
+    Bars (``methods``, in order, each in its colour, oracles hatched) are means over seeds
+    ± standard errors, the seed count above; dotted: the survival level, dash-dotted: the
     learner's ceiling (task-reward control), dashed: the expert, each where the table has
     it. One legend of at most ``MAX_LEGEND_ENTRIES`` entries (beyond, the note at the top
-    names the expert's line).
-
-    Args:
-        table: a results table (``load_results``).
-        methods: the methods to draw, in bar order.
-        domains: the panels, in order (default the table's); a domain without runs gets
-            an empty panel that says so.
-        budgets: {env_id: env steps}; default per domain the budget with the most seeds.
-        ncols: panels per row.
-
-    Returns:
-        The matplotlib Figure.
+    names the expert's line). Returns the Figure.
     """
     from matplotlib.patches import Patch
 
@@ -127,12 +116,9 @@ def plot_learning_speed(table, env_id: str = "InvertedPendulum-v5",
                         show_control: bool = True, steps: int | None = None):
     """The paper's learning-speed figure: normalised return during training against
     iterations (or ``x="env_steps"``), mean ± standard error over runs (seeds and demo
-    counts pooled) per method, at one budget (default the one with the most runs); with
-    ``show_control``, the constant-reward control's curve too (dotted black).
-
-    Returns:
-        The matplotlib Figure.
-    """
+    counts pooled) per method, at one budget (default the one with the most runs), with
+    the constant-reward control's curve (dotted black) if ``show_control``. Returns the
+    Figure."""
     import matplotlib.pyplot as plt
 
     from ifo_kit.results import survival_runs
@@ -168,16 +154,10 @@ def plot_learning_speed(table, env_id: str = "InvertedPendulum-v5",
 def plot_aggregate(table, methods=COMPARISON_METHODS, n_demos: int | None = None,
                    n_resamples: int = 2000):
     """Interquartile mean of normalised scores per method with 95% stratified-bootstrap
-    intervals (strata = domains) over the domains every method ran
-    (``ifo_kit.results.aggregate``), and the constant-reward control's aggregate as a
-    dotted line with its interval shaded, where it has runs.
-
-    Raises:
-        ValueError: no domain has at least ``MIN_SEEDS`` runs of every method.
-
-    Returns:
-        (Figure, ``Aggregate``); ``Aggregate.to_frame()`` is the table of the figure.
-    """
+    intervals (strata = domains) over the domains every method ran (``results.aggregate``;
+    ValueError where none has ``MIN_SEEDS`` runs of each), and the constant-reward
+    control's aggregate as a dotted line, its interval shaded. Returns (Figure,
+    ``Aggregate``); ``Aggregate.to_frame()`` is the figure's table."""
     import matplotlib.pyplot as plt
 
     from ifo_kit.results import aggregate

@@ -11,18 +11,10 @@ from ifo_kit.results import published_runs
 
 def learning_curve(x, ys: dict, xlabel: str, ylabel: str, title: str | None = None,
                    stderr: dict | None = None, ax=None, colors: dict | None = None):
-    """One line per curve on shared x values, with an optional shaded band.
-
-    Args:
-        x: (T,) x values; a curve shorter than ``x`` is drawn over its first entries.
-        ys: {label: (T,) values}; a label naming a method gets the method's colour.
-        stderr: {label: (T,) half-widths} of a band around that line.
-        ax: the Axes to draw on (a new 6 x 3.5 inch figure if None).
-        colors: {label: matplotlib colour}, over the method colours.
-
-    Returns:
-        The Axes, with one legend entry per curve.
-    """
+    """One line per curve ``ys`` ({label: (T,) values}; a curve shorter than ``x`` over
+    its first x values), a label naming a method in its colour unless ``colors`` says
+    otherwise, with a band of half-width ``stderr[label]`` where given, on ``ax`` (default
+    a new figure). Returns the Axes, with one legend entry per curve."""
     import matplotlib.pyplot as plt
 
     if ax is None:
@@ -59,16 +51,10 @@ def draw_run(ax, row, color, *, gid: str, label=None, at=None, dot_gid=None, dot
 
 
 def plot_seed_curves(table, env_ids, steps: int = 1_000_000, method: str = "proprio"):
-    """Every seed's learning curve at one budget (its ``published_runs``), one panel per
-    domain, beside the constant-reward control's curves and the domain's target.
-
-    Each seed is its own line of short evaluations during training, ending in a dot at its
-    final score ± its SE over ``eval_episodes``: a dot far below its line's peak is a run
-    that gave back what it had learned.
-
-    Returns:
-        The Figure. Seed S's line has gid ``"seed-S"``; the control's ``"survival-level"``,
-        the target's ``"target"`` (where the domain's target is for ``steps``).
+    """Every seed's learning curve at one budget (``published_runs``), a panel per domain,
+    ending in a dot at its final score ± its SE (a dot far below its line's peak: a run
+    that gave back what it learned), beside the constant-reward control's curves and the
+    domain's target at ``steps``. Gids: ``"seed-S"``, ``"survival-level"``, ``"target"``.
 
     Raises:
         ValueError: a domain has no finished run of ``method`` at ``steps``.
@@ -109,22 +95,11 @@ def plot_seed_curves(table, env_ids, steps: int = 1_000_000, method: str = "prop
 
 def plot_arm_curves(arms: dict, survival: float | None = None, target: float | None = None,
                     title: str | None = None, log_steps: bool = False):
-    """Several arms' runs on one axis of env steps, one colour per arm: each seed's
-    learning curve and a dot at its final score, at its own budget (what each reached by
-    the same step reads off directly, for arms that ran different budgets).
-
-    Args:
-        arms: label -> that arm's results rows (one per seed).
-        survival, target: levels drawn as lines.
-        log_steps: a logarithmic env-steps axis.
-
-    Returns:
-        The Figure (one Axes). Seed S of arm A: a line with gid ``"A/seed-S"``, a dot
-        ``"A/final-S"``; the levels ``"survival-level"`` and ``"target"``.
-
-    Raises:
-        ValueError: no arms, or an arm without rows.
-    """
+    """Several arms (label -> results rows, one per seed) on one axis of env steps
+    (``log_steps``: logarithmic), a colour per arm: each seed's learning curve (gid
+    ``"A/seed-S"``) and its final score's dot (``"A/final-S"``) at its own budget, so what
+    arms of different budgets reached by the same step reads off directly; the levels
+    ``"survival-level"`` and ``"target"``. ValueError for no arms or an arm without rows."""
     import matplotlib.pyplot as plt
 
     if not arms:

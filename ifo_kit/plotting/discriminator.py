@@ -58,23 +58,11 @@ def plot_discriminator_curves(curves, arms: dict[str, str], window: int = 5):
 
 def plot_seed_d_curves(rows, curves, survival: float | None = None,
                        target: float | None = None, title: str | None = None, window: int = 5):
-    """One arm's runs seed by seed, one colour per seed: the learning curve (and the final
-    score's dot), D's accuracy on the imitator's stacks and the learned reward's spread,
-    the last two smoothed over ``window`` D updates.
-
-    Args:
-        rows: results rows of the arm, one per seed.
-        curves: D's statistics per update (columns ``seed``, ``env_steps``,
-            ``acc_imitator``, ``reward_std``).
-        survival, target: levels on the score panel.
-
-    Returns:
-        The Figure (three Axes); seed S's lines have gids ``"score-S"``,
-        ``"acc_imitator-S"`` and ``"reward_std-S"``.
-
-    Raises:
-        ValueError: no rows, or a row's seed without a curve.
-    """
+    """One arm's runs (``rows``, one per seed), a colour per seed: the learning curve and
+    final score beside the levels, D's accuracy on the imitator's stacks and the learned
+    reward's spread (``curves``: columns ``seed``, ``env_steps``, ``acc_imitator``,
+    ``reward_std``), the last two smoothed over ``window`` D updates. Gids ``"score-S"``,
+    ``"acc_imitator-S"``, ``"reward_std-S"``. ValueError: no rows, a seed without a curve."""
     if not len(rows):
         raise ValueError("plot_seed_d_curves needs at least one run")
     fig, axes, finish = _step_panels(3, ["normalised return\n(3-episode points; dot: final "
@@ -119,23 +107,12 @@ def plot_score_against_d_statistics(runs, arms: dict[str, str], n_permutations: 
 
 
 def plot_reward_over_training(summary, title: str | None = None):
-    """What the D kept at each curve point paid, one colour per seed: D_N's reward per
-    step for the expert's new episodes (dashed) and the learner of point N (solid), their
-    ratio, and the learner's score on the filmed episodes. A ratio far above 1 with the
-    learner's reward near 0 is a D with no slope where the learner is.
-
-    Args:
-        summary: ``reward_probe.over_training_summary`` (columns ``seed``, ``env_steps``,
-            ``learner_reward``, ``expert_reward``, ``expert_over_learner``,
-            ``learner_score``), under -log D (rewards > 0, for the log axes).
-
-    Returns:
-        The Figure (three Axes); seed S's lines have gids ``"learner-S"``, ``"expert-S"``,
-        ``"ratio-S"`` and ``"score-S"``.
-
-    Raises:
-        ValueError: no rows, or a reward <= 0 (the -logit form).
-    """
+    """What the D kept at each curve point paid (``reward_probe.over_training_summary``,
+    under -log D), a colour per seed: D_N's reward per step for the expert's new episodes
+    (dashed, gid ``"expert-S"``) and the learner of point N (solid, ``"learner-S"``), their
+    ratio (``"ratio-S"``) and the learner's score (``"score-S"``). A ratio far above 1 with
+    the learner's reward near 0 is a D with no slope where the learner is. ValueError: no
+    rows, or a reward <= 0 (the -logit form cannot go on a log axis)."""
     if not len(summary):
         raise ValueError("plot_reward_over_training needs at least one point")
     if (summary[["learner_reward", "expert_reward"]] <= 0).any(axis=None):

@@ -46,19 +46,10 @@ def _label_end(ax, seed, x, y, color) -> None:
 def plot_reevaluated_arms(panels: dict, survival: dict | None = None,
                           target: dict | None = None, ncols: int = 3,
                           title: str = "Kept policies evaluated again on new episodes"):
-    """One panel per arm: each seed's kept policies re-scored on new episodes (a line per
-    seed, sN at its end), the median over the arm's seeds (thick black) and the recorded
-    3-episode points (small grey dots).
-
-    Args:
-        panels: {panel title: re-evaluation table of one arm (columns ``seed``,
-            ``env_steps``, ``point``, ``score``; ``curve_policies.load_reevaluations``)}.
-        survival, target: {panel title: level} (dotted / dash-dotted lines).
-        ncols: panels per row.
-
-    Returns:
-        The matplotlib Figure; one legend serves every panel.
-    """
+    """A panel per arm ({title: re-evaluation table with ``seed``, ``env_steps``,
+    ``point``, ``score``}): each seed's kept policies re-scored on new episodes (a line,
+    sN at its end), the median over seeds (thick black), the recorded 3-episode points
+    (grey dots), and the levels ``survival`` and ``target`` ({title: level}); one legend."""
     if not panels:
         raise ValueError("no panels to draw")
 
@@ -85,17 +76,10 @@ def plot_reevaluated_arms(panels: dict, survival: dict | None = None,
 
 def plot_arm_seeds(arms: dict, survival: float | None = None, target: float | None = None,
                    ncols: int = 3, title: str = "", sharey: bool = True):
-    """One panel per arm: each seed's recorded learning curve (a colour and dash per seed,
-    sN at its end) and a dot at its final score.
-
-    Args:
-        arms: {panel title: results rows of one arm, a row per seed}.
-        survival, target: the levels of every panel (dotted / dash-dotted lines).
-        title: the figure's title; say what changes between the panels.
-
-    Returns:
-        The matplotlib Figure; one legend serves every panel.
-    """
+    """A panel per arm ({title: results rows, one per seed}): each seed's recorded
+    learning curve (a colour and dash per seed, sN at its end) and its final score's dot,
+    beside the levels ``survival`` and ``target`` of every panel; one legend. ``title``
+    says what changes between the panels."""
     from ifo_kit.results import curve_array
 
     if not arms:
