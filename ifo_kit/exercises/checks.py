@@ -70,6 +70,13 @@ def _scalar(value, what: str, expected=None) -> float:
     return float(_array(value, what, expected, shape=()))
 
 
+def _answer(fn, kit, *args, case: str):
+    """(``fn``'s answer on ``args`` (lists as float arrays) as one number, ``kit(*args)``)."""
+    expected = kit(*args)
+    args = [np.asarray(a, float) if isinstance(a, (list, np.ndarray)) else a for a in args]
+    return _scalar(_call(fn, *args, what=case), case, expected), expected
+
+
 def _judge(got, expected, what: str, slips=(), otherwise: str = "your answer ({got}) "
            "differs from the kit's", keep=None, **tolerance) -> None:
     """Pass if ``got`` matches ``expected``; else raise ``WrongAnswer`` (keeping ``keep``,
@@ -153,19 +160,17 @@ _SURROGATE_PROBES = ((1.05, 2.0, _INSIDE), (0.9, -1.5, _INSIDE),
 @exercise("01.clipped_surrogate", "write PPO's clipped surrogate loss (the number PPO "
           "minimises) from the probability ratios, the advantages and the clip range epsilon.")
 def _clipped_surrogate(fn) -> str:
-    def loss(ratio, advantage, eps, case):
-        expected = ppo_policy_loss(ratio, advantage, eps)
-        args = np.asarray(ratio, float), np.asarray(advantage, float), eps
-        return _scalar(_call(fn, *args, what=case), case, expected), expected
+    def loss(*args, case):
+        return _answer(fn, ppo_policy_loss, *args, case=case)
 
     sign = "the sign of your loss is wrong: this is the loss PPO minimises, not the " \
            "objective it maximises"
     for ratio, advantage, hint in _SURROGATE_PROBES:
         case = f"one sample with ratio {ratio}, advantage {advantage:+}, clip_eps 0.2"
-        got, expected = loss([ratio], [advantage], 0.2, case)
+        got, expected = loss([ratio], [advantage], 0.2, case=case)
         _judge(got, expected, case, [(-expected, sign)],
                f"your loss is {{got}}, not PPO's. Hint: {hint}.")
-    got, expected = loss([1.05, 1.05], [2.0, 2.0], 0.2, "two copies of one sample")
+    got, expected = loss([1.05, 1.05], [2.0, 2.0], 0.2, case="two copies of one sample")
     _judge(got, expected, "two copies of the sample (ratio 1.05, advantage +2.0)", (),
            "your loss is {got}: a batch of copies must give the loss of one copy (the loss "
            "averages over samples)")
@@ -174,7 +179,7 @@ def _clipped_surrogate(fn) -> str:
         ratio = np.exp(rng.normal(0, 0.4, n))
         ratio = ratio[np.abs(np.abs(ratio - 1) - eps) > 1e-3]   # none exactly at the clip
         case = f"{len(ratio)} random samples with clip_eps {eps}"
-        got, expected = loss(ratio, rng.normal(0, 1, len(ratio)), eps, case)
+        got, expected = loss(ratio, rng.normal(0, 1, len(ratio)), eps, case=case)
         _judge(got, expected, case, (), "your loss is {got}, not the loss SB3's PPO computes "
                "on them (each single-sample case passed: does clip_eps reach your code?)")
     return ("it matches the policy loss SB3's PPO logs (train/policy_gradient_loss) on "
@@ -314,9 +319,7 @@ def kit_disc_loss(logits_imitator, logits_expert) -> float:
           "imitator's and on the expert's stacks, stable for any logit.")
 def _disc_loss(fn) -> str:
     def loss(imitator, expert, case):
-        expected = kit_disc_loss(imitator, expert)
-        args = np.asarray(imitator, float), np.asarray(expert, float)
-        return _scalar(_call(fn, *args, what=case), case, expected), expected
+        return _answer(fn, kit_disc_loss, imitator, expert, case=case)
 
     right = [6.0, 5.0, 7.0], [-6.0, -5.0, -7.0]       # D right on every stack
     got_right, expected = loss(*right, "D right on every stack")
