@@ -516,27 +516,20 @@ def _relabel(fn) -> str:
 VERDICTS = ("above", "below", "undecided")
 
 
-def _normal_quantile(level: float) -> float:
-    """z with P(|Z| <= z) = level, by bisection on erf (no scipy in the kit)."""
-    lo, hi = 0.0, 10.0
-    for _ in range(100):
-        mid = (lo + hi) / 2
-        lo, hi = (mid, hi) if math.erf(mid / math.sqrt(2)) < level else (lo, mid)
-    return (lo + hi) / 2
-
-
 def _width_hint(half, method, control, level, se, widest) -> str:
     """Why an interval's half-width ``half`` is not Welch's."""
+    from statistics import NormalDist
+
     from ifo_kit.results.uncertainty import t_quantile
 
-    a, b = np.asarray(method, float), np.asarray(control, float)
-    pooled = ((len(a) - 1) * a.var(ddof=1) + (len(b) - 1) * b.var(ddof=1)) / (len(a) + len(b) - 2)
-    pooled_half = t_quantile(level, len(a) + len(b) - 2) * np.sqrt(pooled * (1 / len(a)
-                                                                             + 1 / len(b)))
-    if _close(half, pooled_half, 1e-6):
+    n_a, n_b = len(method), len(control)
+    pooled = ((n_a - 1) * np.var(method, ddof=1) + (n_b - 1) * np.var(control, ddof=1)) \
+        / (n_a + n_b - 2)
+    if _close(half, t_quantile(level, n_a + n_b - 2) * math.sqrt(pooled * (1 / n_a + 1 / n_b)),
+              1e-6):
         return ("it pools the two sides' variances (Student's t); Welch's interval keeps each "
                 "side's own variance and its own count")
-    if _close(half / se, _normal_quantile(level), 1e-4):
+    if _close(half / se, NormalDist().inv_cdf((1 + level) / 2), 1e-4):
         return ("it uses a normal quantile; with three seeds a side the t distribution's "
                 "tails matter")
     if half > widest * 2:

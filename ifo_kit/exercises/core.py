@@ -59,13 +59,9 @@ def reference_solution(key: str) -> Any:
 
 
 def check(key: str, answer: Any, **context) -> Any:
-    """Test ``answer`` to exercise ``key``, print the verdict and return what to use next
-    (``x = exercises.check(KEY, x)``); ``context`` passes what the test needs from the
-    notebook.
-
-    Returns:
-        ``answer`` when it passes; the reference solution when ``answer`` is still the
-        stub (after saying the exercise is not done yet) or when ``IFO_SOLUTIONS=1``.
+    """Test ``answer`` to exercise ``key`` (``context``: what the test needs from the
+    notebook), print the verdict and return what to use next: ``answer`` when it passes,
+    the reference solution when it is still the stub or ``IFO_SOLUTIONS=1``.
 
     Raises:
         KeyError: ``key`` names no exercise.

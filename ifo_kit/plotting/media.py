@@ -44,19 +44,10 @@ def video_gif(frames, fps: int = 30, upscale: int = 4) -> bytes:
 
 
 def show_video(frames, fps: int = 30, upscale: int = 4, max_frames: int = 300):
-    """Inline video for a notebook: an animated GIF in an HTML img tag.
-
-    The GIF holds the frames at their own size and the browser draws it ``upscale`` times
-    larger, pixel for pixel (``image-rendering: pixelated``): the notebook's bytes do not
-    grow with the size on screen, as they would with the upscale inside the GIF.
-
-    Args:
-        frames: (T, H, W) uint8 frames; the first ``max_frames`` are shown.
-        fps: frames per second of playback.
-        upscale: display size over frame size (integer, >= 1).
-    Returns:
-        an ``IPython.display.HTML`` of ``W * upscale`` by ``H * upscale`` pixels.
-    """
+    """The first ``max_frames`` of (T, H, W) uint8 ``frames`` as an inline video: an
+    ``IPython.display.HTML`` img of ``W * upscale`` by ``H * upscale`` pixels (``upscale``
+    an integer >= 1). The GIF holds the frames at their own size and the browser draws it
+    larger, pixel for pixel, so the notebook's bytes do not grow with the size on screen."""
     from IPython.display import HTML
 
     if int(upscale) != upscale or upscale < 1:
