@@ -26,8 +26,9 @@ def add_expert(sub) -> None:
         help="run folder: checkpoints, logs and the expert (rerun to resume)")
     arg("--eval-episodes", type=common.positive_int, default=50,
         help="deterministic episodes for the return stored in meta.json (default 50)")
+    common.shared(p, "--threads")
     arg("--install", action="store_true", help="also copy the expert into ifo_kit/pretrained/ENV")
-    common.shared(p, "--threads", "--no-progress")
+    common.shared(p, "--no-progress")
     p.set_defaults(func=_cmd_expert)
 
 

@@ -88,9 +88,10 @@ def add_probe(sub) -> None:
         "every kept policy of the run too, and print how well it ranks them by their score")
     arg("--final-d", action="store_true", help="with --over-training: show only the final D "
         "every kept policy (for a run that kept no D's)")
-    common.shared(p, "--csv", "--no-progress")
+    common.shared(p, "--csv")
     common.shared(p, "--json", help="print the table as a JSON list, one object per run (or "
                   "point) and film")
+    common.shared(p, "--no-progress")
     p.set_defaults(func=_cmd_probe)
 
 
