@@ -145,17 +145,40 @@ def plot_observer_error(table=None, train_set: str = "random+imitator", ax=None)
     return ax
 
 
+def observer_error_figure(table=None):
+    """Both training sets, one panel each (:func:`plot_observer_error`); returns the
+    Figure."""
+    import matplotlib.pyplot as plt
+
+    table = load_table() if table is None else table
+    sets = list(dict.fromkeys(table.train_set))
+    fig, axes = plt.subplots(len(sets), 1, figsize=(10, 3.2 * len(sets)), sharex=True,
+                             squeeze=False)
+    for ax, train_set in zip(axes[:, 0], sets):
+        plot_observer_error(table, train_set, ax)
+    fig.tight_layout()
+    return fig
+
+
 def main(argv=None) -> int:
+    import pandas as pd
     import torch
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="Walker2d-v5")
     parser.add_argument("--csv", required=True)
     parser.add_argument("--updates", type=int, nargs="+", default=[0, 500, 1000, 2000, 3000, 5000])
+    parser.add_argument("--figure", default=None, help="also draw the R^2 figure into this PNG")
+    parser.add_argument("--plot-only", action="store_true",
+                        help="measure nothing: draw --figure from the existing --csv")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    path = write_csv(measure(args.env, checkpoints=tuple(args.updates)), args.csv)
-    print(f"written to {path}")
+    if not args.plot_only:
+        print(f"written to {write_csv(measure(args.env, checkpoints=tuple(args.updates)), args.csv)}")
+    if args.figure:
+        observer_error_figure(pd.read_csv(args.csv)).savefig(
+            args.figure, dpi=80, metadata={"Software": None})
+        print(f"figure written to {args.figure}")
     return 0
 
 
