@@ -12,6 +12,15 @@ A positive reward pays for surviving where episodes end early and charges for re
 goal; ``reward_form="logit"`` (r_t = -logit, as AIRL) is sign-neutral. The options
 (spectral norm, gradient penalty, random shift, view augmentation, replay) are all off by
 default, so the default is the paper's D.
+
+``loss="least_squares"`` is AMP's D (Peng et al. 2021, Eq. 6-7) instead: the network's
+output keeps its sign (high = imitator) and AMP's score is its negation, d = -output,
+regressed to +1 on the expert and -1 on the imitator; its reward is AMP's, in [0, 1]::
+
+    L(phi) = E_expert[(d - 1)^2] + E_imitator[(d + 1)^2] + w/2 E_expert[||grad_x d||^2]
+    r_t    = max(0, 1 - (d(x_t) - 1)^2 / 4)                 (``reward_form="amp"``)
+
+Either way output < 0 is D's verdict "expert" (D < 0.5, or d > 0).
 """
 
 from __future__ import annotations
@@ -29,8 +38,11 @@ from ifo_kit.nets import batched_inference, nature_cnn, to_unit_float
 EXPERT_LABEL = 0.0
 IMITATOR_LABEL = 1.0
 
-#: "neg_log_d": r = -log D = softplus(-logit) > 0 (the paper's); "logit": r = -logit
-REWARD_FORMS = ("neg_log_d", "logit")
+#: "neg_log_d": r = -log D = softplus(-logit) > 0 (the paper's); "logit": r = -logit;
+#: "amp": r = max(0, 1 - (d - 1)^2 / 4) with d = -logit (least squares only)
+REWARD_FORMS = ("neg_log_d", "logit", "amp")
+#: "logistic": the paper's cross-entropy; "least_squares": AMP's, d = -output to +1/-1
+LOSSES = ("logistic", "least_squares")
 
 
 def reward_from_logits(logits: torch.Tensor, form: str = "neg_log_d") -> torch.Tensor:
@@ -39,6 +51,8 @@ def reward_from_logits(logits: torch.Tensor, form: str = "neg_log_d") -> torch.T
         return F.softplus(-logits)
     if form == "logit":
         return -logits
+    if form == "amp":   # d = -logits; 1 at d = 1 (expert), 0 at d <= -1 (imitator)
+        return (1 - (logits + 1) ** 2 / 4).clamp(min=0)
     raise ValueError(f"unknown reward form {form!r}; choose one of {REWARD_FORMS}")
 
 
@@ -58,12 +72,16 @@ class DiscriminatorConfig:
         steps_per_iteration: a fixed number of gradient steps instead (``None`` = off).
         spectral_norm: spectral normalisation of every layer (Miyato et al. 2018).
         gradient_penalty: weight of (||grad_x logit(x_hat)|| - 1)^2 on random
-            interpolates of expert and imitator stacks (Gulrajani et al. 2017); 0 = off.
+            interpolates of expert and imitator stacks (Gulrajani et al. 2017); under
+            least squares w of AMP's w/2 ||grad_x d||^2 on the expert's stacks; 0 = off.
         random_shift: pixels of random-shift augmentation of both classes; 0 = off.
         view_augment: :func:`random_view` of both classes during training.
         replay_size: imitator stacks kept from earlier iterations, half of each imitator
             batch drawn from them; 0 = off.
-        reward_form: "neg_log_d" (r = -log D, the paper's) or "logit" (r = -logit).
+        reward_form: "neg_log_d" (r = -log D, the paper's) or "logit" (r = -logit);
+            "amp" (AMP's) under least squares, where the default becomes it.
+        loss: "logistic" (the paper's) or "least_squares" (AMP's, with d = -output:
+            +1 = expert; the penalty is then AMP's, the reward form "amp").
     """
 
     channels: tuple[int, int, int] = (16, 32, 32)
@@ -78,11 +96,19 @@ class DiscriminatorConfig:
     view_augment: bool = False
     replay_size: int = 0
     reward_form: str = "neg_log_d"
+    loss: str = "logistic"
 
     def __post_init__(self):
         if self.reward_form not in REWARD_FORMS:
             raise ValueError(f"unknown reward form {self.reward_form!r}; choose one of "
                              f"{REWARD_FORMS}")
+        if self.loss not in LOSSES:
+            raise ValueError(f"unknown loss {self.loss!r}; choose one of {LOSSES}")
+        if self.loss == "least_squares" and self.reward_form == "neg_log_d":
+            self.reward_form = "amp"   # -log D needs a probability, which d is not
+        if (self.loss == "least_squares") != (self.reward_form == "amp"):
+            raise ValueError(f"reward_form {self.reward_form!r} with loss {self.loss!r}: "
+                             "the least-squares D pays reward_form 'amp', and only it does")
 
     def gradient_steps(self, n_imitator: int) -> int:
         """Gradient steps per iteration for a rollout of ``n_imitator`` transitions."""
@@ -132,17 +158,22 @@ class StackDiscriminator(nn.Module):
         return batched_inference(self, stacks, batch_size)
 
     def reward(self, stacks, batch_size: int = 1024) -> np.ndarray:
-        """(B,) float32 r = -log D(x) (or -logit under ``reward_form="logit"``)."""
+        """(B,) float32 r = -log D(x) (or -logit, or AMP's, per ``config.reward_form``)."""
         logits = self.logits(stacks, batch_size)
         return reward_from_logits(logits, self.config.reward_form).numpy().astype(np.float32)
 
     def prob_imitator(self, stacks, batch_size: int = 1024) -> np.ndarray:
-        """D(x) = P(imitator | x), shape (B,)."""
+        """D(x) = P(imitator | x), shape (B,) (under least squares sigmoid(-d): a verdict
+        (< 0.5 = expert), not a probability)."""
         return torch.sigmoid(self.logits(stacks, batch_size)).numpy()
 
 
-def discriminator_loss(logits_expert: torch.Tensor, logits_imitator: torch.Tensor) -> torch.Tensor:
-    """-(E_imitator[log D] + E_expert[log(1 - D)]) from logits, numerically safe."""
+def discriminator_loss(logits_expert: torch.Tensor, logits_imitator: torch.Tensor,
+                       loss_form: str = "logistic") -> torch.Tensor:
+    """-(E_imitator[log D] + E_expert[log(1 - D)]) from logits, numerically safe; under
+    ``loss_form="least_squares"`` E_expert[(d - 1)^2] + E_imitator[(d + 1)^2], d = -logits."""
+    if loss_form == "least_squares":
+        return ((logits_expert + 1) ** 2).mean() + ((logits_imitator - 1) ** 2).mean()
     return (F.binary_cross_entropy_with_logits(logits_imitator, torch.full_like(
                 logits_imitator, IMITATOR_LABEL))
             + F.binary_cross_entropy_with_logits(logits_expert, torch.full_like(
@@ -151,19 +182,29 @@ def discriminator_loss(logits_expert: torch.Tensor, logits_imitator: torch.Tenso
 
 def discriminator_step(net, optimizer, expert: torch.Tensor, imitator: torch.Tensor,
                        gradient_penalty: float, generator: torch.Generator,
-                       name: str = "discriminator") -> tuple[float, float, float, float]:
-    """One gradient step of ``net`` (batch -> logits) on a batch of each class, plus
-    ``gradient_penalty`` x (||grad logit(x_hat)|| - 1)^2 on random interpolates x_hat.
+                       name: str = "discriminator",
+                       loss_form: str = "logistic") -> tuple[float, float, float, float]:
+    """One gradient step of ``net`` (batch -> logits) on a batch of each class (the loss
+    ``loss_form`` of ``LOSSES``), plus ``gradient_penalty`` x (||grad logit(x_hat)|| - 1)^2
+    on random interpolates x_hat, or under least squares AMP's ``gradient_penalty`` / 2 x
+    ||grad_x d||^2 on the expert's batch.
 
     Returns:
         (loss, acc_expert, acc_imitator, penalty before its weight) of the step.
     Raises:
         FloatingPointError: the loss is NaN or infinite.
     """
+    amp_penalty = bool(gradient_penalty) and loss_form == "least_squares"
+    if amp_penalty:
+        expert = expert.detach().requires_grad_(True)
     logits_e, logits_i = net(expert), net(imitator)
-    loss = discriminator_loss(logits_e, logits_i)
+    loss = discriminator_loss(logits_e, logits_i, loss_form)
     penalty = torch.zeros(())
-    if gradient_penalty:
+    if amp_penalty:   # ||grad d|| = ||grad logit||
+        grad, = torch.autograd.grad(logits_e.sum(), expert, create_graph=True)
+        penalty = grad.flatten(1).pow(2).sum(1).mean()
+        loss = loss + gradient_penalty / 2 * penalty
+    elif gradient_penalty:
         alpha = torch.rand(len(expert), *[1] * (expert.dim() - 1), generator=generator)
         mix = (alpha * expert + (1 - alpha) * imitator).requires_grad_(True)
         grad, = torch.autograd.grad(net(mix).sum(), mix, create_graph=True)
@@ -275,8 +316,8 @@ class DiscriminatorTrainer:
         """``steps`` gradient steps on the latest imitator stacks against expert stacks.
 
         Returns:
-            mean ``loss``, ``acc_expert`` (share with D < 0.5), ``acc_imitator`` (D > 0.5),
-            ``grad_penalty``.
+            mean ``loss``, ``acc_expert`` (share with output < 0: D < 0.5, or d > 0),
+            ``acc_imitator`` (output > 0), ``grad_penalty``.
         Raises:
             FloatingPointError: if the loss becomes NaN or infinite.
         """
@@ -290,7 +331,8 @@ class DiscriminatorTrainer:
                 torch.from_numpy(self.rng.integers(len(self.expert_stacks), size=b))])
             imitator = self._augment(torch.from_numpy(self._imitator_batch(imitator_stacks, b)))
             step = discriminator_step(self.model, self.optimizer, expert, imitator,
-                                      self.config.gradient_penalty, self.generator)
+                                      self.config.gradient_penalty, self.generator,
+                                      loss_form=self.config.loss)
             for key, value in zip(stats, step):
                 stats[key] += value / steps
         self._remember(imitator_stacks)
@@ -313,10 +355,11 @@ class DiscriminatorTrainer:
 @torch.no_grad()
 def evaluate_discriminator(model: StackDiscriminator, expert_stacks: np.ndarray,
                            imitator_stacks: np.ndarray) -> dict:
-    """Held-out loss and accuracies: expert counted right when D < 0.5, imitator when D > 0.5."""
+    """Held-out loss (``model.config.loss``) and accuracies: expert counted right when
+    D < 0.5 (output < 0), imitator when D > 0.5."""
     model.eval()
     logits_e, logits_i = model.logits(expert_stacks), model.logits(imitator_stacks)
-    return {"loss": discriminator_loss(logits_e, logits_i).item(),
+    return {"loss": discriminator_loss(logits_e, logits_i, model.config.loss).item(),
             "acc_expert": (logits_e < 0).float().mean().item(),
             "acc_imitator": (logits_i > 0).float().mean().item()}
 

@@ -196,9 +196,10 @@ class TransitionReward:
 
     Args:
         demos: DemoSet of the expert (its privileged states and actions are read).
-        config: the run's ImitationConfig; ``config.disc`` gives the schedule, the reward
-            form and ``gradient_penalty`` (on standardised interpolates, as DAC's); the
-            video D's other options are refused.
+        config: the run's ImitationConfig; ``config.disc`` gives the schedule, the loss,
+            the reward form and ``gradient_penalty`` (on standardised interpolates, as
+            DAC's; on the expert's, as AMP's, under least squares); the video D's other
+            options are refused.
         kind: "gail" or "gaifo-state".
     """
 
@@ -236,7 +237,7 @@ class TransitionReward:
             z_i = self.model.standardise(imitator[self.rng.integers(len(imitator), size=b)])
             totals += discriminator_step(net, self.optimizer, z_e, z_i,
                                          self.disc.gradient_penalty, self.generator,
-                                         f"{self.kind} discriminator")
+                                         f"{self.kind} discriminator", self.disc.loss)
         self.model.eval()
         loss, acc_expert, acc_imitator, penalty = totals / steps
         return {"loss": loss, "acc_expert": acc_expert, "acc_imitator": acc_imitator,
@@ -244,7 +245,7 @@ class TransitionReward:
 
     @torch.no_grad()
     def reward(self, batch: dict) -> np.ndarray:
-        """(N,) float32 -log D(x) = softplus(-logit) (or -logit, ``reward_form="logit"``)."""
+        """(N,) float32 -log D(x) = softplus(-logit) (or ``disc.reward_form``'s)."""
         logits = self.model(imitator_features(batch, self.kind))
         return reward_from_logits(logits, self.disc.reward_form).numpy()
 
