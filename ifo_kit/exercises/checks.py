@@ -323,17 +323,18 @@ def _disc_loss(fn) -> str:
 
     right = [6.0, 5.0, 7.0], [-6.0, -5.0, -7.0]       # D right on every stack
     got_right, expected = loss(*right, "D right on every stack")
-    if np.isfinite(got_right) and got_right < 0:
-        raise WrongAnswer(f"imitator logits {right[0]}, expert logits {right[1]} (D right on "
-                          f"every stack): your loss is below 0; a cross-entropy never is: "
-                          f"check the sign", expected)
     got_wrong, _ = loss(right[1], right[0], "D wrong on every stack")
-    if np.isfinite(got_right) and np.isfinite(got_wrong) and got_right > got_wrong:
-        raise WrongAnswer(f"your loss is larger with D right on every stack (imitator "
-                          f"logits {right[0]}, expert logits {right[1]}) than with D wrong on "
-                          f"every one (the same logits the other way round): the classes are "
-                          f"swapped (which class does D call 1? which argument comes first?)",
-                          expected)
+    shown = f"imitator logits {right[0]}, expert logits {right[1]}"
+    finite = np.isfinite([got_right, got_wrong])
+    for wrong, message in (
+            (finite[0] and got_right < 0, f"{shown} (D right on every stack): your loss is "
+             "below 0; a cross-entropy never is: check the sign"),
+            (finite.all() and got_right > got_wrong, f"your loss is larger with D right on "
+             f"every stack ({shown}) than with D wrong on every one (the same logits the "
+             "other way round): the classes are swapped (which class does D call 1? which "
+             "argument comes first?)")):
+        if wrong:
+            raise WrongAnswer(message, expected)
     got_once, expected = loss([0.5], [2.0] * 9, "one imitator stack, nine expert stacks")
     got_thrice, _ = loss([0.5] * 3, [2.0] * 9, "the imitator stack three times")
     case = "one imitator stack (logit 0.5) against nine expert stacks (logit 2.0)"
