@@ -306,6 +306,9 @@ def test_with_both_ending_r_abs_is_the_reward_at_the_optimal_logit_held_in_range
         pytest.approx(math.log(1.5)))     # softplus(-log 2)
     assert absorbing_reward_at_optimum(0.02, 0.01, np.array([0.0, 0.1]), "neg_log_d") == 0.1
     assert absorbing_reward_at_optimum(0.0, 0.0, real, "logit") == 0.0  # D cannot tell
+    # least squares (AMP): d* = (p_e - p_i) / (p_e + p_i) = -1/3, r = 1 - (4/3)^2 / 4 = 5/9
+    assert absorbing_reward_at_optimum(0.02, 0.01, np.array([0.0, 1.0]), "amp") == (
+        pytest.approx(5 / 9))
 
 
 def test_absorbing_reward_reads_terminations_from_the_buffer_and_pays_its_worst_stack():

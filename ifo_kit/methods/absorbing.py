@@ -39,7 +39,9 @@ def absorbing_reward_at_optimum(p_imitator: float, p_expert: float, real_rewards
         real_rewards: D's rewards of real stacks (imitator's and expert's), any shape.
         reward_form: ``DiscriminatorConfig.reward_form`` of D.
     Returns:
-        the reward at logit log(p_imitator / p_expert), clipped to [min, max] of
+        the reward at D's optimal output, logit log(p_imitator / p_expert) (least
+        squares, ``reward_form="amp"``: (p_imitator - p_expert) / (p_imitator + p_expert)),
+        clipped to [min, max] of
         ``real_rewards`` (the minimum when only the imitator's episodes end, the maximum
         when only the expert's do).
     """
@@ -51,7 +53,10 @@ def absorbing_reward_at_optimum(p_imitator: float, p_expert: float, real_rewards
         return low    # logit +inf pays least (both forms)
     if p_expert > 0 and p_imitator == 0:
         return high
-    logit = np.log(p_imitator / p_expert) if p_imitator > 0 else 0.0  # neither: D can't tell
+    if reward_form == "amp":  # least squares (+1 expert, -1 imitator): output -d* at the optimum
+        logit = (p_imitator - p_expert) / (p_imitator + p_expert) if p_imitator > 0 else 0.0
+    else:
+        logit = np.log(p_imitator / p_expert) if p_imitator > 0 else 0.0  # neither: D can't tell
     pay = float(reward_from_logits(torch.tensor(logit, dtype=torch.float64), reward_form))
     return min(max(pay, low), high)
 

@@ -62,8 +62,8 @@ def variant_of(record: dict) -> str:
         parts.append(f"disc_lr={disc['learning_rate']:g}")
     if disc.get("steps_per_iteration") is not None:
         parts.append(f"disc_steps={disc['steps_per_iteration']}")
-    for option in ("spectral_norm", "gradient_penalty", "random_shift", "view_augment",
-                   "replay_size"):
+    for option in ("loss", "spectral_norm", "gradient_penalty", "random_shift",
+                   "view_augment", "replay_size"):
         if disc.get(option, getattr(defaults, option)) != getattr(defaults, option):
             parts.append(f"{option}={disc[option]}")
     options = options_class(record.get("method", ""))
