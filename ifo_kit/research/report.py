@@ -153,14 +153,24 @@ def full_grid_status_block() -> str:
 
 
 def learning_speed_block() -> str:
-    """Figure 4's runs: per method and seed, the first iteration at or above 0.95 and the
-    final score; then the learning-speed claim's effect."""
+    """Figure 4's runs: per method and seed, the first iteration at or above 0.95 (the
+    claim's measure), the first of five points in a row there (a curve that touches the
+    expert once and falls again is not settled), and the final score; then the
+    learning-speed claim's effect."""
     from ifo_kit.results import curve_of, first_reached, published_runs
     from ifo_kit.results.full_grid import full_budget_claims, learning_speed_runs
 
+    def settled(row, level=0.95, run=5):
+        """The first iteration of ``run`` points in a row at or above ``level``."""
+        points = curve_of(row)
+        for k in range(len(points) - run + 1):
+            if all(score >= level for _, _, score in points[k:k + run]):
+                return str(points[k][0])
+        return "never"
+
     runs = published_runs(learning_speed_runs())
-    lines = ["| method | seeds | iterations to 0.95, per seed | mean | final score, mean |",
-             "|---|---:|---|---:|---:|"]
+    lines = ["| method | seeds | iterations to 0.95, per seed | mean | first of 5 points in a "
+             "row at 0.95, per seed | final score, mean |", "|---|---:|---|---:|---|---:|"]
     for method in ("proprio", "gaifo"):
         rows = runs[runs["method"] == method].sort_values("seed")
         if not len(rows):
@@ -169,7 +179,8 @@ def learning_speed_block() -> str:
                    for _, row in rows.iterrows()]
         shown = ", ".join(f"{i}" if ok else f">{i}" for i, ok in reached)
         mean = sum(i for i, _ in reached) / len(reached)
-        lines.append(f"| {method} | {len(rows)} | {shown} | {mean:.1f} | "
+        stays = ", ".join(settled(row) for _, row in rows.iterrows())
+        lines.append(f"| {method} | {len(rows)} | {shown} | {mean:.1f} | {stays} | "
                      f"{rows['normalized_score'].astype(float).mean():.3f} |")
     claim = full_budget_claims()["proprio learns faster than GAIfO on InvertedPendulum"]
     lines += [""] + [f"- {effect.describe()}" for effect in claim.evidence]
