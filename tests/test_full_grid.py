@@ -87,9 +87,10 @@ def test_figure_4_runs_are_the_first_iterations_of_the_full_budget_runs():
     full = full_budget_runs(FULL_GRID_TABLE)
     shared = 0
     for _, row in fine.iterrows():
+        control = row["control"] if isinstance(row["control"], str) else ""
         same = full[(full["env_id"] == row["env_id"]) & (full["method"] == row["method"])
                     & (full["n_demos"] == row["n_demos"]) & (full["seed"] == row["seed"])
-                    & (full["control"].fillna("") == (row["control"] if isinstance(row["control"], str) else ""))]
+                    & (full["control"].fillna("") == control)]
         points = {it: score for it, _, score in curve_of(row)}
         for _, other in same.iterrows():
             for it, _, score in curve_of(other):
