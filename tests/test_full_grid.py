@@ -119,3 +119,16 @@ def test_the_report_figures_are_drawn_from_the_committed_tables():
         with Image.open(path) as image:
             image.load()
             assert min(image.size) > 200
+
+
+def test_a_claim_held_on_part_of_the_grid_is_undecided_and_a_loss_stands():
+    from ifo_kit.results.claims import HELD, NOT_HELD, ClaimVerdict
+    from ifo_kit.results.full_grid import _held_only_when_complete
+    from ifo_kit.results.uncertainty import UNDECIDED
+
+    held = ClaimVerdict("c", HELD, (), "rule")
+    assert _held_only_when_complete(held, 2, 36, "pairs").verdict == UNDECIDED
+    assert "2 so far" in _held_only_when_complete(held, 2, 36, "pairs").rule
+    assert _held_only_when_complete(held, 36, 36, "pairs").verdict == HELD
+    lost = ClaimVerdict("c", NOT_HELD, (), "rule")
+    assert _held_only_when_complete(lost, 2, 36, "pairs").verdict == NOT_HELD

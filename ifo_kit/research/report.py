@@ -197,7 +197,7 @@ def claims_full_block() -> str:
     lines = []
     for number, (claim, verdict) in enumerate(full_budget_claims().items(), 1):
         lines.append(claim_line(number, claim, verdict)
-                     + f" At the lesson budget: **{lesson[claim].verdict}**.")
+                     + f" At the lesson budget: **{lesson[claim].verdict}**. Rule: {verdict.rule}.")
         lines += [f"   - {evidence.describe()}" for evidence in verdict.evidence]
     return "\n".join(lines)
 
