@@ -146,21 +146,21 @@ def full_grid_status_block() -> str:
         for c in finished:
             name = c.control or f"{c.method} ({c.n_demos} demos)"
             named[name] = named.get(name, 0) + 1
+        plural = {n: f"{k} seed{'s' if k != 1 else ''}" for n, k in named.items()}
         steps = get_spec(env_id).steps("imitation", "full")
         lines.append(f"| {env_id} | {steps // 1000}k | {len(finished)} / {len(mine)} | "
-                     + (", ".join(f"{k}: {v} seeds" for k, v in named.items()) or "-") + " |")
+                     + (", ".join(f"{k}: {v}" for k, v in plural.items()) or "-") + " |")
     return "\n".join(lines)
 
 
 def learning_speed_block() -> str:
-    """Figure 4's runs: per method and seed, the first iteration at or above 0.95 (the
-    claim's measure), the first of five points in a row there (a curve that touches the
-    expert once and falls again is not settled), and the final score; then the
-    learning-speed claim's effect."""
-    from ifo_kit.results import curve_of, first_reached, published_runs
+    """Figure 4's runs: per method (and the constant-reward control) and seed, the first
+    iteration at or above 0.95 (the claim's measure), the first of five points in a row
+    there, and the final score; then the learning-speed claim's effect."""
+    from ifo_kit.results import curve_of, first_reached, published_runs, survival_runs
     from ifo_kit.results.full_grid import full_budget_claims, learning_speed_runs
 
-    def settled(row, level=0.95, run=5):
+    def held_five(row, level=0.95, run=5):
         """The first iteration of ``run`` points in a row at or above ``level``."""
         points = curve_of(row)
         for k in range(len(points) - run + 1):
@@ -168,22 +168,26 @@ def learning_speed_block() -> str:
                 return str(points[k][0])
         return "never"
 
-    runs = published_runs(learning_speed_runs())
-    lines = ["| method | seeds | iterations to 0.95, per seed | mean | first of 5 points in a "
+    table = learning_speed_runs()
+    runs = published_runs(table)
+    groups = [(method, runs[runs["method"] == method]) for method in ("proprio", "gaifo")]
+    groups.append(("constant reward (control)", survival_runs(table)))
+    lines = ["| run | seeds | iterations to 0.95, per seed | mean | first of 5 points in a "
              "row at 0.95, per seed | final score, mean |", "|---|---:|---|---:|---|---:|"]
-    for method in ("proprio", "gaifo"):
-        rows = runs[runs["method"] == method].sort_values("seed")
+    for name, rows in groups:
+        rows = rows.sort_values("seed")
         if not len(rows):
             continue
         reached = [first_reached(curve_of(row), 0.95, unit="iteration")
                    for _, row in rows.iterrows()]
         shown = ", ".join(f"{i}" if ok else f">{i}" for i, ok in reached)
         mean = sum(i for i, _ in reached) / len(reached)
-        stays = ", ".join(settled(row) for _, row in rows.iterrows())
-        lines.append(f"| {method} | {len(rows)} | {shown} | {mean:.1f} | {stays} | "
+        stays = ", ".join(held_five(row) for _, row in rows.iterrows())
+        lines.append(f"| {name} | {len(rows)} | {shown} | {mean:.1f} | {stays} | "
                      f"{rows['normalized_score'].astype(float).mean():.3f} |")
     claim = full_budget_claims()["proprio learns faster than GAIfO on InvertedPendulum"]
-    lines += [""] + [f"- {effect.describe()}" for effect in claim.evidence]
+    lines += [""] + [f"- {effect.describe()} (negative: GAIfO got there in fewer iterations)"
+                     for effect in claim.evidence]
     return "\n".join(lines)
 
 
