@@ -73,13 +73,15 @@ class DiscriminatorConfig:
         spectral_norm: spectral normalisation of every layer (Miyato et al. 2018).
         gradient_penalty: weight of (||grad_x logit(x_hat)|| - 1)^2 on random
             interpolates of expert and imitator stacks (Gulrajani et al. 2017); under
-            least squares w of AMP's w/2 ||grad_x d||^2 on the expert's stacks; 0 = off.
+            least squares, the w of AMP's w/2 ||grad_x d||^2 on the expert's stacks;
+            0 = off.
         random_shift: pixels of random-shift augmentation of both classes; 0 = off.
         view_augment: :func:`random_view` of both classes during training.
         replay_size: imitator stacks kept from earlier iterations, half of each imitator
             batch drawn from them; 0 = off.
         reward_form: "neg_log_d" (r = -log D, the paper's) or "logit" (r = -logit);
-            "amp" (AMP's) under least squares, where the default becomes it.
+            "amp" (AMP's): required with ``loss="least_squares"``, and set there when
+            reward_form is left at its default.
         loss: "logistic" (the paper's) or "least_squares" (AMP's, with d = -output:
             +1 = expert; the penalty is then AMP's, the reward form "amp").
     """
