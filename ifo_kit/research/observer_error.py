@@ -18,6 +18,14 @@ fraction of the set's variance O explains; 0 = no better than the set's mean, < 
 
 ``python -m ifo_kit.research.observer_error --csv ifo_kit/results/observer_error.csv``
 writes the table (columns :data:`COLUMNS`); :func:`plot_observer_error` draws it.
+
+Over a run (:func:`error_over_run`): a ``proprio-observer`` run keeps its O at every
+learning-curve point (``curve_discriminators/step_N.pt``) beside the policy of that point
+(``curve_policies/step_N``). Each kept O is read on the expert's demo frames and on fresh
+frames of the same point's policy (reset seeds it never trained on), so the table shows
+whether O learned to read the expert as the learner's behaviour moved towards it
+(``--run RUN_DIR ... --csv ifo_kit/results/observer_over_run.csv``; columns
+:data:`OVER_RUN_COLUMNS`).
 """
 
 from __future__ import annotations
@@ -35,6 +43,13 @@ WALKER2D_DIMS = ("z", "angle", "thigh", "leg", "foot", "thigh_left", "leg_left",
                  "vel_foot", "vel_thigh_left", "vel_leg_left", "vel_foot_left")
 COLUMNS = ("env_id", "train_set", "updates", "eval_set", "dim", "dim_name", "rmse_std", "r2",
            "n_eval")
+OVER_RUN_COLUMNS = ("env_id", "seed", "env_steps", "eval_set", "dim", "dim_name", "rmse_std",
+                    "r2", "n_eval")
+#: the kept O's of the shipped runs, read over training (:func:`error_over_run`)
+OVER_RUN_TABLE = Path(__file__).resolve().parent.parent / "results" / "observer_over_run.csv"
+#: episode i of the learner's held-out frames at a curve point is reset with this + i
+#: (training resets with the run's seed, curve evaluations with 500_000 + iteration)
+OVER_RUN_SEED = 40_000
 
 
 def dimension_names(env_id: str, obs_dim: int) -> list[str]:
@@ -102,11 +117,75 @@ def measure(env_id: str = "Walker2d-v5", train_steps: int = 8192, test_steps: in
     return rows
 
 
-def write_csv(rows: list[dict], path) -> Path:
+def kept_observers(run_dir) -> list[tuple[int, Path, Path]]:
+    """(env steps, O's file, the policy's folder) of every curve point at which the run
+    kept both, by env steps.
+
+    Raises:
+        FileNotFoundError: none kept (not a ``proprio-observer`` run folder)."""
+    from ifo_kit.methods.runner import CURVE_DISCRIMINATORS
+    from ifo_kit.research.curve_policies import kept_policies
+
+    folder = Path(run_dir) / CURVE_DISCRIMINATORS
+    kept = [(steps, folder / f"step_{steps:08d}.pt", policy)
+            for steps, policy in kept_policies(run_dir)
+            if (folder / f"step_{steps:08d}.pt").exists()]
+    if not kept:
+        raise FileNotFoundError(f"{run_dir} kept no observer beside a policy: not a "
+                                "proprio-observer run folder")
+    return kept
+
+
+def load_observer(path):
+    """The observer O kept in a curve point's ``step_N.pt`` (``{"model": {"observer": ...}}``)."""
+    from ifo_kit.methods.observer import Observer
+    from ifo_kit.runs import load_checkpoint
+
+    weights = load_checkpoint(path, required=("model",))["model"]
+    if "observer" not in weights:
+        raise ValueError(f"{path} holds no observer (kept by another method's run)")
+    dim = len(weights["observer"]["mean"])
+    observer = Observer(np.zeros(dim), np.ones(dim))
+    observer.load_state_dict(weights["observer"])
+    return observer.eval()
+
+
+def error_over_run(run_dir, env_id: str = "Walker2d-v5", seed: int = 0,
+                   expert_episodes: int = 3, learner_steps: int = 2048,
+                   every: int = 1) -> list[dict]:
+    """Every ``every``-th kept O of a ``proprio-observer`` run read per dimension on the
+    expert's demo frames and on ``learner_steps`` fresh env steps of the same point's
+    policy; returns the rows of :data:`OVER_RUN_COLUMNS` (``seed`` labels the run)."""
+    from ifo_kit.demos import record_demos
+    from ifo_kit.experts import load_expert
+    from ifo_kit.methods.observer import rollout_pairs, video_pairs
+
+    demos = record_demos(load_expert(env_id), env_id, expert_episodes, seed=100_000,
+                         progress=False)
+    expert = (video_pairs(demos.videos)[0],
+              np.concatenate(demos.privileged.states).astype(np.float32))
+    rows, start = [], time.time()
+    for steps, observer_file, policy_dir in kept_observers(run_dir)[::every]:
+        observer = load_observer(observer_file)
+        sets = {"expert": expert,
+                "learner": rollout_pairs(env_id, load_expert(policy_dir), learner_steps,
+                                         seed=OVER_RUN_SEED)}
+        names = dimension_names(env_id, len(observer.mean))
+        for eval_set, (stacks, states) in sets.items():
+            rmse, r2 = per_dimension_error(observer, stacks, states)
+            rows += [{"env_id": env_id, "seed": seed, "env_steps": steps, "eval_set": eval_set,
+                      "dim": d, "dim_name": names[d], "rmse_std": round(float(rmse[d]), 4),
+                      "r2": round(float(r2[d]), 4), "n_eval": len(stacks)}
+                     for d in range(len(names))]
+        print(f"{run_dir}: step {steps} ({time.time() - start:.0f} s)", flush=True)
+    return rows
+
+
+def write_csv(rows: list[dict], path, columns=COLUMNS) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=COLUMNS)
+        writer = csv.DictWriter(handle, fieldnames=columns)
         writer.writeheader()
         writer.writerows(rows)
     return path
@@ -160,6 +239,49 @@ def observer_error_figure(table=None):
     return fig
 
 
+def run_seed(run_dir) -> int:
+    """The seed a run folder was trained with (its checkpoint's identity)."""
+    from ifo_kit.methods.runner import CHECKPOINT
+    from ifo_kit.runs import load_checkpoint
+
+    return int(load_checkpoint(Path(run_dir) / CHECKPOINT, required=("identity",))
+               ["identity"]["config.seed"])
+
+
+def load_over_run(path=None):
+    """The over-training table as a DataFrame (default :data:`OVER_RUN_TABLE`)."""
+    import pandas as pd
+
+    return pd.read_csv(path or OVER_RUN_TABLE)
+
+
+def plot_error_over_run(table=None, axes=None):
+    """R^2 over training, the median over O's position dimensions (qpos) and over its
+    velocity dimensions (qvel), one line per run; a panel per frame set (the expert's,
+    the learner's own). Returns the axes."""
+    import matplotlib.pyplot as plt
+
+    table = load_over_run() if table is None else table
+    sets = list(dict.fromkeys(table.eval_set))
+    if axes is None:
+        axes = plt.subplots(1, len(sets), figsize=(5 * len(sets), 3.3), sharey=True)[1]
+    velocity = table.dim_name.str.startswith("vel_")
+    for ax, eval_set in zip(np.atleast_1d(axes), sets):
+        for (kind, style), part in zip((("positions", "-"), ("velocities", ":")),
+                                       (table[~velocity], table[velocity])):
+            for k, (seed, run) in enumerate(part[part.eval_set == eval_set].groupby("seed")):
+                median = run.groupby("env_steps")["r2"].median()
+                ax.plot(median.index, median.clip(-1, 1), style, color=f"C{k}",
+                        label=f"seed {seed}, {kind}")
+        ax.axhline(0, color="black", linewidth=0.8)
+        ax.set_ylim(-1, 1)
+        ax.set_xlabel("env steps")
+        ax.set_title(f"O read on the {eval_set}'s frames")
+    np.atleast_1d(axes)[0].set_ylabel("median R$^2$ (clipped at -1)")
+    np.atleast_1d(axes)[-1].legend(fontsize=7)
+    return axes
+
+
 def main(argv=None) -> int:
     import pandas as pd
     import torch
@@ -171,8 +293,22 @@ def main(argv=None) -> int:
     parser.add_argument("--figure", default=None, help="also draw the R^2 figure into this PNG")
     parser.add_argument("--plot-only", action="store_true",
                         help="measure nothing: draw --figure from the existing --csv")
+    parser.add_argument("--runs", nargs="+", default=None,
+                        help="proprio-observer run folders: read their kept O's over training "
+                             "instead (error_over_run)")
+    parser.add_argument("--every", type=int, default=1, help="with --runs: every N-th point")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
+    if args.runs:
+        if not args.plot_only:
+            rows = [row for run in args.runs for row in error_over_run(
+                run, args.env, seed=run_seed(run), every=args.every)]
+            print(f"written to {write_csv(rows, args.csv, OVER_RUN_COLUMNS)}")
+        if args.figure:
+            plot_error_over_run(pd.read_csv(args.csv))[0].figure.savefig(
+                args.figure, dpi=80, metadata={"Software": None}, bbox_inches="tight")
+            print(f"figure written to {args.figure}")
+        return 0
     if not args.plot_only:
         print(f"written to {write_csv(measure(args.env, checkpoints=tuple(args.updates)), args.csv)}")
     if args.figure:
