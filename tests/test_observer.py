@@ -14,7 +14,8 @@ from ifo_kit.envs import frame_stacks
 from ifo_kit.methods import METHODS, module_name
 from ifo_kit.methods.observer import (Observer, ObserverOptions, ObserverReward, fit,
                                       rollout_pairs, start_stack, video_pairs)
-from ifo_kit.research.observer_error import error_over_run, kept_observers, load_observer
+from ifo_kit.research.observer_error import (error_over_run, kept_observers, load_observer,
+                                             run_disc_config)
 from ifo_kit.runs import ImitationConfig
 from ifo_kit.train import train_imitator
 
@@ -192,15 +193,19 @@ def test_runs_end_to_end(tmp_path):
     point = record["learning_curve"][-1]
     assert np.isfinite(point["disc_obs_rmse"]) and np.isfinite(point["disc_loss"])
     assert (tmp_path / "reward_model.pt").exists()
-    # the O of every kept curve point, read on the expert's frames and the learner's own
-    rows = error_over_run(tmp_path, ENV, expert_episodes=1, learner_steps=64)
+    # the O and D of every kept curve point, shown the expert's frames and the learner's own
+    errors, rewards = error_over_run(tmp_path, ENV, expert_episodes=1, learner_episodes=1)
     kept = kept_observers(tmp_path)
-    assert {r["env_steps"] for r in rows} == {steps for steps, _, _ in kept}
-    assert len(rows) == len(kept) * 2 * 4        # (expert, learner) x 4 state dimensions
-    assert all(r["r2"] <= 1.0 and r["rmse_std"] >= 0.0 for r in rows)
-    final = torch.load(tmp_path / "reward_model.pt", weights_only=False)["model"]["observer"]
-    last = load_observer(kept[-1][1]).state_dict()
-    assert kept[-1][0] == 512 and all(torch.equal(last[k], final[k]) for k in final)
+    assert {r["env_steps"] for r in errors} == {steps for steps, _, _ in kept}
+    assert len(errors) == len(kept) * 2 * 4       # (expert, learner) x 4 state dimensions
+    assert all(r["r2"] <= 1.0 and r["rmse_std"] >= 0.0 for r in errors)
+    assert len(rewards) == len(kept) and all(r["expert_reward"] > 0 and r["learner_reward"] > 0
+                                             for r in rewards)      # -log D > 0
+    final = torch.load(tmp_path / "reward_model.pt", weights_only=False)["model"]
+    observer, d = load_observer(kept[-1][1], run_disc_config(tmp_path))
+    assert kept[-1][0] == 512
+    assert all(torch.equal(observer.state_dict()[k], final["observer"][k]) for k in final["observer"])
+    assert all(torch.equal(d.state_dict()[k], final["discriminator"][k]) for k in final["discriminator"])
 
 
 def test_the_observer_over_a_run_refuses_another_methods_run(tmp_path):
@@ -208,7 +213,7 @@ def test_the_observer_over_a_run_refuses_another_methods_run(tmp_path):
     train_imitator(ENV, demos, method="proprio", steps=512, seed=0, out_dir=tmp_path,
                    progress_bar=False, eval_episodes=1)
     with pytest.raises((ValueError, FileNotFoundError), match="observer"):
-        error_over_run(tmp_path, ENV, expert_episodes=1, learner_steps=16)
+        error_over_run(tmp_path, ENV, expert_episodes=1, learner_episodes=1)
 
 
 @pytest.mark.slow

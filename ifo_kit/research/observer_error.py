@@ -24,8 +24,9 @@ learning-curve point (``curve_discriminators/step_N.pt``) beside the policy of t
 (``curve_policies/step_N``). Each kept O is read on the expert's demo frames and on fresh
 frames of the same point's policy (reset seeds it never trained on), so the table shows
 whether O learned to read the expert as the learner's behaviour moved towards it
-(``--run RUN_DIR ... --csv ifo_kit/results/observer_over_run.csv``; columns
-:data:`OVER_RUN_COLUMNS`).
+(``--runs RUN_DIR ... --csv ifo_kit/results/observer_over_run.csv``; columns
+:data:`OVER_RUN_COLUMNS`), and D's reward per step for both films beside it
+(``observer_reward_over_run.csv`` in the same folder, :data:`OVER_RUN_REWARD_COLUMNS`).
 """
 
 from __future__ import annotations
@@ -50,6 +51,10 @@ OVER_RUN_TABLE = Path(__file__).resolve().parent.parent / "results" / "observer_
 #: episode i of the learner's held-out frames at a curve point is reset with this + i
 #: (training resets with the run's seed, curve evaluations with 500_000 + iteration)
 OVER_RUN_SEED = 40_000
+#: D's reward per step over the same runs' points (:func:`error_over_run`'s second table)
+OVER_RUN_REWARD_COLUMNS = ("env_id", "seed", "env_steps", "expert_reward", "learner_reward",
+                           "expert_over_learner", "learner_score")
+OVER_RUN_REWARD_TABLE = OVER_RUN_TABLE.with_name("observer_reward_over_run.csv")
 
 
 def dimension_names(env_id: str, obs_dim: int) -> list[str]:
@@ -136,9 +141,12 @@ def kept_observers(run_dir) -> list[tuple[int, Path, Path]]:
     return kept
 
 
-def load_observer(path):
-    """The observer O kept in a curve point's ``step_N.pt`` (``{"model": {"observer": ...}}``)."""
+def load_observer(path, disc=None):
+    """The observer O kept in a curve point's ``step_N.pt`` (``{"model": {"observer": ...,
+    "discriminator": ...}}``), and with ``disc`` (the run's ``DiscriminatorConfig``) D's
+    network beside it (else None): ``(O, D)``."""
     from ifo_kit.methods.observer import Observer
+    from ifo_kit.rewards import FeatureDiscriminator
     from ifo_kit.runs import load_checkpoint
 
     weights = load_checkpoint(path, required=("model",))["model"]
@@ -147,38 +155,91 @@ def load_observer(path):
     dim = len(weights["observer"]["mean"])
     observer = Observer(np.zeros(dim), np.ones(dim))
     observer.load_state_dict(weights["observer"])
-    return observer.eval()
+    d = None
+    if disc is not None:
+        d = FeatureDiscriminator(np.zeros(2 * dim), np.ones(2 * dim), disc.hidden)
+        d.load_state_dict(weights["discriminator"])
+        d.eval()
+    return observer.eval(), d
+
+
+def reward_per_step(observer, d, stacks, pairs, reward_form: str) -> float:
+    """D's mean reward per transition (``reward_form``: the run's, e.g. -log D) over the
+    transitions ``pairs`` ((K, 2) indices into ``stacks``), read through O."""
+    import torch
+
+    from ifo_kit.discriminator import reward_from_logits
+
+    estimate = observer.estimate(stacks)
+    features = torch.cat([estimate[pairs[:, 0]], estimate[pairs[:, 1]]], dim=1)
+    with torch.no_grad():
+        return float(reward_from_logits(d(features), reward_form).mean())
+
+
+def run_disc_config(run_dir):
+    """The ``DiscriminatorConfig`` a run folder was trained with (its checkpoint's)."""
+    from dataclasses import fields
+
+    from ifo_kit.discriminator import DiscriminatorConfig
+    from ifo_kit.methods.runner import CHECKPOINT
+    from ifo_kit.runs import load_checkpoint
+
+    config = load_checkpoint(Path(run_dir) / CHECKPOINT, required=("config",))["config"]
+    known = {f.name for f in fields(DiscriminatorConfig)}
+    return DiscriminatorConfig(**{k: tuple(v) if isinstance(v, list) else v
+                                  for k, v in config["disc"].items() if k in known})
 
 
 def error_over_run(run_dir, env_id: str = "Walker2d-v5", seed: int = 0,
-                   expert_episodes: int = 3, learner_steps: int = 2048,
-                   every: int = 1) -> list[dict]:
-    """Every ``every``-th kept O of a ``proprio-observer`` run read per dimension on the
-    expert's demo frames and on ``learner_steps`` fresh env steps of the same point's
-    policy; returns the rows of :data:`OVER_RUN_COLUMNS` (``seed`` labels the run)."""
-    from ifo_kit.demos import record_demos
-    from ifo_kit.experts import load_expert
-    from ifo_kit.methods.observer import rollout_pairs, video_pairs
+                   expert_episodes: int = 3, learner_episodes: int = 2,
+                   every: int = 1) -> tuple[list[dict], list[dict]]:
+    """Every ``every``-th kept (O, D) of a ``proprio-observer`` run, shown the expert's
+    demo frames and ``learner_episodes`` new episodes of the same point's policy (reset
+    with :data:`OVER_RUN_SEED` + i).
 
-    demos = record_demos(load_expert(env_id), env_id, expert_episodes, seed=100_000,
-                         progress=False)
-    expert = (video_pairs(demos.videos)[0],
-              np.concatenate(demos.privileged.states).astype(np.float32))
-    rows, start = [], time.time()
-    for steps, observer_file, policy_dir in kept_observers(run_dir)[::every]:
-        observer = load_observer(observer_file)
-        sets = {"expert": expert,
-                "learner": rollout_pairs(env_id, load_expert(policy_dir), learner_steps,
-                                         seed=OVER_RUN_SEED)}
+    Returns:
+        O's error rows (:data:`OVER_RUN_COLUMNS`, ``seed`` labels the run) and D's reward
+        rows, one per point: ``seed``, ``env_steps``, ``expert_reward`` and
+        ``learner_reward`` (per transition, the run's reward form),
+        ``expert_over_learner``, ``learner_score`` (the filmed episodes' normalised
+        return), as ``plotting.plot_reward_over_training`` reads them.
+    """
+    from ifo_kit.demos import record_demos
+    from ifo_kit.evaluation import normalized_score
+    from ifo_kit.experts import load_expert
+    from ifo_kit.methods.observer import video_pairs
+
+    disc = run_disc_config(run_dir)
+
+    def film(policy, episodes, reset_seed):
+        demos = record_demos(policy, env_id, episodes, seed=reset_seed, progress=False)
+        stacks, pairs = video_pairs(demos.videos)
+        return (stacks, np.concatenate(demos.privileged.states).astype(np.float32), pairs,
+                float(np.mean(normalized_score(env_id, demos.returns))))
+
+    expert = film(load_expert(env_id), expert_episodes, 100_000)
+    errors, rewards, start = [], [], time.time()
+    for steps, kept_file, policy_dir in kept_observers(run_dir)[::every]:
+        observer, d = load_observer(kept_file, disc)
+        films = {"expert": expert,
+                 "learner": film(load_expert(policy_dir), learner_episodes, OVER_RUN_SEED)}
         names = dimension_names(env_id, len(observer.mean))
-        for eval_set, (stacks, states) in sets.items():
+        paid = {}
+        for name, (stacks, states, pairs, _) in films.items():
             rmse, r2 = per_dimension_error(observer, stacks, states)
-            rows += [{"env_id": env_id, "seed": seed, "env_steps": steps, "eval_set": eval_set,
-                      "dim": d, "dim_name": names[d], "rmse_std": round(float(rmse[d]), 4),
-                      "r2": round(float(r2[d]), 4), "n_eval": len(stacks)}
-                     for d in range(len(names))]
+            errors += [{"env_id": env_id, "seed": seed, "env_steps": steps, "eval_set": name,
+                        "dim": k, "dim_name": names[k], "rmse_std": round(float(rmse[k]), 4),
+                        "r2": round(float(r2[k]), 4), "n_eval": len(stacks)}
+                       for k in range(len(names))]
+            paid[name] = reward_per_step(observer, d, stacks, pairs, disc.reward_form)
+        rewards.append({"env_id": env_id, "seed": seed, "env_steps": steps,
+                        "expert_reward": round(paid["expert"], 5),
+                        "learner_reward": round(paid["learner"], 5),
+                        "expert_over_learner": round(paid["expert"] / paid["learner"], 4)
+                        if paid["learner"] > 0 else float("nan"),
+                        "learner_score": round(films["learner"][3], 4)})
         print(f"{run_dir}: step {steps} ({time.time() - start:.0f} s)", flush=True)
-    return rows
+    return errors, rewards
 
 
 def write_csv(rows: list[dict], path, columns=COLUMNS) -> Path:
@@ -248,11 +309,12 @@ def run_seed(run_dir) -> int:
                ["identity"]["config.seed"])
 
 
-def load_over_run(path=None):
-    """The over-training table as a DataFrame (default :data:`OVER_RUN_TABLE`)."""
+def load_over_run(path=None, rewards: bool = False):
+    """The over-training table as a DataFrame (default :data:`OVER_RUN_TABLE`; with
+    ``rewards``, :data:`OVER_RUN_REWARD_TABLE`)."""
     import pandas as pd
 
-    return pd.read_csv(path or OVER_RUN_TABLE)
+    return pd.read_csv(path or (OVER_RUN_REWARD_TABLE if rewards else OVER_RUN_TABLE))
 
 
 def plot_error_over_run(table=None, axes=None):
@@ -301,9 +363,12 @@ def main(argv=None) -> int:
     torch.set_num_threads(1)
     if args.runs:
         if not args.plot_only:
-            rows = [row for run in args.runs for row in error_over_run(
-                run, args.env, seed=run_seed(run), every=args.every)]
-            print(f"written to {write_csv(rows, args.csv, OVER_RUN_COLUMNS)}")
+            errors, rewards = [], []
+            for run in args.runs:
+                e, r = error_over_run(run, args.env, seed=run_seed(run), every=args.every)
+                errors, rewards = errors + e, rewards + r
+            print(f"written to {write_csv(errors, args.csv, OVER_RUN_COLUMNS)} and "
+                  f"{write_csv(rewards, Path(args.csv).with_name(OVER_RUN_REWARD_TABLE.name), OVER_RUN_REWARD_COLUMNS)}")
         if args.figure:
             plot_error_over_run(pd.read_csv(args.csv))[0].figure.savefig(
                 args.figure, dpi=80, metadata={"Software": None}, bbox_inches="tight")
