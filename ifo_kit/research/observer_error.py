@@ -55,6 +55,9 @@ OVER_RUN_SEED = 40_000
 OVER_RUN_REWARD_COLUMNS = ("env_id", "seed", "env_steps", "expert_reward", "learner_reward",
                            "expert_over_learner", "learner_score")
 OVER_RUN_REWARD_TABLE = OVER_RUN_TABLE.with_name("observer_reward_over_run.csv")
+#: a ``proprio-observer`` run's final policy kept to be watched beside the expert
+#: (``load_expert(OBSERVER_POLICY)``; its ``meta.json`` says which run and its score)
+OBSERVER_POLICY = OVER_RUN_TABLE.parent / "observer_policy" / "Walker2d-v5"
 
 
 def dimension_names(env_id: str, obs_dim: int) -> list[str]:
