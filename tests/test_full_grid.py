@@ -132,3 +132,22 @@ def test_a_claim_held_on_part_of_the_grid_is_undecided_and_a_loss_stands():
     assert _held_only_when_complete(held, 36, 36, "pairs").verdict == HELD
     lost = ClaimVerdict("c", NOT_HELD, (), "rule")
     assert _held_only_when_complete(lost, 2, 36, "pairs").verdict == NOT_HELD
+
+
+def test_the_learning_speed_report_reads_each_method_against_the_control():
+    from ifo_kit.research.report import learning_speed_block
+    from ifo_kit.results import first_reached, published_runs, survival_runs
+
+    runs = learning_speed_runs()
+
+    def mean_iterations(rows):
+        return sum(first_reached(curve_of(row), 0.95, unit="iteration")[0]
+                   for _, row in rows.iterrows()) / len(rows)
+
+    control = mean_iterations(survival_runs(runs))
+    block = learning_speed_block()
+    for method in ("proprio", "gaifo"):
+        rows = published_runs(runs)
+        effect = control - mean_iterations(rows[rows["method"] == method])
+        line = next(l for l in block.splitlines() if f"control - {method}:" in l)
+        assert f"control - {method}: {effect:+.3f}" in line, line

@@ -156,8 +156,12 @@ def full_grid_status_block() -> str:
 def learning_speed_block() -> str:
     """Figure 4's runs: per method (and the constant-reward control) and seed, the first
     iteration at or above 0.95 (the claim's measure), the first of five points in a row
-    there, and the final score; then the learning-speed claim's effect."""
-    from ifo_kit.results import curve_of, first_reached, published_runs, survival_runs
+    there, and the final score; then the learning-speed claim's effect, and each
+    method's against the control (what staying up alone takes on the same measure)."""
+    import numpy as np
+
+    from ifo_kit.results import (compare_means, curve_of, first_reached, published_runs,
+                                 survival_runs)
     from ifo_kit.results.full_grid import full_budget_claims, learning_speed_runs
 
     def held_five(row, level=0.95, run=5):
@@ -174,12 +178,14 @@ def learning_speed_block() -> str:
     groups.append(("constant reward (control)", survival_runs(table)))
     lines = ["| run | seeds | iterations to 0.95, per seed | mean | first of 5 points in a "
              "row at 0.95, per seed | final score, mean |", "|---|---:|---|---:|---|---:|"]
+    iterations = {}
     for name, rows in groups:
         rows = rows.sort_values("seed")
         if not len(rows):
             continue
         reached = [first_reached(curve_of(row), 0.95, unit="iteration")
                    for _, row in rows.iterrows()]
+        iterations[name] = np.array([i for i, _ in reached], float)
         shown = ", ".join(f"{i}" if ok else f">{i}" for i, ok in reached)
         mean = sum(i for i, _ in reached) / len(reached)
         stays = ", ".join(held_five(row) for _, row in rows.iterrows())
@@ -188,6 +194,13 @@ def learning_speed_block() -> str:
     claim = full_budget_claims()["proprio learns faster than GAIfO on InvertedPendulum"]
     lines += [""] + [f"- {effect.describe()} (negative: GAIfO got there in fewer iterations)"
                      for effect in claim.evidence]
+    control = iterations.get("constant reward (control)")
+    for method in ("proprio", "gaifo"):
+        if control is not None and len(control) > 1 and len(iterations.get(method, [])) > 1:
+            effect = compare_means(control, iterations[method], f"control - {method}")
+            lines.append(f"- InvertedPendulum-v5, 30000 steps: iterations to 0.95, "
+                         f"{effect.describe()} (positive: {method} got there in fewer "
+                         "iterations than staying up alone)")
     return "\n".join(lines)
 
 
