@@ -187,7 +187,7 @@ def learning_speed_block() -> str:
                    for _, row in rows.iterrows()]
         iterations[name] = np.array([i for i, _ in reached], float)
         shown = ", ".join(f"{i}" if ok else f">{i}" for i, ok in reached)
-        mean = sum(i for i, _ in reached) / len(reached)
+        mean = iterations[name].mean()
         stays = ", ".join(held_five(row) for _, row in rows.iterrows())
         lines.append(f"| {name} | {len(rows)} | {shown} | {mean:.1f} | {stays} | "
                      f"{rows['normalized_score'].astype(float).mean():.3f} |")
