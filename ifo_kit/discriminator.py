@@ -26,7 +26,7 @@ Either way output < 0 is D's verdict "expert" (D < 0.5, or d > 0).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 import torch
@@ -111,6 +111,15 @@ class DiscriminatorConfig:
         if (self.loss == "least_squares") != (self.reward_form == "amp"):
             raise ValueError(f"reward_form {self.reward_form!r} with loss {self.loss!r}: "
                              "the least-squares D pays reward_form 'amp', and only it does")
+
+    @classmethod
+    def from_saved(cls, saved: dict) -> "DiscriminatorConfig":
+        """The config a run saved as a plain dict (its checkpoint's or ``result.json``'s
+        ``config["disc"]``): lists back to tuples; keys this version no longer has are
+        dropped, so older run folders still load."""
+        known = {f.name for f in fields(cls)}
+        return cls(**{k: tuple(v) if isinstance(v, list) else v
+                      for k, v in saved.items() if k in known})
 
     def gradient_steps(self, n_imitator: int) -> int:
         """Gradient steps per iteration for a rollout of ``n_imitator`` transitions."""

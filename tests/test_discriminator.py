@@ -152,3 +152,18 @@ def test_reward_forms_follow_their_formulas():
     model = StackDiscriminator(DiscriminatorConfig(reward_form="logit"))
     stacks = np.zeros((3, 4, 64, 64), np.uint8)
     np.testing.assert_allclose(model.reward(stacks), -model(stacks).detach().numpy(), rtol=1e-6)
+
+
+def test_a_saved_config_loads_back_as_it_was_trained():
+    import json
+    from dataclasses import asdict
+
+    trained = DiscriminatorConfig(channels=(8, 16, 16), hidden=64, gradient_penalty=10.0,
+                                  loss="least_squares")
+    saved = json.loads(json.dumps(asdict(trained)))      # as a run folder holds it
+    assert isinstance(saved["channels"], list)
+    assert DiscriminatorConfig.from_saved(saved) == trained
+    # a run folder written by an older version may hold a field this one dropped
+    assert DiscriminatorConfig.from_saved({**saved, "retired_option": 1}) == trained
+    with pytest.raises(ValueError, match="reward form"):
+        DiscriminatorConfig.from_saved({**saved, "loss": "logistic", "reward_form": "bogus"})

@@ -15,7 +15,7 @@ from ifo_kit.methods import METHODS, module_name
 from ifo_kit.methods.observer import (Observer, ObserverOptions, ObserverReward, fit,
                                       rollout_pairs, start_stack, video_pairs)
 from ifo_kit.research.observer_error import (error_over_run, kept_observers, load_observer,
-                                             run_disc_config)
+                                             reward_per_step, run_disc_config)
 from ifo_kit.runs import ImitationConfig
 from ifo_kit.train import train_imitator
 
@@ -201,11 +201,33 @@ def test_runs_end_to_end(tmp_path):
     assert all(r["r2"] <= 1.0 and r["rmse_std"] >= 0.0 for r in errors)
     assert len(rewards) == len(kept) and all(r["expert_reward"] > 0 and r["learner_reward"] > 0
                                              for r in rewards)      # -log D > 0
+    assert all(r["expert_over_learner"] == pytest.approx(
+        r["expert_reward"] / r["learner_reward"], rel=1e-3) for r in rewards)
     final = torch.load(tmp_path / "reward_model.pt", weights_only=False)["model"]
     observer, d = load_observer(kept[-1][1], run_disc_config(tmp_path))
     assert kept[-1][0] == 512
     assert all(torch.equal(observer.state_dict()[k], final["observer"][k]) for k in final["observer"])
     assert all(torch.equal(d.state_dict()[k], final["discriminator"][k]) for k in final["discriminator"])
+
+
+def test_the_reward_per_step_pairs_each_transitions_estimates_and_pays_minus_log_d():
+    class Reader:         # an "observer" whose estimate of a stack is its first pixel
+        def estimate(self, stacks):
+            return torch.as_tensor(stacks[:, :1, 0, 0], dtype=torch.float32)
+
+    def d(features):      # logit = O(S_t) - O(S_{t+1}): high (imitator-like) when falling
+        return features[:, 0] - features[:, 1]
+
+    stacks = np.zeros((3, 4, 64, 64), dtype=np.uint8)
+    stacks[:, 0, 0, 0] = [0, 2, 5]
+    pairs = np.array([[0, 1], [1, 2], [0, 2]])
+    logits = np.array([0 - 2, 2 - 5, 0 - 5], dtype=np.float64)
+    expected = np.mean(-np.log(1 / (1 + np.exp(-logits))))        # -log D, D = sigmoid
+    assert reward_per_step(Reader(), d, stacks, pairs, "neg_log_d") == pytest.approx(expected)
+    assert reward_per_step(Reader(), d, stacks, pairs, "logit") == pytest.approx(-logits.mean())
+    # the same transitions read the other way round are paid differently: order matters
+    assert reward_per_step(Reader(), d, stacks, pairs[:, ::-1].copy(), "neg_log_d") != \
+        pytest.approx(expected)
 
 
 def test_the_observer_over_a_run_refuses_another_methods_run(tmp_path):

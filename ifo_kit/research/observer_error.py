@@ -181,16 +181,12 @@ def reward_per_step(observer, d, stacks, pairs, reward_form: str) -> float:
 
 def run_disc_config(run_dir):
     """The ``DiscriminatorConfig`` a run folder was trained with (its checkpoint's)."""
-    from dataclasses import fields
-
     from ifo_kit.discriminator import DiscriminatorConfig
     from ifo_kit.methods.runner import CHECKPOINT
     from ifo_kit.runs import load_checkpoint
 
     config = load_checkpoint(Path(run_dir) / CHECKPOINT, required=("config",))["config"]
-    known = {f.name for f in fields(DiscriminatorConfig)}
-    return DiscriminatorConfig(**{k: tuple(v) if isinstance(v, list) else v
-                                  for k, v in config["disc"].items() if k in known})
+    return DiscriminatorConfig.from_saved(config["disc"])
 
 
 def error_over_run(run_dir, env_id: str = "Walker2d-v5", seed: int = 0,

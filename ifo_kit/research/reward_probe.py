@@ -51,7 +51,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -145,10 +145,8 @@ def load_run_discriminator(run_dir: str | os.PathLike, step: int | None = None
         what = config.get("control") or record["method"]
         raise ValueError(f"{run_dir} ({what}) has no video discriminator the probe can "
                          f"read; it reads the D of {', '.join(VIDEO_D_METHODS)} runs")
-    known = {f.name for f in fields(DiscriminatorConfig)}
-    disc = {k: tuple(v) if isinstance(v, list) else v
-            for k, v in config["disc"].items() if k in known}
-    return RunDiscriminator(_load_weights(DiscriminatorConfig(**disc), weights),
+    disc = DiscriminatorConfig.from_saved(config["disc"])
+    return RunDiscriminator(_load_weights(disc, weights),
                             record["env_id"],
                             stack_stride=int(config.get("stack_stride") or 1),
                             frames_per_step=int(config.get("render_substeps") or 1),
