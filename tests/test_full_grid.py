@@ -6,6 +6,7 @@ import re
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from ifo_kit.domains import get_spec
 from ifo_kit.results import (SHIPPED_TABLE, claim_beats_baselines, claims_by_budget, curve_of,
@@ -151,3 +152,27 @@ def test_the_learning_speed_report_reads_each_method_against_the_control():
         effect = control - mean_iterations(rows[rows["method"] == method])
         line = next(l for l in block.splitlines() if f"control - {method}:" in l)
         assert f"control - {method}: {effect:+.3f}" in line, line
+
+
+def test_the_report_mends_a_stale_verdict_in_the_readme_and_notebook_05(tmp_path):
+    from ifo_kit.research.report import update_verdict_statements
+
+    readme, notebook = tmp_path / "README.md", tmp_path / "05.ipynb"
+    readme.write_text((ROOT / "README.md").read_text())
+    notebook.write_text((ROOT / "notebooks" / "05_baseline_comparison.ipynb").read_text())
+    assert update_verdict_statements(readme, notebook, check=True) == []
+    claim, verdict = next(iter(full_budget_claims().items()))
+    wrong = "held" if verdict.verdict != "held" else "did not hold"
+    readme.write_text(re.sub(rf"(\| {re.escape(claim)} \| \*\*[^|]*\*\* \| )\*\*[^|]*\*\*",
+                             rf"\1**{wrong}**", readme.read_text()))
+    notebook.write_text(notebook.read_text().replace(f"{claim}: **{verdict.verdict}**",
+                                                     f"{claim}: **{wrong}**"))
+    before = readme.read_text(), notebook.read_text()
+    assert len(update_verdict_statements(readme, notebook, check=True)) == 2
+    assert (readme.read_text(), notebook.read_text()) == before      # check changes nothing
+    assert len(update_verdict_statements(readme, notebook)) == 2
+    assert readme.read_text() == (ROOT / "README.md").read_text()
+    assert notebook.read_text() == (ROOT / "notebooks" / "05_baseline_comparison.ipynb").read_text()
+    readme.write_text(readme.read_text().replace(f"| {claim} |", "| some other claim |"))
+    with pytest.raises(ValueError, match="no claims-table row"):
+        update_verdict_statements(readme, notebook)

@@ -46,6 +46,11 @@ Blocks (:data:`BLOCKS`):
   steps (``study.sac_levers_study``, in the study's table form, and each seed);
 - ``sac-oracle-Walker2d-v5``: the same SAC with D over video and with D over the expert's
   states, on Walker2d at 100k env steps (``study.sac_oracle_study``, likewise).
+
+Two places state the claims' verdicts in prose rather than in a block, and the report
+rewrites those words too (:func:`update_verdict_statements`): the README's claims table
+(``| claim | lesson budget | full budget |``) and the cell ``full-budget-verdicts`` of
+notebook 05.
 """
 
 from __future__ import annotations
@@ -570,6 +575,68 @@ def write_figures() -> list[str]:
     return list(figures)
 
 
+NOTEBOOK_05 = ROOT / "notebooks" / "05_baseline_comparison.ipynb"
+#: the notebook 05 cell that states the full-budget verdicts; its text up to the first
+#: "): " is prose, the rest is written here
+VERDICTS_CELL = "full-budget-verdicts"
+
+
+def stated_verdicts() -> tuple[list[str], str]:
+    """The README's claims-table rows and notebook 05's verdict sentence, from the
+    committed tables: ``| claim | **lesson verdict** | **full verdict** |`` per claim of
+    ``results.paper_claims``, and ``claim: **verdict**`` joined by "; "."""
+    from ifo_kit.results import SHIPPED_TABLE, claims_by_budget, load_results
+    from ifo_kit.results.full_grid import full_budget_claims
+
+    full = full_budget_claims()
+    lesson = claims_by_budget(load_results(SHIPPED_TABLE))["lesson"]
+    rows = [f"| {claim} | **{lesson[claim].verdict}** | **{v.verdict}** |"
+            for claim, v in full.items()]
+    return rows, "; ".join(f"{claim}: **{v.verdict}**" for claim, v in full.items()) + "."
+
+
+def update_verdict_statements(readme: Path = README, notebook: Path = NOTEBOOK_05,
+                              check: bool = False) -> list[str]:
+    """Rewrite (or, with ``check``, only compare) the claims table's rows in ``readme``
+    and the verdict sentence of ``notebook``'s :data:`VERDICTS_CELL` cell.
+
+    Returns:
+        the files whose statements were (or would be) changed.
+
+    Raises:
+        ValueError: the README has no row for a claim, or the notebook no such cell.
+    """
+    import json
+
+    rows, sentence = stated_verdicts()
+    readme, notebook, stale = Path(readme), Path(notebook), []
+    text = new = readme.read_text()
+    for row in rows:
+        claim = row.split(" | ", 1)[0]
+        pattern = re.compile(rf"^{re.escape(claim)} \| \*\*[^|]*\*\* \| \*\*[^|]*\*\* \|$",
+                             re.M)
+        if not pattern.search(new):
+            raise ValueError(f"{_shown(readme)} has no claims-table row for {claim[2:]!r}")
+        new = pattern.sub(lambda _: row, new)
+    if new != text:
+        stale.append(_shown(readme))
+        if not check:
+            readme.write_text(new)
+    book = json.loads(notebook.read_text())
+    cell = next((c for c in book["cells"] if c.get("id") == VERDICTS_CELL), None)
+    if cell is None:
+        raise ValueError(f"{_shown(notebook)} has no cell {VERDICTS_CELL!r}")
+    prose = "".join(cell["source"]).split("): ", 1)[0] + "): "
+    lines = (prose + sentence).split("\n")
+    source = [line + "\n" for line in lines[:-1]] + [lines[-1]]
+    if source != cell["source"]:
+        stale.append(_shown(notebook))
+        if not check:
+            cell["source"] = source
+            notebook.write_text(json.dumps(book, indent=1, ensure_ascii=False) + "\n")
+    return stale
+
+
 def run_report(pages: list[Path] | None = None, check: bool = False) -> int:
     """``python -m ifo_kit report``: rewrite (or, with ``check``, only check) the generated
     blocks of ``pages`` (default: every page of the report, which are then also checked to
@@ -590,6 +657,10 @@ def run_report(pages: list[Path] | None = None, check: bool = False) -> int:
         print(f"{_shown(page)}: {'stale' if check else 'rewrote'} {', '.join(stale)}")
         code = 1 if check else code
     if pages is None:
+        stale = update_verdict_statements(check=check)
+        if stale:
+            print(f"claims' verdicts: {'stale in' if check else 'rewrote'} {', '.join(stale)}")
+            code = 1 if check else code
         stale = stale_figures()
         if stale and check:
             print(f"docs/figures: stale {', '.join(stale)} (run python -m ifo_kit report)")
