@@ -176,3 +176,20 @@ def test_the_report_mends_a_stale_verdict_in_the_readme_and_notebook_05(tmp_path
     readme.write_text(readme.read_text().replace(f"| {claim} |", "| some other claim |"))
     with pytest.raises(ValueError, match="no claims-table row"):
         update_verdict_statements(readme, notebook)
+
+
+def test_the_cost_table_counts_every_landed_cell_and_adds_up():
+    from ifo_kit.research.report import full_grid_cost_block, full_grid_status_block
+
+    def rows(block):
+        return [[c.strip() for c in line.strip("|").split("|")]
+                for line in block.splitlines() if line.startswith("| ") and "---" not in line][1:]
+
+    cost = {r[0]: r for r in rows(full_grid_cost_block())}
+    total = cost.pop("Figure 3, all domains")
+    status = {r[0]: int(r[2].split("/")[0]) for r in rows(full_grid_status_block())}
+    assert set(cost) == set(status)
+    for env_id, (_, _, n, hours, _) in cost.items():
+        assert int(n) >= status[env_id], f"{env_id}: fewer runs costed than cells done"
+    assert int(total[2]) == sum(int(r[2]) for r in cost.values())
+    assert abs(float(total[3]) - sum(float(r[3]) for r in cost.values())) <= 0.05 * len(cost)

@@ -19,6 +19,8 @@ Blocks (:data:`BLOCKS`):
 - ``grid-status``: cells done per domain of the lesson-budget comparison grid;
 - ``comparison``: ``results.comparison_markdown`` of ``results/comparison.csv``;
 - ``claims``: each of ``results.paper_claims`` with its verdict, counts and evidence;
+- ``full-grid-status``, ``full-grid-cost``: the full-budget grid's cells done per domain,
+  and the CPU hours its landed runs cost;
 - ``aggregate``: ``results.aggregate`` over the comparison methods (IQM and 95% CI);
 - ``study-Hopper-v5``, ``study-HalfCheetah-v5``: the discriminator study's table per domain
   (``study.study_markdown`` of ``study.shipped_study``);
@@ -155,6 +157,44 @@ def full_grid_status_block() -> str:
         steps = get_spec(env_id).steps("imitation", "full")
         lines.append(f"| {env_id} | {steps // 1000}k | {len(finished)} / {len(mine)} | "
                      + (", ".join(f"{k}: {v}" for k, v in plural.items()) or "-") + " |")
+    return "\n".join(lines)
+
+
+def full_grid_cost_block() -> str:
+    """What the landed runs of Figures 3 and 4 cost: per domain of the paper, the runs that
+    count in Figure 3 (as ``full_grid_status_block`` counts them) and their CPU hours
+    (``wall_seconds``: each run is one single-threaded process, timed as it ran, beside
+    one other run on a 2-core machine, across any resumes), the mean hours of a run per
+    comparison method and the control, then Figure 4's runs."""
+    from ifo_kit.domains import PAPER_DOMAINS, get_spec
+    from ifo_kit.methods import COMPARISON_METHODS
+    from ifo_kit.results import published_runs, survival_runs
+    from ifo_kit.results.full_grid import full_budget_runs, learning_speed_runs
+
+    runs = full_budget_runs()
+    methods = published_runs(runs)
+    counted = [methods[methods["method"].isin(COMPARISON_METHODS)], survival_runs(runs)]
+    lines = ["| domain | full budget | runs landed | CPU hours | hours a run, mean per method |",
+             "|---|---:|---:|---:|---|"]
+    total_runs = total_hours = 0
+    for env_id in PAPER_DOMAINS:
+        mine = [t[t["env_id"] == env_id] for t in counted]
+        hours = {}
+        for table in mine:
+            for r in table.itertuples():
+                name = r.control or r.method
+                hours.setdefault(name, []).append(float(r.wall_seconds) / 3600)
+        n = sum(len(v) for v in hours.values())
+        spent = sum(sum(v) for v in hours.values())
+        total_runs, total_hours = total_runs + n, total_hours + spent
+        means = ", ".join(f"{name} {sum(v) / len(v):.2f} ({len(v)})" for name, v in hours.items())
+        steps = get_spec(env_id).steps("imitation", "full")
+        lines.append(f"| {env_id} | {steps // 1000}k | {n} | {spent:.1f} | {means or '-'} |")
+    speed = learning_speed_runs()
+    speed_hours = float(speed["wall_seconds"].astype(float).sum()) / 3600
+    lines.append(f"| Figure 3, all domains | | {total_runs} | {total_hours:.1f} | |")
+    lines += ["", f"Figure 4 (30k env steps on InvertedPendulum, a point every iteration): "
+              f"{len(speed)} runs, {speed_hours:.1f} CPU hours."]
     return "\n".join(lines)
 
 
@@ -347,6 +387,7 @@ BLOCKS = {
     "comparison": comparison_block,
     "claims": claims_block,
     "full-grid-status": full_grid_status_block,
+    "full-grid-cost": full_grid_cost_block,
     "learning-speed": learning_speed_block,
     "claims-full": claims_full_block,
     "aggregate": aggregate_block,
@@ -373,6 +414,7 @@ PAGES = {
     "aggregate": "comparison_grid.md",
     "claims": "comparison_grid.md",
     "full-grid-status": "comparison_grid.md",
+    "full-grid-cost": "comparison_grid.md",
     "learning-speed": "comparison_grid.md",
     "claims-full": "comparison_grid.md",
     "study-Hopper-v5": "discriminator_study.md",
