@@ -78,6 +78,12 @@ def test_one_loss_vetoes_a_claim_and_ties_at_the_ceiling_leave_the_count():
     assert verdict_of([tie, tie]) == UNDECIDED                 # nothing left to compare
 
 
+def test_a_tie_at_the_ceiling_needs_as_many_seeds_as_a_win():
+    one_seed = compare_means([1.0] * 3, [1.0], "", ceiling=1.0)
+    assert one_seed.outcome == UNDECIDED and "seeds" in one_seed.reason
+    assert compare_means([1.0] * 3, [1.0] * 3, "", ceiling=1.0).outcome == TIE
+
+
 # --- claim 1: proprio beats the baselines ----------------------------------------------
 
 def test_beats_baselines_held_on_strict_wins(tmp_path):
@@ -169,7 +175,7 @@ def test_more_demos_each_outcome(tmp_path, few, many, verdict):
     rows = scores("proprio", few, n_demos=1) + scores("proprio", many, n_demos=10)
     claim = paper_claims(make_table(tmp_path, rows))[DEMOS]
     assert claim.verdict == verdict
-    assert claim.evidence[0].label == "Hopper-v5, 300000 steps: 10 demos - 1 demos"
+    assert claim.evidence[0].label == "Hopper-v5, 300000 steps: 10 demos - 1 demo"
 
 
 def test_a_flat_line_at_the_ceiling_is_undecidable(tmp_path):

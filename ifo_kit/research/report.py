@@ -134,6 +134,7 @@ def full_grid_status_block() -> str:
     from ifo_kit.domains import PAPER_DOMAINS, get_spec
     from ifo_kit.methods import COMPARISON_METHODS
     from ifo_kit.results import published_runs, survival_runs
+    from ifo_kit.results.claims import demos_label
     from ifo_kit.results.full_grid import full_budget_runs
 
     runs = full_budget_runs()
@@ -151,7 +152,7 @@ def full_grid_status_block() -> str:
                     if (c.env_id, c.method, c.n_demos, c.seed, c.control) in done]
         named: dict[str, int] = {}
         for c in finished:
-            name = c.control or f"{c.method} ({c.n_demos} demos)"
+            name = c.control or f"{c.method} ({demos_label(c.n_demos)})"
             named[name] = named.get(name, 0) + 1
         plural = {n: f"{k} seed{'s' if k != 1 else ''}" for n, k in named.items()}
         steps = get_spec(env_id).steps("imitation", "full")

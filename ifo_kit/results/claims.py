@@ -54,6 +54,11 @@ class ClaimVerdict:
         return iter((self.verdict, self.summary))
 
 
+def demos_label(n: int) -> str:
+    """``"1 demo"``, ``"10 demos"``."""
+    return f"{n} demo{'s' * (int(n) != 1)}"
+
+
 def verdict_of(effects) -> str:
     """Per-pair outcomes -> a verdict: ties at the ceiling left out, ``held`` when the
     wins reach ``HOLD_SHARE`` of the rest and none is a loss, ``did not hold`` on a loss
@@ -94,7 +99,7 @@ def claim_beats_baselines(table) -> ClaimVerdict:
             if key in proprio:
                 env_id, steps, n = key
                 effects.append(compare_means(
-                    proprio[key], scores, f"{env_id}, {steps} steps, {n} demos: proprio - "
+                    proprio[key], scores, f"{env_id}, {steps} steps, {demos_label(n)}: proprio - "
                     f"{baseline}", ceiling=1.0))
                 cells.append({"env_id": env_id, "steps": int(steps), "n_demos": int(n),
                               "baseline": baseline})
@@ -123,7 +128,7 @@ def claim_learns_faster(table, env_id: str = "InvertedPendulum-v5",
         iterations = {m: [math.nan if i is None else float(i) for i, _ in reach[m]]
                       for m in reach}
         effect = compare_means(iterations["gaifo"], iterations["proprio"],
-                               f"{env_id}, {steps} steps, {n_demos} demos: iterations to "
+                               f"{env_id}, {steps} steps, {demos_label(n_demos)}: iterations to "
                                f"{threshold:g}, GAIfO - proprio")
         censored = {m: sum(not ok for _, ok in reach[m]) for m in reach}
         favoured = {WIN: "proprio", LOSS: "gaifo"}.get(effect.outcome)
@@ -149,7 +154,8 @@ def claim_more_demos_help(table) -> ClaimVerdict:
         scores = {n: group[group["n_demos"] == n]["normalized_score"] for n in counts}
         effects.append(compare_means(
             scores[counts[-1]], scores[counts[0]],
-            f"{env_id}, {steps} steps: {counts[-1]} demos - {counts[0]} demos", ceiling=1.0))
+            f"{env_id}, {steps} steps: {demos_label(counts[-1])} - {demos_label(counts[0])}",
+            ceiling=1.0))
         cells.append({"env_id": env_id, "steps": int(steps), "n_demos": int(counts[-1]),
                       "fewer_demos": int(counts[0])})
     return ClaimVerdict("more demos help", verdict_of(effects), tuple(effects),
@@ -194,7 +200,7 @@ def claims_table(verdicts: dict[str, ClaimVerdict]):
     rows = []
     for claim in verdicts.values():
         for effect, cell in zip(claim.evidence, claim.cells):
-            other = cell.get("baseline") or f"{cell['fewer_demos']} demos"
+            other = cell.get("baseline") or demos_label(cell["fewer_demos"])
             rows.append({"claim": claim.claim, "env_id": cell["env_id"],
                          "steps": cell["steps"], "n_demos": cell["n_demos"],
                          "against": other, "effect": effect.effect,

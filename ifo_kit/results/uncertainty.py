@@ -132,8 +132,8 @@ def compare_means(a, b, label: str, ceiling: float | None = None) -> Effect:
         ceiling: both means at or above ``ceiling - CEILING_TOLERANCE`` is a tie.
 
     Returns:
-        An ``Effect``: a win or loss only with ``MIN_SEEDS`` seeds a side and a Welch-t
-        interval that excludes 0.
+        An ``Effect``: a win, loss or tie only with ``MIN_SEEDS`` seeds a side; a win or
+        loss where a Welch-t interval excludes 0.
     """
     import numpy as np
 
@@ -144,11 +144,12 @@ def compare_means(a, b, label: str, ceiling: float | None = None) -> Effect:
     def undecided(reason, low=float("nan"), high=float("nan")):
         return Effect(label, effect, low, high, n_a, n_b, UNDECIDED, reason)
 
+    # a tie is a verdict too: one seed at the ceiling does not show the cell is there
+    if min(n_a, n_b) < MIN_SEEDS:
+        return undecided(f"fewer than {MIN_SEEDS} seeds on a side")
     if ceiling is not None and min(mean_a, mean_b) >= ceiling - CEILING_TOLERANCE:
         return Effect(label, effect, float("nan"), float("nan"), n_a, n_b, TIE,
                       f"both at the ceiling: means >= {ceiling - CEILING_TOLERANCE:.2f}")
-    if min(n_a, n_b) < MIN_SEEDS:
-        return undecided(f"fewer than {MIN_SEEDS} seeds on a side")
     var_a, var_b = se_a ** 2, se_b ** 2
     if var_a + var_b == 0:  # every seed scored the same on both sides
         outcome = WIN if effect > 0 else LOSS if effect < 0 else UNDECIDED
