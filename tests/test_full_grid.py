@@ -193,3 +193,13 @@ def test_the_cost_table_counts_every_landed_cell_and_adds_up():
         assert int(n) >= status[env_id], f"{env_id}: fewer runs costed than cells done"
     assert int(total[2]) == sum(int(r[2]) for r in cost.values())
     assert abs(float(total[3]) - sum(float(r[3]) for r in cost.values())) <= 0.05 * len(cost)
+    # the hours are the counted rows' own wall-clock seconds
+    from ifo_kit.methods import COMPARISON_METHODS
+    from ifo_kit.results import published_runs, survival_runs
+
+    runs = full_budget_runs()
+    methods = published_runs(runs)
+    counted = pd.concat([methods[methods["method"].isin(COMPARISON_METHODS)], survival_runs(runs)])
+    assert int(total[2]) == len(counted)
+    assert float(total[3]) == pytest.approx(counted["wall_seconds"].astype(float).sum() / 3600,
+                                            abs=0.05)

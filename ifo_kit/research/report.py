@@ -126,6 +126,21 @@ def claims_block() -> str:
     return "\n".join(lines)
 
 
+def figure3_rows():
+    """The full-budget rows that count in Figure 3: published runs of the comparison
+    methods (``results.full_grid.full_budget_runs``) and the constant-reward control's."""
+    import pandas as pd
+
+    from ifo_kit.methods import COMPARISON_METHODS
+    from ifo_kit.results import published_runs, survival_runs
+    from ifo_kit.results.full_grid import full_budget_runs
+
+    runs = full_budget_runs()
+    methods = published_runs(runs)
+    return pd.concat([methods[methods["method"].isin(COMPARISON_METHODS)],
+                      survival_runs(runs)], ignore_index=True)
+
+
 def full_grid_status_block() -> str:
     """Per domain of the paper: its full budget and Figure 3's cells done / of the
     full-budget grid (every comparison method with 1 and 10 demos, the constant-reward
@@ -133,15 +148,10 @@ def full_grid_status_block() -> str:
     from ifo_kit.compare import grid_cells
     from ifo_kit.domains import PAPER_DOMAINS, get_spec
     from ifo_kit.methods import COMPARISON_METHODS
-    from ifo_kit.results import published_runs, survival_runs
-    from ifo_kit.results.claims import demos_label
-    from ifo_kit.results.full_grid import full_budget_runs
+    from ifo_kit.results.records import demos_label
 
-    runs = full_budget_runs()
-    done = {(r.env_id, r.method, int(r.n_demos), int(r.seed), "")
-            for r in published_runs(runs).itertuples()}
-    done |= {(r.env_id, "proprio", int(r.n_demos), int(r.seed), r.control)
-             for r in survival_runs(runs).itertuples()}
+    done = {(r.env_id, r.method, int(r.n_demos), int(r.seed), r.control)
+            for r in figure3_rows().itertuples()}
     cells = grid_cells(PAPER_DOMAINS, COMPARISON_METHODS, [1, 10], [0, 1, 2], None, "full",
                        controls=["constant-reward"])
     lines = ["| domain | full budget | cells done / of the grid | done |",
@@ -163,28 +173,21 @@ def full_grid_status_block() -> str:
 
 def full_grid_cost_block() -> str:
     """What the landed runs of Figures 3 and 4 cost: per domain of the paper, the runs that
-    count in Figure 3 (as ``full_grid_status_block`` counts them) and their CPU hours
+    count in Figure 3 (:func:`figure3_rows`, every seed) and their CPU hours
     (``wall_seconds``: each run is one single-threaded process, timed as it ran, beside
     one other run on a 2-core machine, across any resumes), the mean hours of a run per
     comparison method and the control, then Figure 4's runs."""
     from ifo_kit.domains import PAPER_DOMAINS, get_spec
-    from ifo_kit.methods import COMPARISON_METHODS
-    from ifo_kit.results import published_runs, survival_runs
-    from ifo_kit.results.full_grid import full_budget_runs, learning_speed_runs
+    from ifo_kit.results.full_grid import learning_speed_runs
 
-    runs = full_budget_runs()
-    methods = published_runs(runs)
-    counted = [methods[methods["method"].isin(COMPARISON_METHODS)], survival_runs(runs)]
+    counted = figure3_rows()
     lines = ["| domain | full budget | runs landed | CPU hours | hours a run, mean per method |",
              "|---|---:|---:|---:|---|"]
     total_runs = total_hours = 0
     for env_id in PAPER_DOMAINS:
-        mine = [t[t["env_id"] == env_id] for t in counted]
         hours = {}
-        for table in mine:
-            for r in table.itertuples():
-                name = r.control or r.method
-                hours.setdefault(name, []).append(float(r.wall_seconds) / 3600)
+        for r in counted[counted["env_id"] == env_id].itertuples():
+            hours.setdefault(r.control or r.method, []).append(float(r.wall_seconds) / 3600)
         n = sum(len(v) for v in hours.values())
         spent = sum(sum(v) for v in hours.values())
         total_runs, total_hours = total_runs + n, total_hours + spent
@@ -624,17 +627,17 @@ NOTEBOOK_05 = ROOT / "notebooks" / "05_baseline_comparison.ipynb"
 VERDICTS_CELL = "full-budget-verdicts"
 
 
-def stated_verdicts() -> tuple[list[str], str]:
+def stated_verdicts() -> tuple[dict[str, str], str]:
     """The README's claims-table rows and notebook 05's verdict sentence, from the
-    committed tables: ``| claim | **lesson verdict** | **full verdict** |`` per claim of
-    ``results.paper_claims``, and ``claim: **verdict**`` joined by "; "."""
+    committed tables: {claim: ``| claim | **lesson verdict** | **full verdict** |``} per
+    claim of ``results.paper_claims``, and ``claim: **verdict**`` joined by "; "."""
     from ifo_kit.results import SHIPPED_TABLE, claims_by_budget, load_results
     from ifo_kit.results.full_grid import full_budget_claims
 
     full = full_budget_claims()
     lesson = claims_by_budget(load_results(SHIPPED_TABLE))["lesson"]
-    rows = [f"| {claim} | **{lesson[claim].verdict}** | **{v.verdict}** |"
-            for claim, v in full.items()]
+    rows = {claim: f"| {claim} | **{lesson[claim].verdict}** | **{v.verdict}** |"
+            for claim, v in full.items()}
     return rows, "; ".join(f"{claim}: **{v.verdict}**" for claim, v in full.items()) + "."
 
 
@@ -654,12 +657,11 @@ def update_verdict_statements(readme: Path = README, notebook: Path = NOTEBOOK_0
     rows, sentence = stated_verdicts()
     readme, notebook, stale = Path(readme), Path(notebook), []
     text = new = readme.read_text()
-    for row in rows:
-        claim = row.split(" | ", 1)[0]
-        pattern = re.compile(rf"^{re.escape(claim)} \| \*\*[^|]*\*\* \| \*\*[^|]*\*\* \|$",
+    for claim, row in rows.items():
+        pattern = re.compile(rf"^\| {re.escape(claim)} \| \*\*[^|]*\*\* \| \*\*[^|]*\*\* \|$",
                              re.M)
         if not pattern.search(new):
-            raise ValueError(f"{_shown(readme)} has no claims-table row for {claim[2:]!r}")
+            raise ValueError(f"{_shown(readme)} has no claims-table row for {claim!r}")
         new = pattern.sub(lambda _: row, new)
     if new != text:
         stale.append(_shown(readme))

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass, replace
 
 from ifo_kit.results.curves import first_reached
-from ifo_kit.results.records import curve_of
+from ifo_kit.results.records import curve_of, demos_label
 from ifo_kit.results.selection import published_runs
 from ifo_kit.results.uncertainty import LOSS, TIE, UNDECIDED, WIN, Effect, compare_means
 
@@ -52,11 +52,6 @@ class ClaimVerdict:
 
     def __iter__(self):
         return iter((self.verdict, self.summary))
-
-
-def demos_label(n: int) -> str:
-    """``"1 demo"``, ``"10 demos"``."""
-    return f"{n} demo{'s' * (int(n) != 1)}"
 
 
 def verdict_of(effects) -> str:

@@ -34,6 +34,11 @@ COLUMNS = ("env_id", "method", "n_demos", "seed", "steps", "profile", "control",
            "eval_terminated_fraction")
 
 
+def demos_label(n: int) -> str:
+    """``"1 demo"``, ``"10 demos"``."""
+    return f"{n} demo{'s' * (int(n) != 1)}"
+
+
 def variant_of(record: dict) -> str:
     """The run's departures from the method's defaults that change what it learns, e.g.
     ``"reward_form=logit"`` (D's options, against ``default_disc_config`` of the run's

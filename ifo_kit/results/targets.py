@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ifo_kit.results.records import demos_label
 from ifo_kit.results.selection import SURVIVAL_CONTROL
 
 #: the table of the method's runs at the full budget
@@ -102,7 +103,7 @@ def _run_label(env_id: str, method: str, control: str, variant: str, stale: bool
             label += f", `{variant}`"
         elif method == "proprio" and get_spec(env_id).method_disc:
             label += ", the domain's D"
-    label += f", {n_demos} demo{'s' * (n_demos != 1)}" if n_demos != 10 else ""
+    label += f", {demos_label(n_demos)}" if n_demos != 10 else ""
     label += ", fixed horizon" if fixed_horizon else ""
     return label + (" (stale: a replaced expert's demos)" if stale else "")
 
