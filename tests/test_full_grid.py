@@ -122,17 +122,112 @@ def test_the_report_figures_are_drawn_from_the_committed_tables():
             assert min(image.size) > 200
 
 
-def test_a_claim_held_on_part_of_the_grid_is_undecided_and_a_loss_stands():
-    from ifo_kit.results.claims import HELD, NOT_HELD, ClaimVerdict
-    from ifo_kit.results.full_grid import _held_only_when_complete
-    from ifo_kit.results.uncertainty import UNDECIDED
+def _full_steps(env_id):
+    return get_spec(env_id).steps("imitation", "full")
 
-    held = ClaimVerdict("c", HELD, (), "rule")
-    assert _held_only_when_complete(held, 2, 36, "pairs").verdict == UNDECIDED
-    assert "2 so far" in _held_only_when_complete(held, 2, 36, "pairs").rule
-    assert _held_only_when_complete(held, 36, 36, "pairs").verdict == HELD
-    lost = ClaimVerdict("c", NOT_HELD, (), "rule")
-    assert _held_only_when_complete(lost, 2, 36, "pairs").verdict == NOT_HELD
+
+def _seeds(env_id, method, n_demos, values, **kw):
+    from synthetic_tables import run
+
+    return [run(env_id, method, n_demos, seed, value, steps=_full_steps(env_id), **kw)
+            for seed, value in enumerate(values)]
+
+
+def _demos_cells(domains, rises, flat, flat_seeds):
+    """The method's 1- and 10-demo bars on ``domains``: a clear rise on ``rises``,
+    overlapping seeds (undecidable) with ``flat_seeds`` a side on ``flat``."""
+    rows = []
+    for env in domains:
+        if env in rises:
+            rows += _seeds(env, "proprio", 10, [0.8 + 0.01 * s for s in range(3)])
+            rows += _seeds(env, "proprio", 1, [0.3 + 0.01 * s for s in range(3)])
+        elif env in flat:
+            rows += _seeds(env, "proprio", 10, [0.4, 0.6, 0.5, 0.45, 0.55][:flat_seeds])
+            rows += _seeds(env, "proprio", 1, [0.5, 0.4, 0.6, 0.55, 0.45][:flat_seeds])
+    return rows
+
+
+def test_the_planned_seeds_follow_the_grids_rule():
+    from ifo_kit.results.full_grid import BAR_SEEDS, EXTENDED_SEEDS, planned_seeds
+
+    assert (BAR_SEEDS, EXTENDED_SEEDS) == (3, 5)
+    for env in ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5"):
+        assert planned_seeds(env, "proprio") == planned_seeds(env, "gaifo") == 5
+        assert planned_seeds(env, "bco") == planned_seeds(env, "tcn") == 3
+    idp = "InvertedDoublePendulum-v5"
+    assert planned_seeds(idp, "proprio") == planned_seeds(idp, "gaifo") == 3
+    assert planned_seeds(idp, "proprio", demos_undecided={idp}) == 5
+    assert planned_seeds(idp, "gaifo", demos_undecided={idp}) == 3
+
+
+def test_more_demos_is_read_against_the_plan(tmp_path):
+    """Held on a complete grid of rises; undecidable while a domain is still to land or an
+    undecidable cell may get more seeds; did not hold once two cells of five are
+    undecidable with every planned seed in, although none falls."""
+    from ifo_kit.domains import PAPER_DOMAINS
+    from ifo_kit.results.claims import HELD, NOT_HELD
+    from ifo_kit.results.full_grid import FINAL_MARK
+    from ifo_kit.results.uncertainty import UNDECIDED
+    from synthetic_tables import make_table
+
+    hopper, idp, walker = "Hopper-v5", "InvertedDoublePendulum-v5", "Walker2d-v5"
+    speed = make_table(tmp_path / "speed", _seeds(LEARNING_SPEED_ENV, "proprio", 10, [1.0] * 3))
+
+    def verdict(name, rows):
+        claims = full_budget_claims(runs=make_table(tmp_path / name, rows), speed_runs=speed)
+        return claims["more demos help"]
+
+    everywhere = set(PAPER_DOMAINS)
+    assert verdict("all", _demos_cells(PAPER_DOMAINS, everywhere, (), 0)).verdict == HELD
+    missing = verdict("missing", _demos_cells(PAPER_DOMAINS, everywhere - {walker}, (), 0))
+    assert missing.verdict == UNDECIDED and "5 so far" in missing.rule
+    # one undecidable cell of six with its 5 seeds a side: 5 of 6 rise, held
+    one = verdict("one", _demos_cells(PAPER_DOMAINS, everywhere - {hopper}, {hopper}, 5))
+    assert one.verdict == HELD
+    # two of six, both final: at most 4 of 6 can rise, short of 80%
+    two = verdict("two", _demos_cells(PAPER_DOMAINS, everywhere - {hopper, idp},
+                                      {hopper, idp}, 5))
+    assert two.verdict == NOT_HELD and two.counts["loss"] == 0
+    assert sum(FINAL_MARK in e.reason for e in two.evidence) == 2
+    # at 3 a side the same two cells get seeds 3-4 still: undecidable
+    open_ = verdict("open", _demos_cells(PAPER_DOMAINS, everywhere - {hopper, idp},
+                                         {hopper, idp}, 3))
+    assert open_.verdict == UNDECIDED
+    assert not any(FINAL_MARK in e.reason for e in open_.evidence)
+
+
+def test_a_baseline_pair_is_final_when_both_bars_have_their_seeds(tmp_path):
+    from ifo_kit.results.full_grid import FINAL_MARK
+    from synthetic_tables import make_table
+
+    hopper = "Hopper-v5"
+    speed = make_table(tmp_path / "speed", _seeds(LEARNING_SPEED_ENV, "proprio", 10, [1.0] * 3))
+    bco = _seeds(hopper, "bco", 10, [0.5, 0.4, 0.6])
+    for n, final in ((3, False), (5, True)):     # the method gets 5 seeds on Hopper
+        rows = _seeds(hopper, "proprio", 10, [0.4, 0.6, 0.5, 0.45, 0.55][:n]) + bco
+        claim = full_budget_claims(runs=make_table(tmp_path / str(n), rows), speed_runs=speed)
+        (pair,) = claim["proprio beats the baselines"].evidence
+        assert pair.outcome == "undecidable" and (FINAL_MARK in pair.reason) == final
+
+
+def test_figure_4_at_all_its_seeds_without_a_win_did_not_hold(tmp_path):
+    from ifo_kit.results.claims import HELD, NOT_HELD
+    from ifo_kit.results.uncertainty import UNDECIDED
+    from synthetic_tables import make_table, run
+
+    def verdict(name, n_seeds, proprio_reach, gaifo_reach):
+        rows = [run(LEARNING_SPEED_ENV, method, LEARNING_SPEED_DEMOS, seed, 1.0,
+                    reach=reach(seed))
+                for seed in range(n_seeds)
+                for method, reach in (("proprio", proprio_reach), ("gaifo", gaifo_reach))]
+        table = make_table(tmp_path / name, rows)
+        return full_budget_claims(runs=table, speed_runs=table)[
+            "proprio learns faster than GAIfO on InvertedPendulum"].verdict
+
+    close = (lambda s: 5 + s % 3, lambda s: 5 + (s + 1) % 3)     # the CI spans 0
+    assert verdict("ten", 10, *close) == NOT_HELD
+    assert verdict("nine", 9, *close) == UNDECIDED               # seed 9 still to land
+    assert verdict("won", 10, lambda s: 2 + s % 2, lambda s: 7 + s % 2) == HELD
 
 
 def test_the_learning_speed_report_reads_each_method_against_the_control():

@@ -54,18 +54,35 @@ class ClaimVerdict:
         return iter((self.verdict, self.summary))
 
 
-def verdict_of(effects) -> str:
-    """Per-pair outcomes -> a verdict: ties at the ceiling left out, ``held`` when the
-    wins reach ``HOLD_SHARE`` of the rest and none is a loss, ``did not hold`` on a loss
-    or when even every undecidable pair as a win falls short, else ``undecidable``."""
-    outcomes = [e.outcome for e in effects if e.outcome != TIE]
-    if not outcomes:
+def verdict_of(effects, final=(), pending: int = 0) -> str:
+    """Per-pair outcomes -> a verdict. Ties at the ceiling are left out; ``held`` when
+    the wins reach ``HOLD_SHARE`` of the rest, none is a loss and no pair is pending;
+    ``did not hold`` on a loss, or when even every pair still open as a win falls
+    short; else ``undecidable``.
+
+    Args:
+        effects: one ``Effect`` per compared pair.
+        final: per effect, True where its pair has every seed it will get, so an
+            undecidable outcome there can no longer become a win (default: none is).
+        pending: pairs the comparison plans that have no runs yet; each may still be a
+            win or a loss.
+    """
+    effects = list(effects)
+    final = list(final) or [False] * len(effects)
+    if len(final) != len(effects):
+        raise ValueError(f"final has {len(final)} flags for {len(effects)} effects")
+    if pending < 0:
+        raise ValueError(f"pending must be >= 0, got {pending}")
+    compared = [(e.outcome, done) for e, done in zip(effects, final) if e.outcome != TIE]
+    if not compared and not pending:
         return UNDECIDED
-    needed = HOLD_SHARE * len(outcomes)
-    wins, undecided = outcomes.count(WIN), outcomes.count(UNDECIDED)
-    if LOSS in outcomes or wins + undecided < needed:
+    outcomes = [o for o, _ in compared]
+    needed = HOLD_SHARE * (len(compared) + pending)
+    wins = outcomes.count(WIN)
+    still_open = sum(o == UNDECIDED and not done for o, done in compared) + pending
+    if LOSS in outcomes or wins + still_open < needed:
         return NOT_HELD
-    if wins >= needed:
+    if wins >= needed and not pending:
         return HELD
     return UNDECIDED
 

@@ -15,8 +15,8 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from ifo_kit.results.claims import (HELD, ClaimVerdict, budget_of, claim_beats_baselines,
-                                    claim_learns_faster, claim_more_demos_help)
+from ifo_kit.results.claims import (ClaimVerdict, budget_of, claim_beats_baselines,
+                                    claim_learns_faster, claim_more_demos_help, verdict_of)
 from ifo_kit.results.uncertainty import UNDECIDED
 from ifo_kit.results.records import load_results
 from ifo_kit.results.targets import FULL_BUDGET_TABLE
@@ -28,6 +28,12 @@ LEARNING_SPEED_TABLE = Path(__file__).parent / "learning_speed.csv"
 LEARNING_SPEED_ENV, LEARNING_SPEED_DEMOS = "InvertedPendulum-v5", 10
 #: the complete grid: Figure 3's demo counts, Figure 4's seeds per method
 FIGURE3_DEMOS, FIGURE4_SEEDS = (1, 10), 10
+#: the seeds of a Figure-3 bar, and of one whose comparison is undecidable at that many
+#: a side where the grid adds seeds 3-4 (:func:`planned_seeds`)
+BAR_SEEDS, EXTENDED_SEEDS = 3, 5
+LOCOMOTION = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")
+#: how an undecidable pair that can no longer change is marked in its reason
+FINAL_MARK = "final: its bars have every seed the grid gives them"
 
 
 def full_budget_runs(*tables):
@@ -49,34 +55,78 @@ def learning_speed_runs(table=None):
                  & (table["n_demos"] == LEARNING_SPEED_DEMOS)]
 
 
-def full_budget_claims(threshold: float = 0.95) -> dict[str, ClaimVerdict]:
+def planned_seeds(env_id: str, method: str, demos_undecided=()) -> int:
+    """The seeds the grid gives a Figure-3 bar of ``method`` on ``env_id`` (either demo
+    count) whose comparison is undecidable at ``BAR_SEEDS`` a side: ``EXTENDED_SEEDS``
+    for the method and GAIfO on ``LOCOMOTION`` domains, and for the method on a domain
+    in ``demos_undecided`` (its "more demos" cell undecidable); else ``BAR_SEEDS``."""
+    if method in ("proprio", "gaifo") and env_id in LOCOMOTION:
+        return EXTENDED_SEEDS
+    if method == "proprio" and env_id in set(demos_undecided):
+        return EXTENDED_SEEDS
+    return BAR_SEEDS
+
+
+def full_budget_claims(threshold: float = 0.95, runs=None,
+                       speed_runs=None) -> dict[str, ClaimVerdict]:
     """The paper's three claims at the full budget, keyed as ``claims.paper_claims``:
-    final scores from :func:`full_budget_runs`, learning speed (iterations to
-    ``threshold``) from :func:`learning_speed_runs`. Until the grid is complete (every
-    pair of Figure 3, ``FIGURE4_SEEDS`` seeds a method in Figure 4) a claim that would be
-    held reads undecidable, since a cell still to land may be a loss."""
+    final scores from :func:`full_budget_runs` (or ``runs``), learning speed (iterations
+    to ``threshold``) from :func:`learning_speed_runs` (or ``speed_runs``).
+
+    Read against the grid's plan (every pair of Figure 3 on ``PAPER_DOMAINS`` at
+    ``FIGURE3_DEMOS``; Figure 4's one cell at ``FIGURE4_SEEDS`` seeds a method): a pair
+    still to land may be a win or a loss, so a claim is held only once every planned
+    pair has landed; an undecidable pair whose bars have their :func:`planned_seeds`
+    is final and counts as not won, so a claim can fail to hold without a loss."""
     from ifo_kit.domains import PAPER_DOMAINS
     from ifo_kit.methods import VIDEO_METHODS
 
-    runs = full_budget_runs()
+    runs = full_budget_runs() if runs is None else runs
+    speed_runs = learning_speed_runs() if speed_runs is None else speed_runs
     beats = claim_beats_baselines(runs)
-    faster = claim_learns_faster(learning_speed_runs(), LEARNING_SPEED_ENV, threshold)
+    faster = claim_learns_faster(speed_runs, LEARNING_SPEED_ENV, threshold)
     demos = claim_more_demos_help(runs)
+
+    undecided = {c["env_id"] for e, c in zip(demos.evidence, demos.cells)
+                 if e.outcome == UNDECIDED}
+
+    def bars_complete(env_id, a, b):
+        return lambda e: (e.n_a >= planned_seeds(env_id, a, undecided)
+                          and e.n_b >= planned_seeds(env_id, b, undecided))
+
+    planned_pairs = {(env, baseline, n) for env in PAPER_DOMAINS
+                     for baseline in VIDEO_METHODS[1:] for n in FIGURE3_DEMOS}
+    landed = {(c["env_id"], c["baseline"], c["n_demos"]) for c in beats.cells}
+    pending = len(planned_pairs - landed)
+    beats = _read_against_plan(
+        beats, [bars_complete(c["env_id"], "proprio", c["baseline"]) for c in beats.cells],
+        pending, f"held only once all {len(planned_pairs)} (domain, baseline, demos) pairs "
+        f"have landed ({len(planned_pairs) - pending} so far)")
     seeds = min((min(e.n_a, e.n_b) for e in faster.evidence), default=0)
-    pairs = len(PAPER_DOMAINS) * (len(VIDEO_METHODS) - 1) * len(FIGURE3_DEMOS)
-    return {beats.claim: _held_only_when_complete(beats, len(beats.cells), pairs,
-                                                  "(domain, baseline, demos) pairs"),
-            "proprio learns faster than GAIfO on InvertedPendulum": _held_only_when_complete(
-                faster, seeds, FIGURE4_SEEDS, "seeds a method"),
-            demos.claim: _held_only_when_complete(demos, len(demos.cells), len(PAPER_DOMAINS),
-                                                  "domains")}
+    faster = _read_against_plan(
+        faster, [lambda e: min(e.n_a, e.n_b) >= FIGURE4_SEEDS] * len(faster.cells),
+        max(0, 1 - len(faster.cells)),
+        f"its cell is final at {FIGURE4_SEEDS} seeds a method ({seeds} so far)")
+    pending = len(set(PAPER_DOMAINS) - {c["env_id"] for c in demos.cells})
+    demos = _read_against_plan(
+        demos, [bars_complete(c["env_id"], "proprio", "proprio") for c in demos.cells],
+        pending, f"held only once all {len(PAPER_DOMAINS)} domains have landed "
+        f"({len(PAPER_DOMAINS) - pending} so far)")
+    return {beats.claim: beats,
+            "proprio learns faster than GAIfO on InvertedPendulum": faster,
+            demos.claim: demos}
 
 
-def _held_only_when_complete(verdict: ClaimVerdict, landed: int, planned: int,
-                             unit: str) -> ClaimVerdict:
-    """A claim "held" on part of its grid is undecidable: a cell still to land may be a
-    loss. "did not hold" (a loss) stands."""
-    rule = f"{verdict.rule}; held only once all {planned} {unit} have landed ({landed} so far)"
-    if verdict.verdict == HELD and landed < planned:
-        return replace(verdict, verdict=UNDECIDED, rule=rule)
-    return replace(verdict, rule=rule)
+def _read_against_plan(verdict: ClaimVerdict, complete, pending: int,
+                       plan: str) -> ClaimVerdict:
+    """``verdict`` read with ``pending`` planned pairs still to land and ``complete`` (one
+    test per effect: do its bars have their planned seeds?) marking the undecidable
+    pairs that are final; ``plan`` (how much has landed, in words) joins the rule."""
+    final = [test(e) for e, test in zip(verdict.evidence, complete)]
+    evidence = tuple(replace(e, reason=f"{e.reason}; {FINAL_MARK}" if e.reason else FINAL_MARK)
+                     if done and e.outcome == UNDECIDED else e
+                     for e, done in zip(verdict.evidence, final))
+    rule = (f"{verdict.rule}; {plan}; an undecidable pair whose bars have every seed the "
+            "grid gives them is final and counts as not won")
+    return replace(verdict, verdict=verdict_of(evidence, final, pending), evidence=evidence,
+                   rule=rule)
