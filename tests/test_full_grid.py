@@ -298,3 +298,66 @@ def test_the_cost_table_counts_every_landed_cell_and_adds_up():
     assert int(total[2]) == len(counted)
     assert float(total[3]) == pytest.approx(counted["wall_seconds"].astype(float).sum() / 3600,
                                             abs=0.05)
+
+
+def test_an_undecidable_pair_at_three_seeds_asks_for_more_of_the_bars_the_rule_extends(tmp_path):
+    from ifo_kit.results.full_grid import seeds_to_add
+    from synthetic_tables import make_table
+
+    hopper = "Hopper-v5"
+    close = [0.4, 0.6, 0.5]
+    rows = (_seeds(hopper, "proprio", 10, close) + _seeds(hopper, "gaifo", 10, [0.5, 0.4, 0.6])
+            + _seeds(hopper, "bco", 10, [0.45, 0.55, 0.5]))
+    bars = seeds_to_add(make_table(tmp_path / "open", rows))
+    assert [(b["method"], b["n_demos"], b["seeds"], b["planned"]) for b in bars] == [
+        ("gaifo", 10, 3, 5), ("proprio", 10, 3, 5)]          # BCO's bar stays at 3
+    proprio = next(b for b in bars if b["method"] == "proprio")
+    assert {label.rsplit(" - ", 1)[-1] for label in proprio["because"]} == {"gaifo", "bco"}
+    # decided pairs, or pairs short of 3 seeds a side, ask for nothing
+    won = _seeds(hopper, "proprio", 10, [0.9, 0.91, 0.92]) + _seeds(hopper, "gaifo", 10,
+                                                                  [0.1, 0.11, 0.12])
+    assert seeds_to_add(make_table(tmp_path / "won", won)) == []
+    short = _seeds(hopper, "proprio", 10, close) + _seeds(hopper, "gaifo", 10, [0.5])
+    assert seeds_to_add(make_table(tmp_path / "short", short)) == []
+
+
+def _run_order_commands():
+    """The docs' run order: one {flag: [values]} per ``full`` line of its bash block."""
+    text = (ROOT / "docs" / "comparison_grid.md").read_text()
+    block = text[text.index("full() { python -m ifo_kit compare --profile full"):]
+    block = block[:block.index("```")]
+    commands = []
+    for line in block.replace("\\\n", " ").splitlines():
+        if not line.startswith("full "):
+            continue
+        flags, key = {}, None
+        for token in line.split()[1:]:
+            if token.startswith("--"):
+                key = token[2:]
+                flags[key] = []
+            elif key:
+                flags[key].append(token)
+        commands.append(flags)
+    return commands
+
+
+def _seed_list(spec):
+    first, _, last = spec.partition("-")
+    return list(range(int(first), int(last or first) + 1))
+
+
+def test_every_bar_that_needs_more_seeds_has_its_line_in_the_run_order():
+    from ifo_kit.results.full_grid import seeds_to_add
+
+    commands = _run_order_commands()
+    assert len(commands) > 10
+    for bar in seeds_to_add():
+        wanted = set(range(bar["seeds"], bar["planned"]))
+        covered = set()
+        for c in commands:
+            if (c.get("env") == [bar["env_id"]] and bar["method"] in c.get("methods", [])
+                    and str(bar["n_demos"]) in c.get("demos", [])):
+                covered |= set(_seed_list(c["seeds"][0]))
+        assert wanted <= covered, (f"docs/comparison_grid.md's run order should run "
+                                   f"{bar['method']} ({bar['n_demos']} demos) on "
+                                   f"{bar['env_id']} at seeds {sorted(wanted - covered)}")

@@ -20,7 +20,8 @@ Blocks (:data:`BLOCKS`):
 - ``comparison``: ``results.comparison_markdown`` of ``results/comparison.csv``;
 - ``claims``: each of ``results.paper_claims`` with its verdict, counts and evidence;
 - ``full-grid-status``, ``full-grid-cost``: the full-budget grid's cells done per domain,
-  and the CPU hours its landed runs cost;
+  and the CPU hours its landed runs cost; ``full-grid-extra-seeds``: the bars that an
+  undecidable comparison gives seeds beyond 0-2;
 - ``aggregate``: ``results.aggregate`` over the comparison methods (IQM and 95% CI);
 - ``study-Hopper-v5``, ``study-HalfCheetah-v5``: the discriminator study's table per domain
   (``study.study_markdown`` of ``study.shipped_study``);
@@ -172,6 +173,27 @@ def full_grid_status_block() -> str:
         steps = get_spec(env_id).steps("imitation", "full")
         lines.append(f"| {env_id} | {steps // 1000}k | {len(finished)} / {len(mine)} | "
                      + (", ".join(f"{k}: {v}" for k, v in plural.items()) or "-") + " |")
+    return "\n".join(lines)
+
+
+def full_grid_extra_seeds_block() -> str:
+    """The bars that get seeds beyond 0-2 now (``results.full_grid.seeds_to_add``): each
+    with its seeds landed and planned, the seeds to run and the undecidable comparisons
+    that ask for them."""
+    from ifo_kit.results.full_grid import seeds_to_add
+    from ifo_kit.results.records import demos_label
+
+    bars = seeds_to_add()
+    if not bars:
+        return "No bar needs more seeds than it has."
+    lines = ["| domain | bar | seeds landed / planned | seeds to run | undecidable at |",
+             "|---|---|---:|---|---|"]
+    for bar in bars:
+        first, last = bar["seeds"], bar["planned"] - 1
+        todo = f"{first}" if first == last else f"{first}-{last}"
+        because = "; ".join(label.split(": ", 1)[-1] for label in bar["because"])
+        lines.append(f"| {bar['env_id']} | {bar['method']} ({demos_label(bar['n_demos'])}) | "
+                     f"{bar['seeds']} / {bar['planned']} | {todo} | {because} |")
     return "\n".join(lines)
 
 
@@ -396,6 +418,7 @@ BLOCKS = {
     "claims": claims_block,
     "full-grid-status": full_grid_status_block,
     "full-grid-cost": full_grid_cost_block,
+    "full-grid-extra-seeds": full_grid_extra_seeds_block,
     "learning-speed": learning_speed_block,
     "claims-full": claims_full_block,
     "aggregate": aggregate_block,
@@ -423,6 +446,7 @@ PAGES = {
     "claims": "comparison_grid.md",
     "full-grid-status": "comparison_grid.md",
     "full-grid-cost": "comparison_grid.md",
+    "full-grid-extra-seeds": "comparison_grid.md",
     "learning-speed": "comparison_grid.md",
     "claims-full": "comparison_grid.md",
     "study-Hopper-v5": "discriminator_study.md",

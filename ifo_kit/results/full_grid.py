@@ -67,6 +67,46 @@ def planned_seeds(env_id: str, method: str, demos_undecided=()) -> int:
     return BAR_SEEDS
 
 
+def _demos_undecided(demos: ClaimVerdict) -> set[str]:
+    """The domains whose "more demos" cell is undecidable in ``demos``."""
+    return {c["env_id"] for e, c in zip(demos.evidence, demos.cells) if e.outcome == UNDECIDED}
+
+
+def seeds_to_add(runs=None) -> list[dict]:
+    """The bars of Figure 3 that a comparison undecidable at ``BAR_SEEDS`` or more seeds
+    a side gives more seeds (:func:`planned_seeds`) than they have: what the grid runs
+    beyond seeds 0-2. Reads :func:`full_budget_runs` (or ``runs``).
+
+    Returns:
+        one dict per bar, in the paper's domain order: ``env_id``, ``method``,
+        ``n_demos``, ``seeds`` (landed), ``planned`` and ``because`` (the labels of its
+        undecidable comparisons).
+    """
+    from ifo_kit.domains import PAPER_DOMAINS
+
+    runs = full_budget_runs() if runs is None else runs
+    beats, demos = claim_beats_baselines(runs), claim_more_demos_help(runs)
+    undecided = _demos_undecided(demos)
+    pairs = [(e, [("proprio", c["n_demos"], e.n_a), (c["baseline"], c["n_demos"], e.n_b)],
+              c["env_id"]) for e, c in zip(beats.evidence, beats.cells)]
+    pairs += [(e, [("proprio", c["n_demos"], e.n_a), ("proprio", c["fewer_demos"], e.n_b)],
+               c["env_id"]) for e, c in zip(demos.evidence, demos.cells)]
+    bars: dict[tuple, dict] = {}
+    for effect, sides, env_id in pairs:
+        if effect.outcome != UNDECIDED or min(effect.n_a, effect.n_b) < BAR_SEEDS:
+            continue
+        for method, n_demos, seeds in sides:
+            planned = planned_seeds(env_id, method, undecided)
+            if seeds < planned:
+                bar = bars.setdefault((env_id, method, n_demos), {
+                    "env_id": env_id, "method": method, "n_demos": int(n_demos),
+                    "seeds": int(seeds), "planned": planned, "because": []})
+                bar["because"].append(effect.label)
+    rank = {env: k for k, env in enumerate(PAPER_DOMAINS)}
+    return sorted(bars.values(), key=lambda b: (rank.get(b["env_id"], len(rank)),
+                                                b["method"], b["n_demos"]))
+
+
 def full_budget_claims(threshold: float = 0.95, runs=None,
                        speed_runs=None) -> dict[str, ClaimVerdict]:
     """The paper's three claims at the full budget, keyed as ``claims.paper_claims``:
@@ -87,8 +127,7 @@ def full_budget_claims(threshold: float = 0.95, runs=None,
     faster = claim_learns_faster(speed_runs, LEARNING_SPEED_ENV, threshold)
     demos = claim_more_demos_help(runs)
 
-    undecided = {c["env_id"] for e, c in zip(demos.evidence, demos.cells)
-                 if e.outcome == UNDECIDED}
+    undecided = _demos_undecided(demos)
 
     def bars_complete(env_id, a, b):
         return lambda e: (e.n_a >= planned_seeds(env_id, a, undecided)
