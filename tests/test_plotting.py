@@ -112,6 +112,25 @@ def test_learning_speed_uses_the_fixed_colours_and_shows_the_control(table):
     assert np.allclose(control.get_ydata(), 0.29)  # each control curve sits at 0.29
 
 
+def test_learning_speed_never_pools_demo_counts(tmp_path):
+    """The method at 1 and 10 demos, GAIfO at 10 only: the figure draws the 10-demo
+    runs of each, the count both ran, unless told another."""
+    ip = "InvertedPendulum-v5"
+    rows = [run(ip, "proprio", n, seed, 1.0, reach=reach) for n, reach in ((1, 2), (10, 6))
+            for seed in range(3)]
+    rows += [run(ip, "gaifo", 10, seed, 1.0, reach=4) for seed in range(3)]
+    table = make_table(tmp_path, rows)
+    ax = plot_learning_speed(table, ip, ("proprio", "gaifo")).axes[0]
+    lines = {ln.get_label(): ln for ln in ax.lines}
+    assert set(lines) >= {"proprio (paper) (3 runs)", "GAIfO (3 runs)"}
+    proprio = lines["proprio (paper) (3 runs)"]
+    assert proprio.get_ydata()[4] == pytest.approx(0.2)       # the 10-demo runs jump at 6
+    assert ax.get_title().endswith("10 demos)")
+    ax = plot_learning_speed(table, ip, ("proprio",), n_demos=1).axes[0]
+    (proprio,) = [ln for ln in ax.lines if ln.get_label().startswith("proprio")]
+    assert proprio.get_ydata()[1] == pytest.approx(1.0) and ax.get_title().endswith("1 demo)")
+
+
 def test_aggregate_figure_shows_runs_per_stratum(table, capsys):
     fig, result = plot_aggregate(table, methods=("proprio", "gail", "gaifo-state"),
                                  n_resamples=100)

@@ -9,6 +9,7 @@ from ifo_kit.methods import COMPARISON_METHODS, ORACLE_METHODS
 from ifo_kit.plotting.style import (CEILING_STYLE, EXPERT_STYLE, METHOD_LABELS, ORACLE_HATCH,
                                     SURVIVAL_STYLE, level_handles, method_color, panel_grid)
 from ifo_kit.results import SURVIVAL_CONTROL, ceiling_runs, published_runs
+from ifo_kit.results.records import demos_label
 
 #: most entries a figure's legend holds; beyond it, reference lines are named in a note
 MAX_LEGEND_ENTRIES = 8
@@ -113,12 +114,14 @@ def _mean_curve(rows, column: int):
 
 def plot_learning_speed(table, env_id: str = "InvertedPendulum-v5",
                         methods=("proprio", "gaifo"), x: str = "iteration",
-                        show_control: bool = True, steps: int | None = None):
+                        show_control: bool = True, steps: int | None = None,
+                        n_demos: int | None = None):
     """The paper's learning-speed figure: normalised return during training against
-    iterations (or ``x="env_steps"``), mean ± standard error over runs (seeds and demo
-    counts pooled) per method, at one budget (default the one with the most runs), with
-    the constant-reward control's curve (dotted black) if ``show_control``. Returns the
-    Figure."""
+    iterations (or ``x="env_steps"``), mean ± standard error over seeds per method, at
+    one budget (default the one with the most runs) and one demo count (default the one
+    with the most runs among those every method ran: demo counts are never pooled),
+    with the constant-reward control's curve at that budget (dotted black) if
+    ``show_control``. Returns the Figure."""
     import matplotlib.pyplot as plt
 
     from ifo_kit.results import survival_runs
@@ -130,6 +133,11 @@ def plot_learning_speed(table, env_id: str = "InvertedPendulum-v5",
     if steps is None and len(runs):
         steps = _most_seeded(runs.groupby("steps").size())
     runs = runs[runs["steps"] == steps]
+    if n_demos is None and len(runs):
+        counts = runs.groupby("n_demos").size()
+        shared = set.intersection(*(set(rows["n_demos"]) for _, rows in runs.groupby("method")))
+        n_demos = _most_seeded(counts[counts.index.isin(shared)] if shared else counts)
+    runs = runs[runs["n_demos"] == n_demos]
     for method in methods:
         curve = _mean_curve(runs[runs["method"] == method], column)
         if curve is not None:
@@ -143,7 +151,7 @@ def plot_learning_speed(table, env_id: str = "InvertedPendulum-v5",
     if curve is not None:
         ax.plot(curve[0], curve[1], gid="survival-level",
                 label=f"{SURVIVAL_CONTROL} control ({curve[3]} runs)", **SURVIVAL_STYLE)
-    budget = f" ({steps / 1000:g}k steps)" if steps else ""
+    budget = f" ({steps / 1000:g}k steps, {demos_label(n_demos)})" if steps else ""
     ax.set(xlabel=x.replace("_", " "), ylabel="normalised return", title=env_id + budget)
     ax.axhline(1.0, **EXPERT_STYLE)
     if ax.get_legend_handles_labels()[0]:
