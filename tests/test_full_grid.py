@@ -273,16 +273,18 @@ def test_the_report_mends_a_stale_verdict_in_the_readme_and_notebook_05(tmp_path
         update_verdict_statements(readme, notebook)
 
 
+def _table_rows(block):
+    """A generated Markdown table's body rows, as lists of stripped cells."""
+    return [[c.strip() for c in line.strip("|").split("|")]
+            for line in block.splitlines() if line.startswith("| ") and "---" not in line][1:]
+
+
 def test_the_cost_table_counts_every_landed_cell_and_adds_up():
     from ifo_kit.research.report import full_grid_cost_block, full_grid_status_block
 
-    def rows(block):
-        return [[c.strip() for c in line.strip("|").split("|")]
-                for line in block.splitlines() if line.startswith("| ") and "---" not in line][1:]
-
-    cost = {r[0]: r for r in rows(full_grid_cost_block())}
+    cost = {r[0]: r for r in _table_rows(full_grid_cost_block())}
     total = cost.pop("Figure 3, all domains")
-    status = {r[0]: int(r[2].split("/")[0]) for r in rows(full_grid_status_block())}
+    status = {r[0]: int(r[2].split("/")[0]) for r in _table_rows(full_grid_status_block())}
     assert set(cost) == set(status)
     for env_id, (_, _, n, hours, _) in cost.items():
         assert int(n) >= status[env_id], f"{env_id}: fewer runs costed than cells done"
@@ -361,3 +363,28 @@ def test_every_bar_that_needs_more_seeds_has_its_line_in_the_run_order():
         assert wanted <= covered, (f"docs/comparison_grid.md's run order should run "
                                    f"{bar['method']} ({bar['n_demos']} demos) on "
                                    f"{bar['env_id']} at seeds {sorted(wanted - covered)}")
+
+
+def test_what_is_still_to_run_counts_every_missing_cell_and_adds_up():
+    from ifo_kit.research.report import full_grid_remaining_block, full_grid_status_block
+    from ifo_kit.results.full_grid import seeds_to_add
+
+    remaining = {r[0]: r for r in _table_rows(full_grid_remaining_block())}
+    total = remaining.pop("all domains")
+    status = {r[0]: [int(x) for x in r[2].split(" / ")]
+              for r in _table_rows(full_grid_status_block())}
+    extra = {}
+    for bar in seeds_to_add():
+        extra[bar["env_id"]] = extra.get(bar["env_id"], 0) + bar["planned"] - bar["seeds"]
+    for env_id, (done, of) in status.items():
+        expected = of - done + extra.get(env_id, 0)
+        got = int(remaining[env_id][1].split()[0]) if env_id in remaining else 0
+        assert got == expected, env_id
+    assert int(total[1]) == sum(int(r[1].split()[0]) for r in remaining.values())
+    for r in list(remaining.values()) + [total]:
+        own, guessed = (float(x.split()[0]) for x in r[2:4])
+        assert float(r[4]) == pytest.approx(own + guessed, abs=0.06)
+    # every run to go is costed, at its domain's own rate or extrapolated
+    for r in list(remaining.values()) + [total]:
+        counted = sum(int(x.split("(")[1].rstrip(")")) for x in r[2:4])
+        assert counted == int(r[1].split()[0]), r

@@ -21,7 +21,8 @@ Blocks (:data:`BLOCKS`):
 - ``claims``: each of ``results.paper_claims`` with its verdict, counts and evidence;
 - ``full-grid-status``, ``full-grid-cost``: the full-budget grid's cells done per domain,
   and the CPU hours its landed runs cost; ``full-grid-extra-seeds``: the bars that an
-  undecidable comparison gives seeds beyond 0-2;
+  undecidable comparison gives seeds beyond 0-2; ``full-grid-remaining``: the runs still
+  to go and their CPU hours, estimated from the landed runs;
 - ``aggregate``: ``results.aggregate`` over the comparison methods (IQM and 95% CI);
 - ``study-Hopper-v5``, ``study-HalfCheetah-v5``: the discriminator study's table per domain
   (``study.study_markdown`` of ``study.shipped_study``);
@@ -228,6 +229,70 @@ def full_grid_cost_block() -> str:
     return "\n".join(lines)
 
 
+def full_grid_remaining_block() -> str:
+    """What the full-budget grid has still to run: per domain of the paper, the cells of
+    :func:`full_grid_status_block` not landed and the seeds that
+    ``results.full_grid.seeds_to_add`` asks for, with their CPU hours estimated from the
+    landed runs' ``wall_seconds``. A method's mean hours a run on that domain where it has
+    landed there; else its mean ratio to the method's hours on the domains where both
+    landed, times the method's hours on this one (an extrapolation, counted apart)."""
+    from ifo_kit.compare import grid_cells
+    from ifo_kit.domains import PAPER_DOMAINS
+    from ifo_kit.methods import COMPARISON_METHODS
+    from ifo_kit.results.full_grid import seeds_to_add
+
+    counted = figure3_rows()
+    done = {(r.env_id, r.method, int(r.n_demos), int(r.seed), r.control)
+            for r in counted.itertuples()}
+    hours: dict[tuple, list] = {}
+    for r in counted.itertuples():
+        hours.setdefault((r.env_id, r.control or r.method), []).append(
+            float(r.wall_seconds) / 3600)
+    mean = {key: sum(v) / len(v) for key, v in hours.items()}
+    ratios: dict[str, list] = {}
+    for (env_id, name), h in mean.items():
+        if name != "proprio" and (env_id, "proprio") in mean:
+            ratios.setdefault(name, []).append(h / mean[(env_id, "proprio")])
+    ratio = {name: sum(v) / len(v) for name, v in ratios.items()}
+    todo = [(c.env_id, c.control or c.method) for c in grid_cells(
+        PAPER_DOMAINS, COMPARISON_METHODS, [1, 10], [0, 1, 2], None, "full",
+        controls=["constant-reward"])
+        if (c.env_id, c.method, c.n_demos, c.seed, c.control) not in done]
+    todo += [(b["env_id"], b["method"]) for b in seeds_to_add()
+             for _ in range(b["seeds"], b["planned"])]
+    lines = ["| domain | runs to go | CPU hours at the domain's own rate (runs) | "
+             "extrapolated (runs) | CPU hours |", "|---|---:|---:|---:|---:|"]
+    totals = [0, 0.0, 0, 0.0, 0]
+    for env_id in PAPER_DOMAINS:
+        own, guessed, unknown = [], [], 0
+        for env, name in todo:
+            if env != env_id:
+                continue
+            if (env, name) in mean:
+                own.append(mean[(env, name)])
+            elif name in ratio and (env, "proprio") in mean:
+                guessed.append(ratio[name] * mean[(env, "proprio")])
+            else:
+                unknown += 1
+        n = len(own) + len(guessed) + unknown
+        if not n:
+            continue
+        row = [n, sum(own), len(own), sum(guessed), len(guessed)]
+        totals = [t + x for t, x in zip(totals, row)]
+        extra = f" ({unknown} with no rate)" if unknown else ""
+        lines.append(f"| {env_id} | {n}{extra} | {row[1]:.1f} ({row[2]}) | {row[3]:.1f} "
+                     f"({row[4]}) | {row[1] + row[3]:.1f} |")
+    total = totals[1] + totals[3]
+    lines.append(f"| all domains | {totals[0]} | {totals[1]:.1f} ({totals[2]}) | "
+                 f"{totals[3]:.1f} ({totals[4]}) | {total:.1f} |")
+    ratios_text = ", ".join(f"{name} {r:.2f}" for name, r in sorted(ratio.items()))
+    lines += ["", f"Hours a run relative to the method's, mean over the domains where both "
+              f"landed: {ratios_text}. At two runs at a time, {total:.0f} CPU hours are about "
+              f"{total / 2 / 24:.1f} days of wall-clock time. Not counted: the seeds 3-4 "
+              "that a comparison still short of 3 seeds a side may ask for."]
+    return "\n".join(lines)
+
+
 def learning_speed_block() -> str:
     """Figure 4's runs: per method (and the constant-reward control) and seed, the first
     iteration at or above 0.95 (the claim's measure), the first of five points in a row
@@ -419,6 +484,7 @@ BLOCKS = {
     "full-grid-status": full_grid_status_block,
     "full-grid-cost": full_grid_cost_block,
     "full-grid-extra-seeds": full_grid_extra_seeds_block,
+    "full-grid-remaining": full_grid_remaining_block,
     "learning-speed": learning_speed_block,
     "claims-full": claims_full_block,
     "aggregate": aggregate_block,
@@ -447,6 +513,7 @@ PAGES = {
     "full-grid-status": "comparison_grid.md",
     "full-grid-cost": "comparison_grid.md",
     "full-grid-extra-seeds": "comparison_grid.md",
+    "full-grid-remaining": "comparison_grid.md",
     "learning-speed": "comparison_grid.md",
     "claims-full": "comparison_grid.md",
     "study-Hopper-v5": "discriminator_study.md",
