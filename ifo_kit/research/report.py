@@ -22,7 +22,8 @@ Blocks (:data:`BLOCKS`):
 - ``full-grid-status``, ``full-grid-cost``: the full-budget grid's cells done per domain,
   and the CPU hours its landed runs cost; ``full-grid-extra-seeds``: the bars that an
   undecidable comparison gives seeds beyond 0-2; ``full-grid-remaining``: the runs still
-  to go and their CPU hours, estimated from the landed runs;
+  to go and their CPU hours, estimated from the landed runs; ``full-grid-comparison``:
+  every landed bar beside its survival level;
 - ``aggregate``: ``results.aggregate`` over the comparison methods (IQM and 95% CI);
 - ``study-Hopper-v5``, ``study-HalfCheetah-v5``: the discriminator study's table per domain
   (``study.study_markdown`` of ``study.shipped_study``);
@@ -175,6 +176,16 @@ def full_grid_status_block() -> str:
         lines.append(f"| {env_id} | {steps // 1000}k | {len(finished)} / {len(mine)} | "
                      + (", ".join(f"{k}: {v}" for k, v in plural.items()) or "-") + " |")
     return "\n".join(lines)
+
+
+def full_grid_comparison_block() -> str:
+    """Every landed bar of the full-budget grid beside its domain's survival level at the
+    same budget: ``results.comparison_markdown`` of
+    ``results.full_grid.full_budget_runs``."""
+    from ifo_kit.results import comparison_markdown
+    from ifo_kit.results.full_grid import full_budget_runs
+
+    return comparison_markdown(full_budget_runs())
 
 
 def full_grid_extra_seeds_block() -> str:
@@ -484,6 +495,7 @@ BLOCKS = {
     "full-grid-status": full_grid_status_block,
     "full-grid-cost": full_grid_cost_block,
     "full-grid-extra-seeds": full_grid_extra_seeds_block,
+    "full-grid-comparison": full_grid_comparison_block,
     "full-grid-remaining": full_grid_remaining_block,
     "learning-speed": learning_speed_block,
     "claims-full": claims_full_block,
@@ -513,6 +525,7 @@ PAGES = {
     "full-grid-status": "comparison_grid.md",
     "full-grid-cost": "comparison_grid.md",
     "full-grid-extra-seeds": "comparison_grid.md",
+    "full-grid-comparison": "comparison_grid.md",
     "full-grid-remaining": "comparison_grid.md",
     "learning-speed": "comparison_grid.md",
     "claims-full": "comparison_grid.md",
