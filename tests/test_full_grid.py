@@ -383,7 +383,8 @@ def test_what_is_still_to_run_counts_every_missing_cell_and_adds_up():
     assert int(total[1]) == sum(int(r[1].split()[0]) for r in remaining.values())
     for r in list(remaining.values()) + [total]:
         own, guessed = (float(x.split()[0]) for x in r[2:4])
-        assert float(r[4]) == pytest.approx(own + guessed, abs=0.06)
+        # each of the three is rounded to 0.1 on its own
+        assert float(r[4]) == pytest.approx(own + guessed, abs=0.15)
     # every run to go is costed, at its domain's own rate or extrapolated
     for r in list(remaining.values()) + [total]:
         counted = sum(int(x.split("(")[1].rstrip(")")) for x in r[2:4])
