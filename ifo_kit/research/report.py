@@ -148,25 +148,45 @@ def figure3_rows():
                       survival_runs(runs)], ignore_index=True)
 
 
+def _figure3_cells() -> list:
+    """Figure 3's cells at the full budget, seeds 0-2: every comparison method with 1
+    and 10 demos, and the constant-reward control (``compare.grid_cells``)."""
+    from ifo_kit.compare import grid_cells
+    from ifo_kit.domains import PAPER_DOMAINS
+    from ifo_kit.methods import COMPARISON_METHODS
+
+    return grid_cells(PAPER_DOMAINS, COMPARISON_METHODS, [1, 10], [0, 1, 2], None, "full",
+                      controls=["constant-reward"])
+
+
+def _cell_key(run) -> tuple:
+    """(env_id, method, n_demos, seed, control) of a grid cell or a results row."""
+    return (run.env_id, run.method, int(run.n_demos), int(run.seed), run.control)
+
+
+def _hours_a_run(rows) -> dict[tuple, list[float]]:
+    """{(env_id, method or control): the CPU hours of each of its ``rows``}."""
+    hours: dict[tuple, list[float]] = {}
+    for r in rows.itertuples():
+        hours.setdefault((r.env_id, r.control or r.method), []).append(
+            float(r.wall_seconds) / 3600)
+    return hours
+
+
 def full_grid_status_block() -> str:
     """Per domain of the paper: its full budget and Figure 3's cells done / of the
     full-budget grid (every comparison method with 1 and 10 demos, the constant-reward
     control; seeds 0-2), counted in ``results.full_grid.full_budget_runs``."""
-    from ifo_kit.compare import grid_cells
     from ifo_kit.domains import PAPER_DOMAINS, get_spec
-    from ifo_kit.methods import COMPARISON_METHODS
     from ifo_kit.results.records import demos_label
 
-    done = {(r.env_id, r.method, int(r.n_demos), int(r.seed), r.control)
-            for r in figure3_rows().itertuples()}
-    cells = grid_cells(PAPER_DOMAINS, COMPARISON_METHODS, [1, 10], [0, 1, 2], None, "full",
-                       controls=["constant-reward"])
+    done = {_cell_key(r) for r in figure3_rows().itertuples()}
+    cells = _figure3_cells()
     lines = ["| domain | full budget | cells done / of the grid | done |",
              "|---|---:|---:|---|"]
     for env_id in PAPER_DOMAINS:
         mine = [c for c in cells if c.env_id == env_id]
-        finished = [c for c in mine
-                    if (c.env_id, c.method, c.n_demos, c.seed, c.control) in done]
+        finished = [c for c in mine if _cell_key(c) in done]
         named: dict[str, int] = {}
         for c in finished:
             name = c.control or f"{c.method} ({demos_label(c.n_demos)})"
@@ -222,10 +242,9 @@ def full_grid_cost_block() -> str:
     lines = ["| domain | full budget | runs landed | CPU hours | hours a run, mean per method |",
              "|---|---:|---:|---:|---|"]
     total_runs = total_hours = 0
+    by_run = _hours_a_run(counted)
     for env_id in PAPER_DOMAINS:
-        hours = {}
-        for r in counted[counted["env_id"] == env_id].itertuples():
-            hours.setdefault(r.control or r.method, []).append(float(r.wall_seconds) / 3600)
+        hours = {name: v for (env, name), v in by_run.items() if env == env_id}
         n = sum(len(v) for v in hours.values())
         spent = sum(sum(v) for v in hours.values())
         total_runs, total_hours = total_runs + n, total_hours + spent
@@ -247,28 +266,19 @@ def full_grid_remaining_block() -> str:
     landed runs' ``wall_seconds``. A method's mean hours a run on that domain where it has
     landed there; else its mean ratio to the method's hours on the domains where both
     landed, times the method's hours on this one (an extrapolation, counted apart)."""
-    from ifo_kit.compare import grid_cells
     from ifo_kit.domains import PAPER_DOMAINS
-    from ifo_kit.methods import COMPARISON_METHODS
     from ifo_kit.results.full_grid import seeds_to_add
 
     counted = figure3_rows()
-    done = {(r.env_id, r.method, int(r.n_demos), int(r.seed), r.control)
-            for r in counted.itertuples()}
-    hours: dict[tuple, list] = {}
-    for r in counted.itertuples():
-        hours.setdefault((r.env_id, r.control or r.method), []).append(
-            float(r.wall_seconds) / 3600)
-    mean = {key: sum(v) / len(v) for key, v in hours.items()}
+    done = {_cell_key(r) for r in counted.itertuples()}
+    mean = {key: sum(v) / len(v) for key, v in _hours_a_run(counted).items()}
     ratios: dict[str, list] = {}
     for (env_id, name), h in mean.items():
         if name != "proprio" and (env_id, "proprio") in mean:
             ratios.setdefault(name, []).append(h / mean[(env_id, "proprio")])
     ratio = {name: sum(v) / len(v) for name, v in ratios.items()}
-    todo = [(c.env_id, c.control or c.method) for c in grid_cells(
-        PAPER_DOMAINS, COMPARISON_METHODS, [1, 10], [0, 1, 2], None, "full",
-        controls=["constant-reward"])
-        if (c.env_id, c.method, c.n_demos, c.seed, c.control) not in done]
+    todo = [(c.env_id, c.control or c.method) for c in _figure3_cells()
+            if _cell_key(c) not in done]
     todo += [(b["env_id"], b["method"]) for b in seeds_to_add()
              for _ in range(b["seeds"], b["planned"])]
     lines = ["| domain | runs to go | CPU hours at the domain's own rate (runs) | "
