@@ -79,21 +79,25 @@ def test_one_loss_vetoes_a_claim_and_ties_at_the_ceiling_leave_the_count():
 
 
 def test_a_final_undecidable_pair_counts_as_not_won_and_a_pending_one_as_open():
+    from dataclasses import replace
+
     win = compare_means([1.0, 1.1, 1.2], [0.0, 0.1, 0.2], "")
     open_ = compare_means([0.5, 0.6, 0.7], [0.5, 0.6, 0.7], "")
-    four_one = [win] * 4 + [open_]
-    assert verdict_of(four_one, final=[False] * 4 + [True]) == HELD     # 4 of 5 won
-    three_two = [win] * 3 + [open_] * 2
-    assert verdict_of(three_two) == UNDECIDED                          # both may still win
-    assert verdict_of(three_two, final=[False] * 4 + [True]) == UNDECIDED  # 4 of 5 at best
-    assert verdict_of(three_two, final=[False] * 3 + [True] * 2) == NOT_HELD  # 3 of 5
-    assert verdict_of([win] * 4, pending=1) == UNDECIDED              # the fifth may lose
+    closed = replace(open_, final=True)
+    assert not open_.final and "final" not in open_.describe()
+    assert closed.describe().endswith("(the CI contains 0; final: its bars have every seed "
+                                      "the grid gives them)")
+    assert verdict_of([win] * 4 + [closed]) == HELD                  # 4 of 5 won
+    assert verdict_of([win] * 3 + [open_] * 2) == UNDECIDED          # both may still win
+    assert verdict_of([win] * 3 + [open_, closed]) == UNDECIDED      # 4 of 5 at best
+    assert verdict_of([win] * 3 + [closed] * 2) == NOT_HELD          # 3 of 5
+    assert verdict_of([win] * 4, pending=1) == UNDECIDED             # the fifth may lose
     assert verdict_of([win] * 4, pending=0) == HELD
-    assert verdict_of([win, open_], final=[False, True], pending=3) == UNDECIDED  # 4 of 5
-    assert verdict_of([win, open_, open_], final=[False, True, True], pending=2) == NOT_HELD
+    assert verdict_of([win, closed], pending=3) == UNDECIDED         # 4 of 5 at best
+    assert verdict_of([win, closed, closed], pending=2) == NOT_HELD  # 3 of 5 at best
     assert verdict_of([], pending=2) == UNDECIDED
-    with pytest.raises(ValueError, match="flags"):
-        verdict_of([win, open_], final=[True])
+    with pytest.raises(ValueError, match="pending"):
+        verdict_of([win], pending=-1)
 
 
 def test_a_tie_at_the_ceiling_needs_as_many_seeds_as_a_win():

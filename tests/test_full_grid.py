@@ -166,7 +166,6 @@ def test_more_demos_is_read_against_the_plan(tmp_path):
     undecidable with every planned seed in, although none falls."""
     from ifo_kit.domains import PAPER_DOMAINS
     from ifo_kit.results.claims import HELD, NOT_HELD
-    from ifo_kit.results.full_grid import FINAL_MARK
     from ifo_kit.results.uncertainty import UNDECIDED
     from synthetic_tables import make_table
 
@@ -188,16 +187,16 @@ def test_more_demos_is_read_against_the_plan(tmp_path):
     two = verdict("two", _demos_cells(PAPER_DOMAINS, everywhere - {hopper, idp},
                                       {hopper, idp}, 5))
     assert two.verdict == NOT_HELD and two.counts["loss"] == 0
-    assert sum(FINAL_MARK in e.reason for e in two.evidence) == 2
+    assert sum(e.final for e in two.evidence) == 2
     # at 3 a side the same two cells get seeds 3-4 still: undecidable
     open_ = verdict("open", _demos_cells(PAPER_DOMAINS, everywhere - {hopper, idp},
                                          {hopper, idp}, 3))
     assert open_.verdict == UNDECIDED
-    assert not any(FINAL_MARK in e.reason for e in open_.evidence)
+    assert not any(e.final for e in open_.evidence)
 
 
 def test_a_baseline_pair_is_final_when_both_bars_have_their_seeds(tmp_path):
-    from ifo_kit.results.full_grid import FINAL_MARK
+    from ifo_kit.results import claims_table
     from synthetic_tables import make_table
 
     hopper = "Hopper-v5"
@@ -207,7 +206,9 @@ def test_a_baseline_pair_is_final_when_both_bars_have_their_seeds(tmp_path):
         rows = _seeds(hopper, "proprio", 10, [0.4, 0.6, 0.5, 0.45, 0.55][:n]) + bco
         claim = full_budget_claims(runs=make_table(tmp_path / str(n), rows), speed_runs=speed)
         (pair,) = claim["proprio beats the baselines"].evidence
-        assert pair.outcome == "undecidable" and (FINAL_MARK in pair.reason) == final
+        assert pair.outcome == "undecidable" and pair.final == final
+        table = claims_table(claim)
+        assert table.loc[table["against"] == "bco", "final"].tolist() == [final]
 
 
 def test_figure_4_at_all_its_seeds_without_a_win_did_not_hold(tmp_path):

@@ -110,10 +110,9 @@ def claim_line(number: int, claim: str, verdict) -> str:
     """One claim's headline, e.g. ``1. *claim*: **undecidable** (7 win, 0 loss, 2 ties at
     the ceiling, 8 undecidable of 17 compared cells).``"""
     from ifo_kit.results import TIE
-    from ifo_kit.results.full_grid import FINAL_MARK
 
     counts = verdict.counts
-    final = sum(FINAL_MARK in e.reason for e in verdict.evidence)
+    final = sum(e.final for e in verdict.evidence)
     final = f" ({final} of them final)" if final else ""
     return (f"{number}. *{claim}*: **{verdict.verdict}** ({counts['win']} win, "
             f"{counts['loss']} loss, {counts[TIE]} ties at the ceiling, "

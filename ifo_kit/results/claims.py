@@ -54,26 +54,23 @@ class ClaimVerdict:
         return iter((self.verdict, self.summary))
 
 
-def verdict_of(effects, final=(), pending: int = 0) -> str:
+def verdict_of(effects, pending: int = 0) -> str:
     """Per-pair outcomes -> a verdict. Ties at the ceiling are left out; ``held`` when
     the wins reach ``HOLD_SHARE`` of the rest, none is a loss and no pair is pending;
     ``did not hold`` on a loss, or when even every pair still open as a win falls
     short; else ``undecidable``.
 
     Args:
-        effects: one ``Effect`` per compared pair.
-        final: per effect, True where its pair has every seed it will get, so an
-            undecidable outcome there can no longer become a win (default: none is).
+        effects: one ``Effect`` per compared pair. An undecidable one with
+            ``Effect.final`` set has every seed it will get, so it can no longer become
+            a win: it counts as not won.
         pending: pairs the comparison plans that have no runs yet; each may still be a
             win or a loss.
     """
     effects = list(effects)
-    final = list(final) or [False] * len(effects)
-    if len(final) != len(effects):
-        raise ValueError(f"final has {len(final)} flags for {len(effects)} effects")
     if pending < 0:
         raise ValueError(f"pending must be >= 0, got {pending}")
-    compared = [(e.outcome, done) for e, done in zip(effects, final) if e.outcome != TIE]
+    compared = [(e.outcome, e.final) for e in effects if e.outcome != TIE]
     if not compared and not pending:
         return UNDECIDED
     outcomes = [o for o, _ in compared]
@@ -206,7 +203,8 @@ def claims_by_budget(table, threshold: float = 0.95) -> dict[str, dict[str, Clai
 
 
 def claims_table(verdicts: dict[str, ClaimVerdict]):
-    """One row per compared pair of every claim (effect, CI, seeds, outcome)."""
+    """One row per compared pair of every claim (effect, CI, seeds, outcome, and whether
+    an undecidable pair is final)."""
     import pandas as pd
 
     rows = []
@@ -219,7 +217,7 @@ def claims_table(verdicts: dict[str, ClaimVerdict]):
                          "ci_low": effect.ci_low, "ci_high": effect.ci_high,
                          "n_proprio": effect.n_a, "n_other": effect.n_b,
                          "outcome": effect.outcome, "why": effect.reason,
-                         "claim_verdict": claim.verdict})
+                         "final": effect.final, "claim_verdict": claim.verdict})
     return pd.DataFrame(rows, columns=["claim", "env_id", "steps", "n_demos", "against",
                                        "effect", "ci_low", "ci_high", "n_proprio",
-                                       "n_other", "outcome", "why", "claim_verdict"])
+                                       "n_other", "outcome", "why", "final", "claim_verdict"])

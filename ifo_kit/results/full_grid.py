@@ -32,8 +32,6 @@ FIGURE3_DEMOS, FIGURE4_SEEDS = (1, 10), 10
 #: a side where the grid adds seeds 3-4 (:func:`planned_seeds`)
 BAR_SEEDS, EXTENDED_SEEDS = 3, 5
 LOCOMOTION = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")
-#: how an undecidable pair that can no longer change is marked in its reason
-FINAL_MARK = "final: its bars have every seed the grid gives them"
 
 
 def full_budget_runs(*tables):
@@ -161,11 +159,9 @@ def _read_against_plan(verdict: ClaimVerdict, complete, pending: int,
     """``verdict`` read with ``pending`` planned pairs still to land and ``complete`` (one
     test per effect: do its bars have their planned seeds?) marking the undecidable
     pairs that are final; ``plan`` (how much has landed, in words) joins the rule."""
-    final = [test(e) for e, test in zip(verdict.evidence, complete)]
-    evidence = tuple(replace(e, reason=f"{e.reason}; {FINAL_MARK}" if e.reason else FINAL_MARK)
-                     if done and e.outcome == UNDECIDED else e
-                     for e, done in zip(verdict.evidence, final))
+    evidence = tuple(replace(e, final=e.outcome == UNDECIDED and test(e))
+                     for e, test in zip(verdict.evidence, complete))
     rule = (f"{verdict.rule}; {plan}; an undecidable pair whose bars have every seed the "
             "grid gives them is final and counts as not won")
-    return replace(verdict, verdict=verdict_of(evidence, final, pending), evidence=evidence,
+    return replace(verdict, verdict=verdict_of(evidence, pending), evidence=evidence,
                    rule=rule)

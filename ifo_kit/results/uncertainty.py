@@ -90,6 +90,8 @@ def bootstrap_ci(values, statistic=iqm, n_resamples: int = 2000, confidence: flo
 WIN, LOSS, UNDECIDED = "win", "loss", "undecidable"
 #: both sides at the domain's ceiling: nothing left to tell them apart by
 TIE = "tie at the ceiling"
+#: how an undecidable pair that can no longer change is described
+FINAL_NOTE = "final: its bars have every seed the grid gives them"
 
 
 @dataclass(frozen=True)
@@ -104,6 +106,9 @@ class Effect:
         outcome: ``"win"`` / ``"loss"`` (the interval above / below 0), ``"tie at the
             ceiling"`` or ``"undecidable"``.
         reason: why a tie or undecidable, "" otherwise.
+        final: True where the pair's bars have every seed a plan gives them, so an
+            undecidable outcome can no longer become a win or a loss (a comparison
+            without a seed plan leaves it False).
     """
 
     label: str
@@ -114,12 +119,14 @@ class Effect:
     n_b: int
     outcome: str
     reason: str = ""
+    final: bool = False
 
     def describe(self) -> str:
         """One line: label, effect, interval, seeds, outcome (and why)."""
         interval = ("no CI" if math.isnan(self.ci_low) else
                     f"{CONFIDENCE:.0%} CI [{self.ci_low:+.3f}, {self.ci_high:+.3f}]")
-        why = f" ({self.reason})" if self.reason else ""
+        notes = "; ".join(n for n in (self.reason, FINAL_NOTE if self.final else "") if n)
+        why = f" ({notes})" if notes else ""
         return (f"{self.label}: {self.effect:+.3f}, {interval}, n = {self.n_a} vs "
                 f"{self.n_b} -> {self.outcome}{why}")
 
