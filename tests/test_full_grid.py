@@ -390,3 +390,27 @@ def test_what_is_still_to_run_counts_every_missing_cell_and_adds_up():
     for r in list(remaining.values()) + [total]:
         counted = sum(int(x.split("(")[1].rstrip(")")) for x in r[2:4])
         assert counted == int(r[1].split()[0]), r
+
+
+def test_a_run_to_go_is_costed_at_its_own_rate_or_by_its_ratio_to_the_method():
+    """BCO costs 3 times the method on domain A (the mean of its two runs there), so one
+    BCO run on domain B, where only the method landed (2 h), is 3 x 2 = 6 h; a control
+    with no run anywhere has no rate."""
+    import pandas as pd
+
+    from ifo_kit.research.report import estimated_hours, run_rates
+
+    def row(env_id, method, hours, control=None):
+        return {"env_id": env_id, "method": method, "control": control,
+                "wall_seconds": hours * 3600}
+
+    rows = pd.DataFrame([row("A", "proprio", 1.0), row("A", "proprio", 1.0),
+                         row("A", "bco", 2.0), row("A", "bco", 4.0),
+                         row("B", "proprio", 2.0)])
+    mean, ratio = run_rates(rows)
+    assert mean[("A", "bco")] == pytest.approx(3.0) and mean[("B", "proprio")] == 2.0
+    assert ratio == {"bco": pytest.approx(3.0)}
+    assert estimated_hours("A", "bco", mean, ratio) == (pytest.approx(3.0), "own")
+    assert estimated_hours("B", "bco", mean, ratio) == (pytest.approx(6.0), "extrapolated")
+    assert estimated_hours("B", "constant-reward", mean, ratio) == (None, None)
+    assert estimated_hours("C", "bco", mean, ratio) == (None, None)   # no method run on C

@@ -258,6 +258,35 @@ def full_grid_cost_block() -> str:
     return "\n".join(lines)
 
 
+def run_rates(rows) -> tuple[dict[tuple, float], dict[str, float]]:
+    """What a run of the grid costs, from landed ``rows`` (``env_id``, ``method``,
+    ``control``, ``wall_seconds``).
+
+    Returns:
+        ``mean``: {(env_id, method or control): mean CPU hours a run}; ``ratio``:
+        {method or control: the mean over domains where it and the method (``proprio``)
+        both landed of its hours a run / the method's}.
+    """
+    mean = {key: sum(v) / len(v) for key, v in _hours_a_run(rows).items()}
+    ratios: dict[str, list] = {}
+    for (env_id, name), h in mean.items():
+        if name != "proprio" and (env_id, "proprio") in mean:
+            ratios.setdefault(name, []).append(h / mean[(env_id, "proprio")])
+    return mean, {name: sum(v) / len(v) for name, v in ratios.items()}
+
+
+def estimated_hours(env_id: str, name: str, mean: dict, ratio: dict):
+    """CPU hours of one more run of ``name`` (a method or control) on ``env_id``, from
+    :func:`run_rates`: ``(hours, "own")`` at its own mean there; ``(hours,
+    "extrapolated")`` as its ratio times the method's mean there; ``(None, None)`` where
+    neither is known."""
+    if (env_id, name) in mean:
+        return mean[(env_id, name)], "own"
+    if name in ratio and (env_id, "proprio") in mean:
+        return ratio[name] * mean[(env_id, "proprio")], "extrapolated"
+    return None, None
+
+
 def full_grid_remaining_block() -> str:
     """What the full-budget grid has still to run: per domain of the paper, the cells of
     :func:`full_grid_status_block` not landed and the seeds that
@@ -270,12 +299,7 @@ def full_grid_remaining_block() -> str:
 
     counted = figure3_rows()
     done = {_cell_key(r) for r in counted.itertuples()}
-    mean = {key: sum(v) / len(v) for key, v in _hours_a_run(counted).items()}
-    ratios: dict[str, list] = {}
-    for (env_id, name), h in mean.items():
-        if name != "proprio" and (env_id, "proprio") in mean:
-            ratios.setdefault(name, []).append(h / mean[(env_id, "proprio")])
-    ratio = {name: sum(v) / len(v) for name, v in ratios.items()}
+    mean, ratio = run_rates(counted)
     todo = [(c.env_id, c.control or c.method) for c in _figure3_cells()
             if _cell_key(c) not in done]
     todo += [(b["env_id"], b["method"]) for b in seeds_to_add()
@@ -288,10 +312,11 @@ def full_grid_remaining_block() -> str:
         for env, name in todo:
             if env != env_id:
                 continue
-            if (env, name) in mean:
-                own.append(mean[(env, name)])
-            elif name in ratio and (env, "proprio") in mean:
-                guessed.append(ratio[name] * mean[(env, "proprio")])
+            hours, how = estimated_hours(env, name, mean, ratio)
+            if how == "own":
+                own.append(hours)
+            elif how == "extrapolated":
+                guessed.append(hours)
             else:
                 unknown += 1
         n = len(own) + len(guessed) + unknown
