@@ -100,6 +100,36 @@ def test_a_final_undecidable_pair_counts_as_not_won_and_a_pending_one_as_open():
         verdict_of([win], pending=-1)
 
 
+def test_the_decision_margin_says_how_many_more_wins_hold_a_claim_and_non_wins_end_it():
+    """4 compared pairs (1 win, 1 open, 1 final, 1 tie) and 2 to land: 5 count, held needs
+    4 wins, so 3 more of the 3 open ones; no spare. Ending the open ones as final
+    undecidable pairs, one by one, turns the verdict at exactly ``spare + 1``."""
+    from dataclasses import replace
+
+    from ifo_kit.results import decision_margin
+
+    win = compare_means([1.0, 1.1, 1.2], [0.0, 0.1, 0.2], "")
+    open_ = compare_means([0.5, 0.6, 0.7], [0.5, 0.6, 0.7], "")
+    closed = replace(open_, final=True)
+    tie = compare_means([1.0] * 3, [1.0] * 3, "", ceiling=1.0)
+    assert decision_margin([win, open_, closed, tie], pending=2) == {
+        "wins": 1, "open": 3, "more_wins": 3, "spare": 0}
+    assert decision_margin([win] * 4) == {"wins": 4, "open": 0, "more_wins": 0, "spare": 0}
+    # 2 wins and 10 open: held needs ceil(0.8 * 12) = 10 wins, 8 more, so 2 spare
+    assert decision_margin([win] * 2 + [open_] * 10)["spare"] == 2
+    for ended in range(4):
+        now = [win] * 2 + [closed] * ended + [open_] * (10 - ended)
+        assert decision_margin(now)["spare"] == 2 - ended
+        assert verdict_of(now) == (NOT_HELD if ended > 2 else UNDECIDED)
+    # the claim's own words for it
+    claim = ClaimVerdict("c", verdict_of([win] * 2 + [open_] * 10), (win,) * 2 + (open_,) * 10,
+                         "rule")
+    assert claim.standing.startswith("To hold: 8 more wins of the 10 pairs still open, with "
+                                     "no loss; if 3 more end without a win, it did not hold")
+    assert claim.standing in claim.summary
+    assert replace(claim, verdict=NOT_HELD).standing == ""
+
+
 def test_a_tie_at_the_ceiling_needs_as_many_seeds_as_a_win():
     one_seed = compare_means([1.0] * 3, [1.0], "", ceiling=1.0)
     assert one_seed.outcome == UNDECIDED and "seeds" in one_seed.reason

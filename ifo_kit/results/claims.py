@@ -28,8 +28,9 @@ OUTCOMES = (WIN, LOSS, TIE, UNDECIDED)
 @dataclass(frozen=True)
 class ClaimVerdict:
     """A claim tested on a results table: ``claim`` in words, its ``verdict``, the
-    ``evidence`` (one ``Effect`` per comparison), the ``rule`` and ``cells`` (per effect,
-    ``env_id``, ``steps``, ``n_demos`` and ``baseline`` or ``fewer_demos``). Unpacks as
+    ``evidence`` (one ``Effect`` per comparison), the ``rule``, ``cells`` (per effect,
+    ``env_id``, ``steps``, ``n_demos`` and ``baseline`` or ``fewer_demos``) and
+    ``pending`` (pairs a seed plan expects that have no runs yet). Unpacks as
     ``(verdict, summary)``."""
 
     claim: str
@@ -37,6 +38,12 @@ class ClaimVerdict:
     evidence: tuple[Effect, ...]
     rule: str
     cells: tuple[dict, ...] = ()
+    pending: int = 0
+
+    @property
+    def margin(self) -> dict[str, int]:
+        """:func:`decision_margin` of the evidence and the pending pairs."""
+        return decision_margin(self.evidence, self.pending)
 
     @property
     def counts(self) -> dict[str, int]:
@@ -44,10 +51,26 @@ class ClaimVerdict:
         return {o: sum(e.outcome == o for e in self.evidence) for o in OUTCOMES}
 
     @property
+    def standing(self) -> str:
+        """Where an undecidable claim stands against its rule (:attr:`margin`), e.g. "To
+        hold: 27 more wins of the 33 pairs still open (31 of them to land), with no loss;
+        if 7 more end without a win, it did not hold (...)."; "" once it is decided."""
+        if self.verdict != UNDECIDED:
+            return ""
+        m = self.margin
+        to_land = f" ({self.pending} of them to land)" if self.pending else ""
+        return (f"To hold: {m['more_wins']} more win{'s' if m['more_wins'] != 1 else ''} of "
+                f"the {m['open']} pair{'s' if m['open'] != 1 else ''} still open{to_land}, with "
+                f"no loss; if {m['spare'] + 1} more end{'s' if m['spare'] == 0 else ''} without "
+                "a win, it did not hold (if no further pair is a tie at the ceiling).")
+
+    @property
     def summary(self) -> str:
-        """The rule, the outcome counts and one line per comparison."""
+        """The rule, the outcome counts, where an undecidable claim stands, and one line
+        per comparison."""
         counts = ", ".join(f"{n} {o}" for o, n in self.counts.items())
         lines = [f"{self.rule}; {counts}" if self.evidence else f"{self.rule}; no comparable runs"]
+        lines += [self.standing] if self.standing and self.evidence else []
         return "\n".join(lines + [f"  {e.describe()}" for e in self.evidence])
 
     def __iter__(self):
@@ -82,6 +105,26 @@ def verdict_of(effects, pending: int = 0) -> str:
     if wins >= needed and not pending:
         return HELD
     return UNDECIDED
+
+
+def decision_margin(effects, pending: int = 0) -> dict[str, int]:
+    """How far :func:`verdict_of` is from "held" or "did not hold", counting every pair
+    still open (an undecidable one not ``final``, or a ``pending`` one) as compared, i.e.
+    if none of them becomes a tie at the ceiling.
+
+    Returns:
+        ``wins``; ``open``: pairs that may still be won; ``more_wins``: the wins still
+        needed to hold (with no loss); ``spare``: how many open pairs may end not won
+        with the claim still able to hold (negative once it cannot). One more than
+        ``spare``, or one loss, and it did not hold.
+    """
+    compared = [e for e in effects if e.outcome != TIE]
+    wins = sum(e.outcome == WIN for e in compared)
+    still_open = sum(e.outcome == UNDECIDED and not e.final for e in compared) + pending
+    needed = math.ceil(HOLD_SHARE * (len(compared) + pending))
+    more = max(0, needed - wins)
+    return {"wins": wins, "open": still_open, "more_wins": more,
+            "spare": still_open - more}
 
 
 RULE = (f"held if proprio wins in >= {HOLD_SHARE:.0%} of the pairs that are not ties at "

@@ -164,4 +164,4 @@ def _read_against_plan(verdict: ClaimVerdict, complete, pending: int,
     rule = (f"{verdict.rule}; {plan}; an undecidable pair whose bars have every seed the "
             "grid gives them is final and counts as not won")
     return replace(verdict, verdict=verdict_of(evidence, pending), evidence=evidence,
-                   rule=rule)
+                   rule=rule, pending=pending)
