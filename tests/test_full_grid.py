@@ -414,3 +414,31 @@ def test_a_run_to_go_is_costed_at_its_own_rate_or_by_its_ratio_to_the_method():
     assert estimated_hours("B", "bco", mean, ratio) == (pytest.approx(6.0), "extrapolated")
     assert estimated_hours("B", "constant-reward", mean, ratio) == (None, None)
     assert estimated_hours("C", "bco", mean, ratio) == (None, None)   # no method run on C
+
+
+def test_the_seeds_a_pair_may_still_ask_for_are_the_locomotion_bars_not_yet_asked():
+    """On Hopper with 10 demos: GAIfO with 1 seed may get 2 more beyond its 0-2, the
+    method with 5 none; a bar already asked for is not counted twice; the other bars
+    of the method and GAIfO on the three locomotion domains may each get seeds 3-4."""
+    import collections
+
+    import pandas as pd
+
+    from ifo_kit.research.report import seeds_that_may_be_asked
+    from ifo_kit.results.full_grid import LOCOMOTION
+
+    def rows(method, n_demos, seeds):
+        return [{"env_id": "Hopper-v5", "method": method, "n_demos": n_demos, "seed": s,
+                 "control": ""} for s in range(seeds)]
+
+    counted = pd.DataFrame(rows("proprio", 10, 5) + rows("gaifo", 10, 1)
+                           + rows("proprio", 1, 4)
+                           + [dict(r, control="constant-reward") for r in rows("proprio", 10, 3)])
+    asked = [{"env_id": "Walker2d-v5", "method": "gaifo", "n_demos": 1}]
+    may = collections.Counter(
+        (env, m) for env, m in seeds_that_may_be_asked(counted, asked))
+    # Hopper: gaifo 10 demos 2, gaifo 1 demo 2, proprio 1 demo (4 landed) 1, proprio 10: 0
+    assert may[("Hopper-v5", "gaifo")] == 4 and may[("Hopper-v5", "proprio")] == 1
+    assert may[("Walker2d-v5", "gaifo")] == 2            # its 1-demo bar is asked already
+    assert may[("Walker2d-v5", "proprio")] == 4 and may[("HalfCheetah-v5", "gaifo")] == 4
+    assert set(env for env, _ in may) == set(LOCOMOTION)

@@ -331,11 +331,44 @@ def full_grid_remaining_block() -> str:
     lines.append(f"| all domains | {totals[0]} | {totals[1]:.1f} ({totals[2]}) | "
                  f"{totals[3]:.1f} ({totals[4]}) | {total:.1f} |")
     ratios_text = ", ".join(f"{name} {r:.2f}" for name, r in sorted(ratio.items()))
+    maybe = seeds_that_may_be_asked(counted)
+    costs = [estimated_hours(env, name, mean, ratio)[0] for env, name in maybe]
+    maybe_hours = sum(h for h in costs if h is not None)
+    unknown = sum(h is None for h in costs)
+    named = sorted({name for _, name in maybe})
+    maybe_text = (f"Not counted: the seeds 3-4 that a pair still short of 3 seeds a side may "
+                  f"ask for ({', '.join(named)} on the locomotion domains): at most "
+                  f"{len(maybe)} more runs, about {maybe_hours:.0f} CPU hours"
+                  + (f" ({unknown} with no rate)" if unknown else "") + "." if maybe else
+                  "No pair can ask for seeds beyond these.")
     lines += ["", f"Hours a run relative to the method's, mean over the domains where both "
               f"landed: {ratios_text}. At two runs at a time, {total:.0f} CPU hours are about "
-              f"{total / 2 / 24:.1f} days of wall-clock time. Not counted: the seeds 3-4 "
-              "that a comparison still short of 3 seeds a side may ask for."]
+              f"{total / 2 / 24:.1f} days of wall-clock time. {maybe_text}"]
     return "\n".join(lines)
+
+
+def seeds_that_may_be_asked(counted, asked=None) -> list[tuple[str, str]]:
+    """(env_id, method), one per run, of the seeds beyond 0-2 that
+    ``results.full_grid.planned_seeds`` may still give a bar whose pairs are short of
+    ``BAR_SEEDS`` a side: the method's and GAIfO's bars on the locomotion domains that
+    ``asked`` (default ``seeds_to_add()``) does not list yet, up to ``EXTENDED_SEEDS``
+    each, counted from the landed runs ``counted``."""
+    from ifo_kit.results.full_grid import (BAR_SEEDS, EXTENDED_SEEDS, FIGURE3_DEMOS,
+                                           LOCOMOTION, seeds_to_add)
+
+    asked = {(b["env_id"], b["method"], b["n_demos"])
+             for b in (seeds_to_add() if asked is None else asked)}
+    methods = counted[counted["control"].isna() | (counted["control"] == "")]
+    runs = []
+    for env_id in LOCOMOTION:
+        for method in ("proprio", "gaifo"):
+            for n_demos in FIGURE3_DEMOS:
+                if (env_id, method, n_demos) in asked:
+                    continue
+                bar = methods[(methods["env_id"] == env_id) & (methods["method"] == method)
+                              & (methods["n_demos"] == n_demos)]
+                runs += [(env_id, method)] * max(0, EXTENDED_SEEDS - max(BAR_SEEDS, len(bar)))
+    return runs
 
 
 def learning_speed_block() -> str:
