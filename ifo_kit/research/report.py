@@ -431,7 +431,8 @@ def claims_full_block() -> str:
     lesson = claims_by_budget(load_results(SHIPPED_TABLE))["lesson"]
     lines = []
     for number, (claim, verdict) in enumerate(full_budget_claims().items(), 1):
-        lines.append(claim_line(number, claim, verdict) + (f" {verdict.standing}" if verdict.standing else "")
+        standing = f" {verdict.standing}" if verdict.standing else ""
+        lines.append(claim_line(number, claim, verdict) + standing
                      + f" At the lesson budget: **{lesson[claim].verdict}**. Rule: {verdict.rule}.")
         lines += [f"   - {evidence.describe()}" for evidence in verdict.evidence]
     return "\n".join(lines)

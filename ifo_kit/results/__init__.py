@@ -37,8 +37,9 @@ __all__ = [
     "compare_means", "iqm", "mean_and_stderr", "rank_correlation", "t_quantile", "HELD",
     "HOLD_SHARE", "NOT_HELD", "OUTCOMES", "ClaimVerdict", "budget_of", "claim_beats_baselines",
     "claim_learns_faster", "claim_more_demos_help", "claims_by_budget", "claims_table",
-    "paper_claims", "verdict_of", "decision_margin", "PEAK_COLUMNS", "curve_peaks", "first_reached",
-    "peak_against_final", "COMPARISON_COLUMNS", "comparison_markdown", "comparison_table",
+    "decision_margin", "paper_claims", "verdict_of", "PEAK_COLUMNS", "curve_peaks",
+    "first_reached", "peak_against_final", "COMPARISON_COLUMNS", "comparison_markdown",
+    "comparison_table",
     "Aggregate", "aggregate", "FULL_BUDGET_TABLE", "TARGET_SEEDS", "TARGETS", "Target",
     "full_budget_markdown", "median_verdict", "target_verdict"
 ]
