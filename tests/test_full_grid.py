@@ -436,7 +436,7 @@ def test_the_seeds_a_pair_may_still_ask_for_are_the_locomotion_bars_not_yet_aske
                            + [dict(r, control="constant-reward") for r in rows("proprio", 10, 3)])
     asked = [{"env_id": "Walker2d-v5", "method": "gaifo", "n_demos": 1}]
     may = collections.Counter(
-        (env, m) for env, m in seeds_that_may_be_asked(counted, asked))
+        (env, m) for env, m in seeds_that_may_be_asked(counted, asked, demos_undecided=()))
     # Hopper: gaifo 10 demos 2, gaifo 1 demo 2, proprio 1 demo (4 landed) 1, proprio 10: 0
     assert may[("Hopper-v5", "gaifo")] == 4 and may[("Hopper-v5", "proprio")] == 1
     assert may[("Walker2d-v5", "gaifo")] == 2            # its 1-demo bar is asked already

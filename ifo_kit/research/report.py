@@ -295,7 +295,7 @@ def full_grid_remaining_block() -> str:
     landed there; else its mean ratio to the method's hours on the domains where both
     landed, times the method's hours on this one (an extrapolation, counted apart)."""
     from ifo_kit.domains import PAPER_DOMAINS
-    from ifo_kit.results.full_grid import seeds_to_add
+    from ifo_kit.results.full_grid import LOCOMOTION, seeds_to_add
 
     counted = figure3_rows()
     done = {_cell_key(r) for r in counted.itertuples()}
@@ -336,8 +336,11 @@ def full_grid_remaining_block() -> str:
     maybe_hours = sum(h for h in costs if h is not None)
     unknown = sum(h is None for h in costs)
     named = sorted({name for _, name in maybe})
+    where = {env for env, _ in maybe}
+    where = ("the locomotion domains" if where <= set(LOCOMOTION)
+             else ", ".join(sorted(where)))
     maybe_text = (f"Not counted: the seeds 3-4 that a pair still short of 3 seeds a side may "
-                  f"ask for ({', '.join(named)} on the locomotion domains): at most "
+                  f"ask for ({', '.join(named)} on {where}): at most "
                   f"{len(maybe)} more runs, about {maybe_hours:.0f} CPU hours"
                   + (f" ({unknown} with no rate)" if unknown else "") + "." if maybe else
                   "No pair can ask for seeds beyond these.")
@@ -347,27 +350,33 @@ def full_grid_remaining_block() -> str:
     return "\n".join(lines)
 
 
-def seeds_that_may_be_asked(counted, asked=None) -> list[tuple[str, str]]:
+def seeds_that_may_be_asked(counted, asked=None,
+                            demos_undecided=None) -> list[tuple[str, str]]:
     """(env_id, method), one per run, of the seeds beyond 0-2 that
-    ``results.full_grid.planned_seeds`` may still give a bar whose pairs are short of
-    ``BAR_SEEDS`` a side: the method's and GAIfO's bars on the locomotion domains that
-    ``asked`` (default ``seeds_to_add()``) does not list yet, up to ``EXTENDED_SEEDS``
-    each, counted from the landed runs ``counted``."""
-    from ifo_kit.results.full_grid import (BAR_SEEDS, EXTENDED_SEEDS, FIGURE3_DEMOS,
-                                           LOCOMOTION, seeds_to_add)
+    ``results.full_grid.planned_seeds`` may still give a bar of the paper's comparison
+    whose pairs are short of ``BAR_SEEDS`` a side: every video method's bar that
+    ``asked`` (default ``seeds_to_add()``) does not list yet, up to its planned seeds,
+    counted from the landed runs ``counted``; ``demos_undecided`` (default: from the
+    full-budget tables) are the domains whose "more demos" cell is undecidable."""
+    from ifo_kit.domains import PAPER_DOMAINS
+    from ifo_kit.methods import VIDEO_METHODS
+    from ifo_kit.results.full_grid import (BAR_SEEDS, FIGURE3_DEMOS, demos_undecided_domains,
+                                           planned_seeds, seeds_to_add)
 
     asked = {(b["env_id"], b["method"], b["n_demos"])
              for b in (seeds_to_add() if asked is None else asked)}
+    undecided = demos_undecided_domains() if demos_undecided is None else demos_undecided
     methods = counted[counted["control"].isna() | (counted["control"] == "")]
     runs = []
-    for env_id in LOCOMOTION:
-        for method in ("proprio", "gaifo"):
+    for env_id in PAPER_DOMAINS:
+        for method in VIDEO_METHODS:
             for n_demos in FIGURE3_DEMOS:
                 if (env_id, method, n_demos) in asked:
                     continue
                 bar = methods[(methods["env_id"] == env_id) & (methods["method"] == method)
                               & (methods["n_demos"] == n_demos)]
-                runs += [(env_id, method)] * max(0, EXTENDED_SEEDS - max(BAR_SEEDS, len(bar)))
+                planned = planned_seeds(env_id, method, undecided)
+                runs += [(env_id, method)] * max(0, planned - max(BAR_SEEDS, len(bar)))
     return runs
 
 

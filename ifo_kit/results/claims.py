@@ -93,16 +93,12 @@ def verdict_of(effects, pending: int = 0) -> str:
     effects = list(effects)
     if pending < 0:
         raise ValueError(f"pending must be >= 0, got {pending}")
-    compared = [(e.outcome, e.final) for e in effects if e.outcome != TIE]
-    if not compared and not pending:
+    if not any(e.outcome != TIE for e in effects) and not pending:
         return UNDECIDED
-    outcomes = [o for o, _ in compared]
-    needed = HOLD_SHARE * (len(compared) + pending)
-    wins = outcomes.count(WIN)
-    still_open = sum(o == UNDECIDED and not done for o, done in compared) + pending
-    if LOSS in outcomes or wins + still_open < needed:
+    margin = decision_margin(effects, pending)
+    if any(e.outcome == LOSS for e in effects) or margin["spare"] < 0:
         return NOT_HELD
-    if wins >= needed and not pending:
+    if margin["more_wins"] == 0 and not pending:
         return HELD
     return UNDECIDED
 

@@ -70,6 +70,14 @@ def _demos_undecided(demos: ClaimVerdict) -> set[str]:
     return {c["env_id"] for e, c in zip(demos.evidence, demos.cells) if e.outcome == UNDECIDED}
 
 
+def demos_undecided_domains(runs=None) -> set[str]:
+    """The domains whose "more demos" cell is undecidable at the full budget, in
+    :func:`full_budget_runs` (or ``runs``): where :func:`planned_seeds` gives the
+    method's bars ``EXTENDED_SEEDS``."""
+    runs = full_budget_runs() if runs is None else runs
+    return _demos_undecided(claim_more_demos_help(runs))
+
+
 def seeds_to_add(runs=None) -> list[dict]:
     """The bars of Figure 3 that a comparison undecidable at ``BAR_SEEDS`` or more seeds
     a side gives more seeds (:func:`planned_seeds`) than they have: what the grid runs
