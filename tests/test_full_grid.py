@@ -324,46 +324,18 @@ def test_an_undecidable_pair_at_three_seeds_asks_for_more_of_the_bars_the_rule_e
     assert seeds_to_add(make_table(tmp_path / "short", short)) == []
 
 
-def _run_order_commands():
-    """The docs' run order: one {flag: [values]} per ``full`` line of its bash block."""
-    text = (ROOT / "docs" / "comparison_grid.md").read_text()
-    block = text[text.index("full() { python -m ifo_kit compare --profile full"):]
-    block = block[:block.index("```")]
-    commands = []
-    for line in block.replace("\\\n", " ").splitlines():
-        if not line.startswith("full "):
-            continue
-        flags, key = {}, None
-        for token in line.split()[1:]:
-            if token.startswith("--"):
-                key = token[2:]
-                flags[key] = []
-            elif key:
-                flags[key].append(token)
-        commands.append(flags)
-    return commands
+def test_the_grids_queue_holds_every_cell_of_figure_3_and_every_seed_asked_for():
+    from ifo_kit.research.grid_queue import RUN_ORDER, asked_cells, queue
+    from ifo_kit.research.report import _figure3_cells
+    from ifo_kit.results.full_grid import cell_key, seeds_to_add
 
-
-def _seed_list(spec):
-    first, _, last = spec.partition("-")
-    return list(range(int(first), int(last or first) + 1))
-
-
-def test_every_bar_that_needs_more_seeds_has_its_line_in_the_run_order():
-    from ifo_kit.results.full_grid import seeds_to_add
-
-    commands = _run_order_commands()
-    assert len(commands) > 10
-    for bar in seeds_to_add():
-        wanted = set(range(bar["seeds"], bar["planned"]))
-        covered = set()
-        for c in commands:
-            if (c.get("env") == [bar["env_id"]] and bar["method"] in c.get("methods", [])
-                    and str(bar["n_demos"]) in c.get("demos", [])):
-                covered |= set(_seed_list(c["seeds"][0]))
-        assert wanted <= covered, (f"docs/comparison_grid.md's run order should run "
-                                   f"{bar['method']} ({bar['n_demos']} demos) on "
-                                   f"{bar['env_id']} at seeds {sorted(wanted - covered)}")
+    planned = {cell_key(c) for c in queue(RUN_ORDER)}
+    missing = {cell_key(c) for c in _figure3_cells()} - planned
+    assert not missing, f"RUN_ORDER should run these cells of Figure 3: {sorted(missing)}"
+    asked = {(b["env_id"], b["method"], b["n_demos"], seed, "") for b in seeds_to_add()
+             for seed in range(b["seeds"], b["planned"])}
+    assert asked == {cell_key(c) for c in asked_cells()}
+    assert asked <= {cell_key(c) for c in queue(RUN_ORDER, asked=asked_cells())}
 
 
 def test_what_is_still_to_run_counts_every_missing_cell_and_adds_up():

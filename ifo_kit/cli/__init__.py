@@ -19,13 +19,13 @@ from ifo_kit.cli.bench import add_bench
 from ifo_kit.cli.experts import add_expert, add_references
 from ifo_kit.cli.grid import add_compare, add_sweep
 from ifo_kit.cli.lessons import add_pipeline, add_site
-from ifo_kit.cli.research import add_curve, add_probe, add_report
+from ifo_kit.cli.research import add_curve, add_grid_worker, add_probe, add_report
 from ifo_kit.cli.train import add_evaluate, add_train
 
 #: each command's parser, in the order ``--help`` lists them
 SUBCOMMANDS = (add_expert, add_bench, add_references, add_train, add_evaluate,
-               add_curve, add_probe, add_compare, add_sweep, add_pipeline, add_report,
-               add_site)
+               add_curve, add_probe, add_compare, add_sweep, add_grid_worker, add_pipeline,
+               add_report, add_site)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -157,6 +157,43 @@ def _probe_over_training(args, films: dict) -> int:
     return 0
 
 
+def add_grid_worker(sub) -> None:
+    p = sub.add_parser("grid-worker", help="run the full-budget grid's next cells, one at a "
+                       "time, into its committed table (start one worker per core)")
+    arg = p.add_argument
+    arg("--runs", required=True, type=common.folder, metavar="FOLDER",
+        help="the run folders (keep it outside the checkout); a lost folder loses only the "
+        "run in progress, since what is done is read from the table")
+    arg("--table", default=None, type=common.table, help="the table finished rows are "
+        "appended to, which says what is done (default ifo_kit/results/full_grid.csv)")
+    arg("--max-runs", type=common.positive_int, default=None,
+        help="stop after this many runs (default: when no cell is left to take)")
+    arg("--dry-run", action="store_true",
+        help="list the cells still to run, in the order the workers take them; run nothing")
+    common.shared(p, "--no-progress", help="hide the training progress bar")
+    p.set_defaults(func=_cmd_grid_worker)
+
+
+def _cmd_grid_worker(args) -> int:
+    from ifo_kit.research import grid_queue
+    from ifo_kit.results.full_grid import FULL_BUDGET_TABLE, FULL_GRID_TABLE
+
+    table = args.table or FULL_GRID_TABLE
+    if args.dry_run:
+        tables = [FULL_BUDGET_TABLE, table]
+        cells = grid_queue.queue(done=grid_queue.counted_cells(tables),
+                                 asked=grid_queue.asked_cells(tables))
+        for k, cell in enumerate(cells, 1):
+            print(f"{k:4d}  {grid_queue.describe(cell)}")
+        print(f"{len(cells)} cells still to run")
+        return 0
+    rows = grid_queue.work(args.runs, table, max_runs=args.max_runs,
+                           progress=not args.no_progress)
+    failed = sum(r["status"] != "ok" for r in rows)
+    print(f"{len(rows)} runs, {failed} failed; rows in {table}")
+    return 0 if failed == 0 else 1
+
+
 def add_report(sub) -> None:
     p = sub.add_parser("report", help="rewrite the report's generated result tables (docs/)")
     p.add_argument("--page", "--readme", dest="page", action="append", default=None, type=Path,

@@ -63,6 +63,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from ifo_kit.results.full_grid import cell_key, figure3_rows
+
 #: the repository root (the kit's checkout)
 ROOT = Path(__file__).resolve().parents[2]
 #: the kit's README, the front door
@@ -132,21 +134,6 @@ def claims_block() -> str:
     return "\n".join(lines)
 
 
-def figure3_rows():
-    """The full-budget rows that count in Figure 3: published runs of the comparison
-    methods (``results.full_grid.full_budget_runs``) and the constant-reward control's."""
-    import pandas as pd
-
-    from ifo_kit.methods import COMPARISON_METHODS
-    from ifo_kit.results import published_runs, survival_runs
-    from ifo_kit.results.full_grid import full_budget_runs
-
-    runs = full_budget_runs()
-    methods = published_runs(runs)
-    return pd.concat([methods[methods["method"].isin(COMPARISON_METHODS)],
-                      survival_runs(runs)], ignore_index=True)
-
-
 def _figure3_cells() -> list:
     """Figure 3's cells at the full budget, seeds 0-2: every comparison method with 1
     and 10 demos, and the constant-reward control (``compare.grid_cells``)."""
@@ -156,11 +143,6 @@ def _figure3_cells() -> list:
 
     return grid_cells(PAPER_DOMAINS, COMPARISON_METHODS, [1, 10], [0, 1, 2], None, "full",
                       controls=["constant-reward"])
-
-
-def _cell_key(run) -> tuple:
-    """(env_id, method, n_demos, seed, control) of a grid cell or a results row."""
-    return (run.env_id, run.method, int(run.n_demos), int(run.seed), run.control)
 
 
 def _hours_a_run(rows) -> dict[tuple, list[float]]:
@@ -179,13 +161,13 @@ def full_grid_status_block() -> str:
     from ifo_kit.domains import PAPER_DOMAINS, get_spec
     from ifo_kit.results.records import demos_label
 
-    done = {_cell_key(r) for r in figure3_rows().itertuples()}
+    done = {cell_key(r) for r in figure3_rows().itertuples()}
     cells = _figure3_cells()
     lines = ["| domain | full budget | cells done / of the grid | done |",
              "|---|---:|---:|---|"]
     for env_id in PAPER_DOMAINS:
         mine = [c for c in cells if c.env_id == env_id]
-        finished = [c for c in mine if _cell_key(c) in done]
+        finished = [c for c in mine if cell_key(c) in done]
         named: dict[str, int] = {}
         for c in finished:
             name = c.control or f"{c.method} ({demos_label(c.n_demos)})"
@@ -298,10 +280,10 @@ def full_grid_remaining_block() -> str:
     from ifo_kit.results.full_grid import LOCOMOTION, seeds_to_add
 
     counted = figure3_rows()
-    done = {_cell_key(r) for r in counted.itertuples()}
+    done = {cell_key(r) for r in counted.itertuples()}
     mean, ratio = run_rates(counted)
     todo = [(c.env_id, c.control or c.method) for c in _figure3_cells()
-            if _cell_key(c) not in done]
+            if cell_key(c) not in done]
     todo += [(b["env_id"], b["method"]) for b in seeds_to_add()
              for _ in range(b["seeds"], b["planned"])]
     lines = ["| domain | runs to go | CPU hours at the domain's own rate (runs) | "
@@ -348,6 +330,13 @@ def full_grid_remaining_block() -> str:
               f"landed: {ratios_text}. At two runs at a time, {total:.0f} CPU hours are about "
               f"{total / 2 / 24:.1f} days of wall-clock time. {maybe_text}"]
     return "\n".join(lines)
+
+
+def _run_order_block() -> str:
+    """The grid's run order (``research.grid_queue.RUN_ORDER``) and how to run it."""
+    from ifo_kit.research.grid_queue import run_order_block
+
+    return run_order_block()
 
 
 def seeds_that_may_be_asked(counted, asked=None,
@@ -574,6 +563,7 @@ BLOCKS = {
     "full-grid-extra-seeds": full_grid_extra_seeds_block,
     "full-grid-comparison": full_grid_comparison_block,
     "full-grid-remaining": full_grid_remaining_block,
+    "full-grid-run-order": lambda: _run_order_block(),
     "learning-speed": learning_speed_block,
     "claims-full": claims_full_block,
     "aggregate": aggregate_block,
@@ -604,6 +594,7 @@ PAGES = {
     "full-grid-extra-seeds": "comparison_grid.md",
     "full-grid-comparison": "comparison_grid.md",
     "full-grid-remaining": "comparison_grid.md",
+    "full-grid-run-order": "comparison_grid.md",
     "learning-speed": "comparison_grid.md",
     "claims-full": "comparison_grid.md",
     "study-Hopper-v5": "discriminator_study.md",

@@ -45,6 +45,27 @@ def full_budget_runs(*tables):
     return table[full]
 
 
+def figure3_rows(runs=None):
+    """The full-budget rows that count in Figure 3: published runs of the comparison
+    methods and the constant-reward control's, of ``runs`` (default
+    :func:`full_budget_runs`)."""
+    import pandas as pd
+
+    from ifo_kit.methods import COMPARISON_METHODS
+    from ifo_kit.results.selection import published_runs, survival_runs
+
+    runs = full_budget_runs() if runs is None else runs
+    methods = published_runs(runs)
+    return pd.concat([methods[methods["method"].isin(COMPARISON_METHODS)],
+                      survival_runs(runs)], ignore_index=True)
+
+
+def cell_key(run) -> tuple:
+    """(env_id, method, n_demos, seed, control) of a grid cell or a results row: what
+    Figure 3 counts a run of (its budget is the domain's full one)."""
+    return (run.env_id, run.method, int(run.n_demos), int(run.seed), str(run.control or ""))
+
+
 def learning_speed_runs(table=None):
     """Figure 4's runs: ``LEARNING_SPEED_TABLE`` (or ``table``), the paper's domain and
     demo count only, so a cell never pools demo counts."""

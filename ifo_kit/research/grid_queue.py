@@ -1,0 +1,260 @@
+"""The full-budget grid as one queue: its run order, the cells still to run, and a worker
+that runs them one at a time into the committed table.
+
+Several workers (one per core) walk the same queue: :data:`RUN_ORDER`, then the seeds
+that ``results.full_grid.seeds_to_add`` asks for beyond it. Each worker takes the first
+cell that the committed tables do not count yet (``results.full_grid.figure3_rows``) and that no
+other worker holds (its run folder's lock), runs it, appends its row to the table, and
+looks again. A worker appends a cell's row before it lets the folder go. So two workers
+never run one cell, or record it twice.
+
+What is done is read from the committed table, not from the run folders. A lost run
+folder therefore loses only the run that was in progress in it. A killed worker's cell
+resumes exactly where it stopped when a worker next takes it (the run's checkpoint).
+"""
+
+from __future__ import annotations
+
+import traceback
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from ifo_kit.compare import Cell, cell_dir, failed_row, grid_cells, run_cell
+from ifo_kit.results import append_rows, record_to_row
+from ifo_kit.results.full_grid import (FULL_BUDGET_TABLE, FULL_GRID_TABLE, cell_key,
+                                       figure3_rows)
+
+IP, MC = "InvertedPendulum-v5", "MountainCarContinuous-v0"
+IDP, HOPPER = "InvertedDoublePendulum-v5", "Hopper-v5"
+WALKER, CHEETAH = "Walker2d-v5", "HalfCheetah-v5"
+ALL = (MC, IP, IDP, HOPPER, WALKER, CHEETAH)
+BASELINES, ORACLES = ("gaifo", "bco", "tcn"), ("gail", "gaifo-state")
+SEEDS = (0, 1, 2)
+MORE_SEEDS = (3, 4)
+
+
+@dataclass(frozen=True)
+class Step:
+    """One line of the run order: the grid ``compare`` runs for these options.
+
+    ``methods=()`` with ``controls`` is a step of controls alone; a control's run uses
+    the largest of ``demos`` (``compare.grid_cells``). ``why`` is the comment shown above
+    the line in the run order. A step ``after_asked`` runs after the seeds that
+    ``seeds_to_add`` asks for (:func:`queue`), the others before them.
+    """
+    envs: tuple[str, ...]
+    methods: tuple[str, ...]
+    demos: tuple[int, ...]
+    seeds: tuple[int, ...]
+    controls: tuple[str, ...] = ()
+    why: str = ""
+    after_asked: bool = False
+
+    def cells(self, profile: str = "full") -> list[Cell]:
+        """Its cells at the profile's budget, in ``compare``'s order."""
+        return grid_cells(self.envs, self.methods, self.demos, self.seeds, None, profile,
+                          self.controls)
+
+    def command(self, width: int = 90) -> str:
+        """The step as a ``full`` command (``full`` = ``python -m ifo_kit compare
+        --profile full``), its lines continued with a backslash past ``width``."""
+        seeds = (f"{self.seeds[0]}-{self.seeds[-1]}" if len(self.seeds) > 1
+                 and list(self.seeds) == list(range(self.seeds[0], self.seeds[-1] + 1))
+                 else " ".join(map(str, self.seeds)))
+        parts = ["full --env", *self.envs, "--methods", *self.methods,
+                 "--demos", *map(str, self.demos)]
+        if self.controls:
+            parts += ["--controls", *self.controls]
+        lines, line = [], ""
+        for part in parts + ["--seeds", seeds]:
+            if line.strip() and len(line) + 1 + len(part) > width - 2:
+                lines.append(line + " \\")
+                line = "   "
+            line = f"{line} {part}" if line else part
+        return "\n".join(lines + [line])
+
+
+#: the grid's plan, in the order it runs (the landed steps kept, to show the whole plan)
+RUN_ORDER: tuple[Step, ...] = (
+    Step(ALL, ("proprio",), (10,), SEEDS, why="the method with 10 demos: its earlier "
+         "full-budget runs (full_budget.csv) and Figure 4's first seeds"),
+    Step((IP,), ("gaifo",), (10,), SEEDS, why="Figure 4's first seeds of GAIfO"),
+    Step((IP,), ("bco", "tcn"), (10,), SEEDS, ("constant-reward",)),
+    Step((IP,), ORACLES, (10,), SEEDS),
+    Step((IP, MC, IDP, HOPPER, CHEETAH), ("proprio",), (1,), SEEDS,
+         why='"more demos help" first: the method with 1 demo decides it'),
+    Step((WALKER,), ("proprio",), (1,), (0, 1)),
+    Step((HOPPER,), ("gaifo", "tcn"), (10,), (0,),
+         why="one seed of two baselines on Hopper: what a locomotion run of each costs"),
+    Step((HOPPER, MC), ("proprio",), (1, 10), MORE_SEEDS,
+         why='seeds 3-4 of the method where 3 a side left "more demos help" undecided'),
+    Step((MC,), BASELINES, (10, 1), SEEDS,
+         why="the cheap baselines: MountainCar's pairs are final once a baseline has its 3 "
+         'seeds (the method has 5 there), so they can decide "beats the baselines"'),
+    Step((IP,), BASELINES, (1,), SEEDS),
+    Step(ALL, (), (10,), SEEDS, ("constant-reward",),
+         why="the survival line of every panel, to 3 seeds"),
+    Step((WALKER,), ("proprio",), (1,), (2,), why="Walker2d's third 1-demo seed"),
+    Step((CHEETAH, IDP), ("proprio",), (1, 10), MORE_SEEDS,
+         why="the method's seeds 3-4 that its undecidable cells ask for"),
+    Step((IDP, HOPPER, CHEETAH, WALKER), ("bco", "tcn", "gaifo"), (10,), SEEDS,
+         why="the baselines on the 1M domains, 10 demos then 1 (BCO, the cheapest, first)"),
+    Step((IDP, HOPPER, CHEETAH, WALKER), ("bco", "tcn", "gaifo"), (1,), SEEDS),
+    Step(ALL, ORACLES, (10, 1), SEEDS, after_asked=True,
+         why="the oracles last, since no claim reads them: GAIL and state-only GAIfO"),
+)
+
+
+def counted_cells(tables: Iterable = (FULL_BUDGET_TABLE, FULL_GRID_TABLE)) -> set[tuple]:
+    """The cells (``results.full_grid.cell_key``) that the Figure-3 rows of ``tables``
+    count."""
+    from ifo_kit.results.full_grid import full_budget_runs
+
+    tables = [t for t in tables if Path(t).exists()]
+    if not tables:
+        return set()
+    return {cell_key(r) for r in figure3_rows(full_budget_runs(*tables)).itertuples()}
+
+
+def asked_cells(tables: Iterable = (FULL_BUDGET_TABLE, FULL_GRID_TABLE),
+                profile: str = "full") -> list[Cell]:
+    """The cells of the seeds that ``seeds_to_add`` asks for in ``tables`` (the bars
+    whose comparison is undecidable at 3 seeds a side)."""
+    from ifo_kit.results.full_grid import full_budget_runs, seeds_to_add
+
+    tables = [t for t in tables if Path(t).exists()]
+    if not tables:
+        return []
+    cells = []
+    for bar in seeds_to_add(full_budget_runs(*tables)):
+        cells += grid_cells([bar["env_id"]], [bar["method"]], [bar["n_demos"]],
+                            list(range(bar["seeds"], bar["planned"])), None, profile)
+    return cells
+
+
+def queue(order: Iterable[Step] = RUN_ORDER, done: set | None = None,
+          asked: Iterable[Cell] = (), profile: str = "full") -> list[Cell]:
+    """The cells still to run, in order: the steps of ``order``, ``asked`` (the seeds
+    ``seeds_to_add`` asks for) before the first step ``after_asked``; each cell once,
+    leaving out those in ``done`` (``results.full_grid.cell_key``s)."""
+    done = set(done or ())
+    order, asked = list(order), list(asked)
+    first = [s for s in order if not s.after_asked]
+    last = [s for s in order if s.after_asked]
+    seen, cells = set(), []
+    for cell in ([c for step in first for c in step.cells(profile)] + asked
+                 + [c for step in last for c in step.cells(profile)]):
+        key = cell_key(cell)
+        if key not in done and key not in seen:
+            seen.add(key)
+            cells.append(cell)
+    return cells
+
+
+def train_cell(cell: Cell, runs_dir, profile: str = "full", progress: bool = False) -> dict:
+    """Run (or resume, or read back) one cell in ``runs_dir``; returns its table row."""
+    record = run_cell(*cell[:5], runs_dir, profile, progress=progress, control=cell.control)
+    return record_to_row(record, cell.steps)
+
+
+def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE,),
+         order: Iterable[Step] = RUN_ORDER, profile: str = "full",
+         max_runs: int | None = None, run: Callable | None = None, progress: bool = False,
+         log: Callable[[str], None] = print) -> list[dict]:
+    """Run the queue's cells one at a time until none is left to take; returns the rows.
+
+    Args:
+        runs_dir: where the run folders are (``compare.cell_dir``); keep it outside the
+            checkout.
+        table: the table a finished run's row is appended to; it and ``counted`` say what
+            is done.
+        max_runs: stop after this many runs (default: when the queue is empty).
+        run: ``(cell, runs_dir, profile) -> row``; default :func:`train_cell`, with a
+            training progress bar if ``progress``.
+
+    A cell another worker holds is passed over; a cell whose run raised is recorded in
+    ``runs_dir/failed.csv`` (its traceback in its folder's ``error.txt``) and not taken
+    again by this worker. So is a cell whose row the tables still do not count (a row
+    of another budget, say), so a worker never loops on one cell.
+    """
+    from ifo_kit.runs import RunFolderBusy, hold_run_folder
+
+    run = run or (lambda cell, where, prof: train_cell(cell, where, prof, progress))
+    tables = [*counted, table]
+    taken: set[tuple] = set()
+    rows: list[dict] = []
+    while max_runs is None or len(rows) < max_runs:
+        done = counted_cells(tables)
+        todo = [c for c in queue(order, done, asked_cells(tables, profile), profile)
+                if cell_key(c) not in taken]
+        for cell in todo:
+            folder = cell_dir(runs_dir, *cell)
+            try:
+                with hold_run_folder(folder):
+                    if cell_key(cell) in counted_cells(tables):
+                        continue   # another worker landed it since we looked
+                    taken.add(cell_key(cell))
+                    log(f"running {describe(cell)} in {folder}")
+                    row = _run_one(run, cell, runs_dir, profile, folder)
+                    append_rows([row], table if row["status"] == "ok"
+                                else Path(runs_dir) / "failed.csv")
+                    log(f"{describe(cell)}: {row['status']}, normalised score "
+                        f"{row.get('normalized_score')}")
+                    rows.append(row)
+            except RunFolderBusy:
+                continue
+            break
+        else:
+            log(f"nothing left to take: {len(todo)} cell(s) held by other workers"
+                if todo else "the queue is empty")
+            return rows
+    return rows
+
+
+def _run_one(run: Callable, cell: Cell, runs_dir, profile: str, folder: Path) -> dict:
+    try:
+        return run(cell, runs_dir, profile)
+    except Exception as exc:  # recorded, and the worker goes on with the next cell
+        from ifo_kit.files import atomic_write_text
+
+        atomic_write_text(folder / "error.txt", traceback.format_exc())
+        return failed_row(cell, profile, exc)
+
+
+def describe(cell: Cell) -> str:
+    """A cell in words, e.g. \"Hopper-v5 gaifo, 10 demos, seed 0\"."""
+    what = (f"{cell.control} control" if cell.control
+            else f"{cell.method}, {cell.n_demos} demo{'s' if cell.n_demos > 1 else ''}")
+    return f"{cell.env_id} {what}, seed {cell.seed}"
+
+
+def run_order_block() -> str:
+    """The run order as the grid page shows it: how to start a worker, then every step
+    as a ``full`` line under its comment."""
+    lines = ["```bash",
+             "# GRID: a folder outside the checkout for the run folders. Start one worker per",
+             "# core; each appends every finished row to ifo_kit/results/full_grid.csv:",
+             "python -m ifo_kit grid-worker --runs GRID/runs",
+             "# (--dry-run lists the cells still to run.) The plan, in the order the workers",
+             "# take it; a step alone is the compare command",
+             "full() { python -m ifo_kit compare --profile full --out GRID/runs \\",
+             "    --results ifo_kit/results/full_grid.csv \"$@\"; }"]
+    for step in RUN_ORDER:
+        if step.after_asked:
+            lines += _comment("then the seeds beyond 0-2 that results.full_grid.seeds_to_add "
+                              "asks for, where 3 seeds a side leave a comparison undecidable")
+        if step.why:
+            lines += _comment(step.why)
+        lines.append(step.command())
+    return "\n".join(lines + ["```"])
+
+
+def _comment(text: str, width: int = 90) -> list[str]:
+    out, line = [], "#"
+    for word in text.split():
+        if len(line) + 1 + len(word) > width:
+            out.append(line)
+            line = "#"
+        line += " " + word
+    return out + [line]

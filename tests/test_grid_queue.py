@@ -1,0 +1,167 @@
+"""The full-budget grid's queue: its order, what it leaves out, and workers that share it.
+
+The workers here run a stand-in for training that returns a synthetic row at once, so
+these tests check the queue's bookkeeping, not a run (``compare`` and ``train`` have
+their own tests)."""
+
+import shlex
+import subprocess
+import sys
+
+import pytest
+
+from ifo_kit.compare import cell_dir, grid_cells
+from ifo_kit.research.grid_queue import RUN_ORDER, Step, queue, work
+from ifo_kit.results import load_results
+from ifo_kit.results.full_grid import cell_key
+from synthetic_tables import run as synthetic_row
+
+IP = "InvertedPendulum-v5"
+ORDER = (Step((IP,), ("bco",), (10,), (0, 1)), Step((IP,), ("tcn",), (10,), (0,)))
+
+
+def _keys(cells_or_rows):
+    return [cell_key(c) for c in cells_or_rows]
+
+
+def _row_of(cell, score=0.5, steps=None):
+    return synthetic_row(cell.env_id, cell.method, cell.n_demos, cell.seed, score,
+                         steps=steps or cell.steps, control=cell.control or None)
+
+
+def _fake_run(ran, fail=(), steps=None):
+    def run(cell, runs_dir, profile):
+        ran.append(cell_key(cell))
+        if cell_key(cell) in fail:
+            raise RuntimeError("the simulator blew up")
+        return _row_of(cell, steps=steps)
+    return run
+
+
+def _quiet(_message):
+    pass
+
+
+def test_the_queue_is_the_order_once_each_without_what_is_done_and_asked_before_oracles():
+    asked = grid_cells([IP], ["gaifo"], [10], [3], None, "full")
+    order = (*ORDER, Step((IP,), ("bco",), (10,), (1, 2)),
+             Step((IP,), ("gail",), (10,), (0,), after_asked=True))
+    done = {(IP, "bco", 10, 0, "")}
+    assert _keys(queue(order, done, asked)) == [
+        (IP, "bco", 10, 1, ""), (IP, "tcn", 10, 0, ""), (IP, "bco", 10, 2, ""),
+        (IP, "gaifo", 10, 3, ""), (IP, "gail", 10, 0, "")]
+
+
+def test_a_step_of_controls_alone_runs_the_control_at_the_largest_demo_count():
+    step = Step((IP,), (), (1, 10), (0,), ("constant-reward",))
+    assert _keys(step.cells()) == [(IP, "proprio", 10, 0, "constant-reward")]
+
+
+@pytest.mark.parametrize("step", RUN_ORDER, ids=lambda s: s.command()[:60])
+def test_every_step_of_the_run_order_is_a_compare_command_for_its_cells(step):
+    from ifo_kit.cli import build_parser
+    from ifo_kit.cli.grid import _grid
+
+    words = shlex.split(step.command().replace("\\\n", " "))
+    assert words[0] == "full"
+    args = build_parser().parse_args(["compare", "--profile", "full", *words[1:]])
+    grid = _grid(args)
+    cells = grid_cells(grid["domains"], grid["methods"], grid["demo_counts"],
+                       grid["seeds"], grid["steps"], grid["profile"], grid["controls"])
+    assert _keys(cells) == _keys(step.cells())
+
+
+def test_a_worker_runs_the_queue_in_order_into_the_table_and_then_stops(tmp_path):
+    table, ran = tmp_path / "grid.csv", []
+    rows = work(tmp_path / "runs", table, counted=(), order=ORDER, run=_fake_run(ran),
+                log=_quiet)
+    expected = [(IP, "bco", 10, 0, ""), (IP, "bco", 10, 1, ""), (IP, "tcn", 10, 0, "")]
+    assert ran == expected
+    assert _keys(load_results(table).itertuples()) == expected
+    assert len(rows) == 3
+    # a second worker finds everything counted in the table and runs nothing
+    assert work(tmp_path / "runs", table, counted=(), order=ORDER, run=_fake_run(ran),
+                log=_quiet) == []
+    assert len(ran) == 3
+
+
+def test_what_a_counted_table_holds_is_not_run_again(tmp_path):
+    landed = tmp_path / "landed.csv"
+    from ifo_kit.results import append_rows
+
+    append_rows([_row_of(ORDER[0].cells()[0])], landed)
+    ran = []
+    work(tmp_path / "runs", tmp_path / "grid.csv", counted=(landed,), order=ORDER,
+         run=_fake_run(ran), log=_quiet)
+    assert ran == [(IP, "bco", 10, 1, ""), (IP, "tcn", 10, 0, "")]
+
+
+def test_max_runs_stops_the_worker_and_the_next_goes_on(tmp_path):
+    table, ran = tmp_path / "grid.csv", []
+    work(tmp_path / "runs", table, counted=(), order=ORDER, run=_fake_run(ran),
+         max_runs=1, log=_quiet)
+    assert ran == [(IP, "bco", 10, 0, "")]
+    work(tmp_path / "runs", table, counted=(), order=ORDER, run=_fake_run(ran), log=_quiet)
+    assert ran == [(IP, "bco", 10, 0, ""), (IP, "bco", 10, 1, ""), (IP, "tcn", 10, 0, "")]
+
+
+def test_a_cell_another_process_holds_is_passed_over_until_it_lets_go(tmp_path):
+    runs = tmp_path / "runs"
+    held = ORDER[0].cells()[0]
+    folder = cell_dir(runs, *held)
+    code = ("import time\nfrom ifo_kit.runs import hold_run_folder\n"
+            f"with hold_run_folder({str(folder)!r}):\n"
+            "    print('held', flush=True)\n    time.sleep(120)\n")
+    holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        ran, messages = [], []
+        work(runs, tmp_path / "grid.csv", counted=(), order=ORDER, run=_fake_run(ran),
+             log=messages.append)
+        assert ran == [(IP, "bco", 10, 1, ""), (IP, "tcn", 10, 0, "")]
+        assert "1 cell(s) held by other workers" in messages[-1]
+    finally:
+        holder.kill()
+        holder.wait()
+    work(runs, tmp_path / "grid.csv", counted=(), order=ORDER, run=_fake_run(ran),
+         log=_quiet)
+    assert ran[-1] == cell_key(held)
+
+
+def test_a_failed_run_is_recorded_apart_and_not_taken_again(tmp_path):
+    runs, table, ran = tmp_path / "runs", tmp_path / "grid.csv", []
+    broken = (IP, "bco", 10, 1, "")
+    rows = work(runs, table, counted=(), order=ORDER, run=_fake_run(ran, fail={broken}),
+                log=_quiet)
+    assert ran == [(IP, "bco", 10, 0, ""), broken, (IP, "tcn", 10, 0, "")]
+    assert [r["status"] for r in rows] == ["ok", "failed", "ok"]
+    assert broken not in _keys(load_results(table).itertuples())
+    failed = load_results(runs / "failed.csv")
+    assert _keys(failed.itertuples()) == [broken]
+    assert "RuntimeError: the simulator blew up" in failed["error"].iloc[0]
+    folder = cell_dir(runs, *ORDER[0].cells()[1])
+    assert "the simulator blew up" in (folder / "error.txt").read_text()
+
+
+def test_a_row_the_tables_do_not_count_does_not_make_a_worker_loop(tmp_path):
+    # a row at another budget lands but never counts in Figure 3: each cell runs once
+    ran = []
+    rows = work(tmp_path / "runs", tmp_path / "grid.csv", counted=(), order=ORDER,
+                run=_fake_run(ran, steps=30_000), log=_quiet)
+    assert len(rows) == len(ran) == 3
+    assert len(set(ran)) == 3
+
+
+def test_the_dry_run_lists_the_cells_still_to_run(tmp_path, capsys):
+    from ifo_kit.cli import main
+    from ifo_kit.research.grid_queue import asked_cells, counted_cells
+    from ifo_kit.results.full_grid import FULL_BUDGET_TABLE
+
+    table = tmp_path / "grid.csv"
+    assert main(["grid-worker", "--runs", str(tmp_path / "runs"), "--table", str(table),
+                 "--dry-run"]) == 0
+    tables = [FULL_BUDGET_TABLE]
+    expected = queue(done=counted_cells(tables), asked=asked_cells(tables))
+    out = capsys.readouterr().out
+    assert out.strip().endswith(f"{len(expected)} cells still to run")
+    assert not (tmp_path / "runs").exists()
