@@ -388,6 +388,28 @@ def test_a_run_to_go_is_costed_at_its_own_rate_or_by_its_ratio_to_the_method():
     assert estimated_hours("C", "bco", mean, ratio) == (None, None)   # no method run on C
 
 
+def test_the_ratio_to_the_method_pools_hours_over_domains():
+    """GAIfO costs 8 times the method on a cheap domain (0.8 h v 0.1 h) and 3 times on an
+    expensive one (3 h v 1 h): pooled, (0.8 + 3) / (0.1 + 1) = 3.45, where a mean of the
+    two ratios (5.5) would price a third expensive domain's run at almost twice its
+    likely cost."""
+    import pandas as pd
+
+    from ifo_kit.research.report import estimated_hours, run_rates
+
+    rows = pd.DataFrame([{"env_id": env, "method": method, "control": None,
+                          "wall_seconds": hours * 3600}
+                         for env, method, hours in [("cheap", "proprio", 0.1),
+                                                    ("cheap", "gaifo", 0.8),
+                                                    ("costly", "proprio", 1.0),
+                                                    ("costly", "gaifo", 3.0),
+                                                    ("other", "proprio", 2.0)]])
+    mean, ratio = run_rates(rows)
+    assert ratio["gaifo"] == pytest.approx(3.8 / 1.1)
+    assert estimated_hours("other", "gaifo", mean, ratio) == (
+        pytest.approx(2.0 * 3.8 / 1.1), "extrapolated")
+
+
 def test_the_seeds_a_pair_may_still_ask_for_are_the_locomotion_bars_not_yet_asked():
     """On Hopper with 10 demos: GAIfO with 1 seed may get 2 more beyond its 0-2, the
     method with 5 none; a bar already asked for is not counted twice; the other bars

@@ -162,6 +162,24 @@ def test_the_dry_run_lists_the_cells_still_to_run(tmp_path, capsys):
                  "--dry-run"]) == 0
     tables = [FULL_BUDGET_TABLE]
     expected = queue(done=counted_cells(tables), asked=asked_cells(tables))
-    out = capsys.readouterr().out
-    assert out.strip().endswith(f"{len(expected)} cells still to run")
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[-1].startswith(f"{len(expected)} cells still to run, about ")
+    assert len(lines) == len(expected) + 1
     assert not (tmp_path / "runs").exists()
+
+
+def test_the_queue_and_the_grid_pages_cost_table_count_the_same_runs(capsys):
+    """The workers' queue is what "What is still to run" prices: the same runs, the same
+    CPU hours."""
+    import re
+
+    from ifo_kit.cli import main
+    from ifo_kit.research.report import full_grid_remaining_block
+
+    assert main(["grid-worker", "--runs", "unused", "--dry-run"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    runs, hours = re.match(r"(\d+) cells still to run, about (\d+) CPU hours", last).groups()
+    total = re.search(r"\| all domains \| (\d+) \|.*\| ([\d.]+) \|$",
+                      full_grid_remaining_block(), re.M)
+    assert int(runs) == int(total.group(1))
+    assert int(hours) == round(float(total.group(2)))

@@ -180,18 +180,40 @@ def _cmd_grid_worker(args) -> int:
 
     table = args.table or FULL_GRID_TABLE
     if args.dry_run:
-        tables = [FULL_BUDGET_TABLE, table]
-        cells = grid_queue.queue(done=grid_queue.counted_cells(tables),
-                                 asked=grid_queue.asked_cells(tables))
-        for k, cell in enumerate(cells, 1):
-            print(f"{k:4d}  {grid_queue.describe(cell)}")
-        print(f"{len(cells)} cells still to run")
-        return 0
+        return _print_queue([FULL_BUDGET_TABLE, table])
     rows = grid_queue.work(args.runs, table, max_runs=args.max_runs,
-                           progress=not args.no_progress)
+                           progress=not args.no_progress, log=_log_with_time)
     failed = sum(r["status"] != "ok" for r in rows)
     print(f"{len(rows)} runs, {failed} failed; rows in {table}")
     return 0 if failed == 0 else 1
+
+
+def _print_queue(tables) -> int:
+    """``grid-worker --dry-run``: the cells still to run, in order, each with its CPU hours
+    as the report estimates them (``report.estimated_hours``; * = extrapolated from the
+    method's hours on that domain)."""
+    from ifo_kit.research import grid_queue
+    from ifo_kit.research.report import estimated_hours, run_rates
+    from ifo_kit.results.full_grid import figure3_rows, full_budget_runs
+
+    mean, ratio = run_rates(figure3_rows(full_budget_runs(*tables)))
+    cells = grid_queue.queue(done=grid_queue.counted_cells(tables),
+                             asked=grid_queue.asked_cells(tables))
+    total = 0.0
+    for k, cell in enumerate(cells, 1):
+        hours, how = estimated_hours(cell.env_id, cell.control or cell.method, mean, ratio)
+        total += hours or 0.0
+        mark = "*" if how == "extrapolated" else ""
+        cost = "no rate" if hours is None else f"{hours:5.2f} h{mark}"
+        print(f"{k:4d}  {grid_queue.describe(cell):<52} {cost:<8} {total:7.1f} h so far")
+    print(f"{len(cells)} cells still to run, about {total:.0f} CPU hours (* extrapolated)")
+    return 0
+
+
+def _log_with_time(message: str) -> None:
+    from datetime import datetime
+
+    print(f"{datetime.now():%Y-%m-%d %H:%M:%S}  {message}", flush=True)
 
 
 def add_report(sub) -> None:

@@ -246,15 +246,19 @@ def run_rates(rows) -> tuple[dict[tuple, float], dict[str, float]]:
 
     Returns:
         ``mean``: {(env_id, method or control): mean CPU hours a run}; ``ratio``:
-        {method or control: the mean over domains where it and the method (``proprio``)
-        both landed of its hours a run / the method's}.
+        {method or control: over the domains where it and the method (``proprio``) both
+        landed, the sum of its hours a run over the sum of the method's}. Pooled, not a
+        mean of per-domain ratios: a cheap domain, where a fixed cost per run looms
+        large, does not move the ratio that prices the expensive domains' runs.
     """
     mean = {key: sum(v) / len(v) for key, v in _hours_a_run(rows).items()}
-    ratios: dict[str, list] = {}
+    pooled: dict[str, list[float]] = {}
     for (env_id, name), h in mean.items():
         if name != "proprio" and (env_id, "proprio") in mean:
-            ratios.setdefault(name, []).append(h / mean[(env_id, "proprio")])
-    return mean, {name: sum(v) / len(v) for name, v in ratios.items()}
+            sums = pooled.setdefault(name, [0.0, 0.0])
+            sums[0] += h
+            sums[1] += mean[(env_id, "proprio")]
+    return mean, {name: own / method for name, (own, method) in pooled.items()}
 
 
 def estimated_hours(env_id: str, name: str, mean: dict, ratio: dict):
@@ -274,7 +278,7 @@ def full_grid_remaining_block() -> str:
     :func:`full_grid_status_block` not landed and the seeds that
     ``results.full_grid.seeds_to_add`` asks for, with their CPU hours estimated from the
     landed runs' ``wall_seconds``. A method's mean hours a run on that domain where it has
-    landed there; else its mean ratio to the method's hours on the domains where both
+    landed there; else its pooled ratio to the method's hours on the domains where both
     landed, times the method's hours on this one (an extrapolation, counted apart)."""
     from ifo_kit.domains import PAPER_DOMAINS
     from ifo_kit.results.full_grid import LOCOMOTION, seeds_to_add
@@ -326,8 +330,9 @@ def full_grid_remaining_block() -> str:
                   f"{len(maybe)} more runs, about {maybe_hours:.0f} CPU hours"
                   + (f" ({unknown} with no rate)" if unknown else "") + "." if maybe else
                   "No pair can ask for seeds beyond these.")
-    lines += ["", f"Hours a run relative to the method's, mean over the domains where both "
-              f"landed: {ratios_text}. At two runs at a time, {total:.0f} CPU hours are about "
+    lines += ["", f"Hours a run relative to the method's (its hours a run summed over the "
+              f"domains where both landed, over the method's there): {ratios_text}. "
+              f"At two runs at a time, {total:.0f} CPU hours are about "
               f"{total / 2 / 24:.1f} days of wall-clock time. {maybe_text}"]
     return "\n".join(lines)
 
