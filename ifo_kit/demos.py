@@ -121,7 +121,8 @@ class DemoSet:
         """Write the versioned ``.npz`` format atomically; returns the path written."""
         path = Path(path)
         if path.suffix != ".npz":
-            path = path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
+            path = (path.with_suffix(path.suffix + ".npz") if path.suffix
+                    else path.with_suffix(".npz"))
         arrays = {
             "frames": np.concatenate(self.videos).astype(np.uint8),
             "returns": np.asarray(self.returns, dtype=np.float64),

@@ -153,7 +153,8 @@ class StackDiscriminator(nn.Module):
     def __init__(self, config: DiscriminatorConfig | None = None, frames: int = 4):
         super().__init__()
         self.config = config or DiscriminatorConfig()
-        wrap = nn.utils.parametrizations.spectral_norm if self.config.spectral_norm else (lambda m: m)
+        wrap = (nn.utils.parametrizations.spectral_norm if self.config.spectral_norm
+                else (lambda m: m))
         self.net = nature_cnn(frames, 1, self.config.channels, self.config.hidden,
                               activation=lambda: nn.LeakyReLU(0.2), wrap=wrap)
 

@@ -53,7 +53,8 @@ def disc_loss(logits_imitator, logits_expert):
     import torch
     import torch.nn.functional as F
 
-    logits_imitator, logits_expert = torch.as_tensor(logits_imitator), torch.as_tensor(logits_expert)
+    logits_imitator = torch.as_tensor(logits_imitator)
+    logits_expert = torch.as_tensor(logits_expert)
     return F.softplus(-logits_imitator).mean() + F.softplus(logits_expert).mean()
 
 

@@ -366,15 +366,17 @@ def main(argv=None) -> int:
             for run in args.runs:
                 e, r = error_over_run(run, args.env, seed=run_seed(run), every=args.every)
                 errors, rewards = errors + e, rewards + r
+            reward_table = Path(args.csv).with_name(OVER_RUN_REWARD_TABLE.name)
             print(f"written to {write_csv(errors, args.csv, OVER_RUN_COLUMNS)} and "
-                  f"{write_csv(rewards, Path(args.csv).with_name(OVER_RUN_REWARD_TABLE.name), OVER_RUN_REWARD_COLUMNS)}")
+                  f"{write_csv(rewards, reward_table, OVER_RUN_REWARD_COLUMNS)}")
         if args.figure:
             plot_error_over_run(pd.read_csv(args.csv))[0].figure.savefig(
                 args.figure, dpi=80, metadata={"Software": None}, bbox_inches="tight")
             print(f"figure written to {args.figure}")
         return 0
     if not args.plot_only:
-        print(f"written to {write_csv(measure(args.env, checkpoints=tuple(args.updates)), args.csv)}")
+        table = measure(args.env, checkpoints=tuple(args.updates))
+        print(f"written to {write_csv(table, args.csv)}")
     if args.figure:
         observer_error_figure(pd.read_csv(args.csv)).savefig(
             args.figure, dpi=80, metadata={"Software": None})
