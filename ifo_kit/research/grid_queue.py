@@ -95,12 +95,14 @@ RUN_ORDER: tuple[Step, ...] = (
     Step((IP,), BASELINES, (1,), SEEDS),
     Step(ALL, (), (10,), SEEDS, ("constant-reward",),
          why="the survival line of every panel, to 3 seeds"),
+    Step((HOPPER, CHEETAH, WALKER, IDP), ("bco", "tcn", "gaifo"), (10,), SEEDS,
+         why="the baselines at 1M with 10 demos (BCO, the cheapest, first), on the domains "
+         "where the method is above its survival level first"),
     Step((WALKER,), ("proprio",), (1,), (2,), why="Walker2d's third 1-demo seed"),
     Step((CHEETAH, IDP), ("proprio",), (1, 10), MORE_SEEDS,
          why="the method's seeds 3-4 that its undecidable cells ask for"),
-    Step((IDP, HOPPER, CHEETAH, WALKER), ("bco", "tcn", "gaifo"), (10,), SEEDS,
-         why="the baselines on the 1M domains, 10 demos then 1 (BCO, the cheapest, first)"),
-    Step((IDP, HOPPER, CHEETAH, WALKER), ("bco", "tcn", "gaifo"), (1,), SEEDS),
+    Step((HOPPER, CHEETAH, WALKER, IDP), ("bco", "tcn", "gaifo"), (1,), SEEDS,
+         why="the baselines at 1M with 1 demo"),
     Step(ALL, ORACLES, (10, 1), SEEDS, after_asked=True,
          why="the oracles last, since no claim reads them: GAIL and state-only GAIfO"),
 )
