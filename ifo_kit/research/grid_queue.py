@@ -1,11 +1,11 @@
 """The full-budget grid as one queue: its run order, the cells still to run, and a worker
 that runs them one at a time into the committed table.
 
-Several workers (one per core) walk the same queue: :data:`RUN_ORDER`, then the seeds
+Several workers (one per core) walk the same queue: :data:`RUN_ORDER`, with the seeds
 that ``results.full_grid.seeds_to_add`` asks for beyond it. Each worker takes the first
-cell that the committed tables do not count yet (``results.full_grid.figure3_rows``) and that no
-other worker holds (its run folder's lock), runs it, appends its row to the table, and
-looks again. A worker appends a cell's row before it lets the folder go. So two workers
+cell that the committed tables do not count yet (``results.full_grid.figure3_rows``) and
+that no other worker holds (its run folder's lock), runs it, appends its row to the
+table, and looks again. A worker appends a cell's row before it lets the folder go. So two workers
 never run one cell, or record it twice.
 
 What is done is read from the committed table, not from the run folders. A lost run
@@ -23,7 +23,7 @@ from pathlib import Path
 from ifo_kit.compare import Cell, cell_dir, failed_row, grid_cells, run_cell
 from ifo_kit.results import append_rows, record_to_row
 from ifo_kit.results.full_grid import (FULL_BUDGET_TABLE, FULL_GRID_TABLE, cell_key,
-                                       figure3_rows)
+                                       figure3_rows, full_budget_runs, seeds_to_add)
 
 IP, MC = "InvertedPendulum-v5", "MountainCarContinuous-v0"
 IDP, HOPPER = "InvertedDoublePendulum-v5", "Hopper-v5"
@@ -111,8 +111,6 @@ RUN_ORDER: tuple[Step, ...] = (
 def counted_cells(tables: Iterable = (FULL_BUDGET_TABLE, FULL_GRID_TABLE)) -> set[tuple]:
     """The cells (``results.full_grid.cell_key``) that the Figure-3 rows of ``tables``
     count."""
-    from ifo_kit.results.full_grid import full_budget_runs
-
     tables = [t for t in tables if Path(t).exists()]
     if not tables:
         return set()
@@ -123,8 +121,6 @@ def asked_cells(tables: Iterable = (FULL_BUDGET_TABLE, FULL_GRID_TABLE),
                 profile: str = "full") -> list[Cell]:
     """The cells of the seeds that ``seeds_to_add`` asks for in ``tables`` (the bars
     whose comparison is undecidable at 3 seeds a side)."""
-    from ifo_kit.results.full_grid import full_budget_runs, seeds_to_add
-
     tables = [t for t in tables if Path(t).exists()]
     if not tables:
         return []
@@ -195,6 +191,7 @@ def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE
             try:
                 with hold_run_folder(folder):
                     if cell_key(cell) in counted_cells(tables):
+                        taken.add(cell_key(cell))
                         continue   # another worker landed it since we looked
                     taken.add(cell_key(cell))
                     log(f"running {describe(cell)} in {folder}")
@@ -225,7 +222,7 @@ def _run_one(run: Callable, cell: Cell, runs_dir, profile: str, folder: Path) ->
 
 
 def describe(cell: Cell) -> str:
-    """A cell in words, e.g. \"Hopper-v5 gaifo, 10 demos, seed 0\"."""
+    """A cell in words, e.g. "Hopper-v5 gaifo, 10 demos, seed 0"."""
     what = (f"{cell.control} control" if cell.control
             else f"{cell.method}, {cell.n_demos} demo{'s' if cell.n_demos > 1 else ''}")
     return f"{cell.env_id} {what}, seed {cell.seed}"
