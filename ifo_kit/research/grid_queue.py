@@ -62,16 +62,22 @@ class Step:
         seeds = (f"{self.seeds[0]}-{self.seeds[-1]}" if len(self.seeds) > 1
                  and list(self.seeds) == list(range(self.seeds[0], self.seeds[-1] + 1))
                  else " ".join(map(str, self.seeds)))
-        parts = ["full --env", *self.envs, "--methods", *self.methods,
-                 "--demos", *map(str, self.demos)]
+        groups = [["full"], ["--env", *self.envs], ["--methods", *self.methods],
+                  ["--demos", *map(str, self.demos)]]
         if self.controls:
-            parts += ["--controls", *self.controls]
+            groups.append(["--controls", *self.controls])
+        groups.append(["--seeds", seeds])
         lines, line = [], ""
-        for part in parts + ["--seeds", seeds]:
-            if line.strip() and len(line) + 1 + len(part) > width - 2:
+        for group in groups:   # break before an option, inside one only if it is too long
+            text = " ".join(group)
+            if line.strip() not in ("", "full") and len(line) + 1 + len(text) > width - 2:
                 lines.append(line + " \\")
                 line = "   "
-            line = f"{line} {part}" if line else part
+            for word in group:
+                if line.strip() and len(line) + 1 + len(word) > width - 2:
+                    lines.append(line + " \\")
+                    line = "   "
+                line = f"{line} {word}" if line else word
         return "\n".join(lines + [line])
 
 
@@ -90,8 +96,8 @@ RUN_ORDER: tuple[Step, ...] = (
     Step((HOPPER, MC), ("proprio",), (1, 10), MORE_SEEDS,
          why='seeds 3-4 of the method where 3 a side left "more demos help" undecided'),
     Step((MC,), BASELINES, (10, 1), SEEDS,
-         why="the cheap baselines: MountainCar's pairs are final once a baseline has its 3 "
-         'seeds (the method has 5 there), so they can decide "beats the baselines"'),
+         why="the cheap baselines first: MountainCar's pairs are final once a baseline has "
+         "its 3 seeds (the method has 5 there)"),
     Step((IP,), BASELINES, (1,), SEEDS),
     Step(ALL, (), (10,), SEEDS, ("constant-reward",),
          why="the survival line of every panel, to 3 seeds"),
