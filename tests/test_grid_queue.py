@@ -52,6 +52,15 @@ def test_the_queue_is_the_order_once_each_without_what_is_done_and_asked_before_
         (IP, "gaifo", 10, 3, ""), (IP, "gail", 10, 0, "")]
 
 
+def test_a_cells_key_reads_no_control_the_same_however_a_table_spells_it():
+    from types import SimpleNamespace
+
+    keys = {cell_key(SimpleNamespace(env_id=IP, method="proprio", n_demos=10.0, seed=1.0,
+                                     control=control))
+            for control in (None, float("nan"), "")}
+    assert keys == {(IP, "proprio", 10, 1, "")}
+
+
 def test_a_step_of_controls_alone_runs_the_control_at_the_largest_demo_count():
     step = Step((IP,), (), (1, 10), (0,), ("constant-reward",))
     assert _keys(step.cells()) == [(IP, "proprio", 10, 0, "constant-reward")]

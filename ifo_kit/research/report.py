@@ -568,7 +568,7 @@ BLOCKS = {
     "full-grid-extra-seeds": full_grid_extra_seeds_block,
     "full-grid-comparison": full_grid_comparison_block,
     "full-grid-remaining": full_grid_remaining_block,
-    "full-grid-run-order": lambda: _run_order_block(),
+    "full-grid-run-order": _run_order_block,
     "learning-speed": learning_speed_block,
     "claims-full": claims_full_block,
     "aggregate": aggregate_block,

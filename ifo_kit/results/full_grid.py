@@ -62,8 +62,11 @@ def figure3_rows(runs=None):
 
 def cell_key(run) -> tuple:
     """(env_id, method, n_demos, seed, control) of a grid cell or a results row: what
-    Figure 3 counts a run of (its budget is the domain's full one)."""
-    return (run.env_id, run.method, int(run.n_demos), int(run.seed), str(run.control or ""))
+    Figure 3 counts a run of (its budget is the domain's full one). No control, whether
+    ``None``, NaN or "", is ""."""
+    control = run.control
+    control = "" if control is None or control != control else str(control)
+    return (run.env_id, run.method, int(run.n_demos), int(run.seed), control)
 
 
 def learning_speed_runs(table=None):
