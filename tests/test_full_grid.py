@@ -370,7 +370,7 @@ def test_a_run_to_go_is_costed_at_its_own_rate_or_by_its_ratio_to_the_method():
     with no run anywhere has no rate."""
     import pandas as pd
 
-    from ifo_kit.research.report import estimated_hours, run_rates
+    from ifo_kit.research.grid_queue import estimated_hours, run_rates
 
     def row(env_id, method, hours, control=None):
         return {"env_id": env_id, "method": method, "control": control,
@@ -395,7 +395,7 @@ def test_the_ratio_to_the_method_pools_hours_over_domains():
     likely cost."""
     import pandas as pd
 
-    from ifo_kit.research.report import estimated_hours, run_rates
+    from ifo_kit.research.grid_queue import estimated_hours, run_rates
 
     rows = pd.DataFrame([{"env_id": env, "method": method, "control": None,
                           "wall_seconds": hours * 3600}

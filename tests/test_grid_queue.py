@@ -161,6 +161,32 @@ def test_a_row_the_tables_do_not_count_does_not_make_a_worker_loop(tmp_path):
     assert len(set(ran)) == 3
 
 
+def test_a_time_budget_takes_only_cells_expected_to_finish_within_it(tmp_path):
+    """Estimates of 1 h, 5 h and 1 h against 2.5 h: the 5-hour cell is passed over for the
+    shorter one after it, and the worker stops when only it is left."""
+    hours = {(IP, "bco", 10, 0, ""): 1.0, (IP, "bco", 10, 1, ""): 5.0,
+             (IP, "tcn", 10, 0, ""): 1.0}
+    now, ran, messages = [0.0], [], []
+
+    def run(cell, runs_dir, profile):
+        now[0] += hours[cell_key(cell)] * 3600   # the run takes its estimate
+        ran.append(cell_key(cell))
+        return _row_of(cell)
+
+    work(tmp_path / "runs", tmp_path / "grid.csv", counted=(), order=ORDER, hours=2.5,
+         run=run, hours_of=lambda cell: hours[cell_key(cell)], clock=lambda: now[0],
+         log=messages.append)
+    assert ran == [(IP, "bco", 10, 0, ""), (IP, "tcn", 10, 0, "")]
+    assert messages[-1].endswith("1 not expected to finish in the time left")
+
+
+def test_under_a_time_budget_a_cell_with_no_rate_is_not_taken(tmp_path):
+    ran = []
+    work(tmp_path / "runs", tmp_path / "grid.csv", counted=(), order=ORDER, hours=10,
+         run=_fake_run(ran), hours_of=lambda cell: None, log=_quiet)
+    assert ran == []
+
+
 def test_the_dry_run_lists_the_cells_still_to_run(tmp_path, capsys):
     from ifo_kit.cli import main
     from ifo_kit.research.grid_queue import asked_cells, counted_cells

@@ -168,6 +168,10 @@ def add_grid_worker(sub) -> None:
         "appended to, which says what is done (default ifo_kit/results/full_grid.csv)")
     arg("--max-runs", type=common.positive_int, default=None,
         help="stop after this many runs (default: when no cell is left to take)")
+    arg("--hours", type=common.positive_float, default=None,
+        help="a time budget in hours from now: take only cells the grid page's cost "
+        "table expects to finish within it, a shorter one further down the queue where "
+        "the next is too long, and stop when none fits (default: no budget)")
     arg("--dry-run", action="store_true",
         help="list the cells still to run, in the order the workers take them; run nothing")
     common.shared(p, "--no-progress", help="hide the training progress bar")
@@ -181,7 +185,7 @@ def _cmd_grid_worker(args) -> int:
     table = args.table or FULL_GRID_TABLE
     if args.dry_run:
         return _print_queue([FULL_BUDGET_TABLE, table])
-    rows = grid_queue.work(args.runs, table, max_runs=args.max_runs,
+    rows = grid_queue.work(args.runs, table, max_runs=args.max_runs, hours=args.hours,
                            progress=not args.no_progress, log=_log_with_time)
     failed = sum(r["status"] != "ok" for r in rows)
     print(f"{len(rows)} runs, {failed} failed; rows in {table}")
@@ -190,18 +194,19 @@ def _cmd_grid_worker(args) -> int:
 
 def _print_queue(tables) -> int:
     """``grid-worker --dry-run``: the cells still to run, in order, each with its CPU hours
-    as the report estimates them (``report.estimated_hours``; * = extrapolated from the
+    as the grid page's cost table estimates them (``grid_queue.estimated_hours``; * =
+    extrapolated from the
     method's hours on that domain)."""
     from ifo_kit.research import grid_queue
-    from ifo_kit.research.report import estimated_hours, run_rates
     from ifo_kit.results.full_grid import figure3_rows, full_budget_runs
 
-    mean, ratio = run_rates(figure3_rows(full_budget_runs(*tables)))
+    mean, ratio = grid_queue.run_rates(figure3_rows(full_budget_runs(*tables)))
     cells = grid_queue.queue(done=grid_queue.counted_cells(tables),
                              asked=grid_queue.asked_cells(tables))
     total = 0.0
     for k, cell in enumerate(cells, 1):
-        hours, how = estimated_hours(cell.env_id, cell.control or cell.method, mean, ratio)
+        hours, how = grid_queue.estimated_hours(cell.env_id, cell.control or cell.method,
+                                                mean, ratio)
         total += hours or 0.0
         mark = "*" if how == "extrapolated" else ""
         cost = "no rate" if hours is None else f"{hours:5.2f} h{mark}"

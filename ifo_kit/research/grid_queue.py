@@ -15,6 +15,7 @@ resumes exactly where it stopped when a worker next takes it (the run's checkpoi
 
 from __future__ import annotations
 
+import time
 import traceback
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -162,10 +163,24 @@ def train_cell(cell: Cell, runs_dir, profile: str = "full", progress: bool = Fal
     return record_to_row(record, cell.steps)
 
 
+def cell_hours(tables: Iterable = (FULL_BUDGET_TABLE, FULL_GRID_TABLE)) -> Callable:
+    """``cell -> CPU hours`` of one run of the cell (``None`` where no rate is known), as
+    the grid page's cost table estimates it from the Figure-3 rows of ``tables``
+    (:func:`run_rates`, :func:`estimated_hours`)."""
+    tables = [t for t in tables if Path(t).exists()]
+    mean, ratio = run_rates(figure3_rows(full_budget_runs(*tables))) if tables else ({}, {})
+
+    def hours(cell: Cell) -> float | None:
+        return estimated_hours(cell.env_id, cell.control or cell.method, mean, ratio)[0]
+    return hours
+
+
 def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE,),
          order: Iterable[Step] = RUN_ORDER, profile: str = "full",
-         max_runs: int | None = None, run: Callable | None = None, progress: bool = False,
-         log: Callable[[str], None] = print) -> list[dict]:
+         max_runs: int | None = None, hours: float | None = None,
+         run: Callable | None = None, progress: bool = False,
+         log: Callable[[str], None] = print, hours_of: Callable | None = None,
+         clock: Callable[[], float] = time.monotonic) -> list[dict]:
     """Run the queue's cells one at a time until none is left to take; returns the rows.
 
     Args:
@@ -174,8 +189,14 @@ def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE
         table: the table a finished run's row is appended to; it and ``counted`` say what
             is done.
         max_runs: stop after this many runs (default: when the queue is empty).
+        hours: a time budget (wall-clock hours from now): take only cells expected to
+            finish within it, by ``hours_of`` (default :func:`cell_hours` of the tables,
+            one run beside one other). Near its end a worker passes over a long cell
+            for a shorter one further down the queue, and stops when none fits, so a
+            session that ends at a known time does not leave a long run half done.
         run: ``(cell, runs_dir, profile) -> row``; default :func:`train_cell`, with a
             training progress bar if ``progress``.
+        clock: seconds, for the time budget (a test passes a fake one).
 
     A cell another worker holds is passed over; a cell whose run raised is recorded in
     ``runs_dir/failed.csv`` (its traceback in its folder's ``error.txt``) and not taken
@@ -186,13 +207,21 @@ def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE
 
     run = run or (lambda cell, where, prof: train_cell(cell, where, prof, progress))
     tables = [*counted, table]
+    deadline = None if hours is None else clock() + hours * 3600
     taken: set[tuple] = set()
     rows: list[dict] = []
     while max_runs is None or len(rows) < max_runs:
         done = counted_cells(tables)
         todo = [c for c in queue(order, done, asked_cells(tables, profile), profile)
                 if cell_key(c) not in taken]
+        estimate = None if deadline is None else (hours_of or cell_hours(tables))
+        too_long = 0
         for cell in todo:
+            if estimate is not None:
+                need = estimate(cell)
+                if need is None or clock() + need * 3600 > deadline:
+                    too_long += 1
+                    continue
             folder = cell_dir(runs_dir, *cell)
             try:
                 with hold_run_folder(folder):
@@ -211,8 +240,11 @@ def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE
                 continue
             break
         else:
-            log(f"nothing left to take: {len(todo)} cell(s) held by other workers"
-                if todo else "the queue is empty")
+            held = len(todo) - too_long
+            log("the queue is empty" if not todo else
+                f"nothing left to take: {held} cell(s) held by other workers"
+                + (f", {too_long} not expected to finish in the time left" if too_long
+                   else ""))
             return rows
     return rows
 
@@ -263,3 +295,45 @@ def _comment(text: str, width: int = 90) -> list[str]:
             line = "#"
         line += " " + word
     return out + [line]
+
+
+def hours_a_run(rows) -> dict[tuple, list[float]]:
+    """{(env_id, method or control): the CPU hours of each of its ``rows``}."""
+    hours: dict[tuple, list[float]] = {}
+    for r in rows.itertuples():
+        hours.setdefault((r.env_id, r.control or r.method), []).append(
+            float(r.wall_seconds) / 3600)
+    return hours
+
+
+def run_rates(rows) -> tuple[dict[tuple, float], dict[str, float]]:
+    """What a run of the grid costs, from landed ``rows`` (``env_id``, ``method``,
+    ``control``, ``wall_seconds``).
+
+    Returns:
+        ``mean``: {(env_id, method or control): mean CPU hours a run}; ``ratio``:
+        {method or control: over the domains where it and the method (``proprio``) both
+        landed, the sum of its hours a run over the sum of the method's}. Pooled, not a
+        mean of per-domain ratios: a cheap domain, where a fixed cost per run looms
+        large, does not move the ratio that prices the expensive domains' runs.
+    """
+    mean = {key: sum(v) / len(v) for key, v in hours_a_run(rows).items()}
+    pooled: dict[str, list[float]] = {}
+    for (env_id, name), h in mean.items():
+        if name != "proprio" and (env_id, "proprio") in mean:
+            sums = pooled.setdefault(name, [0.0, 0.0])
+            sums[0] += h
+            sums[1] += mean[(env_id, "proprio")]
+    return mean, {name: own / method for name, (own, method) in pooled.items()}
+
+
+def estimated_hours(env_id: str, name: str, mean: dict, ratio: dict):
+    """CPU hours of one more run of ``name`` (a method or control) on ``env_id``, from
+    :func:`run_rates`: ``(hours, "own")`` at its own mean there; ``(hours,
+    "extrapolated")`` as its ratio times the method's mean there; ``(None, None)`` where
+    neither is known."""
+    if (env_id, name) in mean:
+        return mean[(env_id, name)], "own"
+    if name in ratio and (env_id, "proprio") in mean:
+        return ratio[name] * mean[(env_id, "proprio")], "extrapolated"
+    return None, None

@@ -63,6 +63,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from ifo_kit.research.grid_queue import (estimated_hours, hours_a_run, run_order_block,
+                                        run_rates)
 from ifo_kit.results.full_grid import cell_key, figure3_rows
 
 #: the repository root (the kit's checkout)
@@ -145,15 +147,6 @@ def _figure3_cells() -> list:
                       controls=["constant-reward"])
 
 
-def _hours_a_run(rows) -> dict[tuple, list[float]]:
-    """{(env_id, method or control): the CPU hours of each of its ``rows``}."""
-    hours: dict[tuple, list[float]] = {}
-    for r in rows.itertuples():
-        hours.setdefault((r.env_id, r.control or r.method), []).append(
-            float(r.wall_seconds) / 3600)
-    return hours
-
-
 def full_grid_status_block() -> str:
     """Per domain of the paper: its full budget and Figure 3's cells done / of the
     full-budget grid (every comparison method with 1 and 10 demos, the constant-reward
@@ -223,7 +216,7 @@ def full_grid_cost_block() -> str:
     lines = ["| domain | full budget | runs landed | CPU hours | hours a run, mean per method |",
              "|---|---:|---:|---:|---|"]
     total_runs = total_hours = 0
-    by_run = _hours_a_run(counted)
+    by_run = hours_a_run(counted)
     for env_id in PAPER_DOMAINS:
         hours = {name: v for (env, name), v in by_run.items() if env == env_id}
         n = sum(len(v) for v in hours.values())
@@ -238,39 +231,6 @@ def full_grid_cost_block() -> str:
     lines += ["", f"Figure 4 (30k env steps on InvertedPendulum, a point every iteration): "
               f"{len(speed)} runs, {speed_hours:.1f} CPU hours."]
     return "\n".join(lines)
-
-
-def run_rates(rows) -> tuple[dict[tuple, float], dict[str, float]]:
-    """What a run of the grid costs, from landed ``rows`` (``env_id``, ``method``,
-    ``control``, ``wall_seconds``).
-
-    Returns:
-        ``mean``: {(env_id, method or control): mean CPU hours a run}; ``ratio``:
-        {method or control: over the domains where it and the method (``proprio``) both
-        landed, the sum of its hours a run over the sum of the method's}. Pooled, not a
-        mean of per-domain ratios: a cheap domain, where a fixed cost per run looms
-        large, does not move the ratio that prices the expensive domains' runs.
-    """
-    mean = {key: sum(v) / len(v) for key, v in _hours_a_run(rows).items()}
-    pooled: dict[str, list[float]] = {}
-    for (env_id, name), h in mean.items():
-        if name != "proprio" and (env_id, "proprio") in mean:
-            sums = pooled.setdefault(name, [0.0, 0.0])
-            sums[0] += h
-            sums[1] += mean[(env_id, "proprio")]
-    return mean, {name: own / method for name, (own, method) in pooled.items()}
-
-
-def estimated_hours(env_id: str, name: str, mean: dict, ratio: dict):
-    """CPU hours of one more run of ``name`` (a method or control) on ``env_id``, from
-    :func:`run_rates`: ``(hours, "own")`` at its own mean there; ``(hours,
-    "extrapolated")`` as its ratio times the method's mean there; ``(None, None)`` where
-    neither is known."""
-    if (env_id, name) in mean:
-        return mean[(env_id, name)], "own"
-    if name in ratio and (env_id, "proprio") in mean:
-        return ratio[name] * mean[(env_id, "proprio")], "extrapolated"
-    return None, None
 
 
 def full_grid_remaining_block() -> str:
@@ -335,13 +295,6 @@ def full_grid_remaining_block() -> str:
               f"At two runs at a time, {total:.0f} CPU hours are about "
               f"{total / 2 / 24:.1f} days of wall-clock time. {maybe_text}"]
     return "\n".join(lines)
-
-
-def _run_order_block() -> str:
-    """The grid's run order (``research.grid_queue.RUN_ORDER``) and how to run it."""
-    from ifo_kit.research.grid_queue import run_order_block
-
-    return run_order_block()
 
 
 def seeds_that_may_be_asked(counted, asked=None,
@@ -568,7 +521,7 @@ BLOCKS = {
     "full-grid-extra-seeds": full_grid_extra_seeds_block,
     "full-grid-comparison": full_grid_comparison_block,
     "full-grid-remaining": full_grid_remaining_block,
-    "full-grid-run-order": _run_order_block,
+    "full-grid-run-order": run_order_block,
     "learning-speed": learning_speed_block,
     "claims-full": claims_full_block,
     "aggregate": aggregate_block,
