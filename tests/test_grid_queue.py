@@ -218,3 +218,14 @@ def test_the_queue_and_the_grid_pages_cost_table_count_the_same_runs(capsys):
                       full_grid_remaining_block(), re.M)
     assert int(runs) == int(total.group(1))
     assert int(hours) == round(float(total.group(2)))
+
+
+def test_a_worker_with_too_short_a_time_budget_runs_nothing(tmp_path, capsys):
+    from ifo_kit.cli import main
+
+    assert main(["grid-worker", "--runs", str(tmp_path / "runs"), "--table",
+                 str(tmp_path / "grid.csv"), "--hours", "0.001"]) == 0
+    out = capsys.readouterr().out
+    assert "not expected to finish in the time left" in out
+    assert out.strip().endswith(f"0 runs, 0 failed; rows in {tmp_path / 'grid.csv'}")
+    assert not (tmp_path / "grid.csv").exists()
