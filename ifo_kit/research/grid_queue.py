@@ -193,7 +193,7 @@ def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE
             finish within it, by ``hours_of`` (default :func:`cell_hours` of the tables,
             one run beside one other). Near its end a worker passes over a long cell
             for a shorter one further down the queue, and stops when none fits, so a
-            session that ends at a known time does not leave a long run half done.
+            sitting that ends at a known time does not leave a long run half done.
         run: ``(cell, runs_dir, profile) -> row``; default :func:`train_cell`, with a
             training progress bar if ``progress``.
         clock: seconds, for the time budget (a test passes a fake one).
