@@ -203,23 +203,6 @@ def test_the_dry_run_lists_the_cells_still_to_run(tmp_path, capsys):
     assert not (tmp_path / "runs").exists()
 
 
-def test_the_queue_and_the_grid_pages_cost_table_count_the_same_runs(capsys):
-    """The workers' queue is what "What is still to run" prices: the same runs, the same
-    CPU hours."""
-    import re
-
-    from ifo_kit.cli import main
-    from ifo_kit.research.report import full_grid_remaining_block
-
-    assert main(["grid-worker", "--runs", "unused", "--dry-run"]) == 0
-    last = capsys.readouterr().out.strip().splitlines()[-1]
-    runs, hours = re.match(r"(\d+) cells still to run, about (\d+) CPU hours", last).groups()
-    total = re.search(r"\| all domains \| (\d+) \|.*\| ([\d.]+) \|$",
-                      full_grid_remaining_block(), re.M)
-    assert int(runs) == int(total.group(1))
-    assert int(hours) == round(float(total.group(2)))
-
-
 def test_a_worker_with_too_short_a_time_budget_runs_nothing(tmp_path, capsys):
     from ifo_kit.cli import main
 

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from ifo_kit.compare import Cell, cell_dir, failed_row, grid_cells, run_cell
 from ifo_kit.results import append_rows, record_to_row
+from ifo_kit.results.records import demos_label
 from ifo_kit.results.full_grid import (FULL_BUDGET_TABLE, FULL_GRID_TABLE, cell_key,
                                        figure3_rows, full_budget_runs, seeds_to_add)
 
@@ -262,7 +263,7 @@ def _run_one(run: Callable, cell: Cell, runs_dir, profile: str, folder: Path) ->
 def describe(cell: Cell) -> str:
     """A cell in words, e.g. "Hopper-v5 gaifo, 10 demos, seed 0"."""
     what = (f"{cell.control} control" if cell.control
-            else f"{cell.method}, {cell.n_demos} demo{'s' if cell.n_demos > 1 else ''}")
+            else f"{cell.method}, {demos_label(cell.n_demos)}")
     return f"{cell.env_id} {what}, seed {cell.seed}"
 
 

@@ -234,22 +234,21 @@ def full_grid_cost_block() -> str:
 
 
 def full_grid_remaining_block() -> str:
-    """What the full-budget grid has still to run: per domain of the paper, the cells of
-    :func:`full_grid_status_block` not landed and the seeds that
-    ``results.full_grid.seeds_to_add`` asks for, with their CPU hours estimated from the
-    landed runs' ``wall_seconds``. A method's mean hours a run on that domain where it has
-    landed there; else its pooled ratio to the method's hours on the domains where both
-    landed, times the method's hours on this one (an extrapolation, counted apart)."""
+    """What the full-budget grid has still to run: per domain of the paper, the cells the
+    workers' queue still holds (``grid_queue.queue``: the run order's cells not landed
+    and the seeds that ``results.full_grid.seeds_to_add`` asks for), with their CPU hours
+    estimated from the landed runs' ``wall_seconds``: a method's mean hours a run on that
+    domain where it has landed there; else its pooled ratio to the method's hours on the
+    domains where both landed, times the method's hours on this one (an extrapolation,
+    counted apart)."""
     from ifo_kit.domains import PAPER_DOMAINS
-    from ifo_kit.results.full_grid import LOCOMOTION, seeds_to_add
+    from ifo_kit.research.grid_queue import asked_cells, queue
+    from ifo_kit.results.full_grid import LOCOMOTION
 
     counted = figure3_rows()
-    done = {cell_key(r) for r in counted.itertuples()}
     mean, ratio = run_rates(counted)
-    todo = [(c.env_id, c.control or c.method) for c in _figure3_cells()
-            if cell_key(c) not in done]
-    todo += [(b["env_id"], b["method"]) for b in seeds_to_add()
-             for _ in range(b["seeds"], b["planned"])]
+    todo = [(c.env_id, c.control or c.method) for c in
+            queue(done={cell_key(r) for r in counted.itertuples()}, asked=asked_cells())]
     lines = ["| domain | runs to go | CPU hours at the domain's own rate (runs) | "
              "extrapolated (runs) | CPU hours |", "|---|---:|---:|---:|---:|"]
     totals = [0, 0.0, 0, 0.0, 0]
