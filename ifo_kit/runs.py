@@ -200,6 +200,24 @@ def hold_run_folder(out_dir: str | os.PathLike, create: bool = True) -> Iterator
         handle.close()   # closing releases the lock
 
 
+def run_folder_holder(out_dir: str | os.PathLike) -> str | None:
+    """Who holds ``out_dir`` (its lock file's line, "pid N (command)") while that process
+    lives, else ``None``. Read without taking the lock, so it never makes a worker pass
+    the folder over; a dead holder's pid that a new process has reused reads as held."""
+    try:
+        line = (Path(out_dir) / RUN_LOCK).read_text().strip()
+        pid = int(line.split()[1])
+    except (OSError, IndexError, ValueError):
+        return None
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return None
+    except PermissionError:   # alive, another user's
+        pass
+    return line
+
+
 def rng_state() -> dict:
     """The global RNG states of Python, numpy and torch, as plain data and tensors."""
     import torch

@@ -14,6 +14,7 @@ from ifo_kit.compare import cell_dir, grid_cells
 from ifo_kit.research.grid_queue import RUN_ORDER, Step, queue, work
 from ifo_kit.results import load_results
 from ifo_kit.results.full_grid import cell_key
+from ifo_kit.runs import run_folder_holder
 from synthetic_tables import run as synthetic_row
 
 IP = "InvertedPendulum-v5"
@@ -89,9 +90,11 @@ def test_a_worker_runs_the_queue_in_order_into_the_table_and_then_stops(tmp_path
     assert _keys(load_results(table).itertuples()) == expected
     assert len(rows) == 3
     # a second worker finds everything counted in the table and runs nothing
+    messages = []
     assert work(tmp_path / "runs", table, counted=(), order=ORDER, run=_fake_run(ran),
-                log=_quiet) == []
+                log=messages.append) == []
     assert len(ran) == 3
+    assert messages == ["the queue is empty"]
 
 
 def test_what_a_counted_table_holds_is_not_run_again(tmp_path):
@@ -129,9 +132,12 @@ def test_a_cell_another_process_holds_is_passed_over_until_it_lets_go(tmp_path):
              log=messages.append)
         assert ran == [(IP, "bco", 10, 1, ""), (IP, "tcn", 10, 0, "")]
         assert "1 cell(s) held by other workers" in messages[-1]
+        assert run_folder_holder(folder).startswith(f"pid {holder.pid} ")
     finally:
         holder.kill()
         holder.wait()
+    assert run_folder_holder(folder) is None   # the lock file stays, its holder is gone
+    assert run_folder_holder(tmp_path / "nowhere") is None
     work(runs, tmp_path / "grid.csv", counted=(), order=ORDER, run=_fake_run(ran),
          log=_quiet)
     assert ran[-1] == cell_key(held)
@@ -180,6 +186,48 @@ def test_a_time_budget_takes_only_cells_expected_to_finish_within_it(tmp_path):
     assert messages[-1].endswith("1 not expected to finish in the time left")
 
 
+def _checkpoint_at(cell, runs, fraction):
+    from ifo_kit.runs import save_checkpoint
+
+    folder = cell_dir(runs, *cell)
+    folder.mkdir(parents=True, exist_ok=True)
+    save_checkpoint(folder / "checkpoint.pt", {"num_timesteps": int(fraction * cell.steps)})
+
+
+def test_a_resumed_run_is_priced_by_the_part_its_checkpoint_has_not_reached(tmp_path):
+    """Three 5-hour cells against 2 h: only the one whose checkpoint is at 80% (1 h
+    left) fits, and the worker takes it though it is not first in the queue."""
+    from ifo_kit.research.grid_queue import hours_left, resumed_fraction
+
+    runs = tmp_path / "runs"
+    first, resumed = ORDER[0].cells()
+    _checkpoint_at(resumed, runs, 0.8)
+    assert resumed_fraction(first, runs) == 0.0
+    assert resumed_fraction(resumed, runs) == pytest.approx(0.8)
+    assert hours_left(resumed, runs, lambda cell: 5.0) == pytest.approx(1.0)
+    assert hours_left(resumed, runs, lambda cell: None) is None
+    now, ran = [0.0], []
+
+    def run(cell, runs_dir, profile):
+        now[0] += 3600
+        ran.append(cell_key(cell))
+        return _row_of(cell)
+
+    work(runs, tmp_path / "grid.csv", counted=(), order=ORDER, hours=2.0, run=run,
+         hours_of=lambda cell: 5.0, clock=lambda: now[0], log=_quiet)
+    assert ran == [cell_key(resumed)]
+
+
+def test_an_unreadable_checkpoint_prices_the_run_whole(tmp_path):
+    from ifo_kit.research.grid_queue import resumed_fraction
+
+    cell = ORDER[0].cells()[0]
+    folder = cell_dir(tmp_path, *cell)
+    folder.mkdir(parents=True)
+    (folder / "checkpoint.pt").write_bytes(b"half a file")
+    assert resumed_fraction(cell, tmp_path) == 0.0
+
+
 def test_under_a_time_budget_a_cell_with_no_rate_is_not_taken(tmp_path):
     ran = []
     work(tmp_path / "runs", tmp_path / "grid.csv", counted=(), order=ORDER, hours=10,
@@ -201,6 +249,27 @@ def test_the_dry_run_lists_the_cells_still_to_run(tmp_path, capsys):
     assert lines[-1].startswith(f"{len(expected)} cells still to run, about ")
     assert len(lines) == len(expected) + 1
     assert not (tmp_path / "runs").exists()
+
+
+def test_the_dry_run_prices_a_resumed_cell_by_what_is_left_and_marks_the_too_long(
+        tmp_path, capsys):
+    from ifo_kit.cli import main
+    from ifo_kit.research.grid_queue import asked_cells, cell_hours, counted_cells
+    from ifo_kit.results.full_grid import FULL_BUDGET_TABLE
+
+    tables = [FULL_BUDGET_TABLE]
+    expected = queue(done=counted_cells(tables), asked=asked_cells(tables))
+    runs = tmp_path / "runs"
+    _checkpoint_at(expected[0], runs, 0.5)
+    whole = cell_hours(tables)(expected[0])
+    assert main(["grid-worker", "--runs", str(runs), "--table", str(tmp_path / "grid.csv"),
+                 "--dry-run", "--hours", "0.001"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert "(resumes at 50%; longer than --hours)" in lines[0]
+    assert f"{whole / 2:5.2f} h" in lines[0]
+    assert "resumes" not in lines[1]
+    assert lines[-1].endswith(f"; {len(expected)} longer than --hours 0.001, which a "
+                              "worker passes over")
 
 
 def test_a_worker_with_too_short_a_time_budget_runs_nothing(tmp_path, capsys):

@@ -173,7 +173,8 @@ def add_grid_worker(sub) -> None:
         "table expects to finish within it, a shorter one further down the queue where "
         "the next is too long, and stop when none fits (default: no budget)")
     arg("--dry-run", action="store_true",
-        help="list the cells still to run, in the order the workers take them; run nothing")
+        help="list the cells still to run, in the order the workers take them, with the "
+        "hours each has left (and, with --hours, those a worker would pass over); run nothing")
     common.shared(p, "--no-progress", help="hide the training progress bar")
     p.set_defaults(func=_cmd_grid_worker)
 
@@ -184,7 +185,7 @@ def _cmd_grid_worker(args) -> int:
 
     table = args.table or FULL_GRID_TABLE
     if args.dry_run:
-        return _print_queue([FULL_BUDGET_TABLE, table])
+        return _print_queue([FULL_BUDGET_TABLE, table], args.runs, args.hours)
     rows = grid_queue.work(args.runs, table, max_runs=args.max_runs, hours=args.hours,
                            progress=not args.no_progress, log=_log_with_time)
     failed = sum(r["status"] != "ok" for r in rows)
@@ -192,26 +193,40 @@ def _cmd_grid_worker(args) -> int:
     return 0 if failed == 0 else 1
 
 
-def _print_queue(tables) -> int:
-    """``grid-worker --dry-run``: the cells still to run, in order, each with its CPU hours
-    as the grid page's cost table estimates them (``grid_queue.estimated_hours``; * =
-    extrapolated from the
-    method's hours on that domain)."""
+def _print_queue(tables, runs_dir, hours: float | None = None) -> int:
+    """``grid-worker --dry-run``: the cells still to run, in order, each with the CPU hours
+    it has left as a worker prices them (``grid_queue.hours_left``: the cost table's hours
+    a run, * = extrapolated from the method's hours on that domain, less what its
+    checkpoint in ``runs_dir`` holds), and "running now" where a live worker holds its
+    folder; with ``hours``, the cells a worker started now would pass over as too long
+    are marked."""
+    from ifo_kit.compare import cell_dir
     from ifo_kit.research import grid_queue
-    from ifo_kit.results.full_grid import figure3_rows, full_budget_runs
+    from ifo_kit.runs import run_folder_holder
 
-    mean, ratio = grid_queue.run_rates(figure3_rows(full_budget_runs(*tables)))
+    price = grid_queue.cell_pricer(tables)
     cells = grid_queue.queue(done=grid_queue.counted_cells(tables),
                              asked=grid_queue.asked_cells(tables))
-    total = 0.0
+    total, too_long = 0.0, 0
     for k, cell in enumerate(cells, 1):
-        hours, how = grid_queue.estimated_hours(cell.env_id, cell.control or cell.method,
-                                                mean, ratio)
-        total += hours or 0.0
+        whole, how = price(cell)
+        done = grid_queue.resumed_fraction(cell, runs_dir)
+        left = None if whole is None else whole * (1 - done)
+        total += left or 0.0
         mark = "*" if how == "extrapolated" else ""
-        cost = "no rate" if hours is None else f"{hours:5.2f} h{mark}"
-        print(f"{k:4d}  {grid_queue.describe(cell):<52} {cost:<8} {total:7.1f} h so far")
-    print(f"{len(cells)} cells still to run, about {total:.0f} CPU hours (* extrapolated)")
+        cost = "no rate" if left is None else f"{left:5.2f} h{mark}"
+        notes = [f"resumes at {done:.0%}"] if done else []
+        if run_folder_holder(cell_dir(runs_dir, *cell)):
+            notes.append("running now")
+        if hours is not None and (left is None or left > hours):
+            too_long += 1
+            notes.append("longer than --hours")
+        print(f"{k:4d}  {grid_queue.describe(cell):<52} {cost:<8} {total:7.1f} h so far"
+              + (f"  ({'; '.join(notes)})" if notes else ""))
+    budget = ("" if hours is None else
+              f"; {too_long} longer than --hours {hours:g}, which a worker passes over")
+    print(f"{len(cells)} cells still to run, about {total:.0f} CPU hours (* extrapolated)"
+          + budget)
     return 0
 
 

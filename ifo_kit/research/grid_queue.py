@@ -164,16 +164,46 @@ def train_cell(cell: Cell, runs_dir, profile: str = "full", progress: bool = Fal
     return record_to_row(record, cell.steps)
 
 
-def cell_hours(tables: Iterable = (FULL_BUDGET_TABLE, FULL_GRID_TABLE)) -> Callable:
-    """``cell -> CPU hours`` of one run of the cell (``None`` where no rate is known), as
-    the grid page's cost table estimates it from the Figure-3 rows of ``tables``
+def cell_pricer(tables: Iterable = (FULL_BUDGET_TABLE, FULL_GRID_TABLE)) -> Callable:
+    """``cell -> (CPU hours of one whole run, "own" | "extrapolated" | None)``, as the
+    grid page's cost table estimates it from the Figure-3 rows of ``tables``
     (:func:`run_rates`, :func:`estimated_hours`)."""
     tables = [t for t in tables if Path(t).exists()]
     mean, ratio = run_rates(figure3_rows(full_budget_runs(*tables))) if tables else ({}, {})
 
-    def hours(cell: Cell) -> float | None:
-        return estimated_hours(cell.env_id, cell.control or cell.method, mean, ratio)[0]
-    return hours
+    def price(cell: Cell) -> tuple[float | None, str | None]:
+        return estimated_hours(cell.env_id, cell.control or cell.method, mean, ratio)
+    return price
+
+
+def cell_hours(tables: Iterable = (FULL_BUDGET_TABLE, FULL_GRID_TABLE)) -> Callable:
+    """``cell -> CPU hours`` of one whole run of the cell (``None`` where no rate is
+    known): :func:`cell_pricer` without the way it was priced."""
+    price = cell_pricer(tables)
+    return lambda cell: price(cell)[0]
+
+
+def resumed_fraction(cell: Cell, runs_dir) -> float:
+    """The fraction of the cell's env steps that its run folder's checkpoint already
+    holds, in [0, 1]: where a resumed run starts. 0 without a checkpoint, and for one
+    that cannot be read (the run says why when it is taken)."""
+    from ifo_kit.runs import CheckpointError, load_checkpoint
+
+    path = cell_dir(runs_dir, *cell) / "checkpoint.pt"
+    if not path.exists():
+        return 0.0
+    try:
+        state = load_checkpoint(path, ("num_timesteps",))
+    except CheckpointError:
+        return 0.0
+    return min(max(float(state["num_timesteps"]) / cell.steps, 0.0), 1.0)
+
+
+def hours_left(cell: Cell, runs_dir, hours_of: Callable) -> float | None:
+    """CPU hours still to run for ``cell``: ``hours_of(cell)`` (a whole run) times the
+    fraction its checkpoint has not reached (:func:`resumed_fraction`)."""
+    whole = hours_of(cell)
+    return None if whole is None else whole * (1.0 - resumed_fraction(cell, runs_dir))
 
 
 def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE,),
@@ -192,7 +222,8 @@ def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE
         max_runs: stop after this many runs (default: when the queue is empty).
         hours: a time budget (wall-clock hours from now): take only cells expected to
             finish within it, by ``hours_of`` (default :func:`cell_hours` of the tables,
-            one run beside one other). Near its end a worker passes over a long cell
+            one run beside one other) times the part of the run its checkpoint has not
+            reached (:func:`hours_left`). Near its end a worker passes over a long cell
             for a shorter one further down the queue, and stops when none fits, so a
             sitting that ends at a known time does not leave a long run half done.
         run: ``(cell, runs_dir, profile) -> row``; default :func:`train_cell`, with a
@@ -216,10 +247,10 @@ def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE
         todo = [c for c in queue(order, done, asked_cells(tables, profile), profile)
                 if cell_key(c) not in taken]
         estimate = None if deadline is None else (hours_of or cell_hours(tables))
-        too_long = 0
+        too_long = busy = 0
         for cell in todo:
             if estimate is not None:
-                need = estimate(cell)
+                need = hours_left(cell, runs_dir, estimate)
                 if need is None or clock() + need * 3600 > deadline:
                     too_long += 1
                     continue
@@ -238,12 +269,12 @@ def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE
                         f"{row.get('normalized_score')}")
                     rows.append(row)
             except RunFolderBusy:
+                busy += 1
                 continue
             break
         else:
-            held = len(todo) - too_long
-            log("the queue is empty" if not todo else
-                f"nothing left to take: {held} cell(s) held by other workers"
+            log("the queue is empty" if not busy and not too_long else
+                f"nothing left to take: {busy} cell(s) held by other workers"
                 + (f", {too_long} not expected to finish in the time left" if too_long
                    else ""))
             return rows
