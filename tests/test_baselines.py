@@ -173,3 +173,79 @@ def test_a_saved_regressor_loads_with_its_inputs(tmp_path):
     stacks = np.random.default_rng(1).integers(0, 256, (2, 4, 64, 64), dtype=np.uint8)
     with torch.no_grad():
         torch.testing.assert_close(loaded(stacks), model(stacks))
+
+
+def test_frame_stacks_give_back_the_stacked_array_from_its_distinct_frames():
+    from ifo_kit.methods.frame_stacks import FrameStacks, FrameStacksBuilder
+
+    rng = np.random.default_rng(0)
+    episodes = [rng.integers(0, 256, (n + 1, 8, 8), dtype=np.uint8) for n in (5, 1, 7)]
+    episodes[2][0] = episodes[0][0]  # the same first frame in two episodes
+    builder, stacked = FrameStacksBuilder(block=4), []   # blocks smaller than the data
+    for frames in episodes:
+        for stack in frame_stacks(frames):
+            builder.add(stack)
+            stacked.append(stack)
+        builder.new_episode()
+    stacked, stacks = np.stack(stacked), builder.build()
+    assert stacks.shape == stacked.shape == (13, 4, 8, 8) and len(stacks) == 13
+    np.testing.assert_array_equal(np.asarray(stacks), stacked)
+    for key in (0, -1, slice(2, 9), np.array([12, 0, 5, 5])):
+        np.testing.assert_array_equal(stacks[key], stacked[key])
+    assert len(stacks.frames) == 6 + 2 + 8   # each episode's frames once, its own
+    both = stacks.concatenate(stacks)
+    np.testing.assert_array_equal(np.asarray(both), np.concatenate([stacked, stacked]))
+    with pytest.raises(ValueError, match="outside"):
+        FrameStacks(stacks.frames[:3], stacks.index)
+    with pytest.raises(ValueError, match="no stack"):
+        FrameStacksBuilder().build()
+    with pytest.raises(ValueError, match="4 frames"):
+        builder.add(stacked[0])
+        builder.add(stacked[0, :3])
+
+
+def test_collect_keeps_exactly_the_stacks_the_env_recorded_in_a_quarter_of_the_memory():
+    """The same exploration recorded as the stacked array (how ``collect`` kept it before)
+    and by ``collect``: identical stacks and actions, across resets."""
+    low, high = np.array([-3.0], np.float32), np.array([3.0], np.float32)
+    options = BCOOptions(exploration="uniform")
+    stacks, actions = collect(ENV, exploration_policy(options, low, high, seed=3), 400, seed=3)
+    env, policy = make_env(ENV, observation="pixels"), exploration_policy(options, low, high, 3)
+    env.action_space.seed(3)
+    obs, _ = env.reset(seed=3)
+    recorded, episode = [], 0
+    for _ in range(400):
+        obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
+        recorded.append(info["frame_stack"])
+        if terminated or truncated:
+            episode += 1
+            obs, _ = env.reset(seed=3 + episode)
+    assert episode >= 5   # uniform actions drop the pole within tens of steps
+    recorded = np.stack(recorded)
+    np.testing.assert_array_equal(np.asarray(stacks), recorded)
+    assert actions.shape == (400, 1)
+    assert stacks.nbytes < 0.35 * recorded.nbytes
+
+
+def test_fit_on_frame_stacks_is_fit_on_their_array():
+    """Same seeds, same data: the per-epoch losses of a fit on ``FrameStacks`` and on the
+    stacked array agree to every digit (validation included)."""
+    from ifo_kit.methods.frame_stacks import FrameStacksBuilder
+
+    rng = np.random.default_rng(1)
+    frames = rng.integers(0, 256, (121, 64, 64), dtype=np.uint8)
+    builder = FrameStacksBuilder()
+    for stack in frame_stacks(frames):
+        builder.add(stack)
+    stacks = builder.build()
+    targets = rng.uniform(-1, 1, (120, 1)).astype(np.float32)
+    low, high = np.array([-1.0], np.float32), np.array([1.0], np.float32)
+    losses = []
+    for inputs in (stacks, np.asarray(stacks)):
+        torch.manual_seed(0)
+        result = fit(StackRegressor(low, high), inputs, targets, epochs=2, batch_size=32,
+                     learning_rate=1e-3, rng=np.random.default_rng(0),
+                     validation_fraction=0.25, patience=2)
+        losses.append((result.train_losses, result.val_losses))
+    assert losses[0] == losses[1]
+    assert len(losses[0][1]) == 2

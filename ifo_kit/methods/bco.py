@@ -37,6 +37,7 @@ import numpy as np
 import torch
 import torch.nn as nn
 
+from ifo_kit.methods.frame_stacks import FrameStacksBuilder
 from ifo_kit.methods.options import MethodOptions
 from ifo_kit.nets import batched_inference, nature_cnn, to_unit_float
 
@@ -137,15 +138,20 @@ def split_tail(n: int, validation_fraction: float) -> tuple[np.ndarray, np.ndarr
     return np.arange(n - n_val), np.arange(n - n_val, n)
 
 
-def mse(model: nn.Module, inputs: np.ndarray, targets: torch.Tensor) -> float:
-    """Mean squared error of ``model`` on all of ``inputs`` (no gradients, chunked)."""
-    return (batched_inference(model, inputs) - targets).pow(2).mean().item()
+def mse(model: nn.Module, inputs, targets: torch.Tensor, rows: np.ndarray | None = None
+        ) -> float:
+    """Mean squared error of ``model`` on ``inputs[rows]`` against ``targets[rows]`` (all
+    rows by default; no gradients, chunked, so ``inputs`` may be a ``FrameStacks``)."""
+    rows = np.arange(len(inputs)) if rows is None else np.asarray(rows)
+    outputs = batched_inference(lambda chunk: model(inputs[chunk]), rows)
+    return (outputs - targets[rows]).pow(2).mean().item()
 
 
 def fit(model: nn.Module, inputs: np.ndarray, targets: np.ndarray, epochs: int,
         batch_size: int, learning_rate: float, rng: np.random.Generator,
         validation_fraction: float = 0.0, patience: int | None = None) -> FitResult:
-    """Minibatch MSE regression of ``targets`` (N, act_dim) on ``inputs`` (N, ...); with
+    """Minibatch MSE regression of ``targets`` (N, act_dim) on ``inputs`` (N, ...: an
+    array, or anything indexed as one, e.g. ``FrameStacks``); with
     ``validation_fraction > 0`` stops after ``patience`` epochs without a new best held-out
     loss and restores the best epoch's weights."""
     targets = torch.as_tensor(targets, dtype=torch.float32)
@@ -167,7 +173,7 @@ def fit(model: nn.Module, inputs: np.ndarray, targets: np.ndarray, epochs: int,
         if not len(val):
             result.best_epoch = epoch
             continue
-        result.val_losses.append(mse(model, inputs[val], targets[val]))
+        result.val_losses.append(mse(model, inputs, targets, val))
         if result.val_losses[-1] <= result.val_losses[result.best_epoch] or best_state is None:
             result.best_epoch, best_state = epoch, copy.deepcopy(model.state_dict())
         elif patience is not None and epoch - result.best_epoch >= patience:
@@ -253,26 +259,29 @@ def collect(env_id: str, policy, steps: int, seed: int):
     its ``new_episode()`` (if any) at every reset.
 
     Returns:
-        frame stacks x_t (steps, 4, 64, 64) uint8 and actions a_t (steps, act_dim) float32.
+        frame stacks x_t, a ``FrameStacks`` indexed as a (steps, 4, 64, 64) uint8 array
+        (each distinct frame kept once: 4 KB a step, not 16), and actions a_t
+        (steps, act_dim) float32.
     """
     from ifo_kit.envs import make_env
 
     env = make_env(env_id, observation="pixels")
     env.action_space.seed(seed)
     obs, _ = env.reset(seed=seed)
-    stacks, actions, episode = [], [], 0
+    stacks, actions, episode = FrameStacksBuilder(), [], 0
     for _ in range(steps):
         action = env.action_space.sample() if policy is None else policy.predict(obs)[0]
         obs, _, terminated, truncated, info = env.step(action)
-        stacks.append(info["frame_stack"])
+        stacks.add(info["frame_stack"])
         actions.append(np.asarray(action, dtype=np.float32).reshape(-1))
         if terminated or truncated:
             episode += 1
             obs, _ = env.reset(seed=seed + episode)
+            stacks.new_episode()
             if hasattr(policy, "new_episode"):
                 policy.new_episode()
     env.close()
-    return np.stack(stacks), np.stack(actions)
+    return stacks.build(), np.stack(actions)
 
 
 def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool = True,
@@ -316,7 +325,7 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
             more = int(options.alpha * explore)
             new_stacks, new_actions = collect(config.env_id, PixelPolicy(policy_model), more,
                                               config.seed + 7919 * iteration)
-            stacks = np.concatenate([stacks, new_stacks])
+            stacks = stacks.concatenate(new_stacks)
             actions = np.concatenate([actions, new_actions])
             env_steps += more
         idm = fit(inverse_dynamics, stacks, actions, *fit_args)
