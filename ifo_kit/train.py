@@ -5,7 +5,9 @@ A run folder holds ``result.json`` (the record, written at the end), ``checkpoin
 iteration) and ``logs/events.*``, ``policy/`` (the final imitator; ``load_expert`` reads
 it), ``curve_policies/step_N/`` and ``curve_discriminators/step_N.pt`` (the policy and D
 at each learning-curve point, N its env steps; state policies only) and
-``reward_model.pt`` (the final reward model, without D's replay).
+``reward_model.pt`` (the final reward model, without D's replay). A BCO folder holds
+``policy.pt`` (its clone and inverse model) and, until it ends, ``exploration_K.npz``
+(round K's exploration).
 
 A folder with a checkpoint is resumed, but only by the same run (the same config, only
 ``steps`` may grow and ``eval_episodes`` differ, the same demos). ``result.json`` keys:
@@ -134,7 +136,8 @@ def train_imitator(env_id: str, demos, method: str = "proprio", steps: int | Non
     if out_dir is None:
         out_dir = tempfile.mkdtemp(prefix="ifo-run-")
     if finish_early and config.method == "bco":
-        raise ValueError("bco has no per-iteration checkpoint to finish from")
+        raise ValueError("bco clones its policy once a round, so there is no policy of an "
+                         "iteration to finish from: rerun the command to resume the run")
     module = importlib.import_module(module_name(config.method))
     extra = {"finish_early": True} if finish_early else {}
     with hold_run_folder(out_dir), torch_threads(threads):

@@ -127,3 +127,54 @@ def test_a_second_process_on_a_held_run_folder_is_refused(tmp_path):
     resumed = subprocess.run(command[:-2] + ["--out", str(out), "--finish-early"],
                              env=_environment(), capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
+
+
+def _bco_position(out: Path):
+    """(round, stage, epoch of the fit in progress or -1) of a BCO run's checkpoint."""
+    from ifo_kit.runs import load_checkpoint
+
+    path = out / "checkpoint.pt"
+    if not path.exists():
+        return None
+    position = load_checkpoint(path)["position"]
+    return position["round"], position["stage"], (position["fit"] or {}).get("epoch", -1)
+
+
+def _bco_command(out: Path, alpha: bool):
+    options = ["--method-option", "alpha=0.5", "--method-option", "iterations=1"] if alpha \
+        else []
+    return [*_command("InvertedPendulum-v5", "bco", 1500, out), *options]
+
+
+@pytest.mark.parametrize("alpha", [False, True], ids=["bco", "bco-alpha"])
+def test_a_killed_and_resumed_bco_run_is_the_uninterrupted_run(alpha, tmp_path):
+    """Killed mid-way through the inverse model's fit and again in the clone's (for
+    BCO(alpha), in its second round): the same curve, fits and score, to every digit;
+    the exploration files go when the run ends."""
+    whole, broken = tmp_path / "uninterrupted", tmp_path / "killed"
+    _finish(_bco_command(whole, alpha))
+    last = 1 if alpha else 0
+    for wanted in [(0, "inverse_dynamics", 1), (last, "policy", 1)]:
+        process = subprocess.Popen(_bco_command(broken, alpha), env=_environment(),
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.time() + 600
+        # stages in the order a round goes through them: "explore" < "inverse_dynamics" < "policy"
+        while (_bco_position(broken) or (-1, "", -1)) < wanted:
+            assert process.poll() is None, f"the run ended before {wanted}"
+            assert time.time() < deadline, f"no checkpoint at {wanted} within 600 s"
+            time.sleep(0.02)
+        os.kill(process.pid, signal.SIGKILL)
+        process.wait()
+        assert not (broken / "result.json").exists()
+        assert (broken / "exploration_0.npz").exists()
+    _finish(_bco_command(broken, alpha))
+    a = json.loads((whole / "result.json").read_text())
+    b = json.loads((broken / "result.json").read_text())
+    assert _without_timings(b["learning_curve"]) == _without_timings(a["learning_curve"])
+    assert len(a["learning_curve"]) == last + 1
+    assert (b["return_mean"], b["return_stderr"], b["env_steps"]) == \
+        (a["return_mean"], a["return_stderr"], a["env_steps"])
+    assert not list(broken.glob("exploration_*.npz"))
+    # a finished folder read again evaluates the saved clone; nothing is collected
+    _finish(_bco_command(broken, alpha))
+    assert json.loads((broken / "result.json").read_text())["return_mean"] == a["return_mean"]

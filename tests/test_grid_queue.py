@@ -167,9 +167,10 @@ def test_a_row_the_tables_do_not_count_does_not_make_a_worker_loop(tmp_path):
     assert len(set(ran)) == 3
 
 
-def test_a_time_budget_takes_only_cells_expected_to_finish_within_it(tmp_path):
+def test_a_time_budget_takes_first_the_cells_expected_to_finish_then_a_long_one(tmp_path):
     """Estimates of 1 h, 5 h and 1 h against 2.5 h: the 5-hour cell is passed over for the
-    shorter one after it, and the worker stops when only it is left."""
+    shorter one after it, then taken (it would resume in a later sitting), and after it
+    the spent budget stops the worker."""
     hours = {(IP, "bco", 10, 0, ""): 1.0, (IP, "bco", 10, 1, ""): 5.0,
              (IP, "tcn", 10, 0, ""): 1.0}
     now, ran, messages = [0.0], [], []
@@ -182,8 +183,36 @@ def test_a_time_budget_takes_only_cells_expected_to_finish_within_it(tmp_path):
     work(tmp_path / "runs", tmp_path / "grid.csv", counted=(), order=ORDER, hours=2.5,
          run=run, hours_of=lambda cell: hours[cell_key(cell)], clock=lambda: now[0],
          log=messages.append)
-    assert ran == [(IP, "bco", 10, 0, ""), (IP, "tcn", 10, 0, "")]
-    assert messages[-1].endswith("1 not expected to finish in the time left")
+    assert ran == [(IP, "bco", 10, 0, ""), (IP, "tcn", 10, 0, ""), (IP, "bco", 10, 1, "")]
+    assert messages[-1] == "the time budget is spent"
+
+
+def test_under_a_time_budget_a_cell_with_no_rate_comes_after_those_that_fit(tmp_path):
+    ran = []
+    work(tmp_path / "runs", tmp_path / "grid.csv", counted=(), order=ORDER, hours=10,
+         run=_fake_run(ran), log=_quiet,
+         hours_of=lambda cell: None if cell.seed == 0 and cell.method == "bco" else 1.0)
+    assert ran == [(IP, "bco", 10, 1, ""), (IP, "tcn", 10, 0, ""), (IP, "bco", 10, 0, "")]
+
+
+def test_the_run_in_progress_is_stopped_when_the_budget_ends_and_not_recorded(tmp_path):
+    import time
+
+    messages = []
+
+    def slow(cell, runs_dir, profile):
+        time.sleep(30)
+        return _row_of(cell)
+
+    start = time.monotonic()
+    rows = work(tmp_path / "runs", tmp_path / "grid.csv", counted=(), order=ORDER,
+                hours=1 / 3600, run=slow, hours_of=lambda cell: 1.0, log=messages.append)
+    assert time.monotonic() - start < 10
+    assert rows == []
+    assert messages[-1].startswith(f"stopped {IP} bco, 10 demos, seed 0 at the end of the "
+                                   "time budget")
+    assert not (tmp_path / "grid.csv").exists()
+    assert not (tmp_path / "runs" / "failed.csv").exists()
 
 
 def _checkpoint_at(cell, runs, fraction):
@@ -196,7 +225,7 @@ def _checkpoint_at(cell, runs, fraction):
 
 def test_a_resumed_run_is_priced_by_the_part_its_checkpoint_has_not_reached(tmp_path):
     """Three 5-hour cells against 2 h: only the one whose checkpoint is at 80% (1 h
-    left) fits, and the worker takes it though it is not first in the queue."""
+    left) fits, and the worker takes it first though it is not first in the queue."""
     from ifo_kit.research.grid_queue import hours_left, resumed_fraction
 
     runs = tmp_path / "runs"
@@ -215,7 +244,7 @@ def test_a_resumed_run_is_priced_by_the_part_its_checkpoint_has_not_reached(tmp_
 
     work(runs, tmp_path / "grid.csv", counted=(), order=ORDER, hours=2.0, run=run,
          hours_of=lambda cell: 5.0, clock=lambda: now[0], log=_quiet)
-    assert ran == [cell_key(resumed)]
+    assert ran == [cell_key(resumed), cell_key(first)]   # then the first, to resume later
 
 
 def test_an_unreadable_checkpoint_prices_the_run_whole(tmp_path):
@@ -226,13 +255,6 @@ def test_an_unreadable_checkpoint_prices_the_run_whole(tmp_path):
     folder.mkdir(parents=True)
     (folder / "checkpoint.pt").write_bytes(b"half a file")
     assert resumed_fraction(cell, tmp_path) == 0.0
-
-
-def test_under_a_time_budget_a_cell_with_no_rate_is_not_taken(tmp_path):
-    ran = []
-    work(tmp_path / "runs", tmp_path / "grid.csv", counted=(), order=ORDER, hours=10,
-         run=_fake_run(ran), hours_of=lambda cell: None, log=_quiet)
-    assert ran == []
 
 
 def test_the_dry_run_lists_the_cells_still_to_run(tmp_path, capsys):
@@ -269,15 +291,24 @@ def test_the_dry_run_prices_a_resumed_cell_by_what_is_left_and_marks_the_too_lon
     assert f"{whole / 2:5.2f} h" in lines[0]
     assert "resumes" not in lines[1]
     assert lines[-1].endswith(f"; {len(expected)} longer than --hours 0.001, which a "
-                              "worker passes over")
+                              "worker takes only when none that fits is left")
 
 
-def test_a_worker_with_too_short_a_time_budget_runs_nothing(tmp_path, capsys):
+def test_the_command_line_passes_its_budget_and_counts_what_ran(tmp_path, capsys,
+                                                                 monkeypatch):
     from ifo_kit.cli import main
+    from ifo_kit.research import grid_queue
 
+    asked = {}
+
+    def fake_work(runs_dir, table, **options):
+        asked.update(options, runs_dir=runs_dir, table=table)
+        return [{"status": "ok"}, {"status": "failed"}]
+
+    monkeypatch.setattr(grid_queue, "work", fake_work)
     assert main(["grid-worker", "--runs", str(tmp_path / "runs"), "--table",
-                 str(tmp_path / "grid.csv"), "--hours", "0.001"]) == 0
+                 str(tmp_path / "grid.csv"), "--hours", "0.5", "--max-runs", "2"]) == 1
+    assert (asked["hours"], asked["max_runs"]) == (0.5, 2)
+    assert str(asked["runs_dir"]) == str(tmp_path / "runs")
     out = capsys.readouterr().out
-    assert "not expected to finish in the time left" in out
-    assert out.strip().endswith(f"0 runs, 0 failed; rows in {tmp_path / 'grid.csv'}")
-    assert not (tmp_path / "grid.csv").exists()
+    assert out.strip().endswith(f"2 runs, 1 failed; rows in {tmp_path / 'grid.csv'}")

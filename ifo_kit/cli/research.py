@@ -169,9 +169,10 @@ def add_grid_worker(sub) -> None:
     arg("--max-runs", type=common.positive_int, default=None,
         help="stop after this many runs (default: when no cell is left to take)")
     arg("--hours", type=common.positive_float, default=None,
-        help="a time budget in hours from now: take only cells the grid page's cost "
-        "table expects to finish within it, a shorter one further down the queue where "
-        "the next is too long, and stop when none fits (default: no budget)")
+        help="a time budget in hours from now: take first the cells the grid page's cost "
+        "table expects to finish within it (a shorter one further down the queue where "
+        "the next is too long), then the others, which resume in a later sitting; when "
+        "it ends, stop the run in progress at its last checkpoint (default: no budget)")
     arg("--dry-run", action="store_true",
         help="list the cells still to run, in the order the workers take them, with the "
         "hours each has left (and, with --hours, those a worker would pass over); run nothing")
@@ -224,7 +225,8 @@ def _print_queue(tables, runs_dir, hours: float | None = None) -> int:
         print(f"{k:4d}  {grid_queue.describe(cell):<52} {cost:<8} {total:7.1f} h so far"
               + (f"  ({'; '.join(notes)})" if notes else ""))
     budget = ("" if hours is None else
-              f"; {too_long} longer than --hours {hours:g}, which a worker passes over")
+              f"; {too_long} longer than --hours {hours:g}, which a worker takes only "
+              "when none that fits is left")
     print(f"{len(cells)} cells still to run, about {total:.0f} CPU hours (* extrapolated)"
           + budget)
     return 0

@@ -29,7 +29,7 @@ interaction is ``config.steps``.
 from __future__ import annotations
 
 import copy
-import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,7 +37,7 @@ import numpy as np
 import torch
 import torch.nn as nn
 
-from ifo_kit.methods.frame_stacks import FrameStacksBuilder
+from ifo_kit.methods.frame_stacks import FrameStacks, FrameStacksBuilder
 from ifo_kit.methods.options import MethodOptions
 from ifo_kit.nets import batched_inference, nature_cnn, to_unit_float
 
@@ -149,16 +149,31 @@ def mse(model: nn.Module, inputs, targets: torch.Tensor, rows: np.ndarray | None
 
 def fit(model: nn.Module, inputs: np.ndarray, targets: np.ndarray, epochs: int,
         batch_size: int, learning_rate: float, rng: np.random.Generator,
-        validation_fraction: float = 0.0, patience: int | None = None) -> FitResult:
+        validation_fraction: float = 0.0, patience: int | None = None,
+        on_epoch: Callable[[dict], None] | None = None,
+        resume: dict | None = None) -> FitResult:
     """Minibatch MSE regression of ``targets`` (N, act_dim) on ``inputs`` (N, ...: an
     array, or anything indexed as one, e.g. ``FrameStacks``); with
     ``validation_fraction > 0`` stops after ``patience`` epochs without a new best held-out
-    loss and restores the best epoch's weights."""
+    loss and restores the best epoch's weights.
+
+    ``on_epoch(state)`` is called after every epoch the fit goes on from, with what the
+    rest of the fit depends on (the weights, Adam's state, the best epoch's weights, the
+    losses, ``rng``'s state); a fit passed that ``state`` as ``resume`` continues with the
+    next epoch, as the uninterrupted fit would."""
     targets = torch.as_tensor(targets, dtype=torch.float32)
     train, val = split_tail(len(inputs), validation_fraction)
     optimizer = torch.optim.Adam(model.parameters(), lr=learning_rate)
-    result, best_state = FitResult(), None
-    for epoch in range(epochs):
+    result, best_state, first = FitResult(), None, 0
+    if resume is not None:
+        model.load_state_dict(resume["model"])
+        optimizer.load_state_dict(resume["optimizer"])
+        best_state = resume["best_state"]
+        result = FitResult(list(resume["train_losses"]), list(resume["val_losses"]),
+                           resume["best_epoch"])
+        rng.bit_generator.state = resume["rng"]
+        first = resume["epoch"] + 1
+    for epoch in range(first, epochs):
         model.train()
         order, total = train[rng.permutation(len(train))], 0.0
         for start in range(0, len(order), batch_size):
@@ -172,12 +187,18 @@ def fit(model: nn.Module, inputs: np.ndarray, targets: np.ndarray, epochs: int,
         model.eval()
         if not len(val):
             result.best_epoch = epoch
-            continue
-        result.val_losses.append(mse(model, inputs, targets, val))
-        if result.val_losses[-1] <= result.val_losses[result.best_epoch] or best_state is None:
-            result.best_epoch, best_state = epoch, copy.deepcopy(model.state_dict())
-        elif patience is not None and epoch - result.best_epoch >= patience:
-            break
+        else:
+            result.val_losses.append(mse(model, inputs, targets, val))
+            if (result.val_losses[-1] <= result.val_losses[result.best_epoch]
+                    or best_state is None):
+                result.best_epoch, best_state = epoch, copy.deepcopy(model.state_dict())
+            elif patience is not None and epoch - result.best_epoch >= patience:
+                break
+        if on_epoch is not None and epoch + 1 < epochs:
+            on_epoch({"epoch": epoch, "model": model.state_dict(),
+                      "optimizer": optimizer.state_dict(), "best_state": best_state,
+                      "train_losses": result.train_losses, "val_losses": result.val_losses,
+                      "best_epoch": result.best_epoch, "rng": rng.bit_generator.state})
     if best_state is not None:
         model.load_state_dict(best_state)
     model.eval()
@@ -284,53 +305,110 @@ def collect(env_id: str, policy, steps: int, seed: int):
     return stacks.build(), np.stack(actions)
 
 
+#: the run folder's files: the resumable state, and each round's exploration data
+CHECKPOINT = "checkpoint.pt"
+EXPLORATION = "exploration_{round}.npz"
+
+
 def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool = True,
         **kwargs) -> dict:
     """Explore, fit the inverse model, label the demos, clone; BCO(alpha) rounds.
 
+    The run resumes where it was stopped, as the uninterrupted run goes on: each round's
+    exploration is saved once collected (``exploration_K.npz``, deleted when the run
+    ends), and ``checkpoint.pt`` after every epoch of either fit holds the weights, the
+    fit's state, the RNGs and the curve so far.
+
     Args:
         config: the run's ImitationConfig; ``config.method_options`` -> :class:`BCOOptions`.
         video: VideoDemos of the expert (frames only).
-        out_dir: run folder; gets ``policy.pt`` and ``result.json``.
+        out_dir: run folder; gets ``policy.pt``, ``result.json`` and ``checkpoint.pt``.
         **kwargs: the adversarial loop's arguments, unused here.
 
     Returns:
         the result record; curve points also hold the fits' best losses and epochs.
+
+    Raises:
+        ValueError: ``out_dir``'s checkpoint belongs to another run (BCO's steps may not
+            grow: they are its exploration), or a round's exploration file is missing.
     """
     from ifo_kit.envs import make_env
     from ifo_kit.evaluation import FINAL_EVAL_SEED, evaluate
+    from ifo_kit.methods.runner import WallClock
     from ifo_kit.runs import (atomic_write, atomic_write_json, demo_camera, demo_expert,
-                              result_record, safe_score)
+                              result_record, rng_state, run_identity, safe_score,
+                              save_checkpoint, set_rng_state)
 
     if config.control is not None:
         raise ValueError("BCO has no learned reward, so the survival-bias controls do not "
                          "apply to it")
     options = BCOOptions.from_dict(config.method_options)
     out_dir.mkdir(parents=True, exist_ok=True)
-    start = time.time()
+    clock, identity = WallClock(), run_identity(config, video)
+    saved = _open_checkpoint(out_dir / CHECKPOINT, identity)
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     space = make_env(config.env_id).action_space
     low, high = space.low.astype(np.float32), space.high.astype(np.float32)
     explore = int(config.steps / (1 + options.alpha * options.iterations))
-    stacks, actions = collect(config.env_id, exploration_policy(options, low, high, config.seed),
-                              explore, config.seed)
+    position = saved["position"] if saved else {"round": 0, "stage": "inverse_dynamics",
+                                                "fit": None}
+    data = []    # (stacks, actions) of each round collected
+    if position["round"] <= options.iterations:   # else only the final evaluation is left
+        done = position["round"] + (position["stage"] != "explore")
+        data = [_load_exploration(out_dir, k) for k in range(done)] if saved else [
+            _save_exploration(out_dir, 0, *collect(
+                config.env_id, exploration_policy(options, low, high, config.seed),
+                explore, config.seed))]
     inverse_dynamics = StackRegressor(low, high, options.inputs)
     policy_model = StackRegressor(low, high, options.inputs)
+    curve, env_steps, idm_fit = [], explore, None
+    if saved:
+        inverse_dynamics.load_state_dict(saved["inverse_dynamics"])
+        policy_model.load_state_dict(saved["policy"])
+        curve, env_steps, idm_fit = saved["curve"], saved["env_steps"], saved["idm_fit"]
+        rng.bit_generator.state = saved["fit_rng"]
+        set_rng_state(saved["rng"])
+        clock.prior = saved["wall_seconds"]
+        print(f"resuming from {out_dir / CHECKPOINT} at round {position['round'] + 1}, "
+              f"{position['stage'].replace('_', ' ')}"
+              + (f" epoch {position['fit']['epoch'] + 2}" if position["fit"] else ""))
+
+    def save(round_: int, stage: str, fit_state: dict | None = None) -> None:
+        save_checkpoint(out_dir / CHECKPOINT, {
+            "identity": identity, "position": {"round": round_, "stage": stage,
+                                               "fit": fit_state},
+            "inverse_dynamics": inverse_dynamics.state_dict(),
+            "policy": policy_model.state_dict(), "curve": curve, "env_steps": env_steps,
+            "idm_fit": idm_fit, "fit_rng": rng.bit_generator.state, "rng": rng_state(),
+            "wall_seconds": clock()})
+
+    if not saved:
+        save(0, "inverse_dynamics")
     fit_args = (options.epochs, options.batch_size, options.learning_rate, rng,
                 options.validation_fraction, options.patience)
-    curve, env_steps = [], explore
-    for iteration in range(options.iterations + 1):
-        if iteration:  # BCO(alpha): post-demonstration interaction with the current policy
+    for iteration in range(position["round"], options.iterations + 1):
+        here = iteration == position["round"]
+        stage = position["stage"] if here else "explore"
+        fit_state = position["fit"] if here else None
+        if stage == "explore":  # BCO(alpha): post-demonstration interaction with the policy
             more = int(options.alpha * explore)
-            new_stacks, new_actions = collect(config.env_id, PixelPolicy(policy_model), more,
-                                              config.seed + 7919 * iteration)
-            stacks = stacks.concatenate(new_stacks)
-            actions = np.concatenate([actions, new_actions])
+            data.append(_save_exploration(out_dir, iteration, *collect(
+                config.env_id, PixelPolicy(policy_model), more, config.seed + 7919 * iteration)))
             env_steps += more
-        idm = fit(inverse_dynamics, stacks, actions, *fit_args)
+            stage = "inverse_dynamics"
+            save(iteration, stage)
+        if stage == "inverse_dynamics":
+            stacks, actions = _join(data)
+            idm = fit(inverse_dynamics, stacks, actions, *fit_args, resume=fit_state,
+                      on_epoch=lambda state: save(iteration, "inverse_dynamics", state))
+            del stacks, actions
+            idm_fit, fit_state = _fit_summary(idm), None
+            save(iteration, "policy")
+        idm = FitResult(**idm_fit)
         demo_inputs, demo_actions = label_demos(inverse_dynamics, video.videos)
-        bc = fit(policy_model, demo_inputs, demo_actions, *fit_args)
+        bc = fit(policy_model, demo_inputs, demo_actions, *fit_args, resume=fit_state,
+                 on_epoch=lambda state: save(iteration, "policy", state))
         result = evaluate(PixelPolicy(policy_model), config.env_id, config.curve_episodes,
                           seed=500_000 + iteration)
         curve.append({"iteration": iteration + 1, "env_steps": env_steps,
@@ -342,7 +420,9 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
                       "bc_loss": bc.best_train_loss, "bc_val_loss": bc.best_val_loss,
                       "bc_epochs": len(bc.train_losses),
                       "label_mean_abs": float(np.abs(demo_actions).mean()),
-                      "loop_seconds": round(time.time() - start, 2)})
+                      "loop_seconds": round(clock(), 2)})
+        save(iteration + 1, "explore")
+    del data
     checkpoint = {"policy": policy_model.state_dict(),
                   "inverse_dynamics": inverse_dynamics.state_dict(),
                   "low": low.tolist(), "high": high.tolist(), "options": options.to_dict()}
@@ -350,11 +430,62 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     evaluation = evaluate(PixelPolicy(policy_model), config.env_id, config.eval_episodes,
                           seed=FINAL_EVAL_SEED)
     record = result_record(config, video.n_episodes, profile, evaluation, env_steps,
-                           options.iterations + 1, time.time() - start, curve,
+                           options.iterations + 1, clock(), curve,
                            expert=demo_expert(video),
                            expert_camera=demo_camera(video))
     atomic_write_json(out_dir / "result.json", record)
+    for path in out_dir.glob(EXPLORATION.format(round="*")):
+        path.unlink()   # 4 GB a round at 1M steps; the checkpoint no longer needs them
     return record
+
+
+def _open_checkpoint(path: Path, identity: dict) -> dict | None:
+    """The BCO checkpoint at ``path`` if there is one and it is this run's, else None."""
+    from ifo_kit.runs import check_same_run, load_checkpoint
+
+    if not path.exists():
+        return None
+    saved = load_checkpoint(path, required=("identity", "position"))
+    check_same_run(saved["identity"], identity, path)
+    if saved["identity"]["config.steps"] != identity["config.steps"]:
+        raise ValueError(f"{path} is of a BCO run of {saved['identity']['config.steps']} "
+                         f"steps, asked for {identity['config.steps']}: BCO's steps are its "
+                         "exploration, so they cannot grow; use another out_dir")
+    return saved
+
+
+def _save_exploration(out_dir: Path, round_: int, stacks, actions) -> tuple:
+    """Write one round's exploration (``EXPLORATION``) before the checkpoint names it."""
+    from ifo_kit.files import atomic_write
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as handle:
+            np.savez(handle, frames=stacks.frames, index=stacks.index, actions=actions)
+    atomic_write(out_dir / EXPLORATION.format(round=round_), write)
+    return stacks, actions
+
+
+def _load_exploration(out_dir: Path, round_: int) -> tuple:
+    path = out_dir / EXPLORATION.format(round=round_)
+    if not path.exists():
+        raise ValueError(f"{path} is missing, and the checkpoint beside it needs it: delete "
+                         f"{out_dir / CHECKPOINT} to start the run afresh")
+    with np.load(path) as saved:
+        return FrameStacks(saved["frames"], saved["index"]), saved["actions"]
+
+
+def _join(data: list[tuple]) -> tuple:
+    """The rounds' (stacks, actions), one after the other."""
+    stacks, actions = data[0]
+    for more_stacks, more_actions in data[1:]:
+        stacks = stacks.concatenate(more_stacks)
+        actions = np.concatenate([actions, more_actions])
+    return stacks, actions
+
+
+def _fit_summary(result: FitResult) -> dict:
+    return {"train_losses": list(result.train_losses), "val_losses": list(result.val_losses),
+            "best_epoch": result.best_epoch}
 
 
 def load_bco_policy(run_dir) -> PixelPolicy:

@@ -15,9 +15,12 @@ resumes exactly where it stopped when a worker next takes it (the run's checkpoi
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
 import traceback
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -220,12 +223,15 @@ def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE
         table: the table a finished run's row is appended to; it and ``counted`` say what
             is done.
         max_runs: stop after this many runs (default: when the queue is empty).
-        hours: a time budget (wall-clock hours from now): take only cells expected to
-            finish within it, by ``hours_of`` (default :func:`cell_hours` of the tables,
-            one run beside one other) times the part of the run its checkpoint has not
-            reached (:func:`hours_left`). Near its end a worker passes over a long cell
-            for a shorter one further down the queue, and stops when none fits, so a
-            sitting that ends at a known time does not leave a long run half done.
+        hours: a time budget (wall-clock hours from now). A worker takes first the
+            cells expected to finish within what is left of it, by ``hours_of`` (default
+            :func:`cell_hours` of the tables, one run beside one other) times the part
+            of the run its checkpoint has not reached (:func:`hours_left`): near the
+            end it passes over a long cell for a shorter one further down the queue.
+            When none would finish it takes the first cell still, since every run
+            resumes from its checkpoint (a 1M run on the slower domains is longer than
+            a sitting). When the budget ends it stops the run in progress (the run
+            keeps its last checkpoint) and the worker returns.
         run: ``(cell, runs_dir, profile) -> row``; default :func:`train_cell`, with a
             training progress bar if ``progress``.
         clock: seconds, for the time budget (a test passes a fake one).
@@ -247,13 +253,15 @@ def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE
         todo = [c for c in queue(order, done, asked_cells(tables, profile), profile)
                 if cell_key(c) not in taken]
         estimate = None if deadline is None else (hours_of or cell_hours(tables))
-        too_long = busy = 0
+        if deadline is not None:
+            if clock() >= deadline:
+                log("the time budget is spent")
+                return rows
+            fits = [c for c in todo if _fits(hours_left(c, runs_dir, estimate), clock(),
+                                            deadline)]
+            todo = fits + [c for c in todo if c not in fits]   # a long one resumes later
+        busy = 0
         for cell in todo:
-            if estimate is not None:
-                need = hours_left(cell, runs_dir, estimate)
-                if need is None or clock() + need * 3600 > deadline:
-                    too_long += 1
-                    continue
             folder = cell_dir(runs_dir, *cell)
             try:
                 with hold_run_folder(folder):
@@ -262,7 +270,13 @@ def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE
                         continue   # another worker landed it since we looked
                     taken.add(cell_key(cell))
                     log(f"running {describe(cell)} in {folder}")
-                    row = _run_one(run, cell, runs_dir, profile, folder)
+                    try:
+                        with _stop_at(deadline, clock):
+                            row = _run_one(run, cell, runs_dir, profile, folder)
+                    except TimeBudgetSpent:
+                        log(f"stopped {describe(cell)} at the end of the time budget; it "
+                            "resumes from its checkpoint when a worker next takes it")
+                        return rows
                     append_rows([row], table if row["status"] == "ok"
                                 else Path(runs_dir) / "failed.csv")
                     log(f"{describe(cell)}: {row['status']}, normalised score "
@@ -273,12 +287,39 @@ def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE
                 continue
             break
         else:
-            log("the queue is empty" if not busy and not too_long else
-                f"nothing left to take: {busy} cell(s) held by other workers"
-                + (f", {too_long} not expected to finish in the time left" if too_long
-                   else ""))
+            log("the queue is empty" if not busy else
+                f"nothing left to take: {busy} cell(s) held by other workers")
             return rows
     return rows
+
+
+class TimeBudgetSpent(BaseException):
+    """Raised in a run when the worker's time budget ends (not an ``Exception``, so that
+    the run is not recorded as failed)."""
+
+
+def _fits(need: float | None, now: float, deadline: float) -> bool:
+    return need is not None and now + need * 3600 <= deadline
+
+
+@contextmanager
+def _stop_at(deadline: float | None, clock: Callable[[], float]) -> Iterator[None]:
+    """Raise :class:`TimeBudgetSpent` in the body when ``deadline`` (on ``clock``) comes,
+    by a real-time alarm (main thread only; no alarm without a deadline)."""
+    if deadline is None or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum, frame):
+        raise TimeBudgetSpent
+
+    previous = signal.signal(signal.SIGALRM, stop)
+    signal.setitimer(signal.ITIMER_REAL, max(deadline - clock(), 0.001))
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
 
 
 def _run_one(run: Callable, cell: Cell, runs_dir, profile: str, folder: Path) -> dict:
