@@ -178,3 +178,43 @@ def test_a_killed_and_resumed_bco_run_is_the_uninterrupted_run(alpha, tmp_path):
     # a finished folder read again evaluates the saved clone; nothing is collected
     _finish(_bco_command(broken, alpha))
     assert json.loads((broken / "result.json").read_text())["return_mean"] == a["return_mean"]
+
+
+def test_a_run_the_grid_worker_stops_at_its_time_budget_resumes_as_the_uninterrupted(
+        tmp_path):
+    """``grid_queue.work`` with a budget that ends mid-run stops the run in its own
+    process (no kill); a worker taking the cell again finishes it as the uninterrupted
+    run, to every digit."""
+    from ifo_kit.compare import cell_dir
+    from ifo_kit.demos import record_demos
+    from ifo_kit.experts import load_expert
+    from ifo_kit.research.grid_queue import Step, work
+    from ifo_kit.results import record_to_row
+    from ifo_kit.train import train_imitator
+
+    env_id = "InvertedPendulum-v5"
+    demos = record_demos(load_expert(env_id), env_id, 2, seed=100_000, progress=False)
+
+    def train(out):
+        return train_imitator(env_id, demos, method="proprio", steps=8192, seed=3,
+                              out_dir=out, progress_bar=False, eval_episodes=2,
+                              curve_episodes=1, ppo_overrides={"n_steps": 256,
+                                                               "batch_size": 64})
+
+    def run(cell, runs_dir, profile):
+        return record_to_row(train(cell_dir(runs_dir, *cell)), cell.steps)
+
+    whole = train(tmp_path / "uninterrupted")
+    order = (Step((env_id,), ("proprio",), (2,), (3,)),)
+    runs, messages = tmp_path / "runs", []
+    work(runs, tmp_path / "grid.csv", counted=(), order=order, hours=6 / 3600, run=run,
+         hours_of=lambda cell: 100.0, log=messages.append)
+    folder = cell_dir(runs, *order[0].cells()[0])
+    assert messages[-1].startswith("stopped"), messages
+    assert (folder / "checkpoint.pt").exists() and not (folder / "result.json").exists()
+    work(runs, tmp_path / "grid.csv", counted=(), order=order, run=run, log=messages.append)
+    resumed = json.loads((folder / "result.json").read_text())
+    assert _without_timings(resumed["learning_curve"]) == \
+        _without_timings(whole["learning_curve"])
+    assert (resumed["return_mean"], resumed["env_steps"]) == \
+        (whole["return_mean"], whole["env_steps"])
