@@ -3,7 +3,9 @@
 Each case trains once without a break, and once killed twice (SIGKILL at two points,
 while the process is mid-iteration) and resumed by rerunning the same command; the
 learning curves, the final evaluation and the progress log must agree exactly (wall
-seconds aside). A second process on a held run folder is refused.
+seconds aside). BCO is killed in each of its two fits. A run that a grid worker stops
+at the end of its time budget resumes the same way. A second process on a held run
+folder is refused.
 """
 
 import json
