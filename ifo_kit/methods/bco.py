@@ -23,7 +23,8 @@ BCO's original uniform box. :func:`label_quality` measures M against the expert'
 actions (which BCO never reads). Measurements behind the options and the method's
 pitfalls: ``docs/implementation_notes.md`` (BCO). BCO has no learned reward, so the
 survival-bias controls do not apply. Options: :class:`BCOOptions`; the total env
-interaction is ``config.steps``.
+interaction is ``config.steps``. The exploration is kept as distinct frames
+(``methods.frame_stacks``), and a stopped run resumes exactly from its folder (:func:`run`).
 """
 
 from __future__ import annotations
