@@ -169,7 +169,9 @@ def test_a_killed_and_resumed_bco_run_is_the_uninterrupted_run(alpha, tmp_path):
         process.wait()
         assert not (broken / "result.json").exists()
         assert (broken / "exploration_0.npz").exists()
-    _finish(_bco_command(broken, alpha))
+    last_run = subprocess.run(_bco_command(broken, alpha), env=_environment(), check=True,
+                              capture_output=True, text=True, timeout=900)
+    assert f"at round {last + 1}, policy epoch" in last_run.stdout   # resumed, not redone
     a = json.loads((whole / "result.json").read_text())
     b = json.loads((broken / "result.json").read_text())
     assert _without_timings(b["learning_curve"]) == _without_timings(a["learning_curve"])
@@ -183,7 +185,7 @@ def test_a_killed_and_resumed_bco_run_is_the_uninterrupted_run(alpha, tmp_path):
 
 
 def test_a_run_the_grid_worker_stops_at_its_time_budget_resumes_as_the_uninterrupted(
-        tmp_path):
+        tmp_path, capsys):
     """``grid_queue.work`` with a budget that ends mid-run stops the run in its own
     process (no kill); a worker taking the cell again finishes it as the uninterrupted
     run, to every digit."""
@@ -214,7 +216,9 @@ def test_a_run_the_grid_worker_stops_at_its_time_budget_resumes_as_the_uninterru
     folder = cell_dir(runs, *order[0].cells()[0])
     assert messages[-1].startswith("stopped"), messages
     assert (folder / "checkpoint.pt").exists() and not (folder / "result.json").exists()
+    capsys.readouterr()
     work(runs, tmp_path / "grid.csv", counted=(), order=order, run=run, log=messages.append)
+    assert "resuming from" in capsys.readouterr().out   # the second worker resumed it
     resumed = json.loads((folder / "result.json").read_text())
     assert _without_timings(resumed["learning_curve"]) == \
         _without_timings(whole["learning_curve"])

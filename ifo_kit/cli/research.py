@@ -175,7 +175,7 @@ def add_grid_worker(sub) -> None:
         "it ends, stop the run in progress at its last checkpoint (default: no budget)")
     arg("--dry-run", action="store_true",
         help="list the cells still to run, in the order the workers take them, with the "
-        "hours each has left (and, with --hours, those a worker would pass over); run nothing")
+        "hours each has left (and, with --hours, those that would not finish); run nothing")
     common.shared(p, "--no-progress", help="hide the training progress bar")
     p.set_defaults(func=_cmd_grid_worker)
 
@@ -199,8 +199,8 @@ def _print_queue(tables, runs_dir, hours: float | None = None) -> int:
     it has left as a worker prices them (``grid_queue.hours_left``: the cost table's hours
     a run, * = extrapolated from the method's hours on that domain, less what its
     checkpoint in ``runs_dir`` holds), and "running now" where a live worker holds its
-    folder; with ``hours``, the cells a worker started now would pass over as too long
-    are marked."""
+    folder; with ``hours``, the cells that would not finish within it are marked (a
+    worker takes them only when none that would is left)."""
     from ifo_kit.compare import cell_dir
     from ifo_kit.research import grid_queue
     from ifo_kit.runs import run_folder_holder

@@ -354,13 +354,11 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     explore = int(config.steps / (1 + options.alpha * options.iterations))
     position = saved["position"] if saved else {"round": 0, "stage": "inverse_dynamics",
                                                 "fit": None}
-    data = []    # (stacks, actions) of each round collected
-    if position["round"] <= options.iterations:   # else only the final evaluation is left
-        done = position["round"] + (position["stage"] != "explore")
-        data = [_load_exploration(out_dir, k) for k in range(done)] if saved else [
-            _save_exploration(out_dir, 0, *collect(
-                config.env_id, exploration_policy(options, low, high, config.seed),
-                explore, config.seed))]
+    data = {}   # round -> (stacks, actions); a resumed run reads a round when a fit needs it
+    if not saved:
+        data[0] = _save_exploration(out_dir, 0, *collect(
+            config.env_id, exploration_policy(options, low, high, config.seed), explore,
+            config.seed))
     inverse_dynamics = StackRegressor(low, high, options.inputs)
     policy_model = StackRegressor(low, high, options.inputs)
     curve, env_steps, idm_fit = [], explore, None
@@ -394,13 +392,16 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
         fit_state = position["fit"] if here else None
         if stage == "explore":  # BCO(alpha): post-demonstration interaction with the policy
             more = int(options.alpha * explore)
-            data.append(_save_exploration(out_dir, iteration, *collect(
-                config.env_id, PixelPolicy(policy_model), more, config.seed + 7919 * iteration)))
+            data[iteration] = _save_exploration(out_dir, iteration, *collect(
+                config.env_id, PixelPolicy(policy_model), more, config.seed + 7919 * iteration))
             env_steps += more
             stage = "inverse_dynamics"
             save(iteration, stage)
         if stage == "inverse_dynamics":
-            stacks, actions = _join(data)
+            for k in range(iteration + 1):   # every round so far: BCO(alpha) refits on all
+                if k not in data:
+                    data[k] = _load_exploration(out_dir, k)
+            stacks, actions = _join([data[k] for k in range(iteration + 1)])
             idm = fit(inverse_dynamics, stacks, actions, *fit_args, resume=fit_state,
                       on_epoch=lambda state: save(iteration, "inverse_dynamics", state))
             del stacks, actions
