@@ -150,15 +150,28 @@ def _bco_command(out: Path, alpha: bool):
 
 @pytest.mark.parametrize("alpha", [False, True], ids=["bco", "bco-alpha"])
 def test_a_killed_and_resumed_bco_run_is_the_uninterrupted_run(alpha, tmp_path):
-    """Killed mid-way through the inverse model's fit and again in the clone's (for
-    BCO(alpha), in its second round): the same curve, fits and score, to every digit;
-    the exploration files go when the run ends."""
+    """Killed mid-way through the exploration's collect, then in the inverse model's fit
+    and again in the clone's (for BCO(alpha), in its second round): the same curve, fits
+    and score, to every digit; the exploration files go when the run ends."""
     whole, broken = tmp_path / "uninterrupted", tmp_path / "killed"
     _finish(_bco_command(whole, alpha))
+    process = subprocess.Popen(_bco_command(broken, alpha), env=_environment(),
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 600
+    while not (broken / "exploration_0.progress.pt").exists():   # every 256 steps
+        assert process.poll() is None, "the run ended before its collect was saved"
+        assert time.time() < deadline, "no collect saved within 600 s"
+        time.sleep(0.02)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    assert not (broken / "checkpoint.pt").exists()    # killed in the collect
     last = 1 if alpha else 0
-    for wanted in [(0, "inverse_dynamics", 1), (last, "policy", 1)]:
-        process = subprocess.Popen(_bco_command(broken, alpha), env=_environment(),
-                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    for kill, wanted in enumerate([(0, "inverse_dynamics", 1), (last, "policy", 1)]):
+        log = tmp_path / f"log{kill}.txt"
+        with open(log, "w") as handle:
+            process = subprocess.Popen(_bco_command(broken, alpha),
+                                       env={**_environment(), "PYTHONUNBUFFERED": "1"},
+                                       stdout=handle, stderr=subprocess.DEVNULL)
         deadline = time.time() + 600
         # stages in the order a round goes through them: "explore" < "inverse_dynamics" < "policy"
         while (_bco_position(broken) or (-1, "", -1)) < wanted:
@@ -169,6 +182,9 @@ def test_a_killed_and_resumed_bco_run_is_the_uninterrupted_run(alpha, tmp_path):
         process.wait()
         assert not (broken / "result.json").exists()
         assert (broken / "exploration_0.npz").exists()
+        assert not list(broken.glob("exploration_0.part*"))   # the whole file replaced them
+        if kill == 0:
+            assert "resuming the collect from" in log.read_text()
     last_run = subprocess.run(_bco_command(broken, alpha), env=_environment(), check=True,
                               capture_output=True, text=True, timeout=900)
     assert f"at round {last + 1}, policy epoch" in last_run.stdout   # resumed, not redone
@@ -179,6 +195,7 @@ def test_a_killed_and_resumed_bco_run_is_the_uninterrupted_run(alpha, tmp_path):
     assert (b["return_mean"], b["return_stderr"], b["env_steps"]) == \
         (a["return_mean"], a["return_stderr"], a["env_steps"])
     assert not list(broken.glob("exploration_*.npz"))
+    assert not list(broken.glob("*.progress.pt"))
     # a finished folder read again evaluates the saved clone; nothing is collected
     _finish(_bco_command(broken, alpha))
     assert json.loads((broken / "result.json").read_text())["return_mean"] == a["return_mean"]

@@ -38,6 +38,7 @@ import numpy as np
 import torch
 import torch.nn as nn
 
+from ifo_kit.methods.collect_progress import CollectProgress, save_interval
 from ifo_kit.methods.frame_stacks import FrameStacks, FrameStacksBuilder
 from ifo_kit.methods.options import MethodOptions
 from ifo_kit.nets import batched_inference, nature_cnn, to_unit_float
@@ -257,6 +258,16 @@ class MultiScaleExploration:
         noise = self.sigma * self.rng.standard_normal(self.low.shape)
         return np.clip((self.high + self.low) / 2 + noise, self.low, self.high), None
 
+    def get_state(self) -> dict:
+        """What the next actions depend on: the RNG and this episode's std."""
+        return {"rng": self.rng.bit_generator.state, "sigma": self.sigma}
+
+    def set_state(self, state: dict) -> None:
+        from ifo_kit.env_state import from_plain
+
+        self.rng.bit_generator.state = state["rng"]
+        self.sigma = np.asarray(from_plain(state["sigma"]), dtype=self.sigma.dtype)
+
 
 class UniformExploration:
     """Uniform random actions over the box (BCO's original exploration)."""
@@ -267,6 +278,12 @@ class UniformExploration:
     def predict(self, obs, deterministic: bool = False):
         return self.rng.uniform(self.low, self.high).astype(np.float32), None
 
+    def get_state(self) -> dict:
+        return {"rng": self.rng.bit_generator.state}
+
+    def set_state(self, state: dict) -> None:
+        self.rng.bit_generator.state = state["rng"]
+
 
 def exploration_policy(options: BCOOptions, low, high, seed: int):
     rng = np.random.default_rng([seed, 1])
@@ -276,22 +293,41 @@ def exploration_policy(options: BCOOptions, low, high, seed: int):
                                  options.max_action_scale, rng)
 
 
-def collect(env_id: str, policy, steps: int, seed: int):
+def collect(env_id: str, policy, steps: int, seed: int,
+            progress: CollectProgress | None = None, progress_bar: bool = False):
     """Run ``policy`` (None = uniform ``action_space.sample``) for ``steps`` steps, calling
     its ``new_episode()`` (if any) at every reset.
+
+    With ``progress``, the collect is saved every ``progress.every`` steps and a saved one
+    is resumed: the env, the policy's RNG (its ``get_state``/``set_state``, if any) and
+    the frames go on as the uninterrupted collect's.
 
     Returns:
         frame stacks x_t, a ``FrameStacks`` indexed as a (steps, 4, 64, 64) uint8 array
         (each distinct frame kept once: 4 KB a step, not 16), and actions a_t
         (steps, act_dim) float32.
     """
+    from tqdm.auto import tqdm
+
+    from ifo_kit.env_state import env_state, set_env_state
     from ifo_kit.envs import make_env
 
     env = make_env(env_id, observation="pixels")
     env.action_space.seed(seed)
     obs, _ = env.reset(seed=seed)
-    stacks, actions, episode = FrameStacksBuilder(), [], 0
-    for _ in range(steps):
+    stacks, actions, episode, done = FrameStacksBuilder(), [], 0, 0
+    saved = progress.load() if progress is not None else None
+    if saved is not None:
+        set_env_state(env, saved["env"])
+        if saved["policy"] is not None:
+            policy.set_state(saved["policy"])
+        stacks, actions, episode, done = (saved["builder"], saved["actions"],
+                                          saved["episode"], saved["steps"])
+        obs = saved["obs"]
+        print(f"resuming the collect from {progress.path} at step {done:,} of {steps:,}")
+    bar = tqdm(total=steps, initial=done, desc=f"exploring {env_id}", unit="step",
+               disable=not progress_bar, mininterval=2.0)
+    for done in range(done + 1, steps + 1):
         action = env.action_space.sample() if policy is None else policy.predict(obs)[0]
         obs, _, terminated, truncated, info = env.step(action)
         stacks.add(info["frame_stack"])
@@ -302,6 +338,12 @@ def collect(env_id: str, policy, steps: int, seed: int):
             stacks.new_episode()
             if hasattr(policy, "new_episode"):
                 policy.new_episode()
+        if progress is not None and progress.due(done, steps):
+            progress.save(done, stacks, actions, {
+                "episode": episode, "obs": obs, "env": env_state(env),
+                "policy": policy.get_state() if hasattr(policy, "get_state") else None})
+        bar.update()
+    bar.close()
     env.close()
     return stacks.build(), np.stack(actions)
 
@@ -316,9 +358,10 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     """Explore, fit the inverse model, label the demos, clone; BCO(alpha) rounds.
 
     The run resumes where it was stopped, as the uninterrupted run goes on: each round's
-    exploration is saved once collected (``exploration_K.npz``, deleted when the run
-    ends), and ``checkpoint.pt`` after every epoch of either fit holds the weights, the
-    fit's state, the RNGs and the curve so far.
+    exploration is saved part by part while it is collected
+    (``methods.collect_progress``), then whole (``exploration_K.npz``, deleted when the
+    run ends), and ``checkpoint.pt`` after every epoch of either fit holds the weights,
+    the fit's state, the RNGs and the curve so far.
 
     Args:
         config: the run's ImitationConfig; ``config.method_options`` -> :class:`BCOOptions`.
@@ -355,10 +398,21 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
     position = saved["position"] if saved else {"round": 0, "stage": "inverse_dynamics",
                                                 "fit": None}
     data = {}   # round -> (stacks, actions); a resumed run reads a round when a fit needs it
+
+    def explore_round(round_: int, policy, steps: int, seed: int) -> tuple:
+        """Collect round ``round_``'s exploration, saved part by part as it goes, then
+        whole (``EXPLORATION``)."""
+        progress = CollectProgress(out_dir, f"exploration_{round_}",
+                                   {"round": round_, "steps": steps, "seed": seed},
+                                   save_interval(steps), identity)
+        stacks, actions = collect(config.env_id, policy, steps, seed, progress, progress_bar)
+        explored = _save_exploration(out_dir, round_, stacks, actions)
+        progress.clear()
+        return explored
+
     if not saved:
-        data[0] = _save_exploration(out_dir, 0, *collect(
-            config.env_id, exploration_policy(options, low, high, config.seed), explore,
-            config.seed))
+        data[0] = explore_round(0, exploration_policy(options, low, high, config.seed),
+                                explore, config.seed)
     inverse_dynamics = StackRegressor(low, high, options.inputs)
     policy_model = StackRegressor(low, high, options.inputs)
     curve, env_steps, idm_fit = [], explore, None
@@ -392,8 +446,8 @@ def run(config, video, out_dir: Path, profile: str = "quick", progress_bar: bool
         fit_state = position["fit"] if here else None
         if stage == "explore":  # BCO(alpha): post-demonstration interaction with the policy
             more = int(options.alpha * explore)
-            data[iteration] = _save_exploration(out_dir, iteration, *collect(
-                config.env_id, PixelPolicy(policy_model), more, config.seed + 7919 * iteration))
+            data[iteration] = explore_round(iteration, PixelPolicy(policy_model), more,
+                                            config.seed + 7919 * iteration)
             env_steps += more
             stage = "inverse_dynamics"
             save(iteration, stage)

@@ -65,11 +65,54 @@ class FrameStacksBuilder:
         self._frames = 0          # frames stored so far
         self._rows = array("q")   # the index, row after row
         self._episode: dict[bytes, int] = {}   # this episode's frames -> their numbers
+        self._episode_start = 0   # the number of this episode's first frame
         self._width = 0
+
+    @classmethod
+    def resume(cls, frames: np.ndarray, index: np.ndarray, episode_start: int,
+               block: int = 16_384) -> "FrameStacksBuilder":
+        """A builder holding ``frames`` (F, H, W) and ``index`` (N, width), as the one that
+        stored them was, its episode in progress begun at frame ``episode_start``."""
+        builder = cls(block)
+        for frame in frames:
+            builder._store(frame)
+        builder._rows.extend(np.asarray(index, dtype=np.int64).reshape(-1).tolist())
+        builder._width = index.shape[1] if len(index) else 0
+        builder._episode_start = episode_start
+        for number in range(episode_start, len(frames)):   # each distinct, as add() kept them
+            builder._episode[frames[number].tobytes()] = number
+        return builder
+
+    @property
+    def counts(self) -> tuple[int, int]:
+        """(frames stored, stacks added) so far."""
+        return self._frames, len(self._rows) // max(self._width, 1)
+
+    @property
+    def episode_start(self) -> int:
+        """The number of the episode in progress' first frame."""
+        return self._episode_start
+
+    def frames_between(self, start: int, stop: int) -> np.ndarray:
+        """A copy of stored frames ``start`` .. ``stop - 1``, (stop - start, H, W)."""
+        shape = self._blocks[0].shape[1:] if self._blocks else (0, 0)
+        out = np.empty((max(stop - start, 0), *shape), np.uint8)
+        for number in range(start, stop, self._block):   # block by block
+            block, offset = divmod(number, self._block)
+            count = min(self._block - offset, stop - number)
+            out[number - start:number - start + count] = \
+                self._blocks[block][offset:offset + count]
+        return out
+
+    def index_between(self, start: int, stop: int) -> np.ndarray:
+        """Rows ``start`` .. ``stop - 1`` of the index, (stop - start, width) int64."""
+        rows = np.frombuffer(self._rows, dtype=np.int64).reshape(-1, max(self._width, 1))
+        return rows[start:stop].copy()
 
     def new_episode(self) -> None:
         """Frames of the next episode are not looked up among this one's."""
         self._episode.clear()
+        self._episode_start = self._frames
 
     def add(self, stack: np.ndarray) -> None:
         """Append one (4, H, W) uint8 stack."""
@@ -105,4 +148,5 @@ class FrameStacksBuilder:
         index = np.frombuffer(self._rows, dtype=np.int64).reshape(-1, self._width).copy()
         self._blocks, self._rows, self._frames = [], array("q"), 0
         self._episode.clear()
+        self._episode_start = 0
         return FrameStacks(frames, index)
