@@ -45,6 +45,19 @@ def test_a_builder_resumed_from_its_saved_frames_goes_on_as_the_original():
     np.testing.assert_array_equal(b.index, a.index)
 
 
+def test_frames_between_gives_the_stored_frames_across_blocks():
+    rng = np.random.default_rng(1)
+    frames = rng.integers(0, 255, size=(40, 8, 8), dtype=np.uint8)
+    builder = FrameStacksBuilder(block=7)
+    for k in range(0, 40, 4):
+        builder.add(frames[k:k + 4])      # distinct frames: each stored once, in order
+    assert builder.counts == (40, 10)
+    for start, stop in [(0, 40), (3, 20), (6, 8), (13, 14), (9, 9), (30, 40)]:
+        np.testing.assert_array_equal(builder.frames_between(start, stop), frames[start:stop])
+    np.testing.assert_array_equal(builder.index_between(2, 5),
+                                  np.arange(8, 20).reshape(3, 4))
+
+
 def test_save_interval():
     assert save_interval(1_000_000) == 50_000
     assert save_interval(200_000) == 25_000

@@ -97,11 +97,13 @@ class FrameStacksBuilder:
         """A copy of stored frames ``start`` .. ``stop - 1``, (stop - start, H, W)."""
         shape = self._blocks[0].shape[1:] if self._blocks else (0, 0)
         out = np.empty((max(stop - start, 0), *shape), np.uint8)
-        for number in range(start, stop, self._block):   # block by block
+        number = start
+        while number < stop:   # block by block
             block, offset = divmod(number, self._block)
             count = min(self._block - offset, stop - number)
             out[number - start:number - start + count] = \
                 self._blocks[block][offset:offset + count]
+            number += count
         return out
 
     def index_between(self, start: int, stop: int) -> np.ndarray:
