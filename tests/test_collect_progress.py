@@ -124,7 +124,13 @@ def test_the_progress_of_another_collect_is_refused(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="belongs to a run"):
         CollectProgress(tmp_path, "exploration_0", {"round": 0, "steps": 1200, "seed": 3},
                         256, identity).load()
-    (tmp_path / "exploration_0.part0.npz").unlink()
+    part = tmp_path / "exploration_0.part0.npz"
+    with np.load(part) as saved:
+        whole = {key: saved[key] for key in ("frames", "index", "actions")}
+    np.savez(part, **{**whole, "actions": whole["actions"][:-1]})   # one action short
+    with pytest.raises(ValueError, match="255 actions"):
+        _progress(tmp_path).load()
+    part.unlink()
     with pytest.raises(ValueError, match="part0.npz is missing"):
         _progress(tmp_path).load()
     with pytest.raises(ValueError, match="every must be >= 1"):

@@ -119,26 +119,25 @@ class CollectProgress:
         if saved["key"] != self.key:
             raise ValueError(f"{self.path} is of another collect ({saved['key']}, not "
                              f"{self.key}): delete it and its parts to collect afresh")
-        parts = []
-        for number in range(saved["parts"]):
+        builder, actions = FrameStacksBuilder(), []
+        for number in range(saved["parts"]):   # one part in memory at a time
             if not self._part(number).exists():
                 raise ValueError(f"{self._part(number)} is missing, and {self.path} needs "
                                  "it: delete the progress file to collect afresh")
             with np.load(self._part(number)) as part:
-                parts.append({key: part[key] for key in ("frames", "index", "actions")})
-        frames = np.concatenate([p["frames"] for p in parts])
-        index = np.concatenate([p["index"] for p in parts])
-        actions = np.concatenate([p["actions"] for p in parts])
-        if len(frames) != saved["frames"] or saved["steps"] not in {len(index)} | {len(actions)}:
-            raise ValueError(f"the parts of {self.path} hold {len(frames)} frames and "
-                             f"{len(index)} steps, it names {saved['frames']} and "
-                             f"{saved['steps']}: delete it and its parts to collect afresh")
-        self._parts, self._frames, self._rows = saved["parts"], len(frames), len(index)
-        return {"steps": saved["steps"],
-                "builder": FrameStacksBuilder.resume(frames, index, saved["episode_start"]),
-                "actions": list(actions), "episode": saved["episode"],
-                "obs": from_plain(saved["obs"]), "env": saved["env"],
-                "policy": saved["policy"]}
+                builder.extend(part["frames"], part["index"])
+                actions.extend(part["actions"])
+        frames, rows = builder.counts
+        if frames != saved["frames"] or {rows, len(actions)} != {saved["steps"]}:
+            raise ValueError(f"the parts of {self.path} hold {frames} frames, {rows} stacks "
+                             f"and {len(actions)} actions; it names {saved['frames']} frames "
+                             f"and {saved['steps']} steps: delete it and its parts to collect "
+                             "afresh")
+        builder.continue_episode(saved["episode_start"])
+        self._parts, self._frames, self._rows = saved["parts"], frames, rows
+        return {"steps": saved["steps"], "builder": builder, "actions": actions,
+                "episode": saved["episode"], "obs": from_plain(saved["obs"]),
+                "env": saved["env"], "policy": saved["policy"]}
 
     def clear(self) -> None:
         """Delete the progress and every part (once the whole collect is saved)."""

@@ -74,14 +74,28 @@ class FrameStacksBuilder:
         """A builder holding ``frames`` (F, H, W) and ``index`` (N, width), as the one that
         stored them was, its episode in progress begun at frame ``episode_start``."""
         builder = cls(block)
-        for frame in frames:
-            builder._store(frame)
-        builder._rows.extend(np.asarray(index, dtype=np.int64).reshape(-1).tolist())
-        builder._width = index.shape[1] if len(index) else 0
-        builder._episode_start = episode_start
-        for number in range(episode_start, len(frames)):   # each distinct, as add() kept them
-            builder._episode[frames[number].tobytes()] = number
+        builder.extend(frames, index)
+        builder.continue_episode(episode_start)
         return builder
+
+    def extend(self, frames: np.ndarray, index: np.ndarray) -> None:
+        """Append stored ``frames`` (F, H, W) and their ``index`` rows (N, width) as they
+        were saved (numbered after the frames already here; nothing is looked up)."""
+        if len(index) and self._rows and index.shape[1] != self._width:
+            raise ValueError(f"every stack needs {self._width} frames, got {index.shape[1]}")
+        for frame in frames:
+            self._store(frame)
+        self._rows.extend(np.asarray(index, dtype=np.int64).reshape(-1).tolist())
+        if len(index):
+            self._width = index.shape[1]
+
+    def continue_episode(self, episode_start: int) -> None:
+        """Go on with the episode whose first frame is number ``episode_start``: its frames
+        are looked up again, each distinct, as :meth:`add` kept them."""
+        self._episode = {frame.tobytes(): number for number, frame in
+                         enumerate(self.frames_between(episode_start, self._frames),
+                                   start=episode_start)}
+        self._episode_start = episode_start
 
     @property
     def counts(self) -> tuple[int, int]:
