@@ -31,9 +31,9 @@ def test_a_builder_resumed_from_its_saved_frames_goes_on_as_the_original():
                 builder.new_episode()
     frames, rows = first.counts
     assert rows == 25 and frames <= 12 * 2     # frames shared within an episode
-    resumed = FrameStacksBuilder.resume(first.frames_between(0, frames),
-                                        first.index_between(0, rows), first.episode_start,
-                                        block=7)
+    resumed = FrameStacksBuilder(block=7)
+    resumed.extend(first.frames_between(0, frames), first.index_between(0, rows))
+    resumed.continue_episode(first.episode_start)
     assert resumed.counts == first.counts and resumed.episode_start == first.episode_start
     for t, stack in enumerate(stacks[25:], start=25):
         resumed.add(stack)

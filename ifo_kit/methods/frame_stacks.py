@@ -68,16 +68,6 @@ class FrameStacksBuilder:
         self._episode_start = 0   # the number of this episode's first frame
         self._width = 0
 
-    @classmethod
-    def resume(cls, frames: np.ndarray, index: np.ndarray, episode_start: int,
-               block: int = 16_384) -> "FrameStacksBuilder":
-        """A builder holding ``frames`` (F, H, W) and ``index`` (N, width), as the one that
-        stored them was, its episode in progress begun at frame ``episode_start``."""
-        builder = cls(block)
-        builder.extend(frames, index)
-        builder.continue_episode(episode_start)
-        return builder
-
     def extend(self, frames: np.ndarray, index: np.ndarray) -> None:
         """Append stored ``frames`` (F, H, W) and their ``index`` rows (N, width) as they
         were saved (numbered after the frames already here; nothing is looked up)."""
