@@ -249,3 +249,31 @@ def test_fit_on_frame_stacks_is_fit_on_their_array():
         losses.append((result.train_losses, result.val_losses))
     assert losses[0] == losses[1]
     assert len(losses[0][1]) == 2
+
+
+def test_label_quality_reads_a_collapsed_inverse_model_as_nan_correlation_without_warnings():
+    """A collapsed M (one output for every stack, as the locomotion runs' models) has
+    label spread 0 and no defined correlation; a model whose labels vary gets a number."""
+    import warnings
+    from types import SimpleNamespace
+
+    rng = np.random.default_rng(0)
+    video = rng.integers(0, 256, (41, 64, 64), dtype=np.uint8)
+    low, high = np.array([-1.0, -1.0], np.float32), np.array([1.0, 1.0], np.float32)
+    torch.manual_seed(0)
+    model = StackRegressor(low, high)
+    n = len(label_demos(model, [video])[1])
+    true = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+    demos = SimpleNamespace(videos=[video], privileged=SimpleNamespace(actions=[true]))
+    varied = label_quality(model, demos)
+    assert np.isfinite(varied["correlation"]).all() and (varied["label_std"] > 0).all()
+    with torch.no_grad():                          # collapse: the last layer's output is 0
+        model.net[-1].weight.zero_()
+        model.net[-1].bias.zero_()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")             # numpy's divide warning would raise
+        collapsed = label_quality(model, demos)
+    assert np.isnan(collapsed["correlation"]).all()
+    np.testing.assert_array_equal(collapsed["label_std"], [0.0, 0.0])
+    np.testing.assert_allclose(collapsed["mean_abs_error"], np.abs(true).mean(axis=0), rtol=1e-6)
+    assert collapsed["transitions"] == n

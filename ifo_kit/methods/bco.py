@@ -560,15 +560,18 @@ def label_quality(inverse_dynamics: StackRegressor, demos) -> dict:
 
     Returns:
         {"correlation", "true_std", "label_std", "mean_abs_error": (act_dim,) arrays,
-        "transitions": N}.
+        "transitions": N}. A dimension whose labels (or true actions) do not vary has
+        correlation NaN: a collapsed M gives ``label_std`` 0 and NaN in every dimension.
     """
     _, labels = label_demos(inverse_dynamics, demos.videos)
     true = np.concatenate(demos.privileged.actions).reshape(len(labels), -1)
+    label_std, true_std = labels.std(axis=0), true.std(axis=0)
+    # Pearson's r is undefined for a constant series: NaN, without numpy's divide warning
     correlation = np.array([np.corrcoef(labels[:, k], true[:, k])[0, 1]
+                            if label_std[k] > 0 and true_std[k] > 0 else np.nan
                             for k in range(true.shape[1])])
-    return {"correlation": correlation, "true_std": true.std(axis=0),
-            "label_std": labels.std(axis=0), "mean_abs_error": np.abs(labels - true).mean(axis=0),
-            "transitions": len(labels)}
+    return {"correlation": correlation, "true_std": true_std, "label_std": label_std,
+            "mean_abs_error": np.abs(labels - true).mean(axis=0), "transitions": len(labels)}
 
 
 def _load_model(run_dir, name: str) -> StackRegressor:
