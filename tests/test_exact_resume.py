@@ -185,6 +185,10 @@ def test_a_killed_and_resumed_bco_run_is_the_uninterrupted_run(alpha, tmp_path):
         assert not list(broken.glob("exploration_0.part*"))   # the whole file replaced them
         if kill == 0:
             assert "resuming the collect from" in log.read_text()
+    from ifo_kit.runs import load_checkpoint
+
+    # what the grid's worker prices a resumed BCO run by (grid_queue.resumed_fraction)
+    assert load_checkpoint(broken / "checkpoint.pt")["wall_seconds"] > 0
     last_run = subprocess.run(_bco_command(broken, alpha), env=_environment(), check=True,
                               capture_output=True, text=True, timeout=900)
     assert f"at round {last + 1}, policy epoch" in last_run.stdout   # resumed, not redone

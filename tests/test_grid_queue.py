@@ -167,10 +167,16 @@ def test_a_row_the_tables_do_not_count_does_not_make_a_worker_loop(tmp_path):
     assert len(set(ran)) == 3
 
 
-def test_a_time_budget_takes_first_the_cells_expected_to_finish_then_a_long_one(tmp_path):
-    """Estimates of 1 h, 5 h and 1 h against 2.5 h: the 5-hour cell is passed over for the
-    shorter one after it, then taken (it would resume in a later sitting), and after it
-    the spent budget stops the worker."""
+@pytest.mark.parametrize("tail_hours, expected", [
+    (1.0, [(IP, "bco", 10, 0, ""), (IP, "bco", 10, 1, "")]),
+    (2.5, [(IP, "bco", 10, 0, ""), (IP, "tcn", 10, 0, ""), (IP, "bco", 10, 1, "")]),
+], ids=["queue-order", "all-tail"])
+def test_a_time_budget_keeps_the_queue_order_until_its_last_hour(tail_hours, expected,
+                                                                 tmp_path):
+    """Estimates of 1 h, 5 h and 1 h against 2.5 h. With an hour's tail, 1.5 h are left
+    after the first cell, so the 5-hour one is taken in the queue's order (it resumes in
+    a later sitting). When the whole budget is the tail, it is passed over for the
+    shorter one after it, then taken; after it the spent budget stops the worker."""
     hours = {(IP, "bco", 10, 0, ""): 1.0, (IP, "bco", 10, 1, ""): 5.0,
              (IP, "tcn", 10, 0, ""): 1.0}
     now, ran, messages = [0.0], [], []
@@ -182,15 +188,15 @@ def test_a_time_budget_takes_first_the_cells_expected_to_finish_then_a_long_one(
 
     work(tmp_path / "runs", tmp_path / "grid.csv", counted=(), order=ORDER, hours=2.5,
          run=run, hours_of=lambda cell: hours[cell_key(cell)], clock=lambda: now[0],
-         log=messages.append)
-    assert ran == [(IP, "bco", 10, 0, ""), (IP, "tcn", 10, 0, ""), (IP, "bco", 10, 1, "")]
+         log=messages.append, tail_hours=tail_hours)
+    assert ran == expected
     assert messages[-1] == "the time budget is spent"
 
 
 def test_under_a_time_budget_a_cell_with_no_rate_comes_after_those_that_fit(tmp_path):
     ran = []
     work(tmp_path / "runs", tmp_path / "grid.csv", counted=(), order=ORDER, hours=10,
-         run=_fake_run(ran), log=_quiet,
+         run=_fake_run(ran), log=_quiet, tail_hours=10,
          hours_of=lambda cell: None if cell.seed == 0 and cell.method == "bco" else 1.0)
     assert ran == [(IP, "bco", 10, 1, ""), (IP, "tcn", 10, 0, ""), (IP, "bco", 10, 0, "")]
 
@@ -224,12 +230,14 @@ def _checkpoint_at(cell, runs, fraction):
 
 
 def test_a_resumed_run_is_priced_by_the_part_its_checkpoint_has_not_reached(tmp_path):
-    """Three 5-hour cells against 2 h: only the one whose checkpoint is at 80% (1 h
-    left) fits, and the worker takes it first though it is not first in the queue."""
+    """Three 5-hour cells against 2 h. The first hour goes to the queue's first cell; in
+    the last hour only the one whose checkpoint is at 80% (1 h left) fits, and the
+    worker takes it though it is not next in the queue."""
     from ifo_kit.research.grid_queue import hours_left, resumed_fraction
 
     runs = tmp_path / "runs"
-    first, resumed = ORDER[0].cells()
+    first, second = ORDER[0].cells()
+    resumed = ORDER[1].cells()[0]
     _checkpoint_at(resumed, runs, 0.8)
     assert resumed_fraction(first, runs) == 0.0
     assert resumed_fraction(resumed, runs) == pytest.approx(0.8)
@@ -244,7 +252,26 @@ def test_a_resumed_run_is_priced_by_the_part_its_checkpoint_has_not_reached(tmp_
 
     work(runs, tmp_path / "grid.csv", counted=(), order=ORDER, hours=2.0, run=run,
          hours_of=lambda cell: 5.0, clock=lambda: now[0], log=_quiet)
-    assert ran == [cell_key(resumed), cell_key(first)]   # then the first, to resume later
+    assert ran == [cell_key(first), cell_key(resumed)]   # not the second: it resumes later
+
+
+def test_a_bco_checkpoint_is_priced_by_the_time_it_has_spent(tmp_path):
+    """BCO's checkpoint counts rounds and epochs, not env steps (it spends those first,
+    exploring): half an hour spent of a 2-hour run leaves 1.5 hours."""
+    from ifo_kit.research.grid_queue import hours_left, resumed_fraction
+    from ifo_kit.runs import save_checkpoint
+
+    cell = ORDER[0].cells()[0]
+    assert cell.method == "bco"
+    folder = cell_dir(tmp_path, *cell)
+    folder.mkdir(parents=True)
+    save_checkpoint(folder / "checkpoint.pt", {
+        "position": {"round": 0, "stage": "inverse_dynamics", "fit": {"epoch": 9}},
+        "env_steps": cell.steps, "wall_seconds": 1800.0})
+    assert resumed_fraction(cell, tmp_path, whole_hours=2.0) == pytest.approx(0.25)
+    assert resumed_fraction(cell, tmp_path) == 0.0          # no whole run to divide by
+    assert hours_left(cell, tmp_path, lambda c: 2.0) == pytest.approx(1.5)
+    assert hours_left(cell, tmp_path, lambda c: 0.25) == 0.0   # past its estimate: 0 left
 
 
 def test_an_unreadable_checkpoint_prices_the_run_whole(tmp_path):
@@ -291,7 +318,8 @@ def test_the_dry_run_prices_a_resumed_cell_by_what_is_left_and_marks_the_too_lon
     assert f"{whole / 2:5.2f} h" in lines[0]
     assert "resumes" not in lines[1]
     assert lines[-1].endswith(f"; {len(expected)} longer than --hours 0.001, which a "
-                              "worker takes only when none that fits is left")
+                              "worker passes over in the last hour of its budget for one "
+                              "that fits")
 
 
 def test_the_command_line_passes_its_budget_and_counts_what_ran(tmp_path, capsys,

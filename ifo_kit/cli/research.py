@@ -169,10 +169,10 @@ def add_grid_worker(sub) -> None:
     arg("--max-runs", type=common.positive_int, default=None,
         help="stop after this many runs (default: when no cell is left to take)")
     arg("--hours", type=common.positive_float, default=None,
-        help="a time budget in hours from now: take first the cells the grid page's cost "
-        "table expects to finish within it (a shorter one further down the queue where "
-        "the next is too long), then the others, which resume in a later sitting; when "
-        "it ends, stop the run in progress at its last checkpoint (default: no budget)")
+        help="a time budget in hours from now: take the cells in the queue's order (a run "
+        "longer than the budget resumes in a later sitting), and in its last hour first "
+        "those the grid page's cost table expects to finish within what is left; when it "
+        "ends, stop the run in progress at its last checkpoint (default: no budget)")
     arg("--dry-run", action="store_true",
         help="list the cells still to run, in the order the workers take them, with the "
         "hours each has left (and, with --hours, those that would not finish); run nothing")
@@ -199,8 +199,8 @@ def _print_queue(tables, runs_dir, hours: float | None = None) -> int:
     it has left as a worker prices them (``grid_queue.hours_left``: the cost table's hours
     a run, * = extrapolated from the method's hours on that domain, less what its
     checkpoint in ``runs_dir`` holds), and "running now" where a live worker holds its
-    folder; with ``hours``, the cells that would not finish within it are marked (a
-    worker takes them only when none that would is left)."""
+    folder; with ``hours``, the cells that would not finish within it are marked (in
+    the last hour of its budget a worker passes over them for one that would)."""
     from ifo_kit.compare import cell_dir
     from ifo_kit.research import grid_queue
     from ifo_kit.runs import run_folder_holder
@@ -211,7 +211,7 @@ def _print_queue(tables, runs_dir, hours: float | None = None) -> int:
     total, too_long = 0.0, 0
     for k, cell in enumerate(cells, 1):
         whole, how = price(cell)
-        done = grid_queue.resumed_fraction(cell, runs_dir)
+        done = grid_queue.resumed_fraction(cell, runs_dir, whole)
         left = grid_queue.hours_left(cell, runs_dir, lambda _, whole=whole: whole)
         total += left or 0.0
         mark = "*" if how == "extrapolated" else ""
@@ -225,8 +225,8 @@ def _print_queue(tables, runs_dir, hours: float | None = None) -> int:
         print(f"{k:4d}  {grid_queue.describe(cell):<52} {cost:<8} {total:7.1f} h so far"
               + (f"  ({'; '.join(notes)})" if notes else ""))
     budget = ("" if hours is None else
-              f"; {too_long} longer than --hours {hours:g}, which a worker takes only "
-              "when none that fits is left")
+              f"; {too_long} longer than --hours {hours:g}, which a worker passes over "
+              "in the last hour of its budget for one that fits")
     print(f"{len(cells)} cells still to run, about {total:.0f} CPU hours (* extrapolated)"
           + budget)
     return 0

@@ -30,6 +30,10 @@ from ifo_kit.results.records import demos_label
 from ifo_kit.results.full_grid import (FULL_BUDGET_TABLE, FULL_GRID_TABLE, cell_key,
                                        figure3_rows, full_budget_runs, seeds_to_add)
 
+#: how near the end of its time budget (hours) a worker takes first the cells that finish
+#: within what is left; before it, the queue's order rules, the decisive cells first
+TAIL_HOURS = 1.0
+
 IP, MC = "InvertedPendulum-v5", "MountainCarContinuous-v0"
 IDP, HOPPER = "InvertedDoublePendulum-v5", "Hopper-v5"
 WALKER, CHEETAH = "Walker2d-v5", "HalfCheetah-v5"
@@ -186,27 +190,43 @@ def cell_hours(tables: Iterable = (FULL_BUDGET_TABLE, FULL_GRID_TABLE)) -> Calla
     return lambda cell: price(cell)[0]
 
 
-def resumed_fraction(cell: Cell, runs_dir) -> float:
-    """The fraction of the cell's env steps that its run folder's checkpoint already
-    holds, in [0, 1]: where a resumed run starts. 0 without a checkpoint, and for one
-    that cannot be read (the run says why when it is taken)."""
+def resumed_fraction(cell: Cell, runs_dir, whole_hours: float | None = None) -> float:
+    """The part of the cell's run that its run folder's checkpoint already holds, in
+    [0, 1]: where a resumed run starts.
+
+    A run that counts env steps (``num_timesteps``: the method, GAIfO, TCN, the
+    controls) is that far through its cell's env steps. BCO spends its env steps
+    first, exploring, and most of its hours after, fitting; its checkpoint counts
+    rounds and epochs instead, so its part is the time the checkpoint has spent
+    (``wall_seconds``) over ``whole_hours``, one whole run's hours (0 without them).
+    0 without a checkpoint, and for one that cannot be read (the run says why when it
+    is taken)."""
     from ifo_kit.runs import CheckpointError, load_checkpoint
 
     path = cell_dir(runs_dir, *cell) / "checkpoint.pt"
     if not path.exists():
         return 0.0
     try:
-        state = load_checkpoint(path, ("num_timesteps",))
+        state = load_checkpoint(path)
     except CheckpointError:
         return 0.0
-    return min(max(float(state["num_timesteps"]) / cell.steps, 0.0), 1.0)
+    if not isinstance(state, dict):
+        return 0.0
+    if "num_timesteps" in state:
+        done = float(state["num_timesteps"]) / cell.steps
+    elif "wall_seconds" in state and whole_hours:
+        done = float(state["wall_seconds"]) / (whole_hours * 3600)
+    else:
+        done = 0.0
+    return min(max(done, 0.0), 1.0)
 
 
 def hours_left(cell: Cell, runs_dir, hours_of: Callable) -> float | None:
     """CPU hours still to run for ``cell``: ``hours_of(cell)`` (a whole run) times the
-    fraction its checkpoint has not reached (:func:`resumed_fraction`)."""
+    part its checkpoint has not reached (:func:`resumed_fraction`)."""
     whole = hours_of(cell)
-    return None if whole is None else whole * (1.0 - resumed_fraction(cell, runs_dir))
+    return None if whole is None else whole * (1.0 - resumed_fraction(cell, runs_dir,
+                                                                      whole))
 
 
 def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE,),
@@ -214,7 +234,8 @@ def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE
          max_runs: int | None = None, hours: float | None = None,
          run: Callable | None = None, progress: bool = False,
          log: Callable[[str], None] = print, hours_of: Callable | None = None,
-         clock: Callable[[], float] = time.monotonic) -> list[dict]:
+         clock: Callable[[], float] = time.monotonic,
+         tail_hours: float = TAIL_HOURS) -> list[dict]:
     """Run the queue's cells one at a time until none is left to take; returns the rows.
 
     Args:
@@ -223,18 +244,20 @@ def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE
         table: the table a finished run's row is appended to; it and ``counted`` say what
             is done.
         max_runs: stop after this many runs (default: when the queue is empty).
-        hours: a time budget (wall-clock hours from now). A worker takes first the
-            cells expected to finish within what is left of it, by ``hours_of`` (default
-            :func:`cell_hours` of the tables, one run beside one other) times the part
-            of the run its checkpoint has not reached (:func:`hours_left`): near the
-            end it passes over a long cell for a shorter one further down the queue.
-            When none would finish it takes the first cell still, since every run
-            resumes from its checkpoint (a 1M run on the slower domains is longer than
-            a sitting). When the budget ends it stops the run in progress (the run
-            keeps its last checkpoint) and the worker returns.
+        hours: a time budget (wall-clock hours from now). A worker takes the cells in
+            the queue's order, since every run resumes from its checkpoint (a 1M run on
+            the slower domains is longer than a sitting). In the last ``tail_hours`` of
+            the budget it takes first the cells expected to finish within what is left,
+            by ``hours_of`` (default :func:`cell_hours` of the tables, one run beside
+            one other) times the part of the run its checkpoint has not reached
+            (:func:`hours_left`): there it passes over a long cell for a shorter one
+            further down the queue, so that the hour lands a row, and takes the first
+            cell still when none would finish. When the budget ends it stops the run in
+            progress (the run keeps its last checkpoint) and the worker returns.
         run: ``(cell, runs_dir, profile) -> row``; default :func:`train_cell`, with a
             training progress bar if ``progress``.
         clock: seconds, for the time budget (a test passes a fake one).
+        tail_hours: how near the budget's end a worker prefers a cell that finishes.
 
     A cell another worker holds is passed over; a cell whose run raised is recorded in
     ``runs_dir/failed.csv`` (its traceback in its folder's ``error.txt``) and not taken
@@ -257,9 +280,10 @@ def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE
             if clock() >= deadline:
                 log("the time budget is spent")
                 return rows
-            fits = [c for c in todo if _fits(hours_left(c, runs_dir, estimate), clock(),
-                                            deadline)]
-            todo = fits + [c for c in todo if c not in fits]   # a long one resumes later
+            if deadline - clock() <= tail_hours * 3600:
+                fits = [c for c in todo if _fits(hours_left(c, runs_dir, estimate),
+                                                clock(), deadline)]
+                todo = fits + [c for c in todo if c not in fits]   # a long one resumes later
         busy = 0
         for cell in todo:
             folder = cell_dir(runs_dir, *cell)
