@@ -87,7 +87,8 @@ def test_training_separates_expert_from_imitator(option):
     held_e, held_i = _stacks(rng, 64, "expert"), _stacks(rng, 64, "imitator")
     # Convention: D = P(imitator): near 0 on expert stacks, near 1 on imitator stacks,
     # so the reward -log D is higher for expert-like behaviour.
-    assert trainer.model.prob_imitator(held_e).mean() < 0.5 < trainer.model.prob_imitator(held_i).mean()
+    prob = trainer.model.prob_imitator
+    assert prob(held_e).mean() < 0.5 < prob(held_i).mean()
     assert trainer.model.reward(held_e).mean() > trainer.model.reward(held_i).mean()
 
 

@@ -54,7 +54,8 @@ def test_linear_learning_rate_notation():
 
 
 def test_every_paper_domain_ships_an_expert():
-    assert sorted(p.parent.name for p in PRETRAINED_DIR.glob("*/policy.zip")) == sorted(PAPER_DOMAINS)
+    shipped = sorted(p.parent.name for p in PRETRAINED_DIR.glob("*/policy.zip"))
+    assert shipped == sorted(PAPER_DOMAINS)
     for env_id in PAPER_DOMAINS:
         assert get_spec(env_id).ppo, env_id
 

@@ -59,7 +59,8 @@ def test_every_shipped_imitator_scores_what_its_meta_records():
         meta = imitator.meta
         result = evaluate(imitator, env_id, n_episodes=n, seed=FINAL_EVAL_SEED)
         score = normalized_score(env_id, result.mean)
-        spread = meta["normalized_score_stderr"] * np.sqrt(meta["eval_episodes"])   # one episode's sd
+        # one episode's standard deviation
+        spread = meta["normalized_score_stderr"] * np.sqrt(meta["eval_episodes"])
         tolerance = 4 * spread / np.sqrt(n) + 0.01
         assert abs(score - meta["normalized_score"]) <= tolerance, (env_id, score, meta)
 

@@ -81,7 +81,8 @@ def test_the_method_runs_without_an_entropy_bonus_on_most_domains():
     from ifo_kit.methods.runner import imitation_ppo_kwargs
     from ifo_kit.runs import ImitationConfig
 
-    beta = {env: imitation_ppo_kwargs(ImitationConfig(env_id=env))["ent_coef"] for env in PAPER_DOMAINS}
+    beta = {env: imitation_ppo_kwargs(ImitationConfig(env_id=env))["ent_coef"]
+            for env in PAPER_DOMAINS}
     assert sum(value == 0 for value in beta.values()) >= 3, beta
     assert all(value < 0.01 for value in beta.values()), beta
 
@@ -89,7 +90,8 @@ def test_the_method_runs_without_an_entropy_bonus_on_most_domains():
 # ------------------------------------------------------------------------------ lesson 05
 
 def test_comparison_reads_every_score_beside_its_survival_level(shipped):
-    cells = comparison_table(shipped).set_index(["env_id", "steps", "method", "n_demos"]).sort_index()
+    cells = comparison_table(shipped).set_index(["env_id", "steps", "method", "n_demos"])
+    cells = cells.sort_index()
     ip = cells.loc[("InvertedPendulum-v5", 30_000)]
     assert (ip["survival"] >= 0.98).all() and (ip.loc["tcn", "mean"] >= 0.98).all()
     hopper = cells.loc[("Hopper-v5", 200_000, "proprio", 10)]
@@ -134,7 +136,8 @@ def test_discriminator_study_hopper_and_halfcheetah(shipped):
     winner = rows[rows["variant"] == arm_variants("HalfCheetah-v5")["random shift + -logit D"]]
     control = survival_runs(shipped)
     control = control[(control["env_id"] == "HalfCheetah-v5") & (control["steps"] == 200_000)]
-    assert compare_means(winner["normalized_score"], control["normalized_score"], "w").outcome == "win"
+    outcome = compare_means(winner["normalized_score"], control["normalized_score"], "w").outcome
+    assert outcome == "win"
 
 
 # ------------------------------------------------------------------------ appendix 08
@@ -164,7 +167,8 @@ def test_off_policy_halfcheetah_and_walker(shipped, full_budget):
 
 
 def test_off_policy_reevaluated_dips_are_worse_policies():
-    from ifo_kit.research.curve_policies import SAC_REEVALUATION_TABLE, load_reevaluations, median_curve
+    from ifo_kit.research.curve_policies import (SAC_REEVALUATION_TABLE, load_reevaluations,
+                                                 median_curve)
 
     again = load_reevaluations(SAC_REEVALUATION_TABLE)
     again = again[(again["env_id"] == "HalfCheetah-v5") & (again["variant"] == CHEETAH_D)
@@ -197,7 +201,8 @@ def test_walker2d_at_1m_ceiling_oracle_and_default_d(full_budget):
     arms = {a: v for a, v in WALKER_1M_ARMS.items() if (rows["variant"] == v).any()}
     table = study_table(rows, curves, arms=arms).set_index("arm")
     assert table.loc["gradient penalty 10 + replay", "outcome"] == "win"
-    default = rows[rows["variant"] == WALKER_1M_ARMS["gradient penalty 10 + replay"]]["normalized_score"]
+    default = rows[rows["variant"] == WALKER_1M_ARMS["gradient penalty 10 + replay"]]
+    default = default["normalized_score"]
     assert len(default) >= 10 and default.median() < target.score
     assert 0 < default.median() - standing < target.margin
     assert ((paper - standing) >= target.margin).sum() == 1
@@ -211,7 +216,8 @@ def test_reevaluated_peaks_hopper_gave_back_and_walker_never_reaches_the_target(
 
     again = load_reevaluations()
     again = again[again["control"] == ""]
-    hopper = again[(again["env_id"] == "Hopper-v5") & (again["variant"] == "") & (again["seed"] == 1)]
+    hopper = again[(again["env_id"] == "Hopper-v5") & (again["variant"] == "")
+                   & (again["seed"] == 1)]
     verdict = peak_against_final(hopper)
     assert verdict["peak_score"] > 0.9 and verdict["decided"] and verdict["given_back"] > 0.3
     assert np.corrcoef(hopper["point"], hopper["score"])[0, 1] > 0.8

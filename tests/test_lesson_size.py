@@ -31,7 +31,8 @@ def test_markdown_words(name):
 @pytest.mark.parametrize("name", NOTEBOOKS)
 def test_minutes(name):
     if QUICK_PROFILE_SECONDS[name] is None:
-        pytest.skip(f"{name}: quick-profile run time not measured yet (pipeline.QUICK_PROFILE_SECONDS)")
+        pytest.skip(f"{name}: quick-profile run time not measured yet "
+                    "(pipeline.QUICK_PROFILE_SECONDS)")
     minutes = notebook_minutes(name)
     assert minutes == pytest.approx(markdown_words(name) / WORDS_PER_MINUTE
                                     + QUICK_PROFILE_SECONDS[name] / 60)

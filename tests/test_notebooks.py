@@ -83,7 +83,8 @@ def test_lesson_ends_with_recap_references_and_an_assert_of_its_claim(name):
 def test_lesson_keeps_at_most_three_asserts_and_only_the_core(name):
     asserts = sum(len(re.findall(r"^\s*assert\b", s, re.M)) for s in code(name))
     assert asserts <= MAX_LESSON_ASSERTS, f"{name}: {asserts} asserts"
-    assert not any(re.search(r"ifo_kit\.research|ifo_kit import research", s) for s in code(name)), \
+    research = r"ifo_kit\.research|ifo_kit import research"
+    assert not any(re.search(research, s) for s in code(name)), \
         f"{name} imports the research wing"
 
 

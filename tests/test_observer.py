@@ -206,8 +206,8 @@ def test_runs_end_to_end(tmp_path):
     final = torch.load(tmp_path / "reward_model.pt", weights_only=False)["model"]
     observer, d = load_observer(kept[-1][1], run_disc_config(tmp_path))
     assert kept[-1][0] == 512
-    assert all(torch.equal(observer.state_dict()[k], final["observer"][k]) for k in final["observer"])
-    assert all(torch.equal(d.state_dict()[k], final["discriminator"][k]) for k in final["discriminator"])
+    for net, key in ((observer, "observer"), (d, "discriminator")):
+        assert all(torch.equal(net.state_dict()[k], final[key][k]) for k in final[key])
 
 
 def test_the_reward_per_step_pairs_each_transitions_estimates_and_pays_minus_log_d():

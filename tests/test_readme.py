@@ -10,7 +10,6 @@ small texts below.
 import importlib.util
 import re
 import shlex
-from pathlib import Path
 
 import numpy as np
 import pytest

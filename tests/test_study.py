@@ -70,7 +70,8 @@ def test_the_reference_arm_is_the_first_even_when_it_is_not_the_domains_default(
              for s, v in enumerate([0.05, 0.07, 0.09])]
     winner = [run("HalfCheetah-v5", "proprio", 10, s, v) for s, v in enumerate([0.19, 0.2, 0.21])]
     table = study_table(pd.DataFrame(paper + winner)).set_index("arm")
-    assert table.loc["the paper's D", "vs_first"] == 0 and table.loc["the paper's D", "outcome"] == ""
+    paper_row = table.loc["the paper's D"]
+    assert paper_row["vs_first"] == 0 and paper_row["outcome"] == ""
     best = table.loc["random shift + -logit D"]
     assert best["variant"] == "" and best["vs_first"] == pytest.approx(0.13)
     assert best["outcome"] == "win"
