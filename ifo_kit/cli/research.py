@@ -212,7 +212,7 @@ def _print_queue(tables, runs_dir, hours: float | None = None) -> int:
     for k, cell in enumerate(cells, 1):
         whole, how = price(cell)
         done = grid_queue.resumed_fraction(cell, runs_dir, whole)
-        left = None if whole is None else whole * (1.0 - done)   # grid_queue.hours_left
+        left = grid_queue.part_left(whole, done)   # hours_left, with the fraction in hand
         total += left or 0.0
         mark = "*" if how == "extrapolated" else ""
         cost = "no rate" if left is None else f"{left:5.2f} h{mark}"

@@ -221,12 +221,17 @@ def resumed_fraction(cell: Cell, runs_dir, whole_hours: float | None = None) -> 
     return min(max(done, 0.0), 1.0)
 
 
+def part_left(whole: float | None, done: float) -> float | None:
+    """CPU hours left of a run priced ``whole`` hours (None: no rate) once the fraction
+    ``done`` (0..1, :func:`resumed_fraction`) of it has run."""
+    return None if whole is None else whole * (1.0 - done)
+
+
 def hours_left(cell: Cell, runs_dir, hours_of: Callable) -> float | None:
-    """CPU hours still to run for ``cell``: ``hours_of(cell)`` (a whole run) times the
-    part its checkpoint has not reached (:func:`resumed_fraction`)."""
+    """CPU hours still to run for ``cell``: ``hours_of(cell)`` (a whole run) less the
+    part its checkpoint has reached (:func:`part_left`)."""
     whole = hours_of(cell)
-    return None if whole is None else whole * (1.0 - resumed_fraction(cell, runs_dir,
-                                                                      whole))
+    return part_left(whole, resumed_fraction(cell, runs_dir, whole))
 
 
 def work(runs_dir, table=FULL_GRID_TABLE, counted: Iterable = (FULL_BUDGET_TABLE,),
