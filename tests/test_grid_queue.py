@@ -322,6 +322,32 @@ def test_the_dry_run_prices_a_resumed_cell_by_what_is_left_and_marks_the_too_lon
                               "that fits")
 
 
+def test_the_dry_run_says_a_bco_run_past_its_estimate_is_past_it(tmp_path, capsys,
+                                                                  monkeypatch):
+    """BCO is priced by the time it has spent: one past its whole estimate (here 3 of
+    2 hours) has no percentage to resume at."""
+    from ifo_kit.cli import main
+    from ifo_kit.research import grid_queue
+    from ifo_kit.results.full_grid import FULL_BUDGET_TABLE
+    from ifo_kit.runs import save_checkpoint
+
+    tables = [FULL_BUDGET_TABLE]
+    expected = queue(done=grid_queue.counted_cells(tables),
+                     asked=grid_queue.asked_cells(tables))
+    k, cell = next((k, c) for k, c in enumerate(expected) if c.method == "bco")
+    monkeypatch.setattr(grid_queue, "cell_pricer", lambda tables: lambda c: (2.0, "own"))
+    folder = cell_dir(tmp_path / "runs", *cell)
+    folder.mkdir(parents=True)
+    save_checkpoint(folder / "checkpoint.pt", {
+        "position": {"round": 1, "stage": "policy", "fit": {"epoch": 3}},
+        "env_steps": cell.steps, "wall_seconds": 3 * 3600.0})
+    assert main(["grid-worker", "--runs", str(tmp_path / "runs"), "--table",
+                 str(tmp_path / "grid.csv"), "--dry-run"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert "(resumes past its estimate)" in lines[k] and " 0.00 h" in lines[k]
+    assert "resumes" not in lines[k - 1] + lines[(k + 1) % len(expected)]
+
+
 def test_the_command_line_passes_its_budget_and_counts_what_ran(tmp_path, capsys,
                                                                  monkeypatch):
     from ifo_kit.cli import main

@@ -216,7 +216,7 @@ def _print_queue(tables, runs_dir, hours: float | None = None) -> int:
         total += left or 0.0
         mark = "*" if how == "extrapolated" else ""
         cost = "no rate" if left is None else f"{left:5.2f} h{mark}"
-        notes = [f"resumes at {done:.0%}"] if done else []
+        notes = [grid_queue.resume_note(cell, done)] if done else []
         if run_folder_holder(cell_dir(runs_dir, *cell)):
             notes.append("running now")
         if hours is not None and (left is None or left > hours):

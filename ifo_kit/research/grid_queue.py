@@ -221,6 +221,16 @@ def resumed_fraction(cell: Cell, runs_dir, whole_hours: float | None = None) -> 
     return min(max(done, 0.0), 1.0)
 
 
+def resume_note(cell: Cell, done: float) -> str:
+    """Where a resumed run starts, in words, from ``done`` (:func:`resumed_fraction`):
+    "resumes at 54%". A BCO run is measured by the time it has spent, so one that has
+    spent more than its whole estimate reads "resumes past its estimate" (priced at
+    0 hours left, though its fitting is not done)."""
+    if done >= 1.0 and cell.method == "bco":
+        return "resumes past its estimate"
+    return f"resumes at {done:.0%}"
+
+
 def part_left(whole: float | None, done: float) -> float | None:
     """CPU hours left of a run priced ``whole`` hours (None: no rate) once the fraction
     ``done`` (0..1, :func:`resumed_fraction`) of it has run."""
