@@ -430,9 +430,42 @@ def test_the_seeds_a_pair_may_still_ask_for_are_the_locomotion_bars_not_yet_aske
                            + [dict(r, control="constant-reward") for r in rows("proprio", 10, 3)])
     asked = [{"env_id": "Walker2d-v5", "method": "gaifo", "n_demos": 1}]
     may = collections.Counter(
-        (env, m) for env, m in seeds_that_may_be_asked(counted, asked, demos_undecided=()))
+        (env, m) for env, m in seeds_that_may_be_asked(counted, asked, demos_undecided=(),
+                                                       settled=()))
     # Hopper: gaifo 10 demos 2, gaifo 1 demo 2, proprio 1 demo (4 landed) 1, proprio 10: 0
     assert may[("Hopper-v5", "gaifo")] == 4 and may[("Hopper-v5", "proprio")] == 1
     assert may[("Walker2d-v5", "gaifo")] == 2            # its 1-demo bar is asked already
     assert may[("Walker2d-v5", "proprio")] == 4 and may[("HalfCheetah-v5", "gaifo")] == 4
     assert set(env for env, _ in may) == set(LOCOMOTION)
+
+
+def test_a_baseline_bar_whose_pair_cannot_change_may_ask_for_no_more_seeds(tmp_path):
+    """GAIfO's bar on Hopper beside the method's 5 seeds: lost clearly at 3 seeds, it is
+    settled (seeds_to_add never asks for it); at 2 seeds, or close to the method, or
+    beside a method bar of 3 seeds that may still grow, it is not."""
+    import pandas as pd
+
+    from ifo_kit.research.report import seeds_that_may_be_asked
+    from ifo_kit.results.full_grid import seeds_to_add, settled_baseline_bars
+    from synthetic_tables import make_table
+
+    hopper = "Hopper-v5"
+    method = _seeds(hopper, "proprio", 10, [0.7, 0.72, 0.74, 0.71, 0.73])
+    lost = _seeds(hopper, "gaifo", 10, [0.03, 0.05, 0.04])
+    table = make_table(tmp_path / "settled", method + lost)
+    assert settled_baseline_bars(table) == {(hopper, "gaifo", 10)}
+    assert seeds_to_add(table) == []
+    assert settled_baseline_bars(make_table(tmp_path / "two", method + lost[:2])) == set()
+    close = _seeds(hopper, "gaifo", 10, [0.5, 0.9, 0.8])
+    assert settled_baseline_bars(make_table(tmp_path / "close", method + close)) == set()
+    assert settled_baseline_bars(make_table(tmp_path / "three", method[:3] + lost)) == set()
+    # the cost table's "may still ask" leaves the settled bar out, and only it
+    counted = pd.DataFrame([{"env_id": hopper, "method": m, "n_demos": 10, "seed": s,
+                             "control": ""} for m, n in (("proprio", 5), ("gaifo", 3))
+                            for s in range(n)])
+    unsettled = seeds_that_may_be_asked(counted, [], demos_undecided=(), settled=())
+    settled = seeds_that_may_be_asked(counted, [], demos_undecided=(),
+                                      settled={(hopper, "gaifo", 10)})
+    assert unsettled.count((hopper, "gaifo")) == 4       # its 10-demo bar and its 1-demo bar
+    assert settled.count((hopper, "gaifo")) == 2          # the 1-demo bar only
+    assert len(unsettled) - len(settled) == 2

@@ -296,28 +296,31 @@ def full_grid_remaining_block() -> str:
     return "\n".join(lines)
 
 
-def seeds_that_may_be_asked(counted, asked=None,
-                            demos_undecided=None) -> list[tuple[str, str]]:
+def seeds_that_may_be_asked(counted, asked=None, demos_undecided=None,
+                            settled=None) -> list[tuple[str, str]]:
     """(env_id, method), one per run, of the seeds beyond 0-2 that
     ``results.full_grid.planned_seeds`` may still give a bar of the paper's comparison
     whose pairs are short of ``BAR_SEEDS`` a side: every video method's bar that
-    ``asked`` (default ``seeds_to_add()``) does not list yet, up to its planned seeds,
-    counted from the landed runs ``counted``; ``demos_undecided`` (default: from the
-    full-budget tables) are the domains whose "more demos" cell is undecidable."""
+    ``asked`` (default ``seeds_to_add()``) does not list yet and ``settled`` (default
+    ``settled_baseline_bars()``: a baseline's bar whose pair can no longer change) does
+    not hold, up to its planned seeds, counted from the landed runs ``counted``;
+    ``demos_undecided`` (default: from the full-budget tables) are the domains whose
+    "more demos" cell is undecidable."""
     from ifo_kit.domains import PAPER_DOMAINS
     from ifo_kit.methods import VIDEO_METHODS
     from ifo_kit.results.full_grid import (BAR_SEEDS, FIGURE3_DEMOS, demos_undecided_domains,
-                                           planned_seeds, seeds_to_add)
+                                           planned_seeds, seeds_to_add, settled_baseline_bars)
 
     asked = {(b["env_id"], b["method"], b["n_demos"])
              for b in (seeds_to_add() if asked is None else asked)}
+    asked |= set(settled_baseline_bars() if settled is None else settled)
     undecided = demos_undecided_domains() if demos_undecided is None else demos_undecided
     methods = counted[counted["control"].isna() | (counted["control"] == "")]
     runs = []
     for env_id in PAPER_DOMAINS:
         for method in VIDEO_METHODS:
             for n_demos in FIGURE3_DEMOS:
-                if (env_id, method, n_demos) in asked:
+                if (env_id, method, n_demos) in asked:   # counted already, or settled
                     continue
                 bar = methods[(methods["env_id"] == env_id) & (methods["method"] == method)
                               & (methods["n_demos"] == n_demos)]

@@ -137,6 +137,21 @@ def seeds_to_add(runs=None) -> list[dict]:
                                                 b["method"], b["n_demos"]))
 
 
+def settled_baseline_bars(runs=None) -> set[tuple[str, str, int]]:
+    """The baselines' Figure-3 bars that :func:`seeds_to_add` can never ask more seeds
+    of, as ``(env_id, method, n_demos)``, from :func:`full_budget_runs` (or ``runs``).
+
+    A baseline's bar is in one comparison, the method's bar beside it on its domain and
+    demo count. It is settled once that pair is decided (not undecidable) with at least
+    ``BAR_SEEDS`` a side and the method's bar holds ``EXTENDED_SEEDS``, the most any
+    bar is given: then neither side gains a seed, so the outcome cannot change."""
+    runs = full_budget_runs() if runs is None else runs
+    beats = claim_beats_baselines(runs)
+    return {(c["env_id"], c["baseline"], int(c["n_demos"]))
+            for e, c in zip(beats.evidence, beats.cells)
+            if e.outcome != UNDECIDED and e.n_b >= BAR_SEEDS and e.n_a >= EXTENDED_SEEDS}
+
+
 def full_budget_claims(threshold: float = 0.95, runs=None,
                        speed_runs=None) -> dict[str, ClaimVerdict]:
     """The paper's three claims at the full budget, keyed as ``claims.paper_claims``:
