@@ -143,8 +143,8 @@ def settled_baseline_bars(runs=None) -> set[tuple[str, str, int]]:
 
     A baseline's bar is in one comparison, the method's bar beside it on its domain and
     demo count. It is settled once that pair is decided (not undecidable) with at least
-    ``BAR_SEEDS`` a side and the method's bar holds ``EXTENDED_SEEDS``, the most any
-    bar is given: then neither side gains a seed, so the outcome cannot change."""
+    ``BAR_SEEDS`` a side and the method's bar holds ``EXTENDED_SEEDS``, the most the grid
+    plans for a bar: then neither side gains a seed, so the outcome cannot change."""
     runs = full_budget_runs() if runs is None else runs
     beats = claim_beats_baselines(runs)
     return {(c["env_id"], c["baseline"], int(c["n_demos"]))
