@@ -366,3 +366,22 @@ def test_the_command_line_passes_its_budget_and_counts_what_ran(tmp_path, capsys
     assert str(asked["runs_dir"]) == str(tmp_path / "runs")
     out = capsys.readouterr().out
     assert out.strip().endswith(f"2 runs, 1 failed; rows in {tmp_path / 'grid.csv'}")
+
+
+def test_a_budget_that_ends_inside_a_failing_cleanup_stops_the_run_not_fails_it(tmp_path):
+    """The budget's alarm can land inside ``torch.save``, whose zip writer then raises a
+    RuntimeError of its own: the worker stops there as at any other point, and records
+    no failure."""
+    from ifo_kit.research.grid_queue import TimeBudgetSpent
+
+    def run(cell, where, profile):
+        try:
+            raise TimeBudgetSpent
+        finally:
+            raise RuntimeError("unexpected pos 2090 vs 2037")   # the writer's cleanup
+
+    messages = []
+    rows = work(tmp_path / "runs", tmp_path / "grid.csv", counted=(), order=ORDER,
+                hours=1.0, run=run, hours_of=lambda cell: 0.5, log=messages.append)
+    assert rows == [] and messages[-1].startswith("stopped"), messages
+    assert not (tmp_path / "runs" / "failed.csv").exists()

@@ -361,10 +361,24 @@ def _stop_at(deadline: float | None, clock: Callable[[], float]) -> Iterator[Non
         signal.signal(signal.SIGALRM, previous)
 
 
+def _stopped_inside(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised while a :class:`TimeBudgetSpent` unwound: the budget
+    ended inside code whose cleanup then failed (``torch.save``'s zip writer does)."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, TimeBudgetSpent):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def _run_one(run: Callable, cell: Cell, runs_dir, profile: str, folder: Path) -> dict:
     try:
         return run(cell, runs_dir, profile)
     except Exception as exc:  # recorded, and the worker goes on with the next cell
+        if _stopped_inside(exc):
+            raise TimeBudgetSpent from exc   # the budget's end, not the run's failure
         from ifo_kit.files import atomic_write_text
 
         atomic_write_text(folder / "error.txt", traceback.format_exc())
