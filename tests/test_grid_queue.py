@@ -274,6 +274,28 @@ def test_a_bco_checkpoint_is_priced_by_the_time_it_has_spent(tmp_path):
     assert hours_left(cell, tmp_path, lambda c: 0.25) == 0.0   # past its estimate: 0 left
 
 
+def test_a_resumed_run_says_how_its_part_was_measured(tmp_path):
+    """A run measured by env steps never reads "past its estimate", even at 100%; one
+    measured by the time it has spent (BCO) does once it has spent its estimate."""
+    from ifo_kit.research.grid_queue import Resumed, resume_note, resumed_part
+    from ifo_kit.runs import save_checkpoint
+
+    steps_cell = next(c for c in ORDER[1].cells() if c.method != "bco")
+    _checkpoint_at(steps_cell, tmp_path, 1.0)
+    assert resumed_part(steps_cell, tmp_path) == Resumed(1.0, "env steps")
+    assert resume_note(resumed_part(steps_cell, tmp_path)) == "resumes at 100%"
+
+    bco_cell = ORDER[0].cells()[0]
+    folder = cell_dir(tmp_path, *bco_cell)
+    folder.mkdir(parents=True)
+    save_checkpoint(folder / "checkpoint.pt", {"env_steps": bco_cell.steps,
+                                               "wall_seconds": 3 * 3600.0})
+    assert resumed_part(bco_cell, tmp_path, whole_hours=2.0) == Resumed(1.0, "time spent")
+    assert resume_note(Resumed(1.0, "time spent")) == "resumes past its estimate"
+    assert resume_note(Resumed(0.5, "time spent")) == "resumes at 50%"
+    assert resumed_part(bco_cell, tmp_path) == Resumed(0.0, None)   # no whole run to divide
+
+
 def test_an_unreadable_checkpoint_prices_the_run_whole(tmp_path):
     from ifo_kit.research.grid_queue import resumed_fraction
 

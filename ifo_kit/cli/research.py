@@ -211,12 +211,12 @@ def _print_queue(tables, runs_dir, hours: float | None = None) -> int:
     total, too_long = 0.0, 0
     for k, cell in enumerate(cells, 1):
         whole, how = price(cell)
-        done = grid_queue.resumed_fraction(cell, runs_dir, whole)
-        left = grid_queue.part_left(whole, done)   # hours_left, with the fraction in hand
+        part = grid_queue.resumed_part(cell, runs_dir, whole)
+        left = grid_queue.part_left(whole, part.fraction)   # hours_left, part in hand
         total += left or 0.0
         mark = "*" if how == "extrapolated" else ""
         cost = "no rate" if left is None else f"{left:5.2f} h{mark}"
-        notes = [grid_queue.resume_note(cell, done)] if done else []
+        notes = [grid_queue.resume_note(part)] if part.fraction else []
         if run_folder_holder(cell_dir(runs_dir, *cell)):
             notes.append("running now")
         if hours is not None and (left is None or left > hours):

@@ -23,6 +23,7 @@ from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 from ifo_kit.compare import Cell, cell_dir, failed_row, grid_cells, run_cell
 from ifo_kit.results import append_rows, record_to_row
@@ -190,9 +191,21 @@ def cell_hours(tables: Iterable = (FULL_BUDGET_TABLE, FULL_GRID_TABLE)) -> Calla
     return lambda cell: price(cell)[0]
 
 
-def resumed_fraction(cell: Cell, runs_dir, whole_hours: float | None = None) -> float:
-    """The part of the cell's run that its run folder's checkpoint already holds, in
-    [0, 1]: where a resumed run starts.
+class Resumed(NamedTuple):
+    """Where a resumed run starts (:func:`resumed_part`).
+
+    ``fraction``: the part of the run its checkpoint holds, in [0, 1].
+    ``measured_by``: ``"env steps"`` (the checkpoint's ``num_timesteps`` over the
+    cell's), ``"time spent"`` (its ``wall_seconds`` over one whole run's hours, capped
+    at 1 when it has spent more) or ``None`` (no readable checkpoint: 0)."""
+
+    fraction: float
+    measured_by: str | None
+
+
+def resumed_part(cell: Cell, runs_dir, whole_hours: float | None = None) -> Resumed:
+    """The part of the cell's run that its run folder's checkpoint already holds, and
+    how it was measured.
 
     A run that counts env steps (``num_timesteps``: the method, GAIfO, TCN, the
     controls) is that far through its cell's env steps. BCO spends its env steps
@@ -205,30 +218,35 @@ def resumed_fraction(cell: Cell, runs_dir, whole_hours: float | None = None) -> 
 
     path = cell_dir(runs_dir, *cell) / "checkpoint.pt"
     if not path.exists():
-        return 0.0
+        return Resumed(0.0, None)
     try:
         state = load_checkpoint(path)
     except CheckpointError:
-        return 0.0
+        return Resumed(0.0, None)
     if not isinstance(state, dict):
-        return 0.0
+        return Resumed(0.0, None)
     if "num_timesteps" in state:
-        done = float(state["num_timesteps"]) / cell.steps
+        done, how = float(state["num_timesteps"]) / cell.steps, "env steps"
     elif "wall_seconds" in state and whole_hours:
-        done = float(state["wall_seconds"]) / (whole_hours * 3600)
+        done, how = float(state["wall_seconds"]) / (whole_hours * 3600), "time spent"
     else:
-        done = 0.0
-    return min(max(done, 0.0), 1.0)
+        return Resumed(0.0, None)
+    return Resumed(min(max(done, 0.0), 1.0), how)
 
 
-def resume_note(cell: Cell, done: float) -> str:
-    """Where a resumed run starts, in words, from ``done`` (:func:`resumed_fraction`):
-    "resumes at 54%". A BCO run is measured by the time it has spent, so one that has
-    spent more than its whole estimate reads "resumes past its estimate" (priced at
-    0 hours left, though its fitting is not done)."""
-    if done >= 1.0 and cell.method == "bco":
+def resumed_fraction(cell: Cell, runs_dir, whole_hours: float | None = None) -> float:
+    """:func:`resumed_part`'s fraction alone, in [0, 1]."""
+    return resumed_part(cell, runs_dir, whole_hours).fraction
+
+
+def resume_note(part: Resumed) -> str:
+    """Where a resumed run starts, in words (``part``: :func:`resumed_part`):
+    "resumes at 54%". A run measured by the time it has spent (BCO) that has spent its
+    whole estimate reads "resumes past its estimate" (priced at 0 hours left, though
+    its fitting is not done); a run measured by env steps never passes 100%."""
+    if part.measured_by == "time spent" and part.fraction >= 1.0:
         return "resumes past its estimate"
-    return f"resumes at {done:.0%}"
+    return f"resumes at {part.fraction:.0%}"
 
 
 def part_left(whole: float | None, done: float) -> float | None:
